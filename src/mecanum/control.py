@@ -1,0 +1,149 @@
+"""Feedback-linearizing tracking control with pole placement (the *controller* block of Fig. 3).
+
+The paper's eq. (5) with n = 1: ``v = K (Y_ref − Y) + Ẏ_ref``, ``u = B(Y_θ)⁺ v``, with
+``K = diag(−p_x, −p_y, −p_θ)`` from real poles p < 0 (rad/s). The controller runs at sample time Ts
+with a zero-order hold on the wheel speeds, so two choices make it exact in discrete time:
+
+* the feed-forward is the reference's displacement over the coming sample divided by Ts,
+  ``(Y_ref(t + Ts) − Y_ref(t)) / Ts``, not its velocity at the sample start;
+* with ``discretization="exact"`` (the default) the wheel speeds are those whose constant body twist
+  moves the measured pose to ``Y + v Ts`` in one sample (SE(2) logarithm, see
+  :func:`~mecanum.kinematics.se2_log_step`); ``"paper"`` uses ``B(Y_θ)⁺ v`` as printed. The two agree
+  whenever the commanded rotation over the sample is zero, and to first order in θ̇ Ts otherwise.
+
+The sampled error then obeys ``e_{k+1} = (1 + p Ts) e_k`` on each axis, stable only for
+``−2/Ts < p < 0``: other poles are rejected.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .kinematics import (
+    MecanumGeometry,
+    body_jacobian_pinv,
+    se2_log_step,
+    wheel_limit_scale,
+    world_to_body,
+    wrap_angle,
+)
+
+__all__ = ["ControllerError", "ControllerParams", "Command", "FeedbackLinearizingController"]
+
+Array = NDArray[np.float64]
+Discretization = Literal["exact", "paper"]
+
+
+class ControllerError(ValueError):
+    """Invalid controller parameters."""
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerParams:
+    """Parameters of the tracking controller.
+
+    Parameters
+    ----------
+    poles : tuple of 3 float
+        Closed-loop poles (p_x, p_y, p_θ) in rad/s, each in (−2/Ts, 0).
+    sample_time : float
+        Controller period Ts (s), > 0.
+    discretization : {"exact", "paper"}
+        How the velocity command becomes wheel speeds (see the module notes).
+    """
+
+    poles: tuple[float, float, float]
+    sample_time: float
+    discretization: Discretization = "exact"
+
+    def __post_init__(self) -> None:
+        ts = self.sample_time
+        if not (isinstance(ts, (int, float)) and math.isfinite(ts) and ts > 0):
+            raise ControllerError(f"sample_time: must be a finite number > 0, got {ts!r}")
+        poles = tuple(float(p) for p in self.poles)
+        if len(poles) != 3:
+            raise ControllerError(f"poles: need three poles (x, y, θ), got {len(poles)}")
+        for axis, p in zip(("x", "y", "theta"), poles):
+            if not math.isfinite(p) or p >= 0:
+                raise ControllerError(f"poles.{axis}: must be a finite number < 0 (rad/s), got {p!r}")
+            if abs(1.0 + p * ts) >= 1.0:
+                raise ControllerError(
+                    f"poles.{axis}: {p:g} rad/s is unstable with sample_time {ts:g} s "
+                    f"(|1 + p Ts| = {abs(1.0 + p * ts):.3g} >= 1; need p > {-2.0 / ts:g})"
+                )
+        object.__setattr__(self, "poles", poles)
+        if self.discretization not in ("exact", "paper"):
+            raise ControllerError(
+                f"discretization: must be 'exact' or 'paper', got {self.discretization!r}"
+            )
+
+    @property
+    def gains(self) -> Array:
+        """Diagonal of K = diag(−p) (1/s), shape (3,)."""
+        return -np.asarray(self.poles, dtype=float)
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """One control step's output (leading batch dimensions ``...``).
+
+    Attributes
+    ----------
+    wheel_speeds : ndarray, shape (..., 4)
+        Wheel speeds to hold over the sample (rad/s), after the wheel-speed limit.
+    velocity : ndarray, shape (..., 3)
+        World velocity command v of eq. (5) (m/s, m/s, rad/s), before the limit.
+    saturation : ndarray, shape (...)
+        Factor in (0, 1] applied to the whole twist by the wheel-speed limit (1: not saturated).
+    """
+
+    wheel_speeds: Array
+    velocity: Array
+    saturation: Array
+
+
+@dataclass(frozen=True, slots=True)
+class FeedbackLinearizingController:
+    """The paper's controller for one geometry and one parameter set."""
+
+    geometry: MecanumGeometry
+    params: ControllerParams
+    _gains: Array = field(init=False, repr=False, compare=False)
+    _jpinv_t: Array = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_gains", self.params.gains)
+        object.__setattr__(self, "_jpinv_t", body_jacobian_pinv(self.geometry).T.copy())
+
+    def velocity_command(self, measured: ArrayLike, ref_now: ArrayLike, ref_next: ArrayLike) -> Array:
+        """v = K (Y_ref − Y) + (Y_ref(t+Ts) − Y_ref(t)) / Ts in (m/s, m/s, rad/s), shape (..., 3).
+
+        ``measured`` is Y, ``ref_now`` and ``ref_next`` the reference poses at t and t + Ts
+        (m, m, rad); angle differences are wrapped.
+        """
+        y = np.asarray(measured, dtype=float)
+        r0 = np.asarray(ref_now, dtype=float)
+        r1 = np.asarray(ref_next, dtype=float)
+        err = r0 - y
+        err[..., 2] = wrap_angle(err[..., 2])
+        ff = r1 - r0
+        ff[..., 2] = wrap_angle(ff[..., 2])
+        return self._gains * err + ff / self.params.sample_time
+
+    def command(self, measured: ArrayLike, ref_now: ArrayLike, ref_next: ArrayLike) -> Command:
+        """Wheel speeds for one sample; see :meth:`velocity_command` for the arguments."""
+        y = np.asarray(measured, dtype=float)
+        v = self.velocity_command(y, ref_now, ref_next)
+        ts = self.params.sample_time
+        if self.params.discretization == "exact":
+            twist = se2_log_step(y, y + v * ts, ts)
+        else:
+            twist = world_to_body(y[..., 2], v)
+        scale = wheel_limit_scale(self.geometry, twist)
+        u = (twist * scale[..., None]) @ self._jpinv_t
+        return Command(u, v, scale)

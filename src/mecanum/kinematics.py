@@ -1,0 +1,258 @@
+"""Kinematic model of a 4-mecanum-wheeled robot (the *robot* block of the paper's Fig. 3).
+
+Conventions (see ``docs/architecture.md``): SI units, world frame (O, x, y), body frame x forward,
+y left, θ counter-clockwise. Wheels are ordered 1 front-left, 2 front-right, 3 rear-left,
+4 rear-right, as in the paper's eq. (4). A pose is ``(x, y, θ)`` in (m, m, rad); a body twist is
+``(ẋ_R, ẏ_R, θ̇)`` in (m/s, m/s, rad/s); wheel speeds are in rad/s.
+
+Every function accepts arrays with arbitrary leading (batch) dimensions: a pose array has shape
+``(..., 3)``, a wheel-speed array ``(..., 4)``, an angle array ``(...)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "MecanumGeometry",
+    "wrap_angle",
+    "rotation",
+    "body_jacobian",
+    "body_jacobian_pinv",
+    "body_twist",
+    "world_twist",
+    "B",
+    "B_pinv",
+    "inverse_kinematics",
+    "body_to_world",
+    "world_to_body",
+    "max_abs_wheel_speed",
+    "wheel_limit_scale",
+    "se2_exp_step",
+    "se2_log_step",
+]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class MecanumGeometry:
+    """Geometry of the chassis.
+
+    Parameters
+    ----------
+    wheel_radius : float
+        Wheel radius R_w (m), > 0.
+    lx : float
+        Half the distance between the left and right wheels (m), > 0 (the paper's l_x).
+    ly : float
+        Half the distance between the front and rear wheels (m), > 0 (the paper's l_y).
+    max_wheel_speed : float or None
+        Wheel angular-speed limit ω_max (rad/s), > 0, or ``None`` for no limit.
+    """
+
+    wheel_radius: float
+    lx: float
+    ly: float
+    max_wheel_speed: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("wheel_radius", "lx", "ly"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: must be a finite number > 0, got {value!r}")
+        w = self.max_wheel_speed
+        if w is not None and not (isinstance(w, (int, float)) and math.isfinite(w) and w > 0):
+            raise ValueError(f"max_wheel_speed: must be a finite number > 0 or None, got {w!r}")
+
+    @property
+    def l(self) -> float:  # noqa: E743 - the paper's name
+        """l = l_x + l_y (m)."""
+        return self.lx + self.ly
+
+
+def wrap_angle(angle: ArrayLike) -> Array | float:
+    """Wrap angles (rad) to the interval (−π, π]."""
+    a = np.asarray(angle, dtype=float)
+    wrapped = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+    return float(wrapped) if wrapped.ndim == 0 else wrapped
+
+
+def rotation(theta: ArrayLike) -> Array:
+    """R(θ) of eq. (2): the (..., 3, 3) rotation from body to world twist; θ in rad."""
+    th = np.asarray(theta, dtype=float)
+    c, s = np.cos(th), np.sin(th)
+    out = np.zeros(th.shape + (3, 3))
+    out[..., 0, 0] = c
+    out[..., 0, 1] = -s
+    out[..., 1, 0] = s
+    out[..., 1, 1] = c
+    out[..., 2, 2] = 1.0
+    return out
+
+
+def body_jacobian(geometry: MecanumGeometry) -> Array:
+    """J, the (3, 4) map from wheel speeds (rad/s) to the body twist (m/s, m/s, rad/s).
+
+    ``J = R_w/4 [[1, 1, 1, 1], [-1, 1, 1, -1], [-1/l, 1/l, -1/l, 1/l]]``, the body-frame model
+    consistent with the paper's eq. (4) (its eq. (1) is garbled).
+    """
+    r, l = geometry.wheel_radius, geometry.l
+    return (r / 4.0) * np.array(
+        [
+            [1.0, 1.0, 1.0, 1.0],
+            [-1.0, 1.0, 1.0, -1.0],
+            [-1.0 / l, 1.0 / l, -1.0 / l, 1.0 / l],
+        ]
+    )
+
+
+def body_jacobian_pinv(geometry: MecanumGeometry) -> Array:
+    """J⁺, the (4, 3) closed-form pseudo-inverse of :func:`body_jacobian` (rad per m).
+
+    The rows of J are orthogonal, so ``J⁺ = (1/R_w) [[1, -1, -l], [1, 1, l], [1, 1, -l], [1, -1, l]]``
+    and ``J J⁺ = I`` exactly.
+    """
+    r, l = geometry.wheel_radius, geometry.l
+    return (1.0 / r) * np.array(
+        [
+            [1.0, -1.0, -l],
+            [1.0, 1.0, l],
+            [1.0, 1.0, -l],
+            [1.0, -1.0, l],
+        ]
+    )
+
+
+def body_twist(geometry: MecanumGeometry, wheel_speeds: ArrayLike) -> Array:
+    """Forward kinematics in the body frame: wheel speeds (..., 4) in rad/s → twist (..., 3)."""
+    u = np.asarray(wheel_speeds, dtype=float)
+    return u @ body_jacobian(geometry).T
+
+
+def body_to_world(theta: ArrayLike, twist_body: ArrayLike) -> Array:
+    """Rotate body twists (..., 3) to the world frame at heading θ (rad): ``R(θ) ξ``."""
+    th = np.asarray(theta, dtype=float)
+    xi = np.asarray(twist_body, dtype=float)
+    c, s = np.cos(th), np.sin(th)
+    out = np.empty(np.broadcast_shapes(th.shape + (3,), xi.shape))
+    out[..., 0] = c * xi[..., 0] - s * xi[..., 1]
+    out[..., 1] = s * xi[..., 0] + c * xi[..., 1]
+    out[..., 2] = xi[..., 2]
+    return out
+
+
+def world_to_body(theta: ArrayLike, twist_world: ArrayLike) -> Array:
+    """Rotate world twists (..., 3) into the body frame at heading θ (rad): ``R(θ)ᵀ Ẋ``."""
+    return body_to_world(-np.asarray(theta, dtype=float), twist_world)
+
+
+def world_twist(geometry: MecanumGeometry, theta: ArrayLike, wheel_speeds: ArrayLike) -> Array:
+    """Forward kinematics in the world frame, ``Ẋ = B(θ) u``: (m/s, m/s, rad/s), shape (..., 3)."""
+    return body_to_world(theta, body_twist(geometry, wheel_speeds))
+
+
+def B(geometry: MecanumGeometry, theta: ArrayLike) -> Array:
+    """B(θ) = R(θ) J of eq. (4), shape (..., 3, 4); θ in rad."""
+    return rotation(theta) @ body_jacobian(geometry)
+
+
+def B_pinv(geometry: MecanumGeometry, theta: ArrayLike) -> Array:
+    """Closed-form pseudo-inverse B⁺(θ) = J⁺ R(θ)ᵀ, shape (..., 4, 3); ``B B⁺ = I``."""
+    return body_jacobian_pinv(geometry) @ np.swapaxes(rotation(theta), -1, -2)
+
+
+def inverse_kinematics(geometry: MecanumGeometry, theta: ArrayLike, twist_world: ArrayLike) -> Array:
+    """Wheel speeds (rad/s, shape (..., 4)) that realise a world twist ``Ẋ`` at heading θ: ``B⁺(θ) Ẋ``."""
+    return world_to_body(theta, twist_world) @ body_jacobian_pinv(geometry).T
+
+
+def max_abs_wheel_speed(geometry: MecanumGeometry, twist_body: ArrayLike) -> Array:
+    """Largest |ω_i| (rad/s) needed for a body twist: ``(|ẋ_R| + |ẏ_R| + l|θ̇|) / R_w``, shape (...)."""
+    xi = np.asarray(twist_body, dtype=float)
+    return (np.abs(xi[..., 0]) + np.abs(xi[..., 1]) + geometry.l * np.abs(xi[..., 2])) / geometry.wheel_radius
+
+
+def wheel_limit_scale(geometry: MecanumGeometry, twist_body: ArrayLike) -> Array:
+    """Factor in (0, 1] that brings a body twist within the wheel-speed limit, direction kept.
+
+    Returns ones when the geometry has no ``max_wheel_speed``. Shape (...).
+    """
+    peak = max_abs_wheel_speed(geometry, twist_body)
+    if geometry.max_wheel_speed is None:
+        return np.ones_like(peak)
+    with np.errstate(divide="ignore"):
+        return np.minimum(1.0, geometry.max_wheel_speed / np.where(peak > 0, peak, np.inf))
+
+
+def _sinc_terms(phi: Array) -> tuple[Array, Array]:
+    """(sin φ / φ, (1 − cos φ) / φ) with series expansions near φ = 0."""
+    small = np.abs(phi) < 1e-4
+    safe = np.where(small, 1.0, phi)
+    phi2 = phi * phi
+    a = np.where(small, 1.0 - phi2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, phi / 2.0 - phi * phi2 / 24.0, (1.0 - np.cos(safe)) / safe)
+    return a, b
+
+
+def se2_exp_step(pose: ArrayLike, twist_body: ArrayLike, dt: float) -> Array:
+    """Exact pose after holding a constant body twist for ``dt`` seconds (closed-form SE(2) exponential).
+
+    Parameters
+    ----------
+    pose : array_like, shape (..., 3)
+        Start pose (m, m, rad).
+    twist_body : array_like, shape (..., 3)
+        Body twist (m/s, m/s, rad/s), constant over the step.
+    dt : float
+        Step length (s).
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        End pose, θ wrapped to (−π, π].
+    """
+    p = np.asarray(pose, dtype=float)
+    xi = np.asarray(twist_body, dtype=float)
+    phi = xi[..., 2] * dt
+    a, b = _sinc_terms(phi)
+    dxb = (a * xi[..., 0] - b * xi[..., 1]) * dt
+    dyb = (b * xi[..., 0] + a * xi[..., 1]) * dt
+    th = p[..., 2]
+    c, s = np.cos(th), np.sin(th)
+    out = np.empty(np.broadcast_shapes(p.shape, xi.shape))
+    out[..., 0] = p[..., 0] + c * dxb - s * dyb
+    out[..., 1] = p[..., 1] + s * dxb + c * dyb
+    out[..., 2] = wrap_angle(th + phi)
+    return out
+
+
+def se2_log_step(pose: ArrayLike, target: ArrayLike, dt: float) -> Array:
+    """Constant body twist (m/s, m/s, rad/s) that takes ``pose`` exactly to ``target`` in ``dt`` s.
+
+    The inverse of :func:`se2_exp_step`: ``se2_exp_step(pose, se2_log_step(pose, target, dt), dt)``
+    equals ``target`` (θ wrapped). The rotation taken is the wrapped difference of headings, in
+    (−π, π]. Shapes (..., 3).
+    """
+    p = np.asarray(pose, dtype=float)
+    q = np.asarray(target, dtype=float)
+    th = p[..., 2]
+    c, s = np.cos(th), np.sin(th)
+    dx = q[..., 0] - p[..., 0]
+    dy = q[..., 1] - p[..., 1]
+    dxb = c * dx + s * dy
+    dyb = -s * dx + c * dy
+    phi = np.asarray(wrap_angle(q[..., 2] - th), dtype=float)
+    half = phi / 2.0
+    small = np.abs(phi) < 1e-4
+    safe = np.where(small, 1.0, half)
+    a = np.where(small, 1.0 - phi * phi / 12.0, safe * np.cos(safe) / np.where(small, 1.0, np.sin(safe)))
+    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
+    out[..., 0] = (a * dxb + half * dyb) / dt
+    out[..., 1] = (-half * dxb + a * dyb) / dt
+    out[..., 2] = phi / dt
+    return out
