@@ -185,8 +185,8 @@ def wheel_limit_scale(geometry: MecanumGeometry, twist_body: ArrayLike) -> Array
     peak = max_abs_wheel_speed(geometry, twist_body)
     if geometry.max_wheel_speed is None:
         return np.ones_like(peak)
-    with np.errstate(divide="ignore"):
-        return np.minimum(1.0, geometry.max_wheel_speed / np.where(peak > 0, peak, np.inf))
+    wmax = geometry.max_wheel_speed
+    return np.where(peak > wmax, wmax / np.where(peak > wmax, peak, 1.0), 1.0)
 
 
 def _sinc_terms(phi: Array) -> tuple[Array, Array]:

@@ -44,9 +44,10 @@ class PoseSensor:
     ----------
     covariance : array_like, shape (3, 3)
         W in (m², m², rad²), symmetric positive semi-definite. The paper's is diag(0.01, 0.01, 0.001).
+        Stored as a tuple of rows (hashable, comparable); :attr:`matrix` gives the array.
     """
 
-    covariance: Array
+    covariance: tuple[tuple[float, float, float], ...]
     _factor: Array = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -65,9 +66,13 @@ class PoseSensor:
                     f"covariance: must be positive semi-definite, smallest eigenvalue {lam.min():.3g}"
                 ) from None
             factor = q * np.sqrt(np.clip(lam, 0.0, None))
-        w.setflags(write=False)
-        object.__setattr__(self, "covariance", w)
+        object.__setattr__(self, "covariance", tuple(tuple(float(v) for v in row) for row in w))
         object.__setattr__(self, "_factor", factor)
+
+    @property
+    def matrix(self) -> Array:
+        """W as a (3, 3) array (m², m², rad²)."""
+        return np.array(self.covariance)
 
     @property
     def noiseless(self) -> bool:

@@ -1,0 +1,100 @@
+"""The command line: outputs, printed tables, exit codes."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from mecanum.cli import app
+from mecanum.metrics import PAPER_TABLE2
+from mecanum.report import TRAJECTORY_COLUMNS
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def clear_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("out")
+    result = runner.invoke(app, ["simulate", "--no-obstacles", "--out", str(out)])
+    return result, out
+
+
+def test_simulate_writes_summary_and_trajectory(clear_run):
+    result, out = clear_run
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["missions"]) == 3
+    for m in summary["missions"]:
+        for key in ("t_min", "cruise_speed", "nominal_start", "nominal_end", "arrival_time"):
+            assert isinstance(m[key], float)
+    assert [m["nominal_end"] for m in summary["missions"]] == [35.0, 72.0, 124.0]
+    te = summary["tracking_error"]
+    assert len(te["mean_abs"]) == 3 and len(te["std_abs"]) == 3
+    for i in (0, 1):
+        assert 0.5 < te["mean_abs"][i] / PAPER_TABLE2.mean_abs[i] < 2.0
+    with open(out / "trajectory.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0]) == TRAJECTORY_COLUMNS
+    assert len(rows) - 1 == summary["samples"]
+    data = np.array(rows[1:], dtype=float)
+    assert data[0, 0] == 0.0 and data[-1, 0] == pytest.approx(124.0)
+
+
+def test_simulate_prints_the_tables_beside_the_paper(clear_run):
+    result, out = clear_run
+    summary = json.loads((out / "summary.json").read_text())
+    text = result.output
+    assert "Table 2" in text and "Mission 3" in text
+    assert f"{summary['tracking_error']['mean_abs'][0]:.2e}" in text
+    assert f"{PAPER_TABLE2.mean_abs[1]:.1e}" in text
+    assert f"{summary['missions'][0]['cruise_speed']:.4f}" in text
+
+
+def test_seed_option_changes_the_noise(tmp_path, clear_run):
+    _, out0 = clear_run
+    result = runner.invoke(app, ["simulate", "--no-obstacles", "--seed", "5", "--out", str(tmp_path)])
+    assert result.exit_code == 0
+    a = json.loads((out0 / "summary.json").read_text())
+    b = json.loads((tmp_path / "summary.json").read_text())
+    assert b["seed"] == 5 and a["tracking_error"]["mean_abs"] != b["tracking_error"]["mean_abs"]
+
+
+def test_bad_scenario_exits_2_and_writes_nothing(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = 'x'\n")
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["simulate", str(bad), "--out", str(out)])
+    assert result.exit_code == 2
+    assert "robot: required key is missing" in result.output
+    assert not out.exists()
+
+
+def test_missing_scenario_exits_2(tmp_path):
+    result = runner.invoke(app, ["simulate", "no-such-scenario", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "not a built-in scenario" in result.output
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can write anywhere")
+def test_unwritable_out_exits_2(tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    result = runner.invoke(app, ["simulate", "--out", str(locked / "sub")])
+    assert result.exit_code == 2 and "--out" in result.output
+
+
+def test_out_that_is_a_file_exits_2(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("")
+    result = runner.invoke(app, ["simulate", "--out", str(f)])
+    assert result.exit_code == 2 and "--out" in result.output
+
+
+def test_scenarios_lists_paper():
+    result = runner.invoke(app, ["scenarios"])
+    assert result.exit_code == 0 and "paper" in result.output

@@ -1,0 +1,231 @@
+"""Profiles: analytic values, Ruckig as an independent oracle, limits on random inputs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
+from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+from mecanum.profiles import (
+    InfeasibleProfileError,
+    MotionLimits,
+    ProfileError,
+    cruise_speed,
+    rest_to_rest,
+    t_min,
+    time_optimal,
+)
+
+PAPER = MotionLimits(a_max=0.5, d_max=0.5, v_max=1.8)
+
+
+# --- analytic values ----------------------------------------------------------------------------
+
+
+def test_paper_fig4_example():
+    """40 m in 35 s with a = d = 0.5 m/s², v_max = 1.8 m/s (DESIGN.md §3)."""
+    assert cruise_speed(40.0, 35.0, PAPER) == pytest.approx(1.2292, abs=5e-5)
+    assert t_min(40.0, PAPER) == pytest.approx(25.822, abs=5e-4)
+    # t_min written out: D/v + v/(2a) + v/(2d)
+    assert t_min(40.0, PAPER) == pytest.approx(40 / 1.8 + 1.8 / (2 * 0.5) + 1.8 / (2 * 0.5), rel=1e-15)
+
+
+@pytest.mark.parametrize("distance,duration", [(40.0, 35.0), (20.0, 37.0), (40.0, 52.0)])
+def test_paper_missions_cruise_speed_is_the_quadratic_root(distance, duration):
+    """v solves D = vT − v²/(2a) − v²/(2d): with a = d = 0.5 that is 2v² − Tv + D = 0."""
+    roots = np.roots([2.0, -duration, distance])  # independent: numpy's polynomial solver
+    v = cruise_speed(distance, duration, PAPER)
+    assert v == pytest.approx(float(min(roots.real)), rel=1e-12)
+    prof = rest_to_rest(distance, PAPER, duration)
+    assert prof.duration == pytest.approx(duration, rel=1e-14)
+    assert prof.p_end == pytest.approx(distance, rel=1e-14)
+    assert prof.peak_speed == pytest.approx(v, rel=1e-14)
+
+
+def test_paper_missions_cruise_speeds_to_four_digits():
+    assert [round(cruise_speed(d, t, PAPER), 4) for d, t in [(40, 35), (20, 37), (40, 52)]] == [
+        1.2292,
+        0.5573,
+        0.7934,
+    ]
+
+
+def test_triangular_case():
+    lim = MotionLimits(a_max=0.4, d_max=1.0, v_max=5.0)
+    D = 3.0
+    vp = math.sqrt(2 * 0.4 * 1.0 * D / 1.4)
+    assert vp < 5.0
+    assert t_min(D, lim) == pytest.approx(vp / 0.4 + vp / 1.0, rel=1e-14)
+    prof = rest_to_rest(D, lim)
+    assert prof.peak_speed == pytest.approx(vp, rel=1e-12)
+    assert prof.p_end == pytest.approx(D, rel=1e-12)
+
+
+def test_duration_below_t_min_is_infeasible_with_a_clear_message():
+    with pytest.raises(InfeasibleProfileError, match=r"duration: 20 s is below t_min = 25\.82"):
+        cruise_speed(40.0, 20.0, PAPER)
+    with pytest.raises(InfeasibleProfileError):
+        rest_to_rest(40.0, PAPER, 25.0)
+
+
+def test_fit_at_exactly_t_min_is_the_time_optimal_profile():
+    tm = t_min(40.0, PAPER)
+    fit = rest_to_rest(40.0, PAPER, tm)
+    opt = rest_to_rest(40.0, PAPER)
+    ts = np.linspace(0, tm, 101)
+    for a, b in zip(fit.sample(ts), opt.sample(ts)):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+def test_forward_overshoot_is_infeasible():
+    with pytest.raises(InfeasibleProfileError, match="moving forward"):
+        time_optimal(0.0, 1.5, 1.0, 0.0, PAPER)  # needs 2.25 m to stop
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: t_min(-1.0, PAPER),
+        lambda: t_min(math.nan, PAPER),
+        lambda: cruise_speed(1.0, 0.0, PAPER),
+        lambda: cruise_speed(1.0, math.inf, PAPER),
+        lambda: time_optimal(0.0, -0.1, 1.0, 0.0, PAPER),
+        lambda: time_optimal(0.0, 2.0, 10.0, 0.0, PAPER),
+        lambda: MotionLimits(0.0, 1.0, 1.0),
+        lambda: MotionLimits(1.0, -1.0, 1.0),
+        lambda: MotionLimits(1.0, 1.0, math.nan),
+    ],
+)
+def test_bad_arguments_raise_profile_errors(call):
+    with pytest.raises(ProfileError):
+        call()
+
+
+# --- Ruckig as oracle -----------------------------------------------------------------------------
+
+
+def _ruckig(p0, v0, p1, v1, lim, minimum_duration=None):
+    inp = InputParameter(1)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [p0], [v0], [0.0]
+    inp.target_position, inp.target_velocity, inp.target_acceleration = [p1], [v1], [0.0]
+    inp.max_velocity = [lim.v_max]
+    inp.max_acceleration = [lim.a_max]
+    inp.min_acceleration = [-lim.d_max]
+    inp.max_jerk = [math.inf]
+    if minimum_duration is not None:
+        inp.minimum_duration = minimum_duration
+    traj = Trajectory(1)
+    assert Ruckig(1).calculate(inp, traj) == Result.Working
+    return traj
+
+
+def _random_limits(rng):
+    return MotionLimits(rng.uniform(0.1, 3.0), rng.uniform(0.1, 3.0), rng.uniform(0.2, 3.0))
+
+
+def _compare_states(prof, traj, n=15):
+    ts = np.linspace(0.0, traj.duration, n)
+    p, v, _ = prof.sample(prof.t0 + ts)
+    for k, t in enumerate(ts):
+        rp, rv, _ = traj.at_time(float(t))
+        assert p[k] == pytest.approx(rp[0], abs=1e-8)
+        assert v[k] == pytest.approx(rv[0], abs=1e-8)
+
+
+def _check_limits(prof, lim):
+    ts = np.linspace(prof.t0, prof.t_end, 400)
+    _, v, a = prof.sample(ts)
+    assert np.all(v <= lim.v_max * (1 + 1e-12))
+    assert np.all(v >= -1e-12)
+    assert np.all(a <= lim.a_max * (1 + 1e-12))
+    assert np.all(a >= -lim.d_max * (1 + 1e-12))
+
+
+def test_rest_to_rest_time_optimal_agrees_with_ruckig():
+    rng = np.random.default_rng(20261213)
+    for _ in range(1000):
+        lim = _random_limits(rng)
+        D = float(10 ** rng.uniform(-2, 2))
+        prof = rest_to_rest(D, lim)
+        traj = _ruckig(0.0, 0.0, D, 0.0, lim)
+        assert prof.duration == pytest.approx(traj.duration, abs=1e-9)
+        assert t_min(D, lim) == pytest.approx(traj.duration, abs=1e-9)
+        _compare_states(prof, traj)
+        _check_limits(prof, lim)
+
+
+def test_fitted_duration_agrees_with_ruckig_minimum_duration():
+    rng = np.random.default_rng(7)
+    for _ in range(1000):
+        lim = _random_limits(rng)
+        D = float(10 ** rng.uniform(-2, 2))
+        T = t_min(D, lim) * float(rng.uniform(1.0, 3.0))
+        prof = rest_to_rest(D, lim, T)
+        traj = _ruckig(0.0, 0.0, D, 0.0, lim, minimum_duration=T)
+        assert prof.duration == pytest.approx(T, abs=1e-9)
+        assert traj.duration == pytest.approx(T, abs=1e-9)
+        _compare_states(prof, traj)
+        _check_limits(prof, lim)
+
+
+def test_time_optimal_between_states_agrees_with_ruckig():
+    rng = np.random.default_rng(11)
+    checked = 0
+    while checked < 1000:
+        lim = _random_limits(rng)
+        v0, v1 = rng.uniform(0, lim.v_max, size=2)
+        dp = float(10 ** rng.uniform(-2, 2))
+        need = (v0**2 - v1**2) / (2 * lim.d_max) if v0 > v1 else (v1**2 - v0**2) / (2 * lim.a_max)
+        p0 = float(rng.uniform(-10, 10))
+        if dp < need:
+            with pytest.raises(InfeasibleProfileError):
+                time_optimal(p0, v0, p0 + dp, v1, lim)
+            continue
+        prof = time_optimal(p0, v0, p0 + dp, v1, lim, t0=1.5)
+        traj = _ruckig(p0, v0, p0 + dp, v1, lim)
+        assert prof.duration == pytest.approx(traj.duration, abs=1e-9)
+        assert prof.p_end == pytest.approx(p0 + dp, abs=1e-9)
+        assert prof.v_end == pytest.approx(v1, abs=1e-9)
+        _compare_states(prof, traj)
+        _check_limits(prof, lim)
+        checked += 1
+
+
+# --- invariants -------------------------------------------------------------------------------------
+
+lims = st.builds(MotionLimits, st.floats(0.05, 5.0), st.floats(0.05, 5.0), st.floats(0.05, 5.0))
+
+
+@given(lim=lims, D=st.floats(1e-3, 1e3), stretch=st.floats(1.0, 10.0))
+def test_fitted_profile_honours_duration_distance_and_limits(lim, D, stretch):
+    T = t_min(D, lim) * stretch
+    prof = rest_to_rest(D, lim, T, t0=3.0, p0=-2.0)
+    assert prof.t0 == 3.0 and prof.duration == pytest.approx(T, rel=1e-12)
+    assert prof.p_end == pytest.approx(D - 2.0, rel=1e-9, abs=1e-9)
+    assert prof.v_end == pytest.approx(0.0, abs=1e-9 * max(1.0, lim.v_max))
+    _check_limits(prof, lim)
+    # Velocity is the derivative of position: the trapezoid rule on a grid holding the phase
+    # boundaries integrates the piecewise-linear velocity exactly.
+    ts = np.union1d(np.linspace(prof.t0, prof.t_end, 2001), prof.knot_times)
+    p, v, _ = prof.sample(ts)
+    integral = p[0] + np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(ts))))
+    np.testing.assert_allclose(integral, p, atol=1e-9 * max(D, 1.0))
+
+
+@given(lim=lims, D=st.floats(1e-3, 1e3), stretch=st.floats(1.0, 10.0))
+def test_longer_duration_never_raises_cruise_speed(lim, D, stretch):
+    T = t_min(D, lim) * stretch
+    assert cruise_speed(D, T * 1.1, lim) <= cruise_speed(D, T, lim) * (1 + 1e-12)
+
+
+@given(lim=lims, D=st.floats(1e-3, 1e3))
+def test_outside_the_profile_the_end_points_are_held(lim, D):
+    prof = rest_to_rest(D, lim, t0=1.0)
+    p, v, a = prof.sample(np.array([-5.0, 0.0, prof.t_end + 1.0, prof.t_end + 100.0]))
+    np.testing.assert_allclose(p, [0.0, 0.0, prof.p_end, prof.p_end])
+    np.testing.assert_allclose(v, 0.0, atol=1e-9 * max(1.0, lim.v_max))
+    np.testing.assert_array_equal(a, 0.0)
