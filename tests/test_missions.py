@@ -72,7 +72,7 @@ def test_infeasible_mission_is_planned_at_t_min_and_pushes_the_next_one():
     assert m1.planned_end == pytest.approx(t_min(40.0, LIM))
     assert m1.planned_delay == pytest.approx(t_min(40.0, LIM) - 20.0)
     assert m2.nominal_start == 20.0 and m2.planned_start == pytest.approx(m1.planned_end)
-    assert m2.feasible and m2.planned_end == pytest.approx(m2.planned_start + 37.0)
+    assert m2.feasible and m2.planned_end == pytest.approx(m2.nominal_end)  # made up in mission 2
 
 
 def test_rotation_is_synchronised_with_progress():

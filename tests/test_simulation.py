@@ -76,7 +76,7 @@ def test_error_statistics_follow_the_discrete_closed_loop_law(paper, run):
     rng = np.random.default_rng(123)
     noise = paper.sensor.draw(rng, runs * run.time.size).reshape(runs, run.time.size, 3)
     ctrl = FeedbackLinearizingController(paper.geometry, paper.controller)
-    state, _, _, _ = track(ctrl, ref, np.repeat(ref[:1], runs, axis=0), noise)
+    state, _, _, _, _ = track(ctrl, ref, np.repeat(ref[:1], runs, axis=0), noise)
     stats = [tracking_statistics(ref[:-1], state[r]) for r in range(runs)]
     m = np.mean([s.mean_abs for s in stats], axis=0)
     s = np.mean([s.std_abs for s in stats], axis=0)

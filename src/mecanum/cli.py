@@ -1,10 +1,11 @@
-"""Command line: ``mecanum simulate [SCENARIO] [--out DIR] [--seed N] [--no-obstacles]``.
+"""Command line: ``mecanum simulate``, ``mecanum compare``, ``mecanum scenarios``.
 
 Exit codes: 0 success, 2 bad input (scenario, options, unwritable output folder).
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import sys
 from pathlib import Path
@@ -13,8 +14,18 @@ from typing import Annotated, Optional
 import typer
 from rich.console import Console
 
-from .report import mission_table, table2, write_summary, write_trajectory_csv
-from .scenario import ScenarioError, builtin_scenarios, load_scenario
+from .reconfig import POLICIES
+from .report import (
+    compare_row,
+    compare_table,
+    mission_table,
+    obstacle_table,
+    table2,
+    write_summary,
+    write_text_atomic,
+    write_trajectory_csv,
+)
+from .scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
 from .simulation import simulate
 
 __all__ = ["app", "main"]
@@ -28,6 +39,12 @@ app = typer.Typer(
 )
 
 EXIT_BAD_INPUT = 2
+
+
+def _console(stderr: bool = False) -> Console:
+    """A console; 120 columns wide when writing to a pipe or file (rich's default there is 80)."""
+    console = Console(stderr=stderr)
+    return console if console.is_terminal else Console(stderr=stderr, width=120)
 
 
 def _fail(console: Console, message: str) -> None:
@@ -53,50 +70,92 @@ def _root(verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log pro
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(message)s")
 
 
-@app.command("simulate")
-def simulate_cmd(
-    scenario: Annotated[
-        str, typer.Argument(help="Scenario file (TOML) or built-in name.", show_default=True)
-    ] = "paper",
-    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("mecanum-out"),
-    seed: Annotated[Optional[int], typer.Option("--seed", help="Noise seed (default: the scenario's).", min=0)] = None,
-    no_obstacles: Annotated[bool, typer.Option("--no-obstacles", help="Ignore the scenario's obstacles.")] = False,
-) -> None:
-    """Simulate a scenario: print the mission table and Table 2, write summary.json and trajectory.csv."""
-    console, err = Console(), Console(stderr=True)
+PolicyOption = Annotated[
+    Optional[str],
+    typer.Option("--policy", help="Reconfiguration policy: catch-up, deadline or none (default: the scenario's)."),
+]
+SeedOption = Annotated[Optional[int], typer.Option("--seed", help="Noise seed (default: the scenario's).", min=0)]
+OutOption = Annotated[Path, typer.Option("--out", help="Output folder.")]
+ScenarioArg = Annotated[str, typer.Argument(help="Scenario file (TOML) or built-in name.", show_default=True)]
+NoObstaclesOption = Annotated[bool, typer.Option("--no-obstacles", help="Ignore the scenario's obstacles.")]
+
+
+def _load(err: Console, scenario: str, seed: int | None, policy: str | None, no_obstacles: bool) -> Scenario:
     try:
         sc = load_scenario(scenario)
     except ScenarioError as exc:
         _fail(err, "\n  ".join([f"scenario {exc.source or scenario!r} is invalid:"] + exc.problems))
+    if policy is not None:
+        if policy not in POLICIES:
+            _fail(err, f"--policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
+        sc = sc.with_changes(policy=policy)
     if seed is not None:
         sc = sc.with_changes(seed=seed)
     if no_obstacles:
         sc = sc.with_changes(obstacles=())
-    _prepare_out(err, out)
-    if sc.obstacles:
-        err.print(
-            f"note: the scenario has {len(sc.obstacles)} obstacle(s); this version does not act on "
-            "obstacles yet and tracks the nominal plan",
-            highlight=False,
-        )
-    result = simulate(sc)
+    return sc
+
+
+def _header(console: Console, sc: Scenario) -> None:
     console.print(f"scenario [bold]{sc.name}[/bold] — {sc.description}", highlight=False)
     console.print(
         f"seed {sc.seed}, Ts = {sc.controller.sample_time:g} s, poles {sc.controller.poles} rad/s, "
-        f"{result.time.size} samples",
+        f"policy {sc.policy}, {len(sc.obstacles)} obstacle(s)",
         highlight=False,
     )
+
+
+@app.command("simulate")
+def simulate_cmd(
+    scenario: ScenarioArg = "paper",
+    out: OutOption = Path("mecanum-out"),
+    seed: SeedOption = None,
+    policy: PolicyOption = None,
+    no_obstacles: NoObstaclesOption = False,
+) -> None:
+    """Simulate a scenario: print the missions, the obstacles' delays and Table 2; write summary.json
+    and trajectory.csv."""
+    console, err = _console(), _console(stderr=True)
+    sc = _load(err, scenario, seed, policy, no_obstacles)
+    _prepare_out(err, out)
+    result = simulate(sc)
+    _header(console, sc)
     console.print(mission_table(result))
+    if sc.obstacles:
+        console.print(obstacle_table(result))
     console.print(table2(result))
+    console.print(
+        f"global mission: nominal end {result.plan.missions[-1].nominal_end:.2f} s, "
+        f"lateness {result.lateness:+.3f} s, max delay {result.delay.max():.3f} s",
+        highlight=False,
+    )
     write_summary(result, out / "summary.json")
     write_trajectory_csv(result, out / "trajectory.csv")
     console.print(f"wrote {out / 'summary.json'} and {out / 'trajectory.csv'}", highlight=False)
 
 
+@app.command("compare")
+def compare_cmd(
+    scenario: ScenarioArg = "paper",
+    out: OutOption = Path("mecanum-out"),
+    seed: SeedOption = None,
+) -> None:
+    """Run every reconfiguration policy on the same scenario and seed; print one table, write compare.json."""
+    console, err = _console(), _console(stderr=True)
+    sc = _load(err, scenario, seed, None, False)
+    _prepare_out(err, out)
+    rows = [compare_row(simulate(sc, policy=p)) for p in POLICIES]
+    _header(console, sc)
+    console.print(compare_table(rows))
+    doc = {"scenario": sc.name, "seed": sc.seed, "policies": rows}
+    write_text_atomic(out / "compare.json", json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    console.print(f"wrote {out / 'compare.json'}", highlight=False)
+
+
 @app.command("scenarios")
 def scenarios_cmd() -> None:
     """List the built-in scenarios."""
-    console = Console()
+    console = _console()
     for name, description in builtin_scenarios().items():
         console.print(f"[bold]{name}[/bold]  {description}", highlight=False)
 

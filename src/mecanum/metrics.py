@@ -1,4 +1,4 @@
-"""Tracking statistics (the paper's Table 2).
+"""Tracking and delay statistics (the paper's Table 2 and Fig. 11).
 
 For each axis i (x, y, θ) the error is ``e_i(k) = y_ref,i(k) − x_i(k)``; angle errors are wrapped
 to (−π, π]. ``m_i`` is the mean of ``|e_i|`` and ``s_i`` the sample standard deviation of ``|e_i|``
@@ -14,7 +14,19 @@ from numpy.typing import ArrayLike, NDArray
 
 from .kinematics import wrap_angle
 
-__all__ = ["TrackingStatistics", "PAPER_TABLE2", "tracking_errors", "tracking_statistics"]
+__all__ = [
+    "TrackingStatistics",
+    "PAPER_TABLE2",
+    "tracking_errors",
+    "tracking_statistics",
+    "ObstacleDelay",
+    "obstacle_delays",
+    "control_effort",
+    "DELAY_TOLERANCE",
+]
+
+#: A delay (s) at or below which it counts as compensated.
+DELAY_TOLERANCE = 1e-3
 
 Array = NDArray[np.float64]
 
@@ -65,3 +77,73 @@ def tracking_statistics(reference: ArrayLike, actual: ArrayLike) -> TrackingStat
         max_abs=tuple(float(v) for v in e.max(axis=0)),
         samples=int(e.shape[0]),
     )
+
+
+@dataclass(frozen=True, slots=True)
+class ObstacleDelay:
+    """The delay one obstacle caused.
+
+    Attributes
+    ----------
+    name : str
+    met_at : float or None
+        Time the obstacle first blocked the way (s); None if it never did.
+    peak_delay : float
+        Largest δ (s) from ``met_at`` until the next obstacle is met (or the end).
+    peak_at : float or None
+        Time of that peak (s).
+    compensated_at : float or None
+        First time after the peak, in the same window, at which δ ≤ the tolerance (s); None when
+        the delay was not compensated before the next obstacle (or the end).
+    """
+
+    name: str
+    met_at: float | None
+    peak_delay: float
+    peak_at: float | None
+    compensated_at: float | None
+
+
+def obstacle_delays(
+    time: ArrayLike,
+    delay: ArrayLike,
+    met: list[tuple[str, float | None]],
+    tolerance: float = DELAY_TOLERANCE,
+) -> list[ObstacleDelay]:
+    """Per obstacle, the peak of δ(t) and when it was compensated.
+
+    ``time`` (s) and ``delay`` (s) are the run's samples; ``met`` gives each obstacle's name and the
+    time it first blocked the way (None if never), in any order.
+    """
+    t = np.asarray(time, dtype=float)
+    d = np.asarray(delay, dtype=float)
+    starts = sorted(m for _, m in met if m is not None)
+    out = []
+    for name, start in met:
+        if start is None:
+            out.append(ObstacleDelay(name, None, 0.0, None, None))
+            continue
+        later = [s for s in starts if s > start]
+        stop = later[0] if later else np.inf
+        window = np.nonzero((t >= start) & (t < stop))[0]
+        if window.size == 0:
+            out.append(ObstacleDelay(name, start, 0.0, None, None))
+            continue
+        k = window[int(np.argmax(d[window]))]
+        after = window[(window >= k) & (d[window] <= tolerance)]
+        out.append(
+            ObstacleDelay(
+                name,
+                start,
+                float(d[k]),
+                float(t[k]),
+                float(t[after[0]]) if after.size else None,
+            )
+        )
+    return out
+
+
+def control_effort(wheel_speeds: ArrayLike, sample_time: float) -> float:
+    """∫‖u‖² dt (rad²/s) of wheel speeds (N, 4) in rad/s held for ``sample_time`` (s) each."""
+    u = np.asarray(wheel_speeds, dtype=float)
+    return float(np.sum(u * u) * sample_time)

@@ -334,7 +334,8 @@ def plan(global_mission: GlobalMission, limits: MotionLimits) -> NominalPlan:
 
     A mission whose duration is below its t_min cannot be done on time: it is planned at t_min
     (by the paper's logic) and the excess becomes delay. A mission never starts before its nominal
-    start time, nor before the previous mission has ended.
+    start time, nor before the previous mission has ended; one that starts late is fitted to end at
+    its nominal end time when its t_min allows, so that a planned delay is made up as early as possible.
     """
     path = global_mission.path
     starts = global_mission.nominal_starts
@@ -344,8 +345,8 @@ def plan(global_mission: GlobalMission, limits: MotionLimits) -> NominalPlan:
     clock = global_mission.start_time
     for i, m in enumerate(global_mission.missions):
         tm = t_min(m.distance, limits)
-        run_time = max(m.duration, tm)
         start = max(starts[i], clock)
+        run_time = max(starts[i] + m.duration - start, tm)  # a late start is made up if possible
         if start > clock:  # wait at the station for the schedule
             durations.append(start - clock)
             accels.append(0.0)

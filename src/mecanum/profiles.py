@@ -30,6 +30,9 @@ __all__ = [
     "cruise_speed",
     "rest_to_rest",
     "time_optimal",
+    "min_time",
+    "max_time",
+    "fit_between",
 ]
 
 Array = NDArray[np.float64]
@@ -178,6 +181,98 @@ class PiecewiseProfile:
         pos = self._p[k] + self._v[k] * dt + 0.5 * acc * dt * dt
         return pos, vel, acc
 
+    def state(self, t: float) -> tuple[float, float]:
+        """Position (m) and velocity (m/s) at one time ``t`` (s), as floats."""
+        p, v, _ = self.sample(float(t))
+        return float(p), float(v)
+
+    def head(self, t: float) -> PiecewiseProfile:
+        """The profile up to time ``t`` (s); past ``t_end`` it is extended at constant velocity."""
+        t = float(t)
+        durations: list[float] = []
+        accels: list[float] = []
+        for i, (d, a) in enumerate(zip(self.durations, self.accelerations)):
+            start = self._t[i]
+            if start >= t:
+                break
+            durations.append(min(d, t - start))
+            accels.append(a)
+        if t > self.t_end:
+            durations.append(t - self.t_end)
+            accels.append(0.0)
+        if t < self.t0:
+            raise ProfileError(f"t: {t} is before the profile's start {self.t0}")
+        return PiecewiseProfile(self.t0, self.p0, self.v0, tuple(durations), tuple(accels))
+
+    def tail(self, t: float) -> PiecewiseProfile:
+        """The profile from time ``t`` (s) on, starting from its state at ``t``."""
+        t = float(t)
+        p, v = self.state(t)
+        durations: list[float] = []
+        accels: list[float] = []
+        for i, (d, a) in enumerate(zip(self.durations, self.accelerations)):
+            end = self._t[i + 1]
+            if end <= t:
+                continue
+            durations.append(end - max(t, self._t[i]))
+            accels.append(a)
+        return PiecewiseProfile(t, p, v, tuple(durations), tuple(accels))
+
+    def splice(self, other: PiecewiseProfile, *, tol: float = 1e-9) -> PiecewiseProfile:
+        """This profile up to ``other.t0``, then ``other``; ``other`` must start from this profile's state.
+
+        Raises :class:`ProfileError` when the position (m) or velocity (m/s) at the junction differ
+        by more than ``tol``.
+        """
+        p, v = self.state(other.t0)
+        if abs(p - other.p0) > tol * max(1.0, abs(p)) or abs(v - other.v0) > tol * max(1.0, abs(v)):
+            raise ProfileError(
+                f"splice: discontinuity at t={other.t0:g}: p {p:.12g} vs {other.p0:.12g}, v {v:.12g} vs {other.v0:.12g}"
+            )
+        h = self.head(other.t0)
+        return PiecewiseProfile(
+            self.t0, self.p0, self.v0, h.durations + other.durations, h.accelerations + other.accelerations
+        )
+
+    def shifted(self, dt: float) -> PiecewiseProfile:
+        """The same motion ``dt`` seconds later."""
+        return PiecewiseProfile(self.t0 + dt, self.p0, self.v0, self.durations, self.accelerations)
+
+    def time_at(self, position: ArrayLike) -> tuple[Array, Array]:
+        """First and last times (s) at which a non-decreasing profile is at ``position`` (m).
+
+        For positions before ``p0`` both are ``t0``; for positions past the end both are the time
+        the end is reached, and the last time is ``inf`` where the profile rests at its end.
+        Intervals appear where the profile rests. Shapes follow ``position``.
+        """
+        q = np.asarray(position, dtype=float)
+        first = self._invert(q, side="left")
+        last = self._invert(q, side="right")
+        if self._v[-1] == 0.0:
+            last = np.where(q >= self._p[-1], np.inf, last)
+        return first, last
+
+    def _invert(self, q: Array, side: str) -> Array:
+        pk, n = self._p, self._p.size
+        if n == 1:
+            return np.full(q.shape, self.t0)
+        qc = np.clip(q, pk[0], pk[-1])
+        # side="left": the phase k with pk[k] < q <= pk[k+1] (first arrival);
+        # side="right": the phase k with pk[k] <= q < pk[k+1] (last departure).
+        k = np.clip(np.searchsorted(pk, qc, side=side) - 1, 0, n - 2)
+        dq = qc - pk[k]
+        v = self._v[k]
+        a = self._a[k]
+        root = np.sqrt(np.maximum(v * v + 2.0 * a * dq, 0.0))
+        denom = v + root
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau = np.where(denom > 0, 2.0 * dq / np.where(denom > 0, denom, 1.0), 0.0)
+        stuck = (v == 0.0) & (a == 0.0)  # a rest phase: its whole interval is at pk[k]
+        if side == "right":
+            tau = np.where(stuck, self._t[k + 1] - self._t[k], tau)
+        tau = np.minimum(tau, self._t[k + 1] - self._t[k])
+        return self._t[k] + tau
+
 
 def t_min(distance: float, limits: MotionLimits) -> float:
     """Shortest time (s) to travel ``distance`` (m, ≥ 0) from rest to rest within ``limits``.
@@ -215,22 +310,6 @@ def cruise_speed(distance: float, duration: float, limits: MotionLimits) -> floa
     return min(2 * D / (T + math.sqrt(disc)), limits.v_max)
 
 
-def _three_phase(
-    t0: float, p0: float, v0: float, vc: float, v1: float, dist: float, limits: MotionLimits
-) -> PiecewiseProfile:
-    """v0 → vc at ±a/d, cruise at vc, vc → v1 at ±a/d, covering ``dist``; all speeds ≥ 0, vc > 0 or trivial."""
-    a, d = limits.a_max, limits.d_max
-    a1 = a if vc >= v0 else -d
-    a3 = a if v1 >= vc else -d
-    t1 = (vc - v0) / a1 if vc != v0 else 0.0
-    t3 = (v1 - vc) / a3 if v1 != vc else 0.0
-    d1 = (vc * vc - v0 * v0) / (2 * a1) if vc != v0 else 0.0
-    d3 = (v1 * v1 - vc * vc) / (2 * a3) if v1 != vc else 0.0
-    cruise = dist - d1 - d3
-    tc = cruise / vc if vc > 0 else 0.0
-    return PiecewiseProfile(t0, p0, v0, (t1, max(tc, 0.0), t3), (a1, 0.0, a3))
-
-
 def rest_to_rest(
     distance: float,
     limits: MotionLimits,
@@ -258,22 +337,14 @@ def rest_to_rest(
     return PiecewiseProfile(t0, p0, 0.0, (t1, tc, t3), (a, 0.0, -d))
 
 
-def time_optimal(
-    p0: float, v0: float, p1: float, v1: float, limits: MotionLimits, *, t0: float = 0.0
-) -> PiecewiseProfile:
-    """Time-optimal forward profile from (p0, v0) to (p1, v1), moving with v ≥ 0 throughout.
-
-    Positions in m, speeds in m/s with ``0 ≤ v0, v1 ≤ v_max``. The peak speed is
-    ``v_p = sqrt((2adΔp + d v0² + a v1²)/(a + d))``, capped at v_max with a cruise phase. Raises
-    :class:`InfeasibleProfileError` when ``v_p < max(v0, v1)``: the target can only be met by
-    overshooting and reversing.
-    """
+def _forward_peak(p0: float, v0: float, p1: float, v1: float, limits: MotionLimits) -> float:
+    """Cruise (peak) speed of the time-optimal forward profile; validates the request."""
     p0 = _check("p0", p0)
     p1 = _check("p1", p1)
     v0 = _check("v0", v0, nonnegative=True)
     v1 = _check("v1", v1, nonnegative=True)
     a, d, vmax = limits.a_max, limits.d_max, limits.v_max
-    slack = vmax * _REL_TOL
+    slack = vmax * 1e-9
     if v0 > vmax + slack or v1 > vmax + slack:
         raise ProfileError(f"v0, v1: must be <= v_max = {vmax:g}, got v0={v0:g}, v1={v1:g}")
     v0, v1 = min(v0, vmax), min(v1, vmax)
@@ -285,8 +356,127 @@ def time_optimal(
             f"cannot go from (p={p0:g}, v={v0:g}) to (p={p1:g}, v={v1:g}) moving forward: "
             f"the distance {dp:g} m is too short for the speed change"
         )
-    vp = max(math.sqrt(max(vp2, 0.0)), vhi)
-    vc = min(vp, vmax)
+    return min(max(math.sqrt(max(vp2, 0.0)), vhi), vmax)
+
+
+def _phase_times(v0: float, vc: float, v1: float, dp: float, limits: MotionLimits) -> tuple[float, float, float]:
+    """(t1, tc, t3) of the profile v0 → vc, cruise, vc → v1 over ``dp``; vc > 0."""
+    a, d = limits.a_max, limits.d_max
+    t1 = (vc - v0) / a if vc >= v0 else (v0 - vc) / d
+    t3 = (v1 - vc) / a if v1 >= vc else (vc - v1) / d
+    d1 = (vc + v0) * 0.5 * t1
+    d3 = (vc + v1) * 0.5 * t3
+    return t1, max(dp - d1 - d3, 0.0) / vc, t3
+
+
+def min_time(p0: float, v0: float, p1: float, v1: float, limits: MotionLimits) -> float:
+    """Duration (s) of :func:`time_optimal` from (p0, v0) to (p1, v1) (m, m/s), without building it."""
+    vc = _forward_peak(p0, v0, p1, v1, limits)
+    if vc == 0.0:
+        return 0.0
+    return sum(_phase_times(v0, vc, v1, p1 - p0, limits))
+
+
+def max_time(p0: float, v0: float, p1: float, v1: float, limits: MotionLimits) -> float:
+    """Longest duration (s) of a forward profile from (p0, v0) to (p1, v1) (m, m/s); may be ``inf``.
+
+    Unbounded when the robot can stop on the way (``Δp ≥ v0²/(2d) + v1²/(2a)``) and wait; otherwise
+    the slowest profile decelerates at d_max to ``v_m`` and accelerates at a_max to v1 at once.
+    Raises :class:`InfeasibleProfileError` when no forward profile exists.
+    """
+    _forward_peak(p0, v0, p1, v1, limits)
+    a, d = limits.a_max, limits.d_max
+    spare = (p1 - p0) - v0 * v0 / (2 * d) - v1 * v1 / (2 * a)
+    if spare >= 0:
+        return math.inf
+    c = 1 / (2 * a) + 1 / (2 * d)
+    vm = min(math.sqrt(-spare / c), v0, v1)
+    return (v0 - vm) / d + (v1 - vm) / a
+
+
+def time_optimal(
+    p0: float, v0: float, p1: float, v1: float, limits: MotionLimits, *, t0: float = 0.0
+) -> PiecewiseProfile:
+    """Time-optimal forward profile from (p0, v0) to (p1, v1), moving with v ≥ 0 throughout.
+
+    Positions in m, speeds in m/s with ``0 ≤ v0, v1 ≤ v_max``. The peak speed is
+    ``v_p = sqrt((2adΔp + d v0² + a v1²)/(a + d))``, capped at v_max with a cruise phase. Raises
+    :class:`InfeasibleProfileError` when ``v_p < max(v0, v1)``: the target can only be met by
+    overshooting and reversing.
+    """
+    vc = _forward_peak(p0, v0, p1, v1, limits)
     if vc == 0.0:
         return PiecewiseProfile(t0, p0, 0.0, (), ())
-    return _three_phase(t0, p0, v0, vc, v1, dp, limits)
+    return _build(t0, p0, v0, vc, v1, _phase_times(v0, vc, v1, p1 - p0, limits), limits)
+
+
+def _build(
+    t0: float, p0: float, v0: float, vc: float, v1: float, times: tuple[float, float, float], limits: MotionLimits
+) -> PiecewiseProfile:
+    a, d = limits.a_max, limits.d_max
+    a1 = a if vc >= v0 else -d
+    a3 = a if v1 >= vc else -d
+    return PiecewiseProfile(t0, p0, v0, times, (a1, 0.0, a3))
+
+
+def fit_between(
+    p0: float,
+    v0: float,
+    p1: float,
+    v1: float,
+    duration: float,
+    limits: MotionLimits,
+    *,
+    t0: float = 0.0,
+) -> PiecewiseProfile:
+    """Forward profile from (p0, v0) to (p1, v1) (m, m/s) lasting exactly ``duration`` (s).
+
+    The profile changes speed at a_max or d_max to a cruise speed v_c, cruises, and changes speed to
+    v1: the total time decreases with v_c, so v_c follows in closed form from the duration in each of
+    the four shapes (v_c above both end speeds, between them, or below both). Raises
+    :class:`InfeasibleProfileError` when ``duration`` is outside [:func:`min_time`, :func:`max_time`].
+    """
+    T = _check("duration", duration, nonnegative=True)
+    vpk = _forward_peak(p0, v0, p1, v1, limits)
+    v0, v1 = min(v0, limits.v_max), min(v1, limits.v_max)
+    dp = p1 - p0
+    tmin = min_time(p0, v0, p1, v1, limits)
+    if T < tmin * (1 - _REL_TOL) - 1e-12:
+        raise InfeasibleProfileError(f"duration: {T:.9g} s is below the minimum {tmin:.9g} s")
+    if T <= tmin or vpk == 0.0:
+        return time_optimal(p0, v0, p1, v1, limits, t0=t0)
+    tmax = max_time(p0, v0, p1, v1, limits)
+    if T > tmax * (1 + _REL_TOL) + 1e-12:
+        raise InfeasibleProfileError(f"duration: {T:.9g} s is above the maximum {tmax:.9g} s moving forward")
+    a, d = limits.a_max, limits.d_max
+    c = 1 / (2 * a) + 1 / (2 * d)
+    vhi, vlo = max(v0, v1), min(v0, v1)
+
+    def total(vc: float) -> float:
+        return sum(_phase_times(v0, vc, v1, dp, limits)) if vc > 0 else math.inf
+
+    if T <= total(vhi):
+        # above both end speeds: c v² − (T + v0/a + v1/d) v + (Δp + v0²/(2a) + v1²/(2d)) = 0, smaller root
+        B = T + v0 / a + v1 / d
+        C = dp + v0 * v0 / (2 * a) + v1 * v1 / (2 * d)
+        vc = 2 * C / (B + math.sqrt(max(B * B - 4 * c * C, 0.0)))
+        vc = min(max(vc, vhi), vpk)
+    elif T <= total(vlo):  # total(0) is inf: with an end at rest this shape covers every longer time
+        # between the end speeds: the time is linear in 1/v_c
+        if v0 >= v1:
+            vc = (dp - (v0 * v0 - v1 * v1) / (2 * d)) / (T - (v0 - v1) / d)
+        else:
+            vc = (dp - (v1 * v1 - v0 * v0) / (2 * a)) / (T - (v1 - v0) / a)
+        vc = min(max(vc, vlo), vhi)
+    else:
+        # below both end speeds: c v² + (T − v0/d − v1/a) v − (Δp − v0²/(2d) − v1²/(2a)) = 0
+        b = T - v0 / d - v1 / a
+        C = dp - v0 * v0 / (2 * d) - v1 * v1 / (2 * a)
+        disc = math.sqrt(max(b * b + 4 * c * C, 0.0))
+        vc = 2 * C / (b + disc) if b > 0 else (disc - b) / (2 * c)
+        vc = min(max(vc, 0.0), vlo)
+    if vc <= 0.0:  # stop, wait, start again: the wait takes up the spare time
+        t1, t3 = v0 / d, v1 / a
+        return PiecewiseProfile(t0, p0, v0, (t1, max(T - t1 - t3, 0.0), t3), (-d, 0.0, a))
+    t1, _, t3 = _phase_times(v0, vc, v1, dp, limits)
+    return _build(t0, p0, v0, vc, v1, (t1, max(T - t1 - t3, 0.0), t3), limits)

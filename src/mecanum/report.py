@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rich import box
 from rich.table import Table
 
 from .metrics import PAPER_TABLE2
@@ -24,19 +25,24 @@ __all__ = [
     "summary",
     "mission_table",
     "table2",
+    "obstacle_table",
+    "compare_row",
+    "compare_table",
     "write_text_atomic",
     "write_summary",
     "write_trajectory_csv",
     "TRAJECTORY_COLUMNS",
 ]
 
-#: Columns of ``trajectory.csv``: time (s), poses (m, m, rad) and wheel speeds (rad/s).
+#: Columns of ``trajectory.csv``: time (s), poses (m, m, rad), wheel speeds (rad/s), reference
+#: progress (m), delay δ of the reference and of the robot (s).
 TRAJECTORY_COLUMNS = (
     "time",
     "ref_x", "ref_y", "ref_theta",
     "x", "y", "theta",
     "meas_x", "meas_y", "meas_theta",
     "w_fl", "w_fr", "w_rl", "w_rr",
+    "progress", "delay", "robot_delay",
 )
 
 
@@ -47,8 +53,9 @@ def _num(x: float | None) -> float | None:
 def summary(result: SimulationResult) -> dict[str, Any]:
     """The run summary as a JSON-ready dict (times in s, distances in m, speeds in m/s)."""
     arrivals = result.arrival_times()
+    lateness = result.delays_at_arrival()
     missions = []
-    for pm, arrival in zip(result.plan.missions, arrivals):
+    for pm, arrival, late in zip(result.plan.missions, arrivals, lateness):
         k = None if arrival is None else int(np.searchsorted(result.time, arrival))
         goal_error = None
         if k is not None:
@@ -69,6 +76,7 @@ def summary(result: SimulationResult) -> dict[str, Any]:
                 "planned_start": pm.planned_start,
                 "planned_end": pm.planned_end,
                 "arrival_time": arrival,
+                "delay_at_arrival": late,
                 "position_error_at_arrival": goal_error,
             }
         )
@@ -80,6 +88,7 @@ def summary(result: SimulationResult) -> dict[str, Any]:
 
     return {
         "scenario": sc.name,
+        "policy": result.policy,
         "seed": sc.seed,
         "sample_time": sc.controller.sample_time,
         "samples": int(result.time.size),
@@ -94,16 +103,44 @@ def summary(result: SimulationResult) -> dict[str, Any]:
             "measurement": stats("measurement"),
         },
         "paper_table2": {"mean_abs": list(PAPER_TABLE2.mean_abs), "std_abs": list(PAPER_TABLE2.std_abs)},
+        "delay": {
+            "max": float(np.max(result.delay)),
+            "final": result.final_delay,
+            "max_robot": float(np.max(result.robot_delay)),
+            "units": "s",
+        },
+        "global_mission": {
+            "nominal_end": result.plan.missions[-1].nominal_end,
+            "arrival_time": arrivals[-1],
+            "lateness": result.lateness,
+        },
+        "obstacles": [
+            {
+                "name": o.name,
+                "met_at": o.met_at,
+                "peak_delay": o.peak_delay,
+                "peak_at": o.peak_at,
+                "compensated_at": o.compensated_at,
+            }
+            for o in result.obstacle_delays()
+        ],
+        "events": [
+            {"time": e.time, "kind": e.kind, "obstacles": list(e.obstacles), "progress": e.progress, "delay": e.delay}
+            for e in result.events
+        ],
+        "min_clearance": _num(float(np.min(result.clearance))),
+        "peak_speed": result.peak_speed,
+        "effort": result.effort,
         "peak_wheel_speed": float(np.max(np.abs(result.wheel_speeds))),
     }
 
 
 def mission_table(result: SimulationResult) -> Table:
     """Per mission: distance, duration, t_min, cruise speed, nominal start/end and arrival."""
-    table = Table(title="Missions", title_justify="left")
-    for col in ("mission", "dist m", "dur s", "t_min s", "v_c m/s", "start s", "end s", "arrive s"):
+    table = Table(title="Missions", title_justify="left", box=box.SIMPLE_HEAD)
+    for col in ("mission", "dist m", "dur s", "t_min s", "v_c m/s", "start s", "end s", "arrive s", "late s"):
         table.add_column(col, justify="left" if col == "mission" else "right", no_wrap=True)
-    for pm, arrival in zip(result.plan.missions, result.arrival_times()):
+    for pm, arrival, late in zip(result.plan.missions, result.arrival_times(), result.delays_at_arrival()):
         flag = "" if pm.feasible else " [red](< t_min)[/red]"
         table.add_row(
             pm.mission.name,
@@ -114,6 +151,56 @@ def mission_table(result: SimulationResult) -> Table:
             f"{pm.nominal_start:.2f}",
             f"{pm.nominal_end:.2f}",
             "—" if arrival is None else f"{arrival:.2f}",
+            "—" if late is None else f"{late:.2f}",
+        )
+    return table
+
+
+def obstacle_table(result: SimulationResult) -> Table:
+    """Per obstacle: when it was met, the peak delay and when the delay was compensated."""
+    table = Table(title=f"Obstacles — policy {result.policy}", title_justify="left", box=box.SIMPLE_HEAD)
+    for col in ("obstacle", "met s", "peak delay s", "at s", "compensated s"):
+        table.add_column(col, justify="left" if col == "obstacle" else "right", no_wrap=True)
+    for o in result.obstacle_delays():
+        table.add_row(
+            o.name,
+            "not met" if o.met_at is None else f"{o.met_at:.2f}",
+            f"{o.peak_delay:.3f}",
+            "—" if o.peak_at is None else f"{o.peak_at:.2f}",
+            "no" if o.compensated_at is None else f"{o.compensated_at:.2f}",
+        )
+    return table
+
+
+def compare_row(result: SimulationResult) -> dict[str, Any]:
+    """The figures ``mecanum compare`` shows for one run (s, m/s, rad²/s)."""
+    return {
+        "policy": result.policy,
+        "final_delay": result.final_delay,
+        "max_delay": float(np.max(result.delay)),
+        "nominal_end": result.plan.missions[-1].nominal_end,
+        "end": result.arrival_times()[-1],
+        "lateness": result.lateness,
+        "peak_speed": result.peak_speed,
+        "effort": result.effort,
+        "tracking_mean_abs": list(result.tracking_statistics().mean_abs),
+    }
+
+
+def compare_table(rows: list[dict[str, Any]]) -> Table:
+    """One row per policy, from :func:`compare_row`."""
+    table = Table(title="Reconfiguration policies", title_justify="left", box=box.SIMPLE_HEAD)
+    for col in ("policy", "final δ s", "max δ s", "end s", "vs nominal s", "peak v m/s", "∫‖u‖²dt rad²/s"):
+        table.add_column(col, justify="left" if col == "policy" else "right", no_wrap=True)
+    for r in rows:
+        table.add_row(
+            r["policy"],
+            f"{r['final_delay']:.3f}",
+            f"{r['max_delay']:.3f}",
+            "—" if r["end"] is None else f"{r['end']:.2f}",
+            f"{r['lateness']:+.2f}",
+            f"{r['peak_speed']:.3f}",
+            f"{r['effort']:.0f}",
         )
     return table
 
@@ -122,7 +209,7 @@ def table2(result: SimulationResult) -> Table:
     """The paper's Table 2 beside ours (against the true state and against the measurement)."""
     ours = result.tracking_statistics("state")
     meas = result.tracking_statistics("measurement")
-    table = Table(title="Table 2 — |e| = |y_ref − x| (m, m, rad)", title_justify="left")
+    table = Table(title="Table 2 — |e| = |y_ref − x| (m, m, rad)", title_justify="left", box=box.SIMPLE_HEAD)
     for col in ("error", "m ours", "m paper", "s ours", "s paper", "m vs Y", "s vs Y"):
         table.add_column(col, justify="left" if col == "error" else "right", no_wrap=True)
     for i, name in enumerate(("e_x", "e_y", "e_θ")):
@@ -160,7 +247,16 @@ def write_summary(result: SimulationResult, path: str | Path) -> Path:
 def write_trajectory_csv(result: SimulationResult, path: str | Path) -> Path:
     """Write one row per sample with the columns :data:`TRAJECTORY_COLUMNS`."""
     data = np.column_stack(
-        (result.time, result.reference_pose, result.state, result.measurement, result.wheel_speeds)
+        (
+            result.time,
+            result.reference_pose,
+            result.state,
+            result.measurement,
+            result.wheel_speeds,
+            result.progress,
+            result.delay,
+            result.robot_delay,
+        )
     )
     buf = io.StringIO()
     np.savetxt(buf, data, fmt="%.17g", delimiter=",", header=",".join(TRAJECTORY_COLUMNS), comments="")

@@ -21,6 +21,7 @@ from .control import ControllerError, ControllerParams
 from .kinematics import MecanumGeometry
 from .missions import GlobalMission, Mission, MissionError
 from .profiles import MotionLimits
+from .reconfig import Policy
 from .sensors import Blockage, CircleObstacle, Obstacle, PoseSensor, SensorError, Sonar
 
 __all__ = [
@@ -61,7 +62,11 @@ class Scenario:
     seed : int
         Seed of the run's ``numpy.random.Generator``.
     horizon : float or None
-        Simulated time span (s) from the global mission's start; ``None``: until the plan ends.
+        Simulated time span (s) from the global mission's start; ``None``: until the global mission
+        is completed and its nominal end time has come.
+    description : str
+    policy : {"catch-up", "deadline", "none"}
+        Reconfiguration policy after an obstacle.
     """
 
     name: str
@@ -75,6 +80,7 @@ class Scenario:
     seed: int = 0
     horizon: float | None = None
     description: str = ""
+    policy: Policy = "catch-up"
 
     def with_changes(self, **changes: object) -> Scenario:
         """A copy with some fields replaced (``dataclasses.replace``)."""
@@ -150,6 +156,7 @@ class _Scenario(_Model):
     description: str = ""
     seed: Annotated[int, Field(ge=0)] = 0
     horizon: Positive | None = None
+    policy: Literal["catch-up", "deadline", "none"] = "catch-up"
     initial_heading_deg: Finite = 0.0
     robot: _Robot
     controller: _Controller = _Controller()
@@ -276,6 +283,7 @@ def _build(doc: _Scenario) -> Scenario:
         sonar=sonar,
         seed=doc.seed,
         horizon=doc.horizon,
+        policy=doc.policy,
     )
 
 

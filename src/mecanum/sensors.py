@@ -17,7 +17,19 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["SensorError", "PoseSensor", "Blockage", "CircleObstacle", "Sonar", "Obstacle"]
+from .kinematics import wrap_angle
+from .missions import GlobalPath
+
+__all__ = [
+    "SensorError",
+    "PoseSensor",
+    "Blockage",
+    "CircleObstacle",
+    "Sonar",
+    "Obstacle",
+    "ObstacleMonitor",
+    "path_entry",
+]
 
 Array = NDArray[np.float64]
 
@@ -184,3 +196,108 @@ class Sonar:
         if self.field_of_view > 2 * math.pi:
             raise SensorError(f"field_of_view: must be <= 2π rad, got {self.field_of_view}")
         _finite("safety_distance", self.safety_distance, nonnegative=True)
+
+
+def path_entry(path: GlobalPath, s_from: float, center: tuple[float, float], radius: float) -> float | None:
+    """First progress s ≥ ``s_from`` (m) at which ``path`` comes within ``radius`` (m) of ``center``.
+
+    Returns ``s_from`` itself when the path is already inside the disc there, ``None`` when the path
+    ahead never enters it.
+    """
+    cx, cy = center
+    breaks = path.breaks
+    for k in range(breaks.size - 1):
+        if breaks[k + 1] <= s_from and k < breaks.size - 2:
+            continue
+        ax, ay = path.points[k]
+        bx, by = path.points[k + 1]
+        length = breaks[k + 1] - breaks[k]
+        ux, uy = (bx - ax) / length, (by - ay) / length
+        b = ux * (ax - cx) + uy * (ay - cy)
+        q = (ax - cx) ** 2 + (ay - cy) ** 2 - radius * radius
+        disc = b * b - q
+        if disc < 0:
+            continue
+        root = math.sqrt(disc)
+        lo, hi = -b - root, -b + root
+        start = max(s_from - breaks[k], 0.0)
+        if hi < start or lo > length:
+            continue
+        return float(breaks[k] + max(lo, start))
+    return None
+
+
+@dataclass(frozen=True, slots=True)
+class ObstacleMonitor:
+    """Decides, sample by sample, whether the way ahead is blocked.
+
+    A :class:`Blockage` blocks during ``[start, end)``. A :class:`CircleObstacle` blocks while it is
+    present, seen by the sonar from the robot's position (its disc overlaps the sonar cone: within
+    ``range`` of its edge, bearing within half the field of view plus its angular radius, about the
+    direction of travel), and its disc inflated by the safety distance crosses the path within
+    ``range`` of the reference's progress.
+
+    Parameters
+    ----------
+    obstacles : tuple of Blockage or CircleObstacle
+    sonar : Sonar
+    path : GlobalPath
+    """
+
+    obstacles: tuple[Obstacle, ...]
+    sonar: Sonar
+    path: GlobalPath
+
+    @property
+    def blockages(self) -> tuple[Blockage, ...]:
+        """The scripted obstacles."""
+        return tuple(o for o in self.obstacles if isinstance(o, Blockage))
+
+    @property
+    def circles(self) -> tuple[CircleObstacle, ...]:
+        """The geometric obstacles."""
+        return tuple(o for o in self.obstacles if isinstance(o, CircleObstacle))
+
+    def sees(self, obstacle: CircleObstacle, robot_xy: ArrayLike, travel_direction: float) -> bool:
+        """Whether the sonar at ``robot_xy`` (m), facing ``travel_direction`` (rad), sees ``obstacle``."""
+        x, y = float(robot_xy[0]), float(robot_xy[1])
+        dx, dy = obstacle.center[0] - x, obstacle.center[1] - y
+        rho = math.hypot(dx, dy)
+        if rho <= obstacle.radius:
+            return True
+        if rho - obstacle.radius > self.sonar.range:
+            return False
+        bearing = abs(float(wrap_angle(math.atan2(dy, dx) - travel_direction)))
+        return bearing <= self.sonar.field_of_view / 2 + math.asin(obstacle.radius / rho)
+
+    def blocking(self, t: float, robot_xy: ArrayLike, s_ref: float) -> tuple[str, ...]:
+        """Names of the obstacles that block the way at time ``t`` (s); empty when the way is clear.
+
+        ``robot_xy`` is the robot's true position (m), ``s_ref`` the reference's progress (m).
+        """
+        names = [b.name for b in self.blockages if b.start <= t < b.end]
+        if s_ref >= self.path.length:
+            return tuple(names)
+        for c in self.circles:
+            if not (c.appear <= t < c.disappear):
+                continue
+            entry = path_entry(self.path, s_ref, c.center, c.radius + self.sonar.safety_distance)
+            if entry is None or entry - s_ref > self.sonar.range:
+                continue
+            tangent = self.path.tangent(s_ref)
+            if self.sees(c, robot_xy, math.atan2(tangent[1], tangent[0])):
+                names.append(c.name)
+        return tuple(names)
+
+    def clearance(self, t: ArrayLike, robot_xy: ArrayLike) -> Array:
+        """Distance (m) from the robot centre to the nearest present geometric obstacle's edge, per sample.
+
+        ``t`` has shape (N,), ``robot_xy`` (N, 2); ``inf`` where no geometric obstacle is present.
+        """
+        tt = np.asarray(t, dtype=float)
+        xy = np.asarray(robot_xy, dtype=float)
+        out = np.full(tt.shape, np.inf)
+        for c in self.circles:
+            d = np.hypot(xy[:, 0] - c.center[0], xy[:, 1] - c.center[1]) - c.radius
+            out = np.where(c.present(tt), np.minimum(out, d), out)
+        return out

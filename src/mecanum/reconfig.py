@@ -1,0 +1,204 @@
+"""Delay and trajectory reconfiguration (the *reconfiguration* block of Fig. 3).
+
+* :func:`delay` — δ(t) = t − s_nom⁻¹(s(t)): how long ago the nominal plan was where the robot is.
+* :func:`stop` — the reference decelerates at d_max to rest and holds there (an obstacle blocks).
+* :func:`replan` — when the way is clear again, a new reference from the current reference state
+  (s, ṡ), by one of the :data:`POLICIES`:
+
+  ``catch-up`` (the paper's)
+      reach the nominal reference (position *and* speed) as early as possible at up to v_max, then
+      follow it; when no rendezvous exists before the current mission's nominal end, reach the
+      mission's goal in minimum time and catch up in the next mission against its own nominal.
+  ``deadline``
+      re-fit the rest of the mission to end at rest at its nominal end time, or in minimum time when
+      that is impossible (then the next mission re-fits to its own nominal end).
+  ``none``
+      finish the mission with its planned profile shape (accelerate to its planned cruise speed,
+      decelerate at d_max) and shift the rest of the plan by the delay: the baseline.
+
+Every re-planned piece keeps 0 ≤ ṡ ≤ v_max, −d_max ≤ s̈ ≤ a_max, and ends each mission at rest.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .missions import NominalPlan
+from .profiles import (
+    InfeasibleProfileError,
+    MotionLimits,
+    PiecewiseProfile,
+    ProfileError,
+    fit_between,
+    max_time,
+    min_time,
+    time_optimal,
+)
+
+__all__ = [
+    "Policy",
+    "POLICIES",
+    "delay",
+    "stop",
+    "replan",
+    "earliest_rendezvous",
+    "chain",
+]
+
+Array = NDArray[np.float64]
+Policy = Literal["catch-up", "deadline", "none"]
+#: The reconfiguration policies, the paper's first.
+POLICIES: tuple[Policy, ...] = ("catch-up", "deadline", "none")
+
+#: Progress (m) within which a position counts as a mission's goal.
+_AT_GOAL = 1e-9
+
+
+def delay(nominal: PiecewiseProfile, t: ArrayLike, progress: ArrayLike) -> Array:
+    """δ = t − s_nom⁻¹(s) (s) for times ``t`` (s) and progress values ``progress`` (m).
+
+    Where the nominal waits at ``s`` (at a station) s_nom⁻¹(s) is an interval and δ is the distance
+    from t to it: 0 inside, positive when late, negative when early. At the end of the path the
+    nominal's time is its arrival there, so a late arrival keeps its delay.
+    """
+    tt = np.asarray(t, dtype=float)
+    first, last = nominal.time_at(progress)
+    last = np.where(np.isinf(last), first, last)
+    return tt - np.clip(tt, first, last)
+
+
+def chain(pieces: list[PiecewiseProfile]) -> PiecewiseProfile:
+    """Join consecutive profiles (each starting where and when the previous one ends) into one."""
+    out = pieces[0]
+    for piece in pieces[1:]:
+        out = out.splice(piece)
+    return out
+
+
+def stop(progress: PiecewiseProfile, t: float, limits: MotionLimits) -> PiecewiseProfile:
+    """``progress`` up to ``t`` (s), then a stop at d_max and rest (m along the path)."""
+    s, v = progress.state(t)
+    v = max(v, 0.0)
+    return progress.splice(PiecewiseProfile(t, s, v, (v / limits.d_max,), (-limits.d_max,)))
+
+
+def earliest_rendezvous(
+    t0: float,
+    s0: float,
+    v0: float,
+    nominal: PiecewiseProfile,
+    t_lo: float,
+    t_hi: float,
+    limits: MotionLimits,
+    *,
+    tol: float = 1e-10,
+) -> float | None:
+    """Earliest time t in [t_lo, t_hi] (s) at which a forward motion from (s0, v0) at ``t0`` can be
+    exactly in the nominal state (s_nom(t), ṡ_nom(t)); ``None`` if there is none.
+
+    Feasibility of a rendezvous at t means ``min_time ≤ t − t0 ≤ max_time`` to that state. It is
+    monotone in t as long as the nominal moves forward (once met, the nominal can be ridden along),
+    so the earliest time is found by bisection to ``tol`` seconds.
+    """
+
+    def feasible(t: float) -> bool:
+        p, w = nominal.state(t)
+        w = min(max(w, 0.0), limits.v_max)
+        tau = t - t0
+        try:
+            return min_time(s0, v0, p, w, limits) <= tau + 1e-12 and tau <= max_time(s0, v0, p, w, limits) + 1e-12
+        except InfeasibleProfileError:
+            return False
+
+    t_lo = max(t_lo, t0)
+    if t_hi < t_lo or not feasible(t_hi):
+        return None
+    if feasible(t_lo):
+        return t_lo
+    lo, hi = t_lo, t_hi
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if feasible(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def _mission_at(nominal: NominalPlan, s: float) -> int | None:
+    """Index of the mission still to be completed at progress ``s``; None when all are done."""
+    for pm in nominal.missions:
+        if s < pm.s_end - _AT_GOAL:
+            return pm.index
+    return None
+
+
+def _to_goal(t: float, s: float, v: float, goal: float, limits: MotionLimits) -> PiecewiseProfile:
+    """Minimum-time forward profile to rest at ``goal`` (m)."""
+    return time_optimal(s, v, max(goal, s), 0.0, limits, t0=t)
+
+
+def replan(
+    policy: Policy,
+    progress: PiecewiseProfile,
+    t: float,
+    nominal: NominalPlan,
+    limits: MotionLimits | None = None,
+) -> PiecewiseProfile:
+    """``progress`` up to ``t`` (s), then the policy's new reference from the state there.
+
+    Parameters
+    ----------
+    policy : {"catch-up", "deadline", "none"}
+    progress : PiecewiseProfile
+        The reference's current progress profile s(t) (m).
+    t : float
+        Re-planning time (s).
+    nominal : NominalPlan
+        The plan whose schedule is to be met.
+    limits : MotionLimits, optional
+        Limits of the new reference (default: the plan's).
+    """
+    if policy not in POLICIES:
+        raise ValueError(f"policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
+    limits = nominal.limits if limits is None else limits
+    s, v = progress.state(t)
+    v = min(max(v, 0.0), limits.v_max)
+    pieces = [PiecewiseProfile(t, s, v, (), ())]
+    i = _mission_at(nominal, s)
+    ref = nominal.progress
+    while i is not None:
+        pm = nominal.missions[i]
+        if policy == "catch-up":
+            t_star = earliest_rendezvous(t, s, v, ref, pm.planned_start, pm.planned_end, limits)
+            if t_star is not None:
+                p, w = ref.state(t_star)
+                pieces.append(fit_between(s, v, p, min(max(w, 0.0), limits.v_max), t_star - t, limits, t0=t))
+                pieces.append(ref.tail(t_star))
+                break
+            leg = _to_goal(t, s, v, pm.s_end, limits)
+        elif policy == "deadline":
+            available = pm.planned_end - t
+            if available >= min_time(s, v, max(pm.s_end, s), 0.0, limits):
+                pieces.append(fit_between(s, v, max(pm.s_end, s), 0.0, available, limits, t0=t))
+                pieces.append(ref.tail(pm.planned_end))
+                break
+            leg = _to_goal(t, s, v, pm.s_end, limits)
+        else:  # none: the planned shape, shifted
+            shape = replace(limits, v_max=max(pm.cruise_speed, v))
+            leg = _to_goal(t, s, v, pm.s_end, shape)
+            pieces.append(leg)
+            pieces.append(ref.tail(pm.planned_end).shifted(leg.t_end - pm.planned_end))
+            break
+        pieces.append(leg)
+        t, s, v = leg.t_end, pm.s_end, 0.0
+        i = i + 1 if i + 1 < len(nominal.missions) else None
+    try:
+        return progress.splice(chain(pieces))
+    except ProfileError as exc:  # pragma: no cover - a bug, not an input problem
+        raise RuntimeError(f"re-planning produced a discontinuous reference: {exc}") from exc
+
