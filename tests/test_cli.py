@@ -98,3 +98,47 @@ def test_out_that_is_a_file_exits_2(tmp_path):
 def test_scenarios_lists_paper():
     result = runner.invoke(app, ["scenarios"])
     assert result.exit_code == 0 and "paper" in result.output
+
+
+@pytest.fixture(scope="module")
+def obstacle_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("obst")
+    result = runner.invoke(app, ["simulate", "--out", str(out)])
+    return result, out
+
+
+def test_default_run_has_the_obstacles_and_the_delay(obstacle_run):
+    result, out = obstacle_run
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["policy"] == "catch-up"
+    assert set(summary["delay"]) >= {"max", "final"}
+    lateness = [m["delay_at_arrival"] for m in summary["missions"]]
+    assert lateness[0] > 1.0 and lateness[1] > 1.0 and abs(lateness[2]) < 0.1
+    names = [o["name"] for o in summary["obstacles"]]
+    assert names == ["Obstacle 1", "Obstacle 2"]
+    for o in summary["obstacles"]:
+        assert f"{o['peak_delay']:.3f}" in result.output and f"{o['compensated_at']:.2f}" in result.output
+    with open(out / "trajectory.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    delays = np.array([float(r["delay"]) for r in rows])
+    assert delays.max() == pytest.approx(summary["delay"]["max"])
+    assert delays[-1] == pytest.approx(summary["delay"]["final"])
+
+
+def test_compare_runs_the_three_policies(tmp_path):
+    result = runner.invoke(app, ["compare", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    doc = json.loads((tmp_path / "compare.json").read_text())
+    rows = {r["policy"]: r for r in doc["policies"]}
+    assert set(rows) == {"catch-up", "deadline", "none"}
+    assert rows["none"]["lateness"] > 10.0 and abs(rows["catch-up"]["lateness"]) < 0.1
+    assert rows["deadline"]["peak_speed"] < rows["catch-up"]["peak_speed"]
+    for r in rows.values():
+        assert r["effort"] > 0 and f"{r['max_delay']:.3f}" in result.output
+
+
+def test_bad_policy_exits_2(tmp_path):
+    result = runner.invoke(app, ["simulate", "--policy", "hurry", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "--policy" in result.output
+    assert not (tmp_path / "o").exists()

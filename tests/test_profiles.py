@@ -13,8 +13,12 @@ from ruckig import InputParameter, Result, Ruckig, Trajectory
 from mecanum.profiles import (
     InfeasibleProfileError,
     MotionLimits,
+    PiecewiseProfile,
     ProfileError,
     cruise_speed,
+    fit_between,
+    max_time,
+    min_time,
     rest_to_rest,
     t_min,
     time_optimal,
@@ -229,3 +233,99 @@ def test_outside_the_profile_the_end_points_are_held(lim, D):
     np.testing.assert_allclose(p, [0.0, 0.0, prof.p_end, prof.p_end])
     np.testing.assert_allclose(v, 0.0, atol=1e-9 * max(1.0, lim.v_max))
     np.testing.assert_array_equal(a, 0.0)
+
+
+# --- fixed-duration profiles between states, inversion, splicing -------------------------------------
+
+states = st.tuples(st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.floats(1e-3, 50.0), st.floats(0.0, 1.0))
+
+
+@given(lim=lims, st_=states, stretch=st.floats(0.0, 1.0))
+def test_fit_between_lasts_the_duration_and_respects_the_limits(lim, st_, stretch):
+    f0, f1, dp, u = st_
+    v0, v1 = f0 * lim.v_max, f1 * lim.v_max
+    try:
+        tmin = min_time(0.0, v0, dp, v1, lim)
+    except InfeasibleProfileError:
+        return
+    tmax = max_time(0.0, v0, dp, v1, lim)
+    upper = tmax if math.isfinite(tmax) else tmin * 4 + 10.0
+    T = tmin + stretch * (upper - tmin)
+    prof = fit_between(0.0, v0, dp, v1, T, lim, t0=2.0)
+    assert prof.duration == pytest.approx(T, rel=1e-9, abs=1e-9)
+    assert prof.p_end == pytest.approx(dp, rel=1e-9, abs=1e-9)
+    assert prof.v_end == pytest.approx(v1, rel=1e-9, abs=1e-9)
+    _check_limits(prof, lim)
+
+
+def test_fit_between_durations_outside_the_feasible_range_are_rejected():
+    with pytest.raises(InfeasibleProfileError, match="below the minimum"):
+        fit_between(0.0, 0.0, 10.0, 0.0, 1.0, PAPER)
+    tmax = max_time(0.0, 1.5, 3.0, 1.5, PAPER)  # cannot stop within 3 m and restart to 1.5 m/s
+    assert math.isfinite(tmax)
+    with pytest.raises(InfeasibleProfileError, match="above the maximum"):
+        fit_between(0.0, 1.5, 3.0, 1.5, tmax + 0.1, PAPER)
+    assert max_time(0.0, 0.5, 10.0, 0.0, PAPER) == math.inf
+
+
+def test_fit_between_agrees_with_ruckig_minimum_duration_on_durations():
+    rng = np.random.default_rng(5)
+    done = 0
+    while done < 300:
+        lim = _random_limits(rng)
+        v0, v1 = rng.uniform(0, lim.v_max, size=2)
+        dp = float(10 ** rng.uniform(-1, 2))
+        try:
+            tmin = min_time(0.0, v0, dp, v1, lim)
+        except InfeasibleProfileError:
+            continue
+        tmax = max_time(0.0, v0, dp, v1, lim)
+        if not math.isfinite(tmax):  # Ruckig may then stop and reverse; compare the bounded case too
+            tmax = tmin * 3
+        T = float(rng.uniform(tmin, tmax))
+        prof = fit_between(0.0, v0, dp, v1, T, lim)
+        traj = _ruckig(0.0, v0, dp, v1, lim, minimum_duration=T)
+        assert traj.duration == pytest.approx(T, abs=1e-9) and prof.duration == pytest.approx(T, abs=1e-9)
+        rp, rv, _ = traj.at_time(T)
+        assert rp[0] == pytest.approx(prof.p_end, abs=1e-8) and rv[0] == pytest.approx(prof.v_end, abs=1e-8)
+        done += 1
+
+
+@given(lim=lims, D=st.floats(1e-2, 1e3), stretch=st.floats(1.0, 5.0), frac=st.floats(0.0, 1.0))
+def test_time_at_inverts_sample(lim, D, stretch, frac):
+    prof = rest_to_rest(D, lim, t_min(D, lim) * stretch, t0=4.0)
+    t = prof.t0 + frac * prof.duration
+    p, _, _ = prof.sample(t)
+    first, last = prof.time_at(p)
+    assert first <= t + 1e-6 * max(1.0, prof.duration) and (last >= t - 1e-6 * max(1.0, prof.duration))
+    np.testing.assert_allclose(prof.sample(first)[0], p, rtol=1e-9, atol=1e-9)
+
+
+def test_time_at_gives_intervals_where_the_profile_rests():
+    prof = PiecewiseProfile(0.0, 0.0, 0.0, (2.0, 3.0, 2.0), (1.0, 0.0, 0.0))  # accelerate, cruise 2 m/s, cruise
+    first, last = prof.time_at([2.0, 4.0])
+    np.testing.assert_allclose(first, [2.0, 3.0])
+    rest = PiecewiseProfile(0.0, 0.0, 1.0, (1.0, 5.0, 1.0), (-1.0, 0.0, 1.0))  # stop at 0.5 m, wait 5 s, go
+    first, last = rest.time_at(0.5)
+    assert first == pytest.approx(1.0) and last == pytest.approx(6.0)
+    first, last = rest.time_at(rest.p_end)
+    assert first == pytest.approx(7.0) and last == pytest.approx(7.0)  # moving at the end: no rest interval
+    held = rest_to_rest(3.0, PAPER)
+    assert held.time_at(3.0)[1] == math.inf
+
+
+@given(lim=lims, D=st.floats(1e-2, 1e3), frac=st.floats(0.0, 1.2))
+def test_head_tail_and_splice_reassemble_the_profile(lim, D, frac):
+    prof = rest_to_rest(D, lim, t0=1.0)
+    t = prof.t0 + frac * prof.duration
+    joined = prof.head(t).splice(prof.tail(t))
+    ts = np.linspace(prof.t0, prof.t_end + 1.0, 301)
+    for a, b in zip(joined.sample(ts)[:2], prof.sample(ts)[:2]):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
+    assert prof.shifted(2.5).sample(t + 2.5)[0] == pytest.approx(prof.sample(t)[0])
+
+
+def test_splice_rejects_a_discontinuous_profile():
+    prof = rest_to_rest(10.0, PAPER)
+    with pytest.raises(ProfileError, match="discontinuity"):
+        prof.splice(rest_to_rest(5.0, PAPER, t0=3.0, p0=100.0))

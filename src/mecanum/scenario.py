@@ -146,7 +146,7 @@ class _Circle(_Model):
 
 
 class _Sonar(_Model):
-    range: Positive = 3.0
+    range: Positive = 5.0
     field_of_view_deg: Annotated[float, Field(gt=0, le=360, allow_inf_nan=False)] = 60.0
     safety_distance: NonNegative = 0.5
 
@@ -265,6 +265,16 @@ def _build(doc: _Scenario) -> Scenario:
         if ob is not None:
             obstacles.append(ob)
 
+    circles = [o for o in obstacles if isinstance(o, CircleObstacle)]
+    if circles and sonar is not None and limits is not None and controller is not None:
+        needed = (
+            limits.v_max**2 / (2 * limits.d_max) + sonar.safety_distance + limits.v_max * controller.sample_time
+        )
+        if sonar.range < needed:
+            problems.append(
+                f"sonar.range: must be at least {needed:.3f} m with circle obstacles (stopping distance "
+                f"v_max²/(2 d_max) + safety_distance + v_max Ts), got {sonar.range:g}"
+            )
     if controller is not None and doc.horizon is not None and controller.sample_time > doc.horizon:
         problems.append(
             f"controller.sample_time: must not exceed horizon ({doc.horizon:g} s), got {controller.sample_time:g}"

@@ -186,7 +186,7 @@ class Sonar:
         Smallest clearance kept between the robot centre and an obstacle's edge (m), ≥ 0.
     """
 
-    range: float = 3.0
+    range: float = 5.0
     field_of_view: float = math.radians(60.0)
     safety_distance: float = 0.5
 

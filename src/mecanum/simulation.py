@@ -333,6 +333,10 @@ def simulate(scenario: Scenario, *, seed: int | None = None, policy: Policy | No
     time = times[:n]
     delays = delay(nominal.progress, time, ref_s[:n])
     robot_delays = delay(nominal.progress, time, path.project(state[:n, :2]))
+    done = np.nonzero(ref_s[:n] >= path.length - 1e-9)[0]
+    if done.size:  # the global mission is over: its delay is the arrival's, frozen
+        delays[done[0] :] = delays[done[0]]
+        robot_delays[done[0] :] = robot_delays[done[0]]
     return SimulationResult(
         scenario=scenario,
         plan=nominal,
