@@ -128,7 +128,9 @@ def test_wheel_limit_scales_the_whole_twist(twist, wmax):
     assert np.max(np.abs(u)) <= wmax * (1 + 1e-12)
     if k < 1:  # saturated: the limit is reached exactly
         assert np.max(np.abs(u)) == pytest.approx(wmax, rel=1e-12)
-    np.testing.assert_allclose(max_abs_wheel_speed(geom, twist), np.max(np.abs(inverse_kinematics(geom, 0.0, twist))))
+    np.testing.assert_allclose(
+        max_abs_wheel_speed(geom, twist), np.max(np.abs(inverse_kinematics(geom, 0.0, twist))), rtol=1e-12, atol=1e-12
+    )
 
 
 @given(a=st.floats(-1e3, 1e3))
