@@ -54,7 +54,7 @@ def test_load_from_a_path(tmp_path):
         (lambda d: d["noise"].update(covariance=[[1, 2, 0], [0, 1, 0], [0, 0, 1]]), r"noise\.covariance: must be symmetric"),
         (lambda d: d["noise"].update(covariance=[[1, 0, 0], [0, -1, 0], [0, 0, 1]]), r"noise\.covariance: must be positive semi-definite"),
         (lambda d: d["missions"][0].pop("start"), r"missions\[0\]\.start: required"),
-        (lambda d: d["missions"][1].update(goal=[1.0, 2.0]), r"missions\[1\]: give either goal or direction_deg"),
+        (lambda d: d["missions"][1].update(goal=[1.0, 2.0]), r"missions\[1\]\.goal: give either goal or direction_deg"),
         (lambda d: d["obstacles"][0].update(kind="wall"), r"obstacles\[0\]"),
         (lambda d: d.update(horizon=0.001), r"controller\.sample_time: must not exceed horizon"),
     ],

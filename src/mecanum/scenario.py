@@ -7,6 +7,7 @@ reported at once in a :class:`ScenarioError`, one line per problem naming the fi
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -15,14 +16,14 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .control import ControllerError, ControllerParams
+from .control import ControllerParams
 from .kinematics import MecanumGeometry
 from .missions import GlobalMission, Mission, MissionError
 from .profiles import MotionLimits
 from .reconfig import Policy
-from .sensors import Blockage, CircleObstacle, Obstacle, PoseSensor, SensorError, Sonar
+from .sensors import Blockage, CircleObstacle, Obstacle, PoseSensor, Sonar
 
 __all__ = [
     "ScenarioError",
@@ -88,11 +89,28 @@ class Scenario:
 
 
 # --- file schema (pydantic) -------------------------------------------------------------------
+#
+# Each section checks its own meaning in an "after" validator (by building the library object), so a
+# document with problems in several sections reports all of them at once. Checks that span sections
+# (the mission chain, the sonar range against the limits, times against the horizon) run in _build.
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Point = tuple[Finite, Finite]
+Row = tuple[Finite, Finite, Finite]
+
+
+def _angle(doc: BaseModel, name: str, default: float | None) -> float | None:
+    """An angle given as ``name_deg`` or ``name_rad`` (not both), in rad."""
+    deg, rad = getattr(doc, f"{name}_deg"), getattr(doc, f"{name}_rad")
+    if deg is not None and rad is not None:
+        raise ValueError(f"{name}_deg: give {name}_deg or {name}_rad, not both")
+    if rad is not None:
+        return float(rad)
+    if deg is not None:
+        return math.radians(deg)
+    return default
 
 
 class _Model(BaseModel):
@@ -108,15 +126,37 @@ class _Robot(_Model):
     d_max: Positive
     v_max: Positive
 
+    def geometry(self) -> MecanumGeometry:
+        return MecanumGeometry(self.wheel_radius, self.lx, self.ly, self.max_wheel_speed)
+
+    def limits(self) -> MotionLimits:
+        return MotionLimits(self.a_max, self.d_max, self.v_max)
+
 
 class _Controller(_Model):
     sample_time: Positive = 0.01
-    poles: tuple[Finite, Finite, Finite] = (-2.5, -2.5, -2.5)
+    poles: Row = (-2.5, -2.5, -2.5)
     discretization: Literal["exact", "paper"] = "exact"
+
+    @model_validator(mode="after")
+    def _check(self) -> _Controller:
+        self.params()
+        return self
+
+    def params(self) -> ControllerParams:
+        return ControllerParams(tuple(self.poles), self.sample_time, self.discretization)
 
 
 class _Noise(_Model):
-    covariance: tuple[tuple[Finite, Finite, Finite], tuple[Finite, Finite, Finite], tuple[Finite, Finite, Finite]]
+    covariance: tuple[Row, Row, Row]
+
+    @model_validator(mode="after")
+    def _check(self) -> _Noise:
+        self.sensor()
+        return self
+
+    def sensor(self) -> PoseSensor:
+        return PoseSensor(np.array(self.covariance, dtype=float))
 
 
 class _Mission(_Model):
@@ -124,9 +164,33 @@ class _Mission(_Model):
     start: Point | None = None
     goal: Point | None = None
     direction_deg: Finite | None = None
+    direction_rad: Finite | None = None
     distance: Positive | None = None
     duration: Positive
     final_heading_deg: Finite | None = None
+    final_heading_rad: Finite | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> _Mission:
+        direction = _angle(self, "direction", None)
+        _angle(self, "final_heading", None)
+        if self.goal is not None:
+            if direction is not None or self.distance is not None:
+                raise ValueError("goal: give either goal or direction_deg and distance, not both")
+            if self.start is not None and tuple(self.goal) == tuple(self.start):
+                raise ValueError(f"goal: must differ from start {tuple(self.start)} (zero-length mission)")
+        elif direction is None or self.distance is None:
+            raise ValueError("goal: needs goal, or direction_deg (or direction_rad) and distance")
+        return self
+
+    def mission(self, start: tuple[float, float], index: int) -> Mission:
+        heading = _angle(self, "final_heading", None)
+        name = self.name or f"Mission {index + 1}"
+        if self.goal is not None:
+            return Mission(start, self.goal, self.duration, heading, name)
+        direction = _angle(self, "direction", None)
+        assert direction is not None and self.distance is not None  # checked above
+        return Mission.along(start, direction, self.distance, self.duration, final_heading=heading, name=name)
 
 
 class _Blockage(_Model):
@@ -134,6 +198,9 @@ class _Blockage(_Model):
     name: str = ""
     start: NonNegative
     duration: Positive
+
+    def obstacle(self, index: int) -> Blockage:
+        return Blockage(self.start, self.duration, self.name or f"Obstacle {index + 1}")
 
 
 class _Circle(_Model):
@@ -144,11 +211,30 @@ class _Circle(_Model):
     appear: NonNegative = 0.0
     disappear: Positive
 
+    @model_validator(mode="after")
+    def _check(self) -> _Circle:
+        self.obstacle(0)
+        return self
+
+    def obstacle(self, index: int) -> CircleObstacle:
+        return CircleObstacle(self.center, self.radius, self.appear, self.disappear, self.name or f"Obstacle {index + 1}")
+
 
 class _Sonar(_Model):
     range: Positive = 5.0
-    field_of_view_deg: Annotated[float, Field(gt=0, le=360, allow_inf_nan=False)] = 60.0
+    field_of_view_deg: Annotated[float, Field(gt=0, le=360, allow_inf_nan=False)] | None = None
+    field_of_view_rad: Annotated[float, Field(gt=0, le=2 * math.pi, allow_inf_nan=False)] | None = None
     safety_distance: NonNegative = 0.5
+
+    @model_validator(mode="after")
+    def _check(self) -> _Sonar:
+        self.sonar()
+        return self
+
+    def sonar(self) -> Sonar:
+        fov = _angle(self, "field_of_view", math.radians(60.0))
+        assert fov is not None
+        return Sonar(self.range, fov, self.safety_distance)
 
 
 class _Scenario(_Model):
@@ -157,13 +243,32 @@ class _Scenario(_Model):
     seed: Annotated[int, Field(ge=0)] = 0
     horizon: Positive | None = None
     policy: Literal["catch-up", "deadline", "none"] = "catch-up"
-    initial_heading_deg: Finite = 0.0
+    initial_heading_deg: Finite | None = None
+    initial_heading_rad: Finite | None = None
     robot: _Robot
     controller: _Controller = _Controller()
     noise: _Noise
     sonar: _Sonar = _Sonar()
     missions: Annotated[list[_Mission], Field(min_length=1)]
     obstacles: list[Annotated[_Blockage | _Circle, Field(discriminator="kind")]] = []
+
+    @model_validator(mode="after")
+    def _check(self) -> _Scenario:
+        _angle(self, "initial_heading", 0.0)
+        return self
+
+
+#: The keys each table of a scenario file accepts, for "did you mean" suggestions.
+_KEYS: dict[str, tuple[str, ...]] = {
+    "": tuple(_Scenario.model_fields),
+    "robot": tuple(_Robot.model_fields),
+    "controller": tuple(_Controller.model_fields),
+    "noise": tuple(_Noise.model_fields),
+    "sonar": tuple(_Sonar.model_fields),
+    "missions": tuple(_Mission.model_fields),
+    "blockage": tuple(_Blockage.model_fields),
+    "circle": tuple(_Circle.model_fields),
+}
 
 
 def _loc(loc: tuple[object, ...]) -> str:
@@ -175,47 +280,53 @@ def _loc(loc: tuple[object, ...]) -> str:
             continue
         else:
             out += ("." if out else "") + str(part)
-    return out or "(document)"
+    return out
+
+
+def _suggest(loc: tuple[object, ...]) -> str:
+    """``, did you mean 'x'?`` for an unknown key, when a known key of that table is close."""
+    key = str(loc[-1])
+    parents = [p for p in loc[:-1] if isinstance(p, str)]
+    table = parents[-1] if parents else ""
+    if table == "obstacles":
+        table = "blockage"
+    candidates = _KEYS.get(table, ())
+    close = difflib.get_close_matches(key, candidates, n=1, cutoff=0.6)
+    return f", did you mean '{close[0]}'?" if close else ""
+
+
+def _join(path: str, text: str) -> str:
+    """``path.field: msg`` when ``text`` starts with a field name, else ``path: text``."""
+    head = text.split(" ", 1)[0]
+    if head.endswith(":") and head[:-1].replace("_", "").replace(".", "").replace("θ", "").isalnum():
+        return f"{path}.{text}" if path else text
+    return f"{path}: {text}" if path else text
 
 
 def _pydantic_problems(err: ValidationError) -> list[str]:
     problems = []
     for e in err.errors():
-        msg = e["msg"]
+        loc = tuple(e["loc"])
+        path = _loc(loc)
+        if e["type"] == "value_error":
+            problems.append(_join(path, str(e["ctx"]["error"])))
+            continue
         if e["type"] == "extra_forbidden":
-            msg = "unknown key"
+            msg = "unknown key" + _suggest(loc)
         elif e["type"] == "missing":
             msg = "required key is missing"
-        got = f", got {e['input']!r}" if e["type"] not in ("missing", "extra_forbidden") and "input" in e else ""
-        problems.append(f"{_loc(e['loc'])}: {msg}{got}")
+        else:
+            msg = e["msg"] + (f", got {e['input']!r}" if "input" in e else "")
+        problems.append(f"{path or '(document)'}: {msg}")
     return problems
 
 
 def _build(doc: _Scenario) -> Scenario:
+    """Cross-section checks and the frozen :class:`Scenario` (sections are valid on their own)."""
     problems: list[str] = []
-
-    def guard(path: str, make):  # type: ignore[no-untyped-def]
-        try:
-            return make()
-        except (MissionError, ControllerError, SensorError, ValueError) as exc:
-            text = str(exc)
-            problems.append(f"{path}.{text}" if ":" in text.split(" ")[0] else f"{path}: {text}")
-            return None
-
-    geometry = guard(
-        "robot",
-        lambda: MecanumGeometry(doc.robot.wheel_radius, doc.robot.lx, doc.robot.ly, doc.robot.max_wheel_speed),
-    )
-    limits = guard("robot", lambda: MotionLimits(doc.robot.a_max, doc.robot.d_max, doc.robot.v_max))
-    controller = guard(
-        "controller",
-        lambda: ControllerParams(tuple(doc.controller.poles), doc.controller.sample_time, doc.controller.discretization),
-    )
-    sensor = guard("noise", lambda: PoseSensor(np.array(doc.noise.covariance, dtype=float)))
-    sonar = guard(
-        "sonar",
-        lambda: Sonar(doc.sonar.range, math.radians(doc.sonar.field_of_view_deg), doc.sonar.safety_distance),
-    )
+    limits = doc.robot.limits()
+    controller = doc.controller.params()
+    sonar = doc.sonar.sonar()
 
     missions: list[Mission] = []
     cursor: tuple[float, float] | None = None
@@ -225,69 +336,53 @@ def _build(doc: _Scenario) -> Scenario:
         if start is None:
             problems.append(f"{where}.start: required for the first mission")
             break
-        heading = None if m.final_heading_deg is None else math.radians(m.final_heading_deg)
-        if m.goal is not None and (m.direction_deg is not None or m.distance is not None):
-            problems.append(f"{where}: give either goal or direction_deg + distance, not both")
-            break
-        if m.goal is not None:
-            mission = guard(where, lambda: Mission(start, m.goal, m.duration, heading, m.name or f"Mission {i + 1}"))
-        elif m.direction_deg is not None and m.distance is not None:
-            mission = guard(
-                where,
-                lambda: Mission.along(
-                    start, math.radians(m.direction_deg), m.distance, m.duration,
-                    final_heading=heading, name=m.name or f"Mission {i + 1}",
-                ),
-            )
-        else:
-            problems.append(f"{where}: needs goal, or direction_deg and distance")
-            break
-        if mission is None:
+        try:
+            mission = m.mission(tuple(start), i)
+        except ValueError as exc:
+            problems.append(_join(where, str(exc)))
             break
         missions.append(mission)
         cursor = mission.goal
 
     global_mission = None
-    if missions and not problems:
-        global_mission = guard(
-            "missions", lambda: GlobalMission(tuple(missions), math.radians(doc.initial_heading_deg))
-        )
+    if len(missions) == len(doc.missions):
+        try:
+            global_mission = GlobalMission(tuple(missions), _angle(doc, "initial_heading", 0.0) or 0.0)
+        except MissionError as exc:
+            problems.append(str(exc))
 
-    obstacles: list[Obstacle] = []
-    for i, o in enumerate(doc.obstacles):
-        where = f"obstacles[{i}]"
-        if isinstance(o, _Blockage):
-            ob = guard(where, lambda: Blockage(o.start, o.duration, o.name or f"Obstacle {i + 1}"))
-        else:
-            ob = guard(
-                where, lambda: CircleObstacle(o.center, o.radius, o.appear, o.disappear, o.name or f"Obstacle {i + 1}")
-            )
-        if ob is not None:
-            obstacles.append(ob)
-
+    obstacles: list[Obstacle] = [o.obstacle(i) for i, o in enumerate(doc.obstacles)]
     circles = [o for o in obstacles if isinstance(o, CircleObstacle)]
-    if circles and sonar is not None and limits is not None and controller is not None:
-        needed = (
-            limits.v_max**2 / (2 * limits.d_max) + sonar.safety_distance + limits.v_max * controller.sample_time
+    needed = limits.v_max**2 / (2 * limits.d_max) + sonar.safety_distance + limits.v_max * controller.sample_time
+    if circles and sonar.range < needed:
+        problems.append(
+            f"sonar.range: must be at least {needed:.3f} m with circle obstacles (stopping distance "
+            f"v_max²/(2 d_max) + safety_distance + v_max Ts), got {sonar.range:g}"
         )
-        if sonar.range < needed:
-            problems.append(
-                f"sonar.range: must be at least {needed:.3f} m with circle obstacles (stopping distance "
-                f"v_max²/(2 d_max) + safety_distance + v_max Ts), got {sonar.range:g}"
-            )
-    if controller is not None and doc.horizon is not None and controller.sample_time > doc.horizon:
+    if doc.horizon is not None and controller.sample_time > doc.horizon:
         problems.append(
             f"controller.sample_time: must not exceed horizon ({doc.horizon:g} s), got {controller.sample_time:g}"
         )
+    if global_mission is not None:
+        end = global_mission.nominal_ends[-1] - global_mission.start_time
+        blocked = sum(o.duration for o in obstacles if isinstance(o, Blockage))
+        last = doc.horizon if doc.horizon is not None else end + blocked
+        label = f"horizon {last:g} s" if doc.horizon is not None else f"the run (nominal end {end:g} s + blockages)"
+        for i, o in enumerate(obstacles):
+            first = o.start if isinstance(o, Blockage) else o.appear
+            key = "start" if isinstance(o, Blockage) else "appear"
+            if first >= global_mission.start_time + last:
+                problems.append(f"obstacles[{i}].{key}: {first:g} s is outside {label}")
     if problems:
         raise ScenarioError(problems)
+    assert global_mission is not None
     return Scenario(
         name=doc.name,
         description=doc.description,
-        geometry=geometry,
+        geometry=doc.robot.geometry(),
         limits=limits,
         controller=controller,
-        sensor=sensor,
+        sensor=doc.noise.sensor(),
         global_mission=global_mission,
         obstacles=tuple(obstacles),
         sonar=sonar,
