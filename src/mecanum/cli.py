@@ -20,12 +20,14 @@ from .report import (
     compare_table,
     mission_table,
     obstacle_table,
+    plan_table,
     table2,
     write_summary,
     write_text_atomic,
     write_trajectory_csv,
 )
 from .scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
+from .missions import plan
 from .simulation import simulate
 
 __all__ = ["app", "main"]
@@ -150,6 +152,43 @@ def compare_cmd(
     doc = {"scenario": sc.name, "seed": sc.seed, "policies": rows}
     write_text_atomic(out / "compare.json", json.dumps(doc, indent=2, allow_nan=False) + "\n")
     console.print(f"wrote {out / 'compare.json'}", highlight=False)
+
+
+@app.command("validate")
+def validate_cmd(scenario: Annotated[str, typer.Argument(help="Scenario file (TOML) or built-in name.")]) -> None:
+    """Check a scenario: print every problem, one line each naming the field (exit 2), or "ok"."""
+    console, err = _console(), _console(stderr=True)
+    try:
+        sc = load_scenario(scenario)
+    except ScenarioError as exc:
+        for problem in exc.problems:
+            err.print(problem, highlight=False, markup=False, soft_wrap=True)
+        err.print(f"{len(exc.problems)} problem(s) in {exc.source or scenario}", highlight=False, markup=False)
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+    n = len(sc.global_mission.missions)
+    console.print(f"ok: {sc.name} ({n} mission(s), {len(sc.obstacles)} obstacle(s))", highlight=False)
+
+
+@app.command("plan")
+def plan_cmd(
+    scenario: ScenarioArg = "paper",
+    strict: Annotated[bool, typer.Option("--strict", help="Exit 1 when a mission is shorter than its t_min.")] = False,
+) -> None:
+    """Show the nominal plan without simulating: t_min, slack, cruise speed and times per mission."""
+    console, err = _console(), _console(stderr=True)
+    sc = _load(err, scenario, None, None, False)
+    nominal = plan(sc.global_mission, sc.limits)
+    _header(console, sc)
+    console.print(plan_table(nominal))
+    late = [pm for pm in nominal.missions if not pm.feasible]
+    console.print(
+        f"global mission: nominal end {nominal.missions[-1].nominal_end:.2f} s, "
+        f"planned end {nominal.end_time:.2f} s"
+        + (f"; {len(late)} mission(s) shorter than t_min" if late else "; every mission feasible"),
+        highlight=False,
+    )
+    if strict and late:
+        raise typer.Exit(1)
 
 
 @app.command("scenarios")

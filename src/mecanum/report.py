@@ -19,6 +19,7 @@ from rich import box
 from rich.table import Table
 
 from .metrics import PAPER_TABLE2
+from .missions import NominalPlan
 from .simulation import SimulationResult
 
 __all__ = [
@@ -26,6 +27,7 @@ __all__ = [
     "mission_table",
     "table2",
     "obstacle_table",
+    "plan_table",
     "compare_row",
     "compare_table",
     "write_text_atomic",
@@ -156,6 +158,32 @@ def mission_table(result: SimulationResult) -> Table:
     return table
 
 
+def plan_table(nominal: NominalPlan) -> Table:
+    """The nominal plan: per mission distance, duration, t_min, slack, cruise speed and times; a
+    mission shorter than its t_min is marked with the delay it causes."""
+    table = Table(title="Plan", title_justify="left", box=box.SIMPLE_HEAD)
+    cols = ("mission", "dist m", "dur s", "t_min s", "slack s", "v_c m/s", "start s", "end s", "planned end s", "")
+    for col in cols:
+        table.add_column(col, justify="left" if col in ("mission", "") else "right", no_wrap=True)
+    for pm in nominal.missions:
+        mark = "" if pm.feasible else f"[bold red]INFEASIBLE: +{pm.planned_end - pm.nominal_end:.2f} s late[/bold red]"
+        if pm.feasible and pm.planned_delay > 1e-9:
+            mark = f"[yellow]starts late: +{pm.planned_delay:.2f} s[/yellow]"
+        table.add_row(
+            pm.mission.name,
+            f"{pm.mission.distance:.3f}",
+            f"{pm.mission.duration:.3f}",
+            f"{pm.t_min:.3f}",
+            f"{pm.slack:+.3f}",
+            f"{pm.cruise_speed:.4f}",
+            f"{pm.nominal_start:.2f}",
+            f"{pm.nominal_end:.2f}",
+            f"{pm.planned_end:.2f}",
+            mark,
+        )
+    return table
+
+
 def obstacle_table(result: SimulationResult) -> Table:
     """Per obstacle: when it was met, the peak delay and when the delay was compensated."""
     table = Table(title=f"Obstacles — policy {result.policy}", title_justify="left", box=box.SIMPLE_HEAD)
@@ -205,23 +233,23 @@ def compare_table(rows: list[dict[str, Any]]) -> Table:
     return table
 
 
-def table2(result: SimulationResult) -> Table:
-    """The paper's Table 2 beside ours (against the true state and against the measurement)."""
+def table2(result: SimulationResult, *, paper: bool | None = None) -> Table:
+    """Table 2 (against the true state and against the measurement), beside the paper's when
+    ``paper`` (default: for the built-in paper scenarios)."""
+    if paper is None:
+        paper = result.scenario.name in ("paper", "paper-clear")
     ours = result.tracking_statistics("state")
     meas = result.tracking_statistics("measurement")
     table = Table(title="Table 2 — |e| = |y_ref − x| (m, m, rad)", title_justify="left", box=box.SIMPLE_HEAD)
-    for col in ("error", "m ours", "m paper", "s ours", "s paper", "m vs Y", "s vs Y"):
+    cols = ["error", "m ours"] + (["m paper"] if paper else []) + ["s ours"] + (["s paper"] if paper else [])
+    for col in cols + ["m vs Y", "s vs Y"]:
         table.add_column(col, justify="left" if col == "error" else "right", no_wrap=True)
     for i, name in enumerate(("e_x", "e_y", "e_θ")):
-        table.add_row(
-            name,
-            f"{ours.mean_abs[i]:.2e}",
-            f"{PAPER_TABLE2.mean_abs[i]:.1e}",
-            f"{ours.std_abs[i]:.2e}",
-            f"{PAPER_TABLE2.std_abs[i]:.1e}",
-            f"{meas.mean_abs[i]:.2e}",
-            f"{meas.std_abs[i]:.2e}",
-        )
+        row = [name, f"{ours.mean_abs[i]:.2e}"]
+        row += [f"{PAPER_TABLE2.mean_abs[i]:.1e}"] if paper else []
+        row += [f"{ours.std_abs[i]:.2e}"]
+        row += [f"{PAPER_TABLE2.std_abs[i]:.1e}"] if paper else []
+        table.add_row(*row, f"{meas.mean_abs[i]:.2e}", f"{meas.std_abs[i]:.2e}")
     return table
 
 

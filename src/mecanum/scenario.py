@@ -8,6 +8,7 @@ reported at once in a :class:`ScenarioError`, one line per problem naming the fi
 from __future__ import annotations
 
 import difflib
+import json
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -31,6 +32,7 @@ __all__ = [
     "builtin_scenarios",
     "load_scenario",
     "parse_scenario",
+    "dump_scenario",
 ]
 
 
@@ -303,6 +305,32 @@ def _join(path: str, text: str) -> str:
     return f"{path}: {text}" if path else text
 
 
+#: Plain wording for the commonest pydantic errors.
+_MESSAGES = {
+    "greater_than": "must be > {gt}",
+    "greater_than_equal": "must be >= {ge}",
+    "less_than": "must be < {lt}",
+    "less_than_equal": "must be <= {le}",
+    "finite_number": "must be a finite number",
+    "float_parsing": "must be a number",
+    "float_type": "must be a number",
+    "int_parsing": "must be an integer",
+    "int_type": "must be an integer",
+    "int_from_float": "must be an integer",
+    "string_type": "must be a string",
+    "bool_type": "must be true or false",
+    "tuple_type": "must be an array",
+    "list_type": "must be an array",
+    "too_short": "must have at least {min_length} item(s)",
+    "too_long": "must have at most {max_length} item(s)",
+    "literal_error": "must be one of {expected}",
+    "model_type": "must be a table",
+    "model_attributes_type": "must be a table",
+    "union_tag_invalid": "kind must be one of {expected_tags}",
+    "union_tag_not_found": "needs a kind ('blockage' or 'circle')",
+}
+
+
 def _pydantic_problems(err: ValidationError) -> list[str]:
     problems = []
     for e in err.errors():
@@ -311,12 +339,16 @@ def _pydantic_problems(err: ValidationError) -> list[str]:
         if e["type"] == "value_error":
             problems.append(_join(path, str(e["ctx"]["error"])))
             continue
+        ctx = {k: (f"{v:g}" if isinstance(v, (int, float)) else v) for k, v in e.get("ctx", {}).items()}
+        got = f", got {e['input']!r}" if "input" in e else ""
         if e["type"] == "extra_forbidden":
             msg = "unknown key" + _suggest(loc)
         elif e["type"] == "missing":
             msg = "required key is missing"
+        elif e["type"] in _MESSAGES:
+            msg = _MESSAGES[e["type"]].format(**ctx) + got
         else:
-            msg = e["msg"] + (f", got {e['input']!r}" if "input" in e else "")
+            msg = e["msg"] + got
         problems.append(f"{path or '(document)'}: {msg}")
     return problems
 
@@ -402,6 +434,100 @@ def parse_scenario(document: dict[str, object], source: str = "") -> Scenario:
         return _build(doc)
     except ScenarioError as err:
         raise ScenarioError(err.problems, source) from None
+
+
+def _toml_value(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, (tuple, list)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def _table(header: str, items: dict[str, object]) -> list[str]:
+    lines = [header] if header else []
+    lines += [f"{k} = {_toml_value(v)}" for k, v in items.items() if v is not None]
+    return lines + [""]
+
+
+def dump_scenario(scenario: Scenario) -> str:
+    """The scenario as a TOML document in canonical form (explicit start and goal for every mission,
+    angles in radians); :func:`parse_scenario` of it gives back an equal :class:`Scenario`."""
+    sc = scenario
+    gm = sc.global_mission
+    if gm.start_time != 0.0:
+        raise ValueError("start_time: scenario files start at t = 0")
+    out = _table(
+        "",
+        {
+            "name": sc.name,
+            "description": sc.description,
+            "seed": sc.seed,
+            "horizon": sc.horizon,
+            "policy": sc.policy,
+            "initial_heading_rad": gm.initial_heading,
+        },
+    )
+    out += _table(
+        "[robot]",
+        {
+            "wheel_radius": sc.geometry.wheel_radius,
+            "lx": sc.geometry.lx,
+            "ly": sc.geometry.ly,
+            "max_wheel_speed": sc.geometry.max_wheel_speed,
+            "a_max": sc.limits.a_max,
+            "d_max": sc.limits.d_max,
+            "v_max": sc.limits.v_max,
+        },
+    )
+    out += _table(
+        "[controller]",
+        {
+            "sample_time": sc.controller.sample_time,
+            "poles": list(sc.controller.poles),
+            "discretization": sc.controller.discretization,
+        },
+    )
+    out += _table("[noise]", {"covariance": [list(r) for r in sc.sensor.covariance]})
+    out += _table(
+        "[sonar]",
+        {
+            "range": sc.sonar.range,
+            "field_of_view_rad": sc.sonar.field_of_view,
+            "safety_distance": sc.sonar.safety_distance,
+        },
+    )
+    for m in gm.missions:
+        out += _table(
+            "[[missions]]",
+            {
+                "name": m.name,
+                "start": list(m.start),
+                "goal": list(m.goal),
+                "duration": m.duration,
+                "final_heading_rad": m.final_heading,
+            },
+        )
+    for o in sc.obstacles:
+        if isinstance(o, Blockage):
+            items: dict[str, object] = {"kind": "blockage", "name": o.name, "start": o.start, "duration": o.duration}
+        else:
+            items = {
+                "kind": "circle",
+                "name": o.name,
+                "center": list(o.center),
+                "radius": o.radius,
+                "appear": o.appear,
+                "disappear": o.disappear,
+            }
+        out += _table("[[obstacles]]", items)
+    return "\n".join(out)
 
 
 def builtin_scenarios() -> dict[str, str]:
