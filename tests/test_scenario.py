@@ -1,80 +1,146 @@
-"""Scenario files: the built-in paper scenario and clear, field-naming errors."""
+"""Scenario files: built-ins, field-naming errors, every problem at once, round trip, fuzzing."""
 
 from __future__ import annotations
 
+import copy
 import math
+import re
 import tomllib
 from importlib import resources
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from mecanum.scenario import ScenarioError, builtin_scenarios, load_scenario, parse_scenario
+from mecanum.scenario import ScenarioError, builtin_scenarios, dump_scenario, load_scenario, parse_scenario
 
 
-def _paper_doc() -> dict:
-    text = resources.files("mecanum").joinpath("scenarios").joinpath("paper.toml").read_text("utf-8")
+def _doc(name: str = "paper") -> dict:
+    text = resources.files("mecanum").joinpath("scenarios").joinpath(f"{name}.toml").read_text("utf-8")
     return tomllib.loads(text)
 
 
 def test_paper_scenario_holds_the_paper_values():
     sc = load_scenario("paper")
     assert (sc.limits.a_max, sc.limits.d_max, sc.limits.v_max) == (0.5, 0.5, 1.8)
-    np.testing.assert_array_equal(sc.sensor.covariance, np.diag([0.01, 0.01, 0.001]))
+    np.testing.assert_array_equal(sc.sensor.matrix, np.diag([0.01, 0.01, 0.001]))
     gm = sc.global_mission
     assert [m.duration for m in gm.missions] == [35.0, 37.0, 52.0]
     assert [m.distance for m in gm.missions] == pytest.approx([40.0, 20.0, 40.0])
     assert gm.missions[1].start == gm.missions[0].goal == (40.0, 0.0)
     assert [m.direction for m in gm.missions] == pytest.approx([0.0, math.pi / 2, math.pi / 4])
     assert [(o.start, o.duration) for o in sc.obstacles] == [(28.0, 5.0), (66.0, 10.0)]
+    assert load_scenario("paper-clear") == sc.with_changes(
+        name="paper-clear", description=load_scenario("paper-clear").description, obstacles=()
+    )
 
 
 def test_builtins_are_listed_and_load():
     names = builtin_scenarios()
-    assert "paper" in names
+    assert {"paper", "paper-clear", "fab-bay"} <= set(names)
     for name in names:
-        load_scenario(name)
+        assert load_scenario(name).name == name
 
 
-def test_load_from_a_path(tmp_path):
-    path = tmp_path / "mine.toml"
-    path.write_text(resources.files("mecanum").joinpath("scenarios").joinpath("paper.toml").read_text("utf-8"))
-    assert load_scenario(path) == load_scenario(str(path))
+def test_fab_bay_has_rotations_and_both_obstacle_kinds():
+    sc = load_scenario("fab-bay")
+    assert len(sc.global_mission.missions) >= 4
+    assert sum(m.final_heading is not None for m in sc.global_mission.missions) >= 2
+    assert {type(o).__name__ for o in sc.obstacles} == {"Blockage", "CircleObstacle"}
 
 
-@pytest.mark.parametrize(
-    "mutate,expected",
-    [
-        (lambda d: d["missions"][2].update(duration=-3), r"missions\[2\]\.duration: Input should be greater than 0"),
-        (lambda d: d["robot"].update(v_max=float("nan")), r"robot\.v_max: Input should be a finite number"),
-        (lambda d: d["robot"].update(wheel_radus=0.1), r"robot\.wheel_radus: unknown key"),
-        (lambda d: d["robot"].pop("a_max"), r"robot\.a_max: required key is missing"),
-        (lambda d: d["controller"].update(poles=[-2.5, -2.5, 1.0]), r"controller\.poles\.theta: must be a finite number < 0"),
-        (lambda d: d["controller"].update(poles=[-300.0, -2.5, -2.5]), r"controller\.poles\.x: .* is unstable"),
-        (lambda d: d["noise"].update(covariance=[[1, 2, 0], [0, 1, 0], [0, 0, 1]]), r"noise\.covariance: must be symmetric"),
-        (lambda d: d["noise"].update(covariance=[[1, 0, 0], [0, -1, 0], [0, 0, 1]]), r"noise\.covariance: must be positive semi-definite"),
-        (lambda d: d["missions"][0].pop("start"), r"missions\[0\]\.start: required"),
-        (lambda d: d["missions"][1].update(goal=[1.0, 2.0]), r"missions\[1\]\.goal: give either goal or direction_deg"),
-        (lambda d: d["obstacles"][0].update(kind="wall"), r"obstacles\[0\]"),
-        (lambda d: d.update(horizon=0.001), r"controller\.sample_time: must not exceed horizon"),
-    ],
-)
+@pytest.mark.parametrize("name", sorted(builtin_scenarios()))
+def test_round_trip_through_toml_is_exact(name):
+    sc = load_scenario(name)
+    again = parse_scenario(tomllib.loads(dump_scenario(sc)))
+    assert again == sc
+
+
+def test_round_trip_keeps_optional_fields(tmp_path):
+    doc = _doc()
+    doc["horizon"] = 130.0
+    doc["robot"]["max_wheel_speed"] = 30.0
+    doc["missions"][1]["final_heading_deg"] = 33.0
+    doc["obstacles"].append({"kind": "circle", "center": [50.0, 30.0], "radius": 0.7, "appear": 1.0, "disappear": 9.0})
+    sc = parse_scenario(doc)
+    path = tmp_path / "x.toml"
+    path.write_text(dump_scenario(sc), encoding="utf-8")
+    assert load_scenario(path) == sc
+
+
+def test_degrees_and_radians_are_the_same_angle():
+    doc = _doc()
+    doc["missions"][2].pop("direction_deg")
+    doc["missions"][2]["direction_rad"] = math.pi / 4
+    assert parse_scenario(doc).global_mission.missions[2].goal == pytest.approx(
+        load_scenario("paper").global_mission.missions[2].goal, abs=1e-12
+    )
+    doc["missions"][2]["direction_deg"] = 45.0
+    with pytest.raises(ScenarioError, match=r"missions\[2\]\.direction_deg: give direction_deg or direction_rad"):
+        parse_scenario(doc)
+
+
+def _zero_length(mission: dict) -> None:
+    for key in ("direction_deg", "distance"):
+        mission.pop(key)
+    mission["goal"] = list(mission["start"])
+
+
+BAD = [
+    (lambda d: d["missions"][2].update(duration=-3), r"^missions\[2\]\.duration: must be > 0, got -3$"),
+    (lambda d: d["missions"][0].update(duration=0), r"^missions\[0\]\.duration: must be > 0"),
+    (lambda d: d["missions"][1].update(duration=float("inf")), r"^missions\[1\]\.duration: must be a finite number"),
+    (lambda d: d["missions"][1].update(distance=0.0), r"^missions\[1\]\.distance: must be > 0"),
+    (lambda d: _zero_length(d["missions"][0]), r"^missions\[0\]\.goal: must differ from start"),
+    (lambda d: d["robot"].update(v_max=float("nan")), r"^robot\.v_max: must be a finite number"),
+    (lambda d: d["robot"].update(d_max=-0.5), r"^robot\.d_max: must be > 0"),
+    (lambda d: d["robot"].update(a_max="fast"), r"^robot\.a_max: must be a number"),
+    (lambda d: d["robot"].update(wheel_radus=0.1), r"^robot\.wheel_radus: unknown key, did you mean 'wheel_radius'\?"),
+    (lambda d: d["robot"].pop("a_max"), r"^robot\.a_max: required key is missing"),
+    (lambda d: d["controller"].update(poles=[-2.5, -2.5, 1.0]), r"^controller\.poles\.theta: must be a finite number < 0"),
+    (lambda d: d["controller"].update(poles=[-300.0, -2.5, -2.5]), r"^controller\.poles\.x: .* is unstable"),
+    (lambda d: d["controller"].update(sample_time=0.0), r"^controller\.sample_time: must be > 0"),
+    (lambda d: d["controller"].update(sample_time=-0.01), r"^controller\.sample_time: must be > 0"),
+    (lambda d: d.update(horizon=0.001), r"^controller\.sample_time: must not exceed horizon"),
+    (lambda d: d["noise"].update(covariance=[[1, 2, 0], [0, 1, 0], [0, 0, 1]]), r"^noise\.covariance: must be symmetric"),
+    (lambda d: d["noise"].update(covariance=[[1, 0, 0], [0, -1, 0], [0, 0, 1]]), r"^noise\.covariance: must be positive semi-definite"),
+    (lambda d: d["noise"].update(covariance=[[1, 0], [0, 1]]), r"^noise\.covariance"),
+    (lambda d: d["missions"][0].pop("start"), r"^missions\[0\]\.start: required"),
+    (lambda d: d["missions"][1].update(goal=[1.0, 2.0]), r"^missions\[1\]\.goal: give either goal or direction_deg"),
+    (lambda d: d["obstacles"][0].update(kind="wall"), r"^obstacles\[0\]: kind must be one of"),
+    (lambda d: d["obstacles"].append({"kind": "circle", "center": [5, 0], "radius": 0.0, "disappear": 3.0}), r"^obstacles\[2\]\.radius: must be > 0"),
+    (lambda d: d["obstacles"].append({"kind": "circle", "center": [5, 0], "radius": 1.0, "appear": 5.0, "disappear": 3.0}), r"^obstacles\[2\]\.disappear: must be > appear"),
+    (lambda d: d["obstacles"][1].update(start=500.0), r"^obstacles\[1\]\.start: 500 s is outside the run"),
+    (lambda d: d.update(horizon=50.0), r"^obstacles\[1\]\.start: 66 s is outside horizon 50 s"),
+    (lambda d: d.update(policy="hurry"), r"^policy: must be one of"),
+    (lambda d: d.update(seed=-1), r"^seed: must be >= 0"),
+    (lambda d: d.update(missions=[]), r"^missions: must have at least 1 item"),
+    (lambda d: d.update(robot=3), r"^robot: must be a table"),
+]
+
+
+@pytest.mark.parametrize("mutate,expected", BAD)
 def test_invalid_documents_name_the_field(mutate, expected):
-    doc = _paper_doc()
+    doc = _doc()
     mutate(doc)
     with pytest.raises(ScenarioError) as info:
         parse_scenario(doc)
-    assert any(__import__("re").search(expected, p) for p in info.value.problems), info.value.problems
+    assert any(re.search(expected, p) for p in info.value.problems), info.value.problems
 
 
 def test_every_problem_is_reported_at_once():
-    doc = _paper_doc()
+    doc = _doc()
     doc["robot"]["a_max"] = -1
     doc["missions"][0]["duration"] = 0
+    doc["noise"]["covariance"] = [[1, 0, 0], [0, -1, 0], [0, 0, 1]]
+    doc["controller"]["poles"] = [1.0, -1.0, -1.0]
     doc["bogus"] = 1
     with pytest.raises(ScenarioError) as info:
         parse_scenario(doc)
-    assert len(info.value.problems) == 3
+    assert len(info.value.problems) == 5, info.value.problems
+    for field in ("robot.a_max", "missions[0].duration", "noise.covariance", "controller.poles.x", "bogus"):
+        assert any(p.startswith(field) for p in info.value.problems), field
 
 
 def test_missing_file_malformed_toml_and_non_utf8(tmp_path):
@@ -82,9 +148,78 @@ def test_missing_file_malformed_toml_and_non_utf8(tmp_path):
         load_scenario(tmp_path / "absent.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text("[robot\nx = 1")
-    with pytest.raises(ScenarioError, match="malformed TOML"):
+    with pytest.raises(ScenarioError, match=r"malformed TOML: .*line 1"):
         load_scenario(bad)
     latin = tmp_path / "latin.toml"
     latin.write_bytes(b"name = '\xe9'\n")
     with pytest.raises(ScenarioError, match="not UTF-8"):
         load_scenario(latin)
+    folder = tmp_path / "dir.toml"
+    folder.mkdir()
+    with pytest.raises(ScenarioError):
+        load_scenario(folder)
+
+
+# --- fuzzing: the only outcomes are a scenario or the project's own error ------------------------
+
+leaf = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**20), 10**20),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=8),
+)
+values = st.recursive(leaf, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=3), max_leaves=8)
+
+
+def _paths(doc, prefix=()):
+    yield prefix
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield from _paths(v, prefix + (k,))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            yield from _paths(v, prefix + (i,))
+
+
+@st.composite
+def mutated(draw):
+    doc = copy.deepcopy(_doc(draw(st.sampled_from(sorted(builtin_scenarios())))))
+    for _ in range(draw(st.integers(1, 4))):
+        paths = [p for p in _paths(doc) if p]
+        path = draw(st.sampled_from(paths))
+        parent = doc
+        for part in path[:-1]:
+            parent = parent[part]
+        action = draw(st.sampled_from(["set", "delete", "add"]))
+        if action == "delete":
+            del parent[path[-1]]
+        elif action == "add" and isinstance(parent, dict):
+            parent[draw(st.text(min_size=1, max_size=10))] = draw(values)
+        else:
+            value = draw(values)
+            if value is None and isinstance(parent, dict):
+                del parent[path[-1]]
+            elif value is not None:
+                parent[path[-1]] = value
+    return doc
+
+
+@settings(max_examples=400, deadline=None)
+@given(doc=mutated())
+def test_mutated_documents_give_a_scenario_or_a_scenario_error(doc):
+    try:
+        sc = parse_scenario(doc)
+    except ScenarioError as err:
+        assert err.problems and all(isinstance(p, str) and p for p in err.problems)
+    else:
+        assert sc.global_mission.missions
+
+
+@settings(max_examples=200, deadline=None)
+@given(data=st.binary(max_size=300))
+def test_arbitrary_bytes_give_a_scenario_error(tmp_path_factory, data):
+    path = tmp_path_factory.mktemp("fuzz") / "f.toml"
+    path.write_bytes(data)
+    with pytest.raises(ScenarioError):
+        load_scenario(path)

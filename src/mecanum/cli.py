@@ -44,9 +44,9 @@ EXIT_BAD_INPUT = 2
 
 
 def _console(stderr: bool = False) -> Console:
-    """A console; 120 columns wide when writing to a pipe or file (rich's default there is 80)."""
+    """A console; 140 columns wide when writing to a pipe or file (rich's default there is 80)."""
     console = Console(stderr=stderr)
-    return console if console.is_terminal else Console(stderr=stderr, width=120)
+    return console if console.is_terminal else Console(stderr=stderr, width=140)
 
 
 def _fail(console: Console, message: str) -> None:

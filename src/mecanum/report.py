@@ -162,7 +162,7 @@ def plan_table(nominal: NominalPlan) -> Table:
     """The nominal plan: per mission distance, duration, t_min, slack, cruise speed and times; a
     mission shorter than its t_min is marked with the delay it causes."""
     table = Table(title="Plan", title_justify="left", box=box.SIMPLE_HEAD)
-    cols = ("mission", "dist m", "dur s", "t_min s", "slack s", "v_c m/s", "start s", "end s", "planned end s", "")
+    cols = ("mission", "dist m", "dur s", "t_min s", "slack s", "v_c m/s", "start s", "end s", "plan end s", "")
     for col in cols:
         table.add_column(col, justify="left" if col in ("mission", "") else "right", no_wrap=True)
     for pm in nominal.missions:
