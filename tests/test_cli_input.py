@@ -170,7 +170,7 @@ def test_every_builtin_validates_plans_and_simulates(tmp_path, name):
 
 
 def test_interrupted_write_leaves_no_partial_file(tmp_path, monkeypatch):
-    from mecanum import report
+    from mecanum.report import files as report
 
     target = tmp_path / "summary.json"
     target.write_text("old")
