@@ -1,4 +1,4 @@
-"""Command line: ``mecanum simulate``, ``mecanum compare``, ``mecanum scenarios``.
+"""Command line: ``mecanum simulate | compare | animate | plan | validate | scenarios``.
 
 Exit codes: 0 success, 2 bad input (scenario, options, unwritable output folder).
 """
@@ -80,6 +80,7 @@ SeedOption = Annotated[Optional[int], typer.Option("--seed", help="Noise seed (d
 OutOption = Annotated[Path, typer.Option("--out", help="Output folder.")]
 ScenarioArg = Annotated[str, typer.Argument(help="Scenario file (TOML) or built-in name.", show_default=True)]
 NoObstaclesOption = Annotated[bool, typer.Option("--no-obstacles", help="Ignore the scenario's obstacles.")]
+NoPlotsOption = Annotated[bool, typer.Option("--no-plots", help="Do not write figures.")]
 
 
 def _load(err: Console, scenario: str, seed: int | None, policy: str | None, no_obstacles: bool) -> Scenario:
@@ -114,9 +115,10 @@ def simulate_cmd(
     seed: SeedOption = None,
     policy: PolicyOption = None,
     no_obstacles: NoObstaclesOption = False,
+    no_plots: NoPlotsOption = False,
 ) -> None:
-    """Simulate a scenario: print the missions, the obstacles' delays and Table 2; write summary.json
-    and trajectory.csv."""
+    """Simulate a scenario: print the missions, the obstacles' delays and Table 2; write summary.json,
+    trajectory.csv, report.md and the figures."""
     console, err = _console(), _console(stderr=True)
     sc = _load(err, scenario, seed, policy, no_obstacles)
     _prepare_out(err, out)
@@ -133,7 +135,18 @@ def simulate_cmd(
     )
     write_summary(result, out / "summary.json")
     write_trajectory_csv(result, out / "trajectory.csv")
-    console.print(f"wrote {out / 'summary.json'} and {out / 'trajectory.csv'}", highlight=False)
+    written = ["summary.json", "trajectory.csv"]
+    figures: dict[str, Path] = {}
+    if not no_plots:
+        from .report.figures import save_all
+
+        figures = {name: path.relative_to(out) for name, path in save_all(result, out).items()}
+        written += [f"{name}.png" for name in figures]
+    from .report.markdown import write_report
+
+    write_report(result, out / "report.md", figures)
+    written.append("report.md")
+    console.print(f"wrote into {out}/: {', '.join(written)}", highlight=False)
 
 
 @app.command("compare")
@@ -141,17 +154,61 @@ def compare_cmd(
     scenario: ScenarioArg = "paper",
     out: OutOption = Path("mecanum-out"),
     seed: SeedOption = None,
+    no_plots: NoPlotsOption = False,
 ) -> None:
-    """Run every reconfiguration policy on the same scenario and seed; print one table, write compare.json."""
+    """Run every reconfiguration policy on the same scenario and seed; print one table, write
+    compare.json and compare.png."""
     console, err = _console(), _console(stderr=True)
     sc = _load(err, scenario, seed, None, False)
     _prepare_out(err, out)
-    rows = [compare_row(simulate(sc, policy=p)) for p in POLICIES]
+    results = [simulate(sc, policy=p) for p in POLICIES]
+    rows = [compare_row(r) for r in results]
     _header(console, sc)
     console.print(compare_table(rows))
     doc = {"scenario": sc.name, "seed": sc.seed, "policies": rows}
     write_text_atomic(out / "compare.json", json.dumps(doc, indent=2, allow_nan=False) + "\n")
-    console.print(f"wrote {out / 'compare.json'}", highlight=False)
+    written = ["compare.json"]
+    if not no_plots:
+        from .report.figures import compare_figure, save_figure
+
+        save_figure(compare_figure(results), out / "compare.png")
+        written.append("compare.png")
+    console.print(f"wrote into {out}/: {', '.join(written)}", highlight=False)
+
+
+@app.command("animate")
+def animate_cmd(
+    scenario: ScenarioArg = "paper",
+    out: Annotated[Path, typer.Option("--out", help="GIF file to write.")] = Path("mecanum-out/run.gif"),
+    fps: Annotated[float, typer.Option("--fps", help="Frames per second of the GIF.", min=0.1, max=60)] = 10.0,
+    speed: Annotated[float, typer.Option("--speed", help="Speed-up: seconds of the run per second of GIF.", min=0.01)] = 10.0,
+    width: Annotated[int, typer.Option("--width", help="Width in pixels.", min=100, max=4000)] = 960,
+    height: Annotated[int, typer.Option("--height", help="Height in pixels.", min=100, max=4000)] = 540,
+    seed: SeedOption = None,
+    policy: PolicyOption = None,
+    no_obstacles: NoObstaclesOption = False,
+) -> None:
+    """Animate a run as a GIF: the chassis and wheels, the reference as a ghost, obstacles, a clock and the delay."""
+    console, err = _console(), _console(stderr=True)
+    sc = _load(err, scenario, seed, policy, no_obstacles)
+    if out.suffix.lower() != ".gif":
+        _fail(err, f"--out: must name a .gif file, got {str(out)!r}")
+    _prepare_out(err, out.parent)
+    result = simulate(sc)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from .report.animation import animate, frame_times
+
+    n = len(frame_times(result, fps, speed))
+    with Progress(
+        TextColumn("rendering"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=err, transient=True
+    ) as bar:
+        task = bar.add_task("frames", total=n)
+        animate(
+            result, out, fps=fps, speed=speed, width=width, height=height,
+            progress=lambda i, total: bar.update(task, completed=i + 1),
+        )
+    console.print(f"wrote {out}: {n} frames, {width}x{height} px, {fps:g} fps, {speed:g}x", highlight=False)
 
 
 @app.command("validate")

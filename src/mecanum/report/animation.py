@@ -1,0 +1,152 @@
+"""Animated GIF of a run: the chassis with its four wheels and heading, the reference as a ghost,
+obstacles appearing and vanishing, a clock and the current delay."""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Polygon
+
+from ..sensors import CircleObstacle
+from ..simulation import SimulationResult
+from .figures import NOMINAL, REF, ROBOT, blocked_intervals
+
+__all__ = ["frame_times", "animate"]
+
+
+def frame_times(result: SimulationResult, fps: float, speed: float) -> np.ndarray:
+    """Times (s) shown by the frames: every ``speed / fps`` seconds of the run, from its start."""
+    if not (fps > 0 and speed > 0 and math.isfinite(fps) and math.isfinite(speed)):
+        raise ValueError(f"fps and speed: must be finite and > 0, got fps={fps!r}, speed={speed!r}")
+    span = float(result.time[-1] - result.time[0])
+    n = int(math.floor(span * fps / speed + 1e-9)) + 1
+    return result.time[0] + np.arange(n) * (speed / fps)
+
+
+def _body(pose: np.ndarray, half_length: float, half_width: float, cx: float = 0.0, cy: float = 0.0) -> np.ndarray:
+    """Corners (4, 2) in m of a rectangle centred at (cx, cy) in the body frame of ``pose``."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    local = np.array([[half_length, half_width], [-half_length, half_width], [-half_length, -half_width], [half_length, -half_width]])
+    local += (cx, cy)
+    return pose[:2] + local @ np.array([[c, s], [-s, c]])
+
+
+def animate(
+    result: SimulationResult,
+    path: str | Path,
+    *,
+    fps: float = 10.0,
+    speed: float = 10.0,
+    width: int = 960,
+    height: int = 540,
+    view: float = 3.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> Path:
+    """Render the run to a GIF.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    path : str or Path
+        Output file (``.gif``); written atomically.
+    fps : float
+        Frames per second of the GIF.
+    speed : float
+        Speed-up: seconds of the run per second of the GIF.
+    width, height : int
+        Size of the GIF in pixels.
+    view : float
+        Half-width (m) of the close-up view that follows the robot.
+    progress : callable, optional
+        Called as ``progress(frame_index, frame_count)`` while rendering.
+    """
+    if width < 100 or height < 100:
+        raise ValueError(f"width, height: must be at least 100 px, got {width}x{height}")
+    times = frame_times(result, fps, speed)
+    geom = result.scenario.geometry
+    half_len, half_wid = geom.ly + geom.wheel_radius, geom.lx + 0.6 * geom.wheel_radius
+    wheel_at = [(geom.ly, geom.lx), (geom.ly, -geom.lx), (-geom.ly, geom.lx), (-geom.ly, -geom.lx)]  # FL FR RL RR
+
+    def at(arr: np.ndarray, t: float) -> np.ndarray:
+        return np.array([np.interp(t, result.time, arr[:, i]) for i in range(arr.shape[1])])
+
+    state = result.state.copy()
+    state[:, 2] = np.unwrap(state[:, 2])
+    fig = Figure(figsize=(width / 100, height / 100), dpi=100)
+    FigureCanvasAgg(fig)
+    ax_map = fig.add_axes((0.05, 0.1, 0.42, 0.8))
+    ax_zoom = fig.add_axes((0.55, 0.1, 0.42, 0.8))
+    pts = result.plan.path.points
+    for ax in (ax_map, ax_zoom):
+        ax.plot(pts[:, 0], pts[:, 1], color=NOMINAL, ls="--", lw=1)
+        ax.plot(pts[:, 0], pts[:, 1], "ks", ms=4)
+        ax.set_aspect("equal", adjustable="box")
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("x (m)")
+    ax_map.set_ylabel("y (m)")
+    circles = [o for o in result.scenario.obstacles if isinstance(o, CircleObstacle)]
+    discs = []
+    for ob in circles:
+        discs.append((ob, [ax.add_patch(Circle(ob.center, ob.radius, color="tab:orange", alpha=0.6)) for ax in (ax_map, ax_zoom)]))
+    (trail,) = ax_map.plot([], [], color=ROBOT, lw=1)
+    (dot,) = ax_map.plot([], [], "o", color=ROBOT, ms=5)
+    (ghost_dot,) = ax_map.plot([], [], "o", color=REF, ms=5, alpha=0.5)
+    ghost = ax_zoom.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc=REF, ec=REF, alpha=0.25))
+    chassis = ax_zoom.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc="0.85", ec="k", lw=1.2))
+    wheel_w, wheel_h = geom.wheel_radius, 0.35 * geom.wheel_radius
+    wheels = [ax_zoom.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc="k")) for _ in wheel_at]
+    (heading,) = ax_zoom.plot([], [], color=ROBOT, lw=2)
+    (trail_zoom,) = ax_zoom.plot([], [], color=ROBOT, lw=1, alpha=0.6)
+    clock = fig.text(0.05, 0.94, "", fontsize=11, family="monospace")
+    status = fig.text(0.55, 0.94, "", fontsize=11, color="tab:orange", weight="bold")
+    blocked = blocked_intervals(result)
+    margin = 0.05 * max(np.ptp(pts[:, 0]), np.ptp(pts[:, 1]), 1.0)
+    ax_map.set_xlim(pts[:, 0].min() - margin, pts[:, 0].max() + margin)
+    ax_map.set_ylim(pts[:, 1].min() - margin, pts[:, 1].max() + margin)
+    ax_map.set_title(result.scenario.name, fontsize=10)
+    ax_zoom.set_title("close-up: robot, reference ghost", fontsize=10)
+
+    def draw(i: int) -> None:
+        t = float(times[i])
+        x = at(state, t)
+        r = at(result.reference_pose, t)
+        k = int(np.searchsorted(result.time, t, side="right"))
+        trail.set_data(state[:k, 0], state[:k, 1])
+        trail_zoom.set_data(state[:k, 0], state[:k, 1])
+        dot.set_data([x[0]], [x[1]])
+        ghost_dot.set_data([r[0]], [r[1]])
+        ghost.set_xy(_body(r, half_len, half_wid))
+        chassis.set_xy(_body(x, half_len, half_wid))
+        for patch, (bx, by) in zip(wheels, wheel_at):
+            patch.set_xy(_body(x, wheel_w, wheel_h, bx, by))
+        tip = x[:2] + 1.5 * half_len * np.array([math.cos(x[2]), math.sin(x[2])])
+        heading.set_data([x[0], tip[0]], [x[1], tip[1]])
+        for ob, patches in discs:
+            for p in patches:
+                p.set_visible(ob.appear <= t < ob.disappear)
+        ax_zoom.set_xlim(x[0] - view, x[0] + view)
+        ax_zoom.set_ylim(x[1] - view, x[1] + view)
+        delay = float(np.interp(t, result.time, result.delay))
+        clock.set_text(f"t = {t:7.2f} s   delay = {delay:6.2f} s")
+        names = [", ".join(n) for a, b, n in blocked if a <= t < b]
+        status.set_text(f"blocked: {names[0]}" if names else "")
+
+    anim = FuncAnimation(fig, draw, frames=len(times), interval=1000.0 / fps, repeat=False, cache_frame_data=False)
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".gif", dir=target.parent)
+    os.close(fd)
+    try:
+        anim.save(tmp, writer=PillowWriter(fps=fps), dpi=100, progress_callback=progress)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return target
