@@ -11,7 +11,7 @@ PACKAGE = Path(mecanum.__file__).parent
 #: Layers in import order: a module may import only modules of earlier layers (or its own package).
 LAYERS = [
     "kinematics", "profiles", "missions", "reference", "control", "sensors", "reconfig", "metrics",
-    "scenario", "simulation", "report", "cli",
+    "scenario", "kernel", "simulation", "report", "cli",
 ]
 
 

@@ -1,4 +1,4 @@
-"""Command line: ``mecanum simulate | compare | animate | plan | validate | scenarios``.
+"""Command line: ``mecanum simulate | compare | montecarlo | animate | plan | validate | scenarios``.
 
 Exit codes: 0 success, 2 bad input (scenario, options, unwritable output folder).
 """
@@ -19,16 +19,19 @@ from .report import (
     compare_row,
     compare_table,
     mission_table,
+    montecarlo_table,
     obstacle_table,
     plan_table,
     table2,
+    write_montecarlo,
     write_summary,
     write_text_atomic,
     write_trajectory_csv,
 )
 from .scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
 from .missions import plan
-from .simulation import simulate
+from .metrics import ON_TIME_TOLERANCE
+from .simulation import simulate, simulate_batch
 
 __all__ = ["app", "main"]
 
@@ -173,6 +176,47 @@ def compare_cmd(
 
         save_figure(compare_figure(results), out / "compare.png")
         written.append("compare.png")
+    console.print(f"wrote into {out}/: {', '.join(written)}", highlight=False)
+
+
+@app.command("montecarlo")
+def montecarlo_cmd(
+    scenario: ScenarioArg = "paper",
+    runs: Annotated[int, typer.Option("--runs", help="Number of runs (seeds seed … seed+runs−1).", min=1)] = 1000,
+    policy: PolicyOption = None,
+    workers: Annotated[int, typer.Option("--workers", help="Threads (0: every core).", min=0)] = 1,
+    seed: SeedOption = None,
+    tolerance: Annotated[
+        float, typer.Option("--tolerance", help="On time means at most this late (s).", min=0.0)
+    ] = ON_TIME_TOLERANCE,
+    out: OutOption = Path("mecanum-out"),
+    no_plots: NoPlotsOption = False,
+) -> None:
+    """Many noisy runs (with the scenario's random obstacles): on-time probabilities, delay
+    percentiles, Table 2 across runs; write montecarlo.json, montecarlo_runs.csv, montecarlo.png."""
+    console, err = _console(), _console(stderr=True)
+    sc = _load(err, scenario, seed, policy, False)
+    _prepare_out(err, out)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    seeds = range(sc.seed, sc.seed + runs)
+    with Progress(
+        TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=err, transient=True
+    ) as bar:
+        task = bar.add_task("runs", total=runs)
+        batch = simulate_batch(
+            sc, seeds, workers=workers, block=64, progress=lambda done, total: bar.update(task, completed=done)
+        )
+    _header(console, sc)
+    stats = batch.summary(tolerance)
+    console.print(montecarlo_table(batch, stats))
+    write_montecarlo(batch, out, tolerance)
+    written = ["montecarlo.json", "montecarlo_runs.csv"]
+    if not no_plots:
+        from .report.figures import montecarlo_figure, save_figure
+
+        save_figure(montecarlo_figure(batch, tolerance), out / "montecarlo.png")
+        written.append("montecarlo.png")
     console.print(f"wrote into {out}/: {', '.join(written)}", highlight=False)
 
 

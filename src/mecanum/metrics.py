@@ -23,7 +23,12 @@ __all__ = [
     "obstacle_delays",
     "control_effort",
     "DELAY_TOLERANCE",
+    "ON_TIME_TOLERANCE",
+    "summarize_runs",
 ]
+
+#: Lateness (s) up to which a mission counts as on time in Monte Carlo statistics.
+ON_TIME_TOLERANCE = 0.1
 
 #: A delay (s) at or below which it counts as compensated.
 DELAY_TOLERANCE = 1e-3
@@ -147,3 +152,65 @@ def control_effort(wheel_speeds: ArrayLike, sample_time: float) -> float:
     """∫‖u‖² dt (rad²/s) of wheel speeds (N, 4) in rad/s held for ``sample_time`` (s) each."""
     u = np.asarray(wheel_speeds, dtype=float)
     return float(np.sum(u * u) * sample_time)
+
+
+def summarize_runs(
+    lateness: ArrayLike,
+    delays_at_arrival: ArrayLike,
+    mean_abs: ArrayLike,
+    std_abs: ArrayLike,
+    final_delay: ArrayLike,
+    tolerance: float = ON_TIME_TOLERANCE,
+) -> dict[str, object]:
+    """Statistics across runs.
+
+    Parameters
+    ----------
+    lateness : (R,)
+        Global-mission end − nominal end per run (s).
+    delays_at_arrival : (R, M)
+        Per run and mission, arrival − nominal end (s); NaN for a mission never reached (late).
+    mean_abs, std_abs : (R, 3)
+        Table-2 statistics per run (m, m, rad).
+    final_delay : (R,)
+        δ at the end of each run (s).
+    tolerance : float
+        A mission is on time when it arrives at most this late (s).
+
+    Returns
+    -------
+    dict
+        ``runs``; ``on_time`` (probability the global mission is on time) and ``missions_on_time``
+        (per mission); ``lateness`` and ``final_delay`` percentiles p50/p90/p99/max and mean (s);
+        ``table2`` with the mean and standard deviation across runs of m_i and s_i.
+    """
+    late = np.asarray(lateness, dtype=float)
+    arrival = np.asarray(delays_at_arrival, dtype=float)
+    m = np.asarray(mean_abs, dtype=float)
+    s = np.asarray(std_abs, dtype=float)
+    final = np.asarray(final_delay, dtype=float)
+    runs = late.size
+    if runs == 0:
+        raise ValueError("need at least one run")
+    with np.errstate(invalid="ignore"):
+        missions = np.where(np.isnan(arrival), False, arrival <= tolerance)
+
+    def pct(x: np.ndarray) -> dict[str, float]:
+        p50, p90, p99 = np.percentile(x, [50, 90, 99])
+        return {"p50": float(p50), "p90": float(p90), "p99": float(p99), "max": float(x.max()), "mean": float(x.mean())}
+
+    spread = runs > 1
+    return {
+        "runs": runs,
+        "tolerance": tolerance,
+        "on_time": float(np.mean(late <= tolerance)),
+        "missions_on_time": [float(v) for v in missions.mean(axis=0)],
+        "lateness": pct(late),
+        "final_delay": pct(final),
+        "table2": {
+            "mean_abs_mean": [float(v) for v in m.mean(axis=0)],
+            "mean_abs_std": [float(v) for v in (m.std(axis=0, ddof=1) if spread else np.zeros(3))],
+            "std_abs_mean": [float(v) for v in s.mean(axis=0)],
+            "std_abs_std": [float(v) for v in (s.std(axis=0, ddof=1) if spread else np.zeros(3))],
+        },
+    }

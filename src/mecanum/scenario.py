@@ -24,7 +24,7 @@ from .kinematics import MecanumGeometry
 from .missions import GlobalMission, Mission, MissionError
 from .profiles import MotionLimits
 from .reconfig import Policy
-from .sensors import Blockage, CircleObstacle, Obstacle, PoseSensor, Sonar
+from .sensors import Blockage, CircleObstacle, Obstacle, PoseSensor, RandomBlockages, Sonar
 
 __all__ = [
     "ScenarioError",
@@ -70,6 +70,8 @@ class Scenario:
     description : str
     policy : {"catch-up", "deadline", "none"}
         Reconfiguration policy after an obstacle.
+    random_obstacles : RandomBlockages or None
+        Blockages drawn per run from its seed (Poisson arrivals per mission), added to ``obstacles``.
     """
 
     name: str
@@ -84,6 +86,7 @@ class Scenario:
     horizon: float | None = None
     description: str = ""
     policy: Policy = "catch-up"
+    random_obstacles: RandomBlockages | None = None
 
     def with_changes(self, **changes: object) -> Scenario:
         """A copy with some fields replaced (``dataclasses.replace``)."""
@@ -239,6 +242,27 @@ class _Sonar(_Model):
         return Sonar(self.range, fov, self.safety_distance)
 
 
+class _Random(_Model):
+    rate: NonNegative | None = None
+    rates: list[NonNegative] | None = None
+    distribution: Literal["exponential", "uniform", "lognormal", "fixed"] = "exponential"
+    mean: Positive = 5.0
+    low: Positive = 1.0
+    high: Positive = 10.0
+    sigma: NonNegative = 0.5
+
+    @model_validator(mode="after")
+    def _check(self) -> _Random:
+        if (self.rate is None) == (self.rates is None):
+            raise ValueError("rate: give rate (every mission) or rates (one per mission), not both or neither")
+        self.model(1 if self.rates is None else len(self.rates))
+        return self
+
+    def model(self, missions: int) -> RandomBlockages:
+        rates = [self.rate] * missions if self.rates is None else self.rates
+        return RandomBlockages(tuple(rates), self.distribution, self.mean, self.low, self.high, self.sigma)
+
+
 class _Scenario(_Model):
     name: str = "scenario"
     description: str = ""
@@ -253,6 +277,7 @@ class _Scenario(_Model):
     sonar: _Sonar = _Sonar()
     missions: Annotated[list[_Mission], Field(min_length=1)]
     obstacles: list[Annotated[_Blockage | _Circle, Field(discriminator="kind")]] = []
+    random_obstacles: _Random | None = None
 
     @model_validator(mode="after")
     def _check(self) -> _Scenario:
@@ -270,6 +295,7 @@ _KEYS: dict[str, tuple[str, ...]] = {
     "missions": tuple(_Mission.model_fields),
     "blockage": tuple(_Blockage.model_fields),
     "circle": tuple(_Circle.model_fields),
+    "random_obstacles": tuple(_Random.model_fields),
 }
 
 
@@ -405,6 +431,15 @@ def _build(doc: _Scenario) -> Scenario:
             key = "start" if isinstance(o, Blockage) else "appear"
             if first >= global_mission.start_time + last:
                 problems.append(f"obstacles[{i}].{key}: {first:g} s is outside {label}")
+    random = None
+    if doc.random_obstacles is not None:
+        n = len(doc.missions)
+        if doc.random_obstacles.rates is not None and len(doc.random_obstacles.rates) != n:
+            problems.append(
+                f"random_obstacles.rates: need one rate per mission ({n}), got {len(doc.random_obstacles.rates)}"
+            )
+        else:
+            random = doc.random_obstacles.model(n)
     if problems:
         raise ScenarioError(problems)
     assert global_mission is not None
@@ -421,6 +456,7 @@ def _build(doc: _Scenario) -> Scenario:
         seed=doc.seed,
         horizon=doc.horizon,
         policy=doc.policy,
+        random_obstacles=random,
     )
 
 
@@ -527,6 +563,19 @@ def dump_scenario(scenario: Scenario) -> str:
                 "disappear": o.disappear,
             }
         out += _table("[[obstacles]]", items)
+    ro = sc.random_obstacles
+    if ro is not None:
+        out += _table(
+            "[random_obstacles]",
+            {
+                "rates": list(ro.rates),
+                "distribution": ro.distribution,
+                "mean": ro.mean,
+                "low": ro.low,
+                "high": ro.high,
+                "sigma": ro.sigma,
+            },
+        )
     return "\n".join(out)
 
 

@@ -28,6 +28,7 @@ __all__ = [
     "Sonar",
     "Obstacle",
     "ObstacleMonitor",
+    "RandomBlockages",
     "path_entry",
 ]
 
@@ -87,13 +88,24 @@ class PoseSensor:
         return np.array(self.covariance)
 
     @property
+    def factor(self) -> Array:
+        """L with L Lᵀ = W (m, m, rad): the noise is ``e = L z`` for standard-normal z."""
+        return self._factor.copy()
+
+    @property
     def noiseless(self) -> bool:
         """True when W = 0."""
         return not np.any(self.covariance)
 
     def draw(self, rng: np.random.Generator, n: int) -> Array:
-        """``n`` noise samples e (m, m, rad), shape (n, 3), from ``rng``."""
-        return rng.standard_normal((n, 3)) @ self._factor.T
+        """``n`` noise samples e (m, m, rad), shape (n, 3), from ``rng``.
+
+        Drawing n₁ then n₂ samples gives the same numbers as drawing n₁ + n₂ at once (the factor is
+        applied element-wise, row by row), so a run's noise can be drawn in chunks.
+        """
+        z = rng.standard_normal((n, 3))
+        f = self._factor
+        return z[:, 0:1] * f[:, 0] + z[:, 1:2] * f[:, 1] + z[:, 2:3] * f[:, 2]
 
     def measure(self, state: ArrayLike, rng: np.random.Generator) -> Array:
         """A measurement of one or more poses ``state`` (..., 3); θ left unwrapped as X + e."""
@@ -170,6 +182,71 @@ class CircleObstacle:
 
 
 Obstacle = Blockage | CircleObstacle
+
+
+@dataclass(frozen=True, slots=True)
+class RandomBlockages:
+    """Obstacles for studies: blockages arriving as a Poisson process during each mission.
+
+    Parameters
+    ----------
+    rates : tuple of float
+        Arrival rate (1/s, ≥ 0) during each mission's nominal time window, one per mission.
+    distribution : {"exponential", "uniform", "lognormal", "fixed"}
+        Law of the blocking durations (s).
+    mean : float
+        Mean duration (s, > 0) for exponential, lognormal and fixed.
+    low, high : float
+        Bounds (s, 0 < low ≤ high) for uniform.
+    sigma : float
+        Standard deviation of the log-duration for lognormal (≥ 0).
+    """
+
+    rates: tuple[float, ...]
+    distribution: str = "exponential"
+    mean: float = 5.0
+    low: float = 1.0
+    high: float = 10.0
+    sigma: float = 0.5
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "rates", tuple(float(r) for r in self.rates))
+        for i, r in enumerate(self.rates):
+            _finite(f"rates[{i}]", r, nonnegative=True)
+        if self.distribution not in ("exponential", "uniform", "lognormal", "fixed"):
+            raise SensorError(
+                f"distribution: must be exponential, uniform, lognormal or fixed, got {self.distribution!r}"
+            )
+        _finite("mean", self.mean, positive=True)
+        _finite("low", self.low, positive=True)
+        _finite("high", self.high, positive=True)
+        _finite("sigma", self.sigma, nonnegative=True)
+        if self.high < self.low:
+            raise SensorError(f"high: must be >= low ({self.low:g}), got {self.high:g}")
+
+    def draw(self, rng: np.random.Generator, windows: list[tuple[float, float]]) -> tuple[Blockage, ...]:
+        """Blockages for one run: for mission i, Poisson(rate_i · length) arrival times uniform in its
+        window ``(start, end)`` (s), each with a duration from the law (s)."""
+        if len(windows) != len(self.rates):
+            raise SensorError(f"rates: need one rate per mission ({len(windows)}), got {len(self.rates)}")
+        out: list[Blockage] = []
+        for rate, (a, b) in zip(self.rates, windows):
+            count = int(rng.poisson(rate * (b - a))) if rate > 0 else 0
+            starts = np.sort(rng.uniform(a, b, size=count))
+            for t in starts:
+                out.append(Blockage(float(t), self._duration(rng), f"random {len(out) + 1}"))
+        return tuple(out)
+
+    def _duration(self, rng: np.random.Generator) -> float:
+        if self.distribution == "exponential":
+            d = rng.exponential(self.mean)
+        elif self.distribution == "uniform":
+            d = rng.uniform(self.low, self.high)
+        elif self.distribution == "lognormal":
+            d = rng.lognormal(math.log(self.mean) - 0.5 * self.sigma**2, self.sigma)
+        else:
+            d = self.mean
+        return max(float(d), 1e-3)
 
 
 @dataclass(frozen=True, slots=True)

@@ -3,25 +3,31 @@
 Each sample k (t_k = t0 + k Ts): measure ``Y_k = X_k + e_k`` (``e_k ~ N(0, W)`` from the run's seeded
 generator), compute the wheel speeds with the controller from ``Y_k`` and the reference at t_k and
 t_{k+1}, hold them over the sample, and move the true state exactly (constant body twist, closed-form
-SE(2) exponential). The tracking loop is written over a leading batch axis of runs so that batch
-simulation shares it.
+SE(2) exponential). That loop is the compiled kernel of :mod:`mecanum.kernel`; this module drives it
+between events (a blockage starts, the way clears), when the reference is stopped or re-planned, for
+one run or a batch of runs (runs that share obstacles share their reference and events).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from .control import FeedbackLinearizingController
-from .kinematics import body_jacobian, se2_exp_step, wrap_angle
+from .kernel import ACC_FIELDS, track_kernel
+from .kinematics import wrap_angle
 from .metrics import (
+    ON_TIME_TOLERANCE,
     ObstacleDelay,
     TrackingStatistics,
     control_effort,
     obstacle_delays,
+    summarize_runs,
     tracking_errors,
     tracking_statistics,
 )
@@ -29,9 +35,9 @@ from .missions import NominalPlan, plan
 from .reconfig import POLICIES, Policy, delay, replan, stop
 from .reference import Reference
 from .scenario import Scenario
-from .sensors import ObstacleMonitor
+from .sensors import Blockage, CircleObstacle, Obstacle, ObstacleMonitor
 
-__all__ = ["Event", "SimulationResult", "simulate", "track"]
+__all__ = ["Event", "SimulationResult", "BatchResult", "simulate", "simulate_batch", "track", "run_obstacles", "resolve"]
 
 Array = NDArray[np.float64]
 
@@ -183,13 +189,25 @@ class SimulationResult:
         return obstacle_delays(self.time, self.delay, met)
 
 
+def _kernel_args(controller: FeedbackLinearizingController) -> tuple:
+    p, g = controller.params, controller.geometry
+    wmax = -1.0 if g.max_wheel_speed is None else float(g.max_wheel_speed)
+    return (p.gains, float(p.sample_time), p.discretization == "exact", wmax, float(g.l), float(g.wheel_radius))
+
+
+def _new_acc(runs: int) -> Array:
+    acc = np.zeros((runs, len(ACC_FIELDS)))
+    acc[:, ACC_FIELDS.index("min_saturation")] = 1.0
+    return acc
+
+
 def track(
     controller: FeedbackLinearizingController,
     reference_poses: Array,
     initial_state: Array,
     noise: Array,
 ) -> tuple[Array, Array, Array, Array, Array]:
-    """Run the tracking loop for R runs at once over n samples.
+    """Run the tracking loop (the compiled kernel) for R runs at once over n samples.
 
     Parameters
     ----------
@@ -197,7 +215,7 @@ def track(
     reference_poses : ndarray, shape (n+1, 3) or (R, n+1, 3)
         Y_ref at t_0 … t_n (m, m, rad), shared by all runs or one row per run.
     initial_state : ndarray, shape (R, 3)
-        X at t_0.
+        X at t_0 (m, m, rad).
     noise : ndarray, shape (R, n, 3)
         Measurement noise e_k for k = 0 … n−1.
 
@@ -210,29 +228,379 @@ def track(
     final_state : ndarray, shape (R, 3)
         X_n.
     """
+    noise = np.ascontiguousarray(noise, dtype=float)
     runs, samples = noise.shape[0], noise.shape[1]
-    ts = controller.params.sample_time
-    jt = body_jacobian(controller.geometry).T
     ref = np.asarray(reference_poses, dtype=float)
+    if ref.ndim == 2:
+        ref, group = ref[None], np.zeros(runs, dtype=np.int64)
+    else:
+        group = np.arange(runs, dtype=np.int64)
+    ref = np.ascontiguousarray(ref)
+    x = np.array(initial_state, dtype=float, order="C")
     state = np.empty((runs, samples, 3))
     meas = np.empty((runs, samples, 3))
     wheels = np.empty((runs, samples, 4))
     sat = np.empty((runs, samples))
-    x = np.array(initial_state, dtype=float)
-    for k in range(samples):
-        y = x + noise[:, k]
-        cmd = controller.command(y, ref[..., k, :], ref[..., k + 1, :])
-        state[:, k] = x
-        meas[:, k] = y
-        wheels[:, k] = cmd.wheel_speeds
-        sat[:, k] = cmd.saturation
-        x = se2_exp_step(x, cmd.wheel_speeds @ jt, ts)
+    track_kernel(ref, group, 0, x, noise, np.eye(3), *_kernel_args(controller), True, state, meas, wheels, sat, _new_acc(runs))
     return state, meas, wheels, sat, x
 
 
 def _index(t: float, t0: float, ts: float) -> int:
     """First sample index k with t0 + k Ts ≥ t."""
     return max(int(math.ceil((t - t0) / ts - 1e-9)), 0)
+
+
+def run_obstacles(scenario: Scenario, seed: int) -> tuple[Obstacle, ...]:
+    """The obstacles of one run: the scenario's, then its random ones drawn from ``seed``.
+
+    Random obstacles use a generator of their own, ``default_rng([seed, 1])``, so they do not shift
+    the measurement noise (``default_rng(seed)``).
+    """
+    ro = scenario.random_obstacles
+    if ro is None:
+        return scenario.obstacles
+    gm = scenario.global_mission
+    windows = list(zip(gm.nominal_starts.tolist(), gm.nominal_ends.tolist()))
+    return scenario.obstacles + ro.draw(np.random.default_rng([int(seed), 1]), windows)
+
+
+def resolve(scenario: Scenario, seed: int | None = None) -> Scenario:
+    """The scenario of one run: seed fixed, random obstacles drawn and made explicit."""
+    seed = scenario.seed if seed is None else int(seed)
+    return scenario.with_changes(seed=seed, obstacles=run_obstacles(scenario, seed), random_obstacles=None)
+
+
+class _Lane:
+    """Runs that share one reference: same obstacles and, without geometric obstacles, same events."""
+
+    def __init__(self, runs: list[int], obstacles: tuple[Obstacle, ...], scenario: Scenario, nominal: NominalPlan,
+                 n_cap: int, open_ended: bool) -> None:
+        ts, t0 = scenario.controller.sample_time, scenario.global_mission.start_time
+        self.runs = runs
+        self.monitor = ObstacleMonitor(obstacles, scenario.sonar, nominal.path)
+        self.transitions = sorted({_index(t, t0, ts) for b in self.monitor.blockages for t in (b.start, b.end)})
+        self.windows = [(_index(c.appear, t0, ts), _index(c.disappear, t0, ts)) for c in self.monitor.circles]
+        self.progress = nominal.progress
+        self.stopped = False
+        self.active: set[str] = set()
+        self.events: list[tuple[int, str, tuple[str, ...]]] = []
+        self.n_cap, self.open_ended = n_cap, open_ended
+        self.next_check = 0
+        self.n_end = n_cap
+        self.index = 0
+
+    def last_index(self, nominal: NominalPlan, t0: float, ts: float) -> int:
+        if not self.open_ended or self.progress.p_end < nominal.path.length - 1e-9:
+            return self.n_cap
+        done = max(float(self.progress.time_at(nominal.path.length)[0]), nominal.end_time)
+        return min(_index(done, t0, ts), self.n_cap)
+
+    def schedule(self, k: int) -> None:
+        """The next sample at which this lane must look at the way ahead again."""
+        if k > self.n_end:
+            self.next_check = np.iinfo(np.int64).max
+        elif any(lo <= k < hi for lo, hi in self.windows):
+            self.next_check = k + 1
+        else:
+            self.next_check = min(
+                [self.n_end + 1] + [lo for lo, _ in self.windows if lo > k] + [j for j in self.transitions if j > k]
+            )
+
+
+#: Most samples advanced per kernel call (bounds the noise buffer: runs × chunk × 3 floats).
+_CHUNK = 4096
+
+
+def _engine(scenario: Scenario, seeds: list[int], policy: Policy, store: bool, workers: int) -> dict:
+    """Simulate one run per seed; returns the raw per-run and per-lane data."""
+    if policy not in POLICIES:
+        raise ValueError(f"policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
+    nominal = plan(scenario.global_mission, scenario.limits)
+    path, limits = nominal.path, scenario.limits
+    ts = scenario.controller.sample_time
+    t0 = scenario.global_mission.start_time
+    span = nominal.end_time - t0
+    controller = FeedbackLinearizingController(scenario.geometry, scenario.controller)
+    kargs = _kernel_args(controller)
+    runs = len(seeds)
+
+    lanes: list[_Lane] = []
+    by_obstacles: dict[tuple[Obstacle, ...], _Lane] = {}
+    lane_of = np.empty(runs, dtype=np.int64)
+    for r, seed in enumerate(seeds):
+        obs = run_obstacles(scenario, seed)
+        shared = not any(isinstance(o, CircleObstacle) for o in obs)
+        if shared and obs in by_obstacles:
+            lane = by_obstacles[obs]
+            lane.runs.append(r)
+        else:
+            if scenario.horizon is not None:
+                cap_time, open_ended = scenario.horizon, False
+            else:
+                blocked = sum(o.duration if isinstance(o, Blockage) else o.disappear - o.appear for o in obs)
+                cap_time, open_ended = span + blocked + max(60.0, 0.5 * span), True
+            lane = _Lane([r], obs, scenario, nominal, max(_index(t0 + cap_time, t0, ts), 1), open_ended)
+            lane.index = len(lanes)
+            lanes.append(lane)
+            if shared:
+                by_obstacles[obs] = lane
+        lane_of[r] = lane.index
+    n_max = max(lane.n_cap for lane in lanes)
+    times = t0 + ts * np.arange(n_max + 2)
+    base_s, base_v, _ = nominal.progress.sample(times)
+    base_pose = path.pose(base_s)
+    ref = np.repeat(base_pose[None], len(lanes), axis=0)
+    ref_s = np.repeat(base_s[None], len(lanes), axis=0)
+    ref_v = np.repeat(base_v[None], len(lanes), axis=0)
+
+    rngs = [np.random.default_rng(int(seed)) for seed in seeds]
+    x = np.repeat(base_pose[:1], runs, axis=0)
+    x[:, 2] = wrap_angle(x[:, 2])
+    acc = _new_acc(runs)
+    if store:
+        full_state = np.empty((runs, n_max + 1, 3))
+        full_meas = np.empty((runs, n_max + 1, 3))
+        full_wheels = np.empty((runs, n_max + 1, 4))
+        full_sat = np.empty((runs, n_max + 1))
+    dummy3, dummy4, dummy1 = np.empty((0, 0, 3)), np.empty((0, 0, 4)), np.empty((0, 0))
+    factor = scenario.sensor.factor
+    for lane in lanes:
+        lane.n_end = lane.last_index(nominal, t0, ts)
+    k = 0
+    while True:
+        live = [g for g, lane in enumerate(lanes) if k <= lane.n_end]
+        if not live:
+            break
+        for g in live:
+            lane = lanes[g]
+            if lane.next_check != k:
+                continue
+            probe = x[lane.runs[0], :2]
+            names = lane.monitor.blocking(float(times[k]), probe, float(ref_s[g, k]))
+            changed = False
+            if names and not lane.stopped:
+                lane.progress = stop(lane.progress, float(times[k]), limits)
+                lane.stopped = changed = True
+                lane.events.append((k, "blocked", names))
+            elif names and not set(names) <= lane.active:
+                lane.events.append((k, "blocked", names))
+            elif not names and lane.stopped:
+                lane.progress = replan(policy, lane.progress, float(times[k]), nominal, limits)
+                lane.stopped, changed = False, True
+                lane.events.append((k, "clear", names))
+            lane.active = set(names)
+            if changed:
+                ref_s[g, k:], ref_v[g, k:], _ = lane.progress.sample(times[k:])
+                ref[g, k:] = path.pose(ref_s[g, k:])
+                lane.n_end = lane.last_index(nominal, t0, ts)
+            lane.schedule(k)
+        k_next = min(min(lanes[g].next_check for g in live), k + _CHUNK)
+        idx = np.concatenate([lanes[g].runs for g in live])
+        idx.sort()
+        n = k_next - k
+        noise = np.empty((idx.size, n, 3))
+        for i, r in enumerate(idx):
+            rngs[r].standard_normal(out=noise[i])
+        xa = np.ascontiguousarray(x[idx])
+        aa = np.ascontiguousarray(acc[idx])
+        if store:
+            st, me, wh, sa = np.empty((idx.size, n, 3)), np.empty((idx.size, n, 3)), np.empty((idx.size, n, 4)), np.empty((idx.size, n))
+        else:
+            st, me, wh, sa = dummy3, dummy3, dummy4, dummy1
+        track_kernel(ref, lane_of[idx], k, xa, noise, factor, *kargs, store, st, me, wh, sa, aa)
+        x[idx], acc[idx] = xa, aa
+        if store:
+            full_state[idx, k:k_next], full_meas[idx, k:k_next] = st, me
+            full_wheels[idx, k:k_next], full_sat[idx, k:k_next] = wh, sa
+        k = k_next
+    out = dict(nominal=nominal, lanes=lanes, lane_of=lane_of, times=times, ref=ref, ref_s=ref_s, ref_v=ref_v, acc=acc)
+    if store:
+        out.update(state=full_state, meas=full_meas, wheels=full_wheels, sat=full_sat)
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class BatchResult:
+    """Per-run figures of a batch of runs (index r = run, m = mission).
+
+    Attributes
+    ----------
+    scenario : Scenario
+    policy : str
+    seeds : ndarray (R,) of int
+    mean_abs, std_abs, max_abs : ndarray (R, 3)
+        Table-2 statistics of each run against the true state (m, m, rad).
+    arrival_times : ndarray (R, M)
+        First sample at which the reference reached each goal (s); NaN if it did not.
+    delays_at_arrival : ndarray (R, M)
+        arrival − nominal end (s); NaN if it did not arrive.
+    nominal_ends : ndarray (M,)
+        Nominal end times (s).
+    lateness, final_delay, max_delay : ndarray (R,)
+        Global-mission end − nominal end, δ at the end and its maximum (s).
+    peak_speed : ndarray (R,)
+        Largest reference speed (m/s).
+    effort : ndarray (R,)
+        ∫‖u‖² dt (rad²/s).
+    obstacles_met : ndarray (R,) of int
+        How many obstacles blocked the way.
+    samples : ndarray (R,) of int
+    runs : tuple of SimulationResult or None
+        The full results, when asked for.
+    """
+
+    scenario: Scenario
+    policy: str
+    seeds: NDArray[np.int64]
+    mean_abs: Array
+    std_abs: Array
+    max_abs: Array
+    arrival_times: Array
+    delays_at_arrival: Array
+    nominal_ends: Array
+    lateness: Array
+    final_delay: Array
+    max_delay: Array
+    peak_speed: Array
+    effort: Array
+    obstacles_met: NDArray[np.int64]
+    samples: NDArray[np.int64]
+    runs: tuple[SimulationResult, ...] | None = None
+
+    def __len__(self) -> int:
+        return int(self.seeds.size)
+
+    def on_time(self, tolerance: float) -> NDArray[np.bool_]:
+        """(R,) whether each run ended the global mission at most ``tolerance`` (s) late."""
+        return self.lateness <= tolerance
+
+    def summary(self, tolerance: float = ON_TIME_TOLERANCE) -> dict[str, object]:
+        """Statistics across the runs (see :func:`mecanum.metrics.summarize_runs`)."""
+        return summarize_runs(
+            self.lateness, self.delays_at_arrival, self.mean_abs, self.std_abs, self.final_delay, tolerance
+        )
+
+    def missions_on_time(self, tolerance: float) -> NDArray[np.bool_]:
+        """(R, M) whether each mission arrived at most ``tolerance`` (s) after its nominal end."""
+        with np.errstate(invalid="ignore"):
+            return self.delays_at_arrival <= tolerance
+
+
+def simulate_batch(
+    scenario: Scenario,
+    seeds: Sequence[int],
+    *,
+    policy: Policy | None = None,
+    keep_runs: bool = False,
+    workers: int = 1,
+    block: int = 256,
+    progress: Callable[[int, int], None] | None = None,
+) -> BatchResult:
+    """Simulate one run per seed, advancing the runs together through the compiled kernel.
+
+    Each run is the single run ``simulate(scenario, seed=seed)`` — same noise, same random obstacles,
+    same events — and its figures equal that run's. Runs with the same obstacles share one reference
+    and its re-planning; geometric obstacles make events depend on the run's own motion.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    seeds : sequence of int
+        One run per seed (≥ 0).
+    policy : {"catch-up", "deadline", "none"}, optional
+        Overrides ``scenario.policy``.
+    keep_runs : bool
+        Also return every run's full :class:`SimulationResult` (memory: ~90 bytes per sample per run).
+    workers : int
+        Threads for the kernel (0: every core).
+    block : int
+        Runs simulated together at most (bounds memory).
+    progress : callable, optional
+        Called as ``progress(runs_done, runs_total)`` after each block.
+    """
+    policy = scenario.policy if policy is None else policy
+    seeds = [int(s) for s in seeds]
+    if any(s < 0 for s in seeds):
+        raise ValueError("seeds: must be >= 0")
+    cores = numba.config.NUMBA_NUM_THREADS
+    workers = cores if workers <= 0 else min(workers, cores)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(workers)
+    parts: list[dict] = []
+    runs: list[SimulationResult] = []
+    try:
+        for b in range(0, len(seeds), block):
+            chunk = seeds[b : b + block]
+            raw = _engine(scenario, chunk, policy, keep_runs, workers)
+            parts.append(_summaries(raw))
+            if keep_runs:
+                runs.extend(_result(scenario, seed, policy, raw, r) for r, seed in enumerate(chunk))
+            if progress is not None:
+                progress(min(b + block, len(seeds)), len(seeds))
+    finally:
+        numba.set_num_threads(previous)
+    cat = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]} if parts else {}
+    nominal = plan(scenario.global_mission, scenario.limits)
+    return BatchResult(
+        scenario=scenario,
+        policy=policy,
+        seeds=np.array(seeds, dtype=np.int64),
+        nominal_ends=np.array([pm.nominal_end for pm in nominal.missions]),
+        runs=tuple(runs) if keep_runs else None,
+        **cat,
+    )
+
+
+def _summaries(raw: dict) -> dict[str, Array]:
+    """Per-run figures from the kernel's accumulators and the lanes' references."""
+    nominal: NominalPlan = raw["nominal"]
+    lanes: list[_Lane] = raw["lanes"]
+    times, ref_s, ref_v, acc = raw["times"], raw["ref_s"], raw["ref_v"], raw["acc"]
+    ends = np.array([pm.s_end for pm in nominal.missions])
+    nominal_ends = np.array([pm.nominal_end for pm in nominal.missions])
+    per_lane = []
+    for g, lane in enumerate(lanes):
+        n = lane.n_end + 1
+        s = ref_s[g, :n]
+        arrival = np.full(ends.size, np.nan)
+        for m, s_end in enumerate(ends):
+            hit = np.nonzero(s >= s_end - 1e-9)[0]
+            if hit.size:
+                arrival[m] = times[hit[0]]
+        d = _lane_delays(nominal, times[:n], s)
+        last = arrival[-1] if np.isfinite(arrival[-1]) else times[n - 1]
+        met = {name for _, kind, names in lane.events if kind == "blocked" for name in names}
+        per_lane.append((n, arrival, arrival - nominal_ends, last - nominal_ends[-1], float(d[-1]),
+                         float(d.max()), float(np.max(np.abs(ref_v[g, :n]))), len(met)))
+    lane_of = raw["lane_of"]
+    n = np.array([per_lane[g][0] for g in lane_of], dtype=np.int64)
+    f = {name: i for i, name in enumerate(ACC_FIELDS)}
+    s1 = acc[:, [f["sum_abs_x"], f["sum_abs_y"], f["sum_abs_theta"]]]
+    s2 = acc[:, [f["sum_sq_x"], f["sum_sq_y"], f["sum_sq_theta"]]]
+    mean = s1 / n[:, None]
+    std = np.sqrt(np.maximum(s2 - n[:, None] * mean * mean, 0.0) / np.maximum(n[:, None] - 1, 1))
+    return {
+        "mean_abs": mean,
+        "std_abs": std,
+        "max_abs": acc[:, [f["max_abs_x"], f["max_abs_y"], f["max_abs_theta"]]].copy(),
+        "arrival_times": np.array([per_lane[g][1] for g in lane_of]),
+        "delays_at_arrival": np.array([per_lane[g][2] for g in lane_of]),
+        "lateness": np.array([per_lane[g][3] for g in lane_of]),
+        "final_delay": np.array([per_lane[g][4] for g in lane_of]),
+        "max_delay": np.array([per_lane[g][5] for g in lane_of]),
+        "peak_speed": np.array([per_lane[g][6] for g in lane_of]),
+        "effort": acc[:, f["sum_u2"]] - acc[:, f["last_u2"]],
+        "obstacles_met": np.array([per_lane[g][7] for g in lane_of], dtype=np.int64),
+        "samples": n,
+    }
+
+
+def _lane_delays(nominal: NominalPlan, time: Array, progress: Array) -> Array:
+    d = delay(nominal.progress, time, progress)
+    done = np.nonzero(progress >= nominal.path.length - 1e-9)[0]
+    if done.size:  # the global mission is over: its delay is the arrival's, frozen
+        d[done[0] :] = d[done[0]]
+    return d
 
 
 def simulate(scenario: Scenario, *, seed: int | None = None, policy: Policy | None = None) -> SimulationResult:
@@ -242,7 +610,7 @@ def simulate(scenario: Scenario, *, seed: int | None = None, policy: Policy | No
     ----------
     scenario : Scenario
     seed : int, optional
-        Overrides ``scenario.seed`` for the measurement noise.
+        Overrides ``scenario.seed``: the measurement noise and the random obstacles of the run.
     policy : {"catch-up", "deadline", "none"}, optional
         Overrides ``scenario.policy``.
 
@@ -251,110 +619,46 @@ def simulate(scenario: Scenario, *, seed: int | None = None, policy: Policy | No
     SimulationResult
         Samples every Ts from the global mission's start. With ``scenario.horizon`` set, up to the
         horizon; otherwise until the reference has completed the global mission and the plan's end
-        time has come (at most the plan's span plus every obstacle's duration plus a margin).
+        time has come (at most the plan's span plus every obstacle's duration plus a margin). Its
+        ``scenario`` is the run's own: seed set and random obstacles drawn (simulating it again gives
+        the same run).
     """
     policy = scenario.policy if policy is None else policy
-    if policy not in POLICIES:
-        raise ValueError(f"policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
-    nominal = plan(scenario.global_mission, scenario.limits)
-    path, limits = nominal.path, scenario.limits
-    monitor = ObstacleMonitor(scenario.obstacles, scenario.sonar, path)
-    ts = scenario.controller.sample_time
-    t0 = scenario.global_mission.start_time
-    span = nominal.end_time - t0
-    if scenario.horizon is not None:
-        cap_time, open_ended = scenario.horizon, False
-    else:
-        blocked = sum(b.duration for b in monitor.blockages) + sum(c.disappear - c.appear for c in monitor.circles)
-        cap_time, open_ended = span + blocked + max(60.0, 0.5 * span), True
-    n_cap = max(_index(t0 + cap_time, t0, ts), 1)
-    rng = np.random.default_rng(scenario.seed if seed is None else seed)
-    noise = scenario.sensor.draw(rng, n_cap + 1)
-    times = t0 + ts * np.arange(n_cap + 2)
-    controller = FeedbackLinearizingController(scenario.geometry, scenario.controller)
+    seed = scenario.seed if seed is None else int(seed)
+    raw = _engine(scenario, [seed], policy, True, 1)
+    return _result(scenario, seed, policy, raw, 0)
 
-    transitions = sorted({_index(t, t0, ts) for b in monitor.blockages for t in (b.start, b.end)})
-    windows = [(_index(c.appear, t0, ts), _index(c.disappear, t0, ts)) for c in monitor.circles]
 
-    progress = nominal.progress
-    ref_s, ref_v, _ = progress.sample(times)
-    ref_pose = path.pose(ref_s)
-
-    def resample(k: int) -> None:
-        ref_s[k:], ref_v[k:], _ = progress.sample(times[k:])
-        ref_pose[k:] = path.pose(ref_s[k:])
-
-    def last_index() -> int:
-        if not open_ended:
-            return n_cap
-        if progress.p_end < path.length - 1e-9:
-            return n_cap
-        done = max(float(progress.time_at(path.length)[0]), nominal.end_time)
-        return min(_index(done, t0, ts), n_cap)
-
-    state = np.empty((n_cap + 1, 3))
-    meas = np.empty((n_cap + 1, 3))
-    wheels = np.empty((n_cap + 1, 4))
-    sat = np.empty(n_cap + 1)
-    x = ref_pose[:1].copy()
-    x[:, 2] = wrap_angle(x[:, 2])
-    events: list[tuple[int, str, tuple[str, ...]]] = []
-    stopped = False
-    active: set[str] = set()
-    n_end = last_index()
-    k = 0
-    while k <= n_end:
-        names = monitor.blocking(float(times[k]), x[0, :2], float(ref_s[k]))
-        changed = False
-        if names and not stopped:
-            progress = stop(progress, float(times[k]), limits)
-            stopped = changed = True
-            events.append((k, "blocked", names))
-        elif names and not set(names) <= active:  # another obstacle while already stopping
-            events.append((k, "blocked", names))
-        elif not names and stopped:
-            progress = replan(policy, progress, float(times[k]), nominal, limits)
-            stopped, changed = False, True
-            events.append((k, "clear", names))
-        active = set(names)
-        if changed:
-            resample(k)
-            n_end = last_index()
-        k_next = n_end + 1
-        if any(lo <= k < hi for lo, hi in windows):
-            k_next = k + 1
-        else:
-            k_next = min([k_next] + [lo for lo, _ in windows if lo > k] + [j for j in transitions if j > k])
-        st, me, wh, sa, x = track(controller, ref_pose[k : k_next + 1], x, noise[None, k:k_next])
-        state[k:k_next], meas[k:k_next], wheels[k:k_next], sat[k:k_next] = st[0], me[0], wh[0], sa[0]
-        k = k_next
-
-    n = n_end + 1
-    time = times[:n]
-    delays = delay(nominal.progress, time, ref_s[:n])
-    robot_delays = delay(nominal.progress, time, path.project(state[:n, :2]))
-    done = np.nonzero(ref_s[:n] >= path.length - 1e-9)[0]
-    if done.size:  # the global mission is over: its delay is the arrival's, frozen
-        delays[done[0] :] = delays[done[0]]
-        robot_delays[done[0] :] = robot_delays[done[0]]
+def _result(scenario: Scenario, seed: int, policy: str, raw: dict, r: int) -> SimulationResult:
+    nominal: NominalPlan = raw["nominal"]
+    g = int(raw["lane_of"][r])
+    lane: _Lane = raw["lanes"][g]
+    n = lane.n_end + 1
+    time = raw["times"][:n]
+    path = nominal.path
+    progress = raw["ref_s"][g, :n].copy()
+    state = raw["state"][r, :n]
+    delays = _lane_delays(nominal, time, progress)
+    robot_delays = _lane_delays(nominal, time, path.project(state[:, :2]))
+    run_scenario = scenario.with_changes(seed=seed, obstacles=lane.monitor.obstacles, random_obstacles=None)
     return SimulationResult(
-        scenario=scenario,
+        scenario=run_scenario,
         plan=nominal,
         policy=policy,
-        reference=Reference(path, progress),
+        reference=Reference(path, lane.progress),
         time=time,
-        progress=ref_s[:n].copy(),
-        reference_pose=ref_pose[:n].copy(),
-        reference_velocity=path.tangent(ref_s[:n]) * ref_v[:n, None],
+        progress=progress,
+        reference_pose=raw["ref"][g, :n].copy(),
+        reference_velocity=path.tangent(progress) * raw["ref_v"][g, :n, None],
         nominal_pose=path.pose(nominal.progress.sample(time)[0]),
-        state=state[:n],
-        measurement=meas[:n],
-        wheel_speeds=wheels[:n],
-        saturation=sat[:n],
+        state=state.copy(),
+        measurement=raw["meas"][r, :n].copy(),
+        wheel_speeds=raw["wheels"][r, :n].copy(),
+        saturation=raw["sat"][r, :n].copy(),
         delay=delays,
         robot_delay=robot_delays,
-        clearance=monitor.clearance(time, state[:n, :2]),
+        clearance=lane.monitor.clearance(time, state[:, :2]),
         events=tuple(
-            Event(float(time[k]), kind, names, float(ref_s[k]), float(delays[k])) for k, kind, names in events
+            Event(float(time[k]), kind, names, float(progress[k]), float(delays[k])) for k, kind, names in lane.events
         ),
     )

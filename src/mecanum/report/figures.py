@@ -20,7 +20,7 @@ from matplotlib.patches import Circle
 from ..metrics import PAPER_TABLE2
 from ..profiles import rest_to_rest
 from ..sensors import CircleObstacle
-from ..simulation import SimulationResult
+from ..simulation import BatchResult, SimulationResult
 
 __all__ = [
     "FIGURES",
@@ -35,6 +35,7 @@ __all__ = [
     "wheels_figure",
     "errors_figure",
     "compare_figure",
+    "montecarlo_figure",
     "blocked_intervals",
     "save_figure",
     "save_all",
@@ -281,6 +282,32 @@ def compare_figure(results: Sequence[SimulationResult]) -> Figure:
     ax_v.set_xlabel("time (s)")
     ax_v.legend(loc="best", fontsize=8)
     fig.suptitle("Reconfiguration policies compared")
+    return fig
+
+
+def montecarlo_figure(batch: BatchResult, tolerance: float) -> Figure:
+    """Histograms across runs: the global mission's lateness (s) and each mission's delay at arrival (s)."""
+    fig, (ax_g, ax_m) = _figure(2, size=(10.0, 7.0), sharex=False)
+    late = batch.lateness
+    on_time = float(np.mean(late <= tolerance))
+    bins = np.linspace(min(late.min(), 0.0), max(late.max(), tolerance) + 1e-9, 41)
+    ax_g.hist(late, bins=bins, color=REF, alpha=0.8, label=f"global mission ({len(batch)} runs)")
+    ax_g.axvline(tolerance, color="k", ls="--", lw=1, label=f"on time ≤ {tolerance:g} s: {100 * on_time:.1f} %")
+    ax_g.set_xlabel("lateness of the global mission (s)")
+    ax_g.set_ylabel("runs (count)")
+    ax_g.legend(loc="upper right", fontsize=8)
+    names = [m.name for m in batch.scenario.global_mission.missions]
+    d = batch.delays_at_arrival
+    finite = d[np.isfinite(d)]
+    edges = np.linspace(min(finite.min(), 0.0) if finite.size else 0.0, max(finite.max() if finite.size else 1.0, tolerance) + 1e-9, 41)
+    for i, name in enumerate(names):
+        col = d[:, i][np.isfinite(d[:, i])]
+        ax_m.hist(col, bins=edges, histtype="step", lw=1.5, label=f"{name}: on time {100 * np.mean(col <= tolerance) * col.size / len(batch):.1f} %")
+    ax_m.axvline(tolerance, color="k", ls="--", lw=1)
+    ax_m.set_xlabel("delay at arrival (s)")
+    ax_m.set_ylabel("runs (count)")
+    ax_m.legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"Monte Carlo — {batch.scenario.name}, policy {batch.policy}")
     return fig
 
 

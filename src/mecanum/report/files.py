@@ -16,11 +16,12 @@ from typing import Any
 
 import numpy as np
 from ..metrics import PAPER_TABLE2
-from ..simulation import SimulationResult
+from ..simulation import BatchResult, SimulationResult
 
 __all__ = [
     "summary",
     "compare_row",
+    "write_montecarlo",
     "write_text_atomic",
     "write_summary",
     "write_trajectory_csv",
@@ -179,3 +180,44 @@ def write_trajectory_csv(result: SimulationResult, path: str | Path) -> Path:
     buf = io.StringIO()
     np.savetxt(buf, data, fmt="%.17g", delimiter=",", header=",".join(TRAJECTORY_COLUMNS), comments="")
     return write_text_atomic(path, buf.getvalue())
+
+
+def write_montecarlo(batch: BatchResult, folder: str | Path, tolerance: float) -> tuple[Path, Path]:
+    """Write ``montecarlo.json`` (statistics across runs) and ``montecarlo_runs.csv`` (one row per
+    run: seed, lateness, final and max delay, delay at arrival per mission (s), Table-2 statistics
+    (m, m, rad), peak speed (m/s), effort (rad²/s), obstacles met)."""
+    folder = Path(folder)
+    sc = batch.scenario
+    doc = {
+        "scenario": sc.name,
+        "policy": batch.policy,
+        "seeds": [int(batch.seeds[0]), int(batch.seeds[-1])],
+        "nominal_end": float(batch.nominal_ends[-1]),
+        **batch.summary(tolerance),
+        "missions": [m.name for m in sc.global_mission.missions],
+    }
+    js = write_text_atomic(folder / "montecarlo.json", json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    m = len(sc.global_mission.missions)
+    header = (
+        ["seed", "lateness", "final_delay", "max_delay"]
+        + [f"delay_at_arrival_{i + 1}" for i in range(m)]
+        + ["m_x", "m_y", "m_theta", "s_x", "s_y", "s_theta", "peak_speed", "effort", "obstacles_met"]
+    )
+    data = np.column_stack(
+        (
+            batch.seeds,
+            batch.lateness,
+            batch.final_delay,
+            batch.max_delay,
+            batch.delays_at_arrival,
+            batch.mean_abs,
+            batch.std_abs,
+            batch.peak_speed,
+            batch.effort,
+            batch.obstacles_met,
+        )
+    )
+    buf = io.StringIO()
+    np.savetxt(buf, data, fmt="%.17g", delimiter=",", header=",".join(header), comments="")
+    csv_path = write_text_atomic(folder / "montecarlo_runs.csv", buf.getvalue())
+    return js, csv_path

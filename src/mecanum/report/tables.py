@@ -9,9 +9,9 @@ from rich.table import Table
 
 from ..metrics import PAPER_TABLE2
 from ..missions import NominalPlan
-from ..simulation import SimulationResult
+from ..simulation import BatchResult, SimulationResult
 
-__all__ = ["mission_table", "plan_table", "obstacle_table", "compare_table", "table2"]
+__all__ = ["mission_table", "plan_table", "obstacle_table", "compare_table", "table2", "montecarlo_table"]
 
 
 def mission_table(result: SimulationResult) -> Table:
@@ -112,4 +112,31 @@ def table2(result: SimulationResult, *, paper: bool | None = None) -> Table:
         row += [f"{ours.std_abs[i]:.2e}"]
         row += [f"{PAPER_TABLE2.std_abs[i]:.1e}"] if paper else []
         table.add_row(*row, f"{meas.mean_abs[i]:.2e}", f"{meas.std_abs[i]:.2e}")
+    return table
+
+
+def montecarlo_table(batch: BatchResult, stats: dict[str, Any]) -> Table:
+    """On-time probabilities, delay percentiles (s) and Table 2 across runs (m, m, rad)."""
+    table = Table(
+        title=f"Monte Carlo — {stats['runs']} runs, policy {batch.policy}, on time ≤ {stats['tolerance']:g} s",
+        title_justify="left",
+        box=box.SIMPLE_HEAD,
+    )
+    table.add_column("figure", no_wrap=True)
+    table.add_column("value", justify="right", no_wrap=True)
+    table.add_row("global mission on time", f"{100 * stats['on_time']:.1f} %")
+    for m, p in zip(batch.scenario.global_mission.missions, stats["missions_on_time"]):
+        table.add_row(f"  {m.name} on time", f"{100 * p:.1f} %")
+    for key, label in (("lateness", "lateness"), ("final_delay", "final delay")):
+        q = stats[key]
+        table.add_row(
+            f"{label} p50 / p90 / p99 / max",
+            f"{q['p50']:.3f} / {q['p90']:.3f} / {q['p99']:.3f} / {q['max']:.3f} s",
+        )
+    t2 = stats["table2"]
+    for i, name in enumerate(("e_x", "e_y", "e_θ")):
+        table.add_row(
+            f"m, s of |{name}| (mean ± std over runs)",
+            f"{t2['mean_abs_mean'][i]:.2e} ± {t2['mean_abs_std'][i]:.1e}, {t2['std_abs_mean'][i]:.2e} ± {t2['std_abs_std'][i]:.1e}",
+        )
     return table
