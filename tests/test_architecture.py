@@ -10,8 +10,8 @@ import mecanum
 PACKAGE = Path(mecanum.__file__).parent
 #: Layers in import order: a module may import only modules of earlier layers (or its own package).
 LAYERS = [
-    "kinematics", "profiles", "missions", "reference", "control", "sensors", "reconfig", "metrics",
-    "scenario", "kernel", "simulation", "report", "cli",
+    "kernel", "kinematics", "profiles", "missions", "reference", "control", "sensors", "reconfig", "metrics",
+    "scenario", "simulation", "report", "cli",
 ]
 
 

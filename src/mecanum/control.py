@@ -24,6 +24,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .kernel import control_law
 from .kinematics import (
     MecanumGeometry,
     body_jacobian_pinv,
@@ -136,8 +137,26 @@ class FeedbackLinearizingController:
         return self._gains * err + ff / self.params.sample_time
 
     def command(self, measured: ArrayLike, ref_now: ArrayLike, ref_next: ArrayLike) -> Command:
-        """Wheel speeds for one sample; see :meth:`velocity_command` for the arguments."""
+        """Wheel speeds for one sample; see :meth:`velocity_command` for the arguments.
+
+        One pose (arrays of shape (3,)) goes through the compiled control law of
+        :func:`mecanum.kernel.control_law`; batches through the numpy implementation below. The two
+        are the same law (tested equal).
+        """
         y = np.asarray(measured, dtype=float)
+        if y.shape == (3,) and np.shape(ref_now) == (3,) and np.shape(ref_next) == (3,):
+            p, g = self.params, self.geometry
+            k = self._gains
+            r0, r1 = ref_now, ref_next
+            out = control_law(
+                float(y[0]), float(y[1]), float(y[2]),
+                float(r0[0]), float(r0[1]), float(r0[2]),
+                float(r1[0]), float(r1[1]), float(r1[2]),
+                float(k[0]), float(k[1]), float(k[2]),
+                p.sample_time, p.discretization == "exact",
+                -1.0 if g.max_wheel_speed is None else g.max_wheel_speed, g.l, g.wheel_radius,
+            )
+            return Command(np.array(out[:4]), np.array(out[5:]), np.array(out[4]))
         v = self.velocity_command(y, ref_now, ref_next)
         ts = self.params.sample_time
         if self.params.discretization == "exact":

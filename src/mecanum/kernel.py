@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["ACC_FIELDS", "track_kernel"]
+__all__ = ["ACC_FIELDS", "control_law", "track_kernel"]
 
 #: Columns of the per-run accumulator: Σ|e_i|, Σe_i², max|e_i| (i = x, y, θ; e = y_ref − X), then
 #: Σ‖u‖² (rad²/s²), ‖u_last‖² and max|u_i| (rad/s), then the smallest saturation factor.
@@ -37,6 +37,63 @@ _TWO_PI = 2.0 * math.pi
 @njit(cache=True, inline="always")
 def _wrap(a: float) -> float:
     return _PI - (_PI - a) % _TWO_PI
+
+
+@njit(cache=True)
+def control_law(
+    yx: float, yy: float, yt: float,
+    r0x: float, r0y: float, r0t: float,
+    r1x: float, r1y: float, r1t: float,
+    kx: float, ky: float, kt: float,
+    ts: float, exact: bool, wmax: float, l: float, rw: float,
+) -> tuple[float, float, float, float, float, float, float, float]:  # pragma: no cover - compiled
+    """One step of the paper's controller for one measured pose Y (m, m, rad).
+
+    ``v = K (Y_ref(t) − Y) + (Y_ref(t+Ts) − Y_ref(t)) / Ts`` (angles wrapped), then the body twist
+    that realises it over the sample (SE(2)-exact when ``exact``, else ``R(Y_θ)ᵀ v``), scaled as a
+    whole to the wheel-speed limit ``wmax`` (rad/s, ≤ 0: none), and the wheel speeds ``J⁺ ξ``.
+    Returns (ω_FL, ω_FR, ω_RL, ω_RR) in rad/s, the scale factor, and v (m/s, m/s, rad/s).
+    """
+    vx = kx * (r0x - yx) + (r1x - r0x) / ts
+    vy = ky * (r0y - yy) + (r1y - r0y) / ts
+    vt = kt * _wrap(r0t - yt) + _wrap(r1t - r0t) / ts
+    c, s = math.cos(yt), math.sin(yt)
+    if exact:
+        dx, dy = vx * ts, vy * ts
+        dxb = c * dx + s * dy
+        dyb = -s * dx + c * dy
+        phi = _wrap((yt + vt * ts) - yt)
+        half = 0.5 * phi
+        h2 = half * half
+        if abs(half) < 0.01:  # (h/tan h) by its series: exact to rounding here
+            a = 1.0 - h2 * (1.0 / 3.0 + h2 * (1.0 / 45.0 + h2 * (2.0 / 945.0)))
+        else:
+            a = half * math.cos(half) / math.sin(half)
+        bx = (a * dxb + half * dyb) / ts
+        by = (-half * dxb + a * dyb) / ts
+        bt = phi / ts
+    else:
+        bx = c * vx + s * vy
+        by = -s * vx + c * vy
+        bt = vt
+    scale = 1.0
+    if wmax > 0.0:
+        peak = (abs(bx) + abs(by) + l * abs(bt)) / rw
+        if peak > wmax:
+            scale = wmax / peak
+    bx *= scale
+    by *= scale
+    bt *= scale
+    return (
+        (bx - by - l * bt) / rw,
+        (bx + by + l * bt) / rw,
+        (bx + by - l * bt) / rw,
+        (bx - by + l * bt) / rw,
+        scale,
+        vx,
+        vy,
+        vt,
+    )
 
 
 @njit(cache=True, parallel=True)
@@ -111,42 +168,9 @@ def track_kernel(
             yx = px + ((z0 * f00 + z1 * f01) + z2 * f02)
             yy = py + ((z0 * f10 + z1 * f11) + z2 * f12)
             yt = pt + ((z0 * f20 + z1 * f21) + z2 * f22)
-            # v = K (Y_ref − Y) + (Y_ref(t+Ts) − Y_ref(t)) / Ts
-            vx = kx * (r0x - yx) + (r1x - r0x) / ts
-            vy = ky * (r0y - yy) + (r1y - r0y) / ts
-            vt = kt * _wrap(r0t - yt) + _wrap(r1t - r0t) / ts
-            c, s = math.cos(yt), math.sin(yt)
-            if exact:
-                dx, dy = vx * ts, vy * ts
-                dxb = c * dx + s * dy
-                dyb = -s * dx + c * dy
-                phi = _wrap((yt + vt * ts) - yt)
-                half = 0.5 * phi
-                h2 = half * half
-                if abs(half) < 0.01:  # (h/tan h) by its series: exact to rounding here
-                    a = 1.0 - h2 * (1.0 / 3.0 + h2 * (1.0 / 45.0 + h2 * (2.0 / 945.0)))
-                else:
-                    a = half * math.cos(half) / math.sin(half)
-                bx = (a * dxb + half * dyb) / ts
-                by = (-half * dxb + a * dyb) / ts
-                bt = phi / ts
-            else:
-                bx = c * vx + s * vy
-                by = -s * vx + c * vy
-                bt = vt
-            scale = 1.0
-            if wmax > 0.0:
-                peak = (abs(bx) + abs(by) + l * abs(bt)) / rw
-                if peak > wmax:
-                    scale = wmax / peak
-            bx *= scale
-            by *= scale
-            bt *= scale
-            # u = J⁺ ξ (FL, FR, RL, RR)
-            u1 = (bx - by - l * bt) / rw
-            u2 = (bx + by + l * bt) / rw
-            u3 = (bx + by - l * bt) / rw
-            u4 = (bx - by + l * bt) / rw
+            u1, u2, u3, u4, scale, _, _, _ = control_law(
+                yx, yy, yt, r0x, r0y, r0t, r1x, r1y, r1t, kx, ky, kt, ts, exact, wmax, l, rw
+            )
             # tracking statistics against the true state
             ex, ey, et = r0x - px, r0y - py, _wrap(r0t - pt)
             aex, aey, aet = abs(ex), abs(ey), abs(et)

@@ -16,7 +16,9 @@ times with :meth:`PiecewiseProfile.sample`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from bisect import bisect_left, bisect_right
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -26,6 +28,7 @@ __all__ = [
     "PiecewiseProfile",
     "ProfileError",
     "InfeasibleProfileError",
+    "plan_trapezoid",
     "t_min",
     "cruise_speed",
     "rest_to_rest",
@@ -86,7 +89,7 @@ class MotionLimits:
             _check(name, getattr(self, name), positive=True)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class PiecewiseProfile:
     """A motion with piecewise-constant acceleration.
 
@@ -104,7 +107,8 @@ class PiecewiseProfile:
         Constant acceleration of each phase (m/s²), signed.
 
     Outside ``[t0, t_end]`` the motion is extended at constant velocity (zero acceleration): a
-    rest-to-rest profile holds its end points.
+    rest-to-rest profile holds its end points. The knots are kept as Python floats for scalar
+    queries (:meth:`state`) and as numpy arrays, built on first use, for :meth:`sample`.
     """
 
     t0: float
@@ -112,57 +116,64 @@ class PiecewiseProfile:
     v0: float
     durations: tuple[float, ...]
     accelerations: tuple[float, ...]
-    _t: Array = field(init=False, repr=False, compare=False)
-    _p: Array = field(init=False, repr=False, compare=False)
-    _v: Array = field(init=False, repr=False, compare=False)
-    _a: Array = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if len(self.durations) != len(self.accelerations):
+        d, a = self.durations, self.accelerations
+        if len(d) != len(a):
             raise ProfileError("durations and accelerations must have the same length")
-        d = np.asarray(self.durations, dtype=float)
-        a = np.asarray(self.accelerations, dtype=float)
-        if np.any(~np.isfinite(d)) or np.any(d < 0) or np.any(~np.isfinite(a)):
-            raise ProfileError("phase durations must be finite and >= 0, accelerations finite")
-        n = d.size
-        t = np.empty(n + 1)
-        p = np.empty(n + 1)
-        v = np.empty(n + 1)
-        t[0], p[0], v[0] = self.t0, self.p0, self.v0
-        for i in range(n):
-            t[i + 1] = t[i] + d[i]
-            v[i + 1] = v[i] + a[i] * d[i]
-            p[i + 1] = p[i] + v[i] * d[i] + 0.5 * a[i] * d[i] * d[i]
-        object.__setattr__(self, "_t", t)
-        object.__setattr__(self, "_p", p)
-        object.__setattr__(self, "_v", v)
+        t, p, v = [float(self.t0)], [float(self.p0)], [float(self.v0)]
+        for di, ai in zip(d, a):
+            if not (di >= 0.0 and math.isfinite(di) and math.isfinite(ai)):
+                raise ProfileError("phase durations must be finite and >= 0, accelerations finite")
+            vi = v[-1]
+            t.append(t[-1] + di)
+            v.append(vi + ai * di)
+            p.append(p[-1] + vi * di + 0.5 * ai * di * di)
+        object.__setattr__(self, "_kt", t)
+        object.__setattr__(self, "_kp", p)
+        object.__setattr__(self, "_kv", v)
+
+    @cached_property
+    def _t(self) -> Array:
+        return np.array(self._kt)
+
+    @cached_property
+    def _p(self) -> Array:
+        return np.array(self._kp)
+
+    @cached_property
+    def _v(self) -> Array:
+        return np.array(self._kv)
+
+    @cached_property
+    def _a(self) -> Array:
         # Knot accelerations; the last entry is the constant-velocity extension after t_end.
-        object.__setattr__(self, "_a", np.append(a, 0.0))
+        return np.append(np.asarray(self.accelerations, dtype=float), 0.0)
 
     @property
     def duration(self) -> float:
         """Total length of the profile (s)."""
-        return float(self._t[-1] - self._t[0])
+        return self._kt[-1] - self._kt[0]
 
     @property
     def t_end(self) -> float:
         """End time (s)."""
-        return float(self._t[-1])
+        return self._kt[-1]
 
     @property
     def p_end(self) -> float:
         """Position at the end (m)."""
-        return float(self._p[-1])
+        return self._kp[-1]
 
     @property
     def v_end(self) -> float:
         """Velocity at the end (m/s)."""
-        return float(self._v[-1])
+        return self._kv[-1]
 
     @property
     def peak_speed(self) -> float:
         """Largest |velocity| reached (m/s)."""
-        return float(np.max(np.abs(self._v)))
+        return max(abs(v) for v in self._kv)
 
     @property
     def knot_times(self) -> Array:
@@ -183,40 +194,59 @@ class PiecewiseProfile:
 
     def state(self, t: float) -> tuple[float, float]:
         """Position (m) and velocity (m/s) at one time ``t`` (s), as floats."""
-        p, v, _ = self.sample(float(t))
-        return float(p), float(v)
+        kt = self._kt
+        k = bisect_right(kt, t) - 1
+        if k < 0:
+            return self._kp[0], self._kv[0]
+        dt = t - kt[k]
+        v = self._kv[k]
+        a = self.accelerations[k] if k < len(self.accelerations) else 0.0
+        return self._kp[k] + v * dt + 0.5 * a * dt * dt, v + a * dt
+
+    @classmethod
+    def _from_knots(
+        cls, durations: tuple[float, ...], accelerations: tuple[float, ...], kt: list[float], kp: list[float], kv: list[float]
+    ) -> PiecewiseProfile:
+        """A profile from already-consistent knots (no validation): for slicing and joining."""
+        obj = object.__new__(cls)
+        for name, value in (("t0", kt[0]), ("p0", kp[0]), ("v0", kv[0]), ("durations", durations), ("accelerations", accelerations)):
+            object.__setattr__(obj, name, value)
+        object.__setattr__(obj, "_kt", kt)
+        object.__setattr__(obj, "_kp", kp)
+        object.__setattr__(obj, "_kv", kv)
+        return obj
 
     def head(self, t: float) -> PiecewiseProfile:
         """The profile up to time ``t`` (s); past ``t_end`` it is extended at constant velocity."""
         t = float(t)
-        durations: list[float] = []
-        accels: list[float] = []
-        for i, (d, a) in enumerate(zip(self.durations, self.accelerations)):
-            start = self._t[i]
-            if start >= t:
-                break
-            durations.append(min(d, t - start))
-            accels.append(a)
-        if t > self.t_end:
-            durations.append(t - self.t_end)
-            accels.append(0.0)
         if t < self.t0:
             raise ProfileError(f"t: {t} is before the profile's start {self.t0}")
-        return PiecewiseProfile(self.t0, self.p0, self.v0, tuple(durations), tuple(accels))
+        kt = self._kt
+        n = bisect_left(kt, t) - 1  # phases 0 … n-1 end at or before t; phase n holds t
+        n = max(n, 0)
+        p, v = self.state(t)
+        if n < len(self.durations):
+            durations = self.durations[:n] + (t - kt[n],)
+            accels = self.accelerations[:n] + (self.accelerations[n],)
+        else:
+            durations = self.durations + ((t - kt[-1],) if t > kt[-1] else ())
+            accels = self.accelerations + ((0.0,) if t > kt[-1] else ())
+        m = len(durations)
+        return PiecewiseProfile._from_knots(
+            durations, accels, kt[:m] + [t], self._kp[:m] + [p], self._kv[:m] + [v]
+        )
 
     def tail(self, t: float) -> PiecewiseProfile:
         """The profile from time ``t`` (s) on, starting from its state at ``t``."""
         t = float(t)
         p, v = self.state(t)
-        durations: list[float] = []
-        accels: list[float] = []
-        for i, (d, a) in enumerate(zip(self.durations, self.accelerations)):
-            end = self._t[i + 1]
-            if end <= t:
-                continue
-            durations.append(end - max(t, self._t[i]))
-            accels.append(a)
-        return PiecewiseProfile(t, p, v, tuple(durations), tuple(accels))
+        kt = self._kt
+        i = max(bisect_right(kt, t), 1)  # first knot strictly after t
+        if i >= len(kt):
+            return PiecewiseProfile._from_knots((), (), [t], [p], [v])
+        durations = (kt[i] - t,) + self.durations[i:]
+        accels = self.accelerations[i - 1 : i] + self.accelerations[i:]
+        return PiecewiseProfile._from_knots(durations, accels, [t] + kt[i:], [p] + self._kp[i:], [v] + self._kv[i:])
 
     def splice(self, other: PiecewiseProfile, *, tol: float = 1e-9) -> PiecewiseProfile:
         """This profile up to ``other.t0``, then ``other``; ``other`` must start from this profile's state.
@@ -230,13 +260,46 @@ class PiecewiseProfile:
                 f"splice: discontinuity at t={other.t0:g}: p {p:.12g} vs {other.p0:.12g}, v {v:.12g} vs {other.v0:.12g}"
             )
         h = self.head(other.t0)
-        return PiecewiseProfile(
-            self.t0, self.p0, self.v0, h.durations + other.durations, h.accelerations + other.accelerations
+        return PiecewiseProfile._from_knots(
+            h.durations + other.durations,
+            h.accelerations + other.accelerations,
+            h._kt + other._kt[1:],
+            h._kp + other._kp[1:],
+            h._kv + other._kv[1:],
         )
+
+    @classmethod
+    def join(cls, pieces: list[PiecewiseProfile], *, tol: float = 1e-9) -> PiecewiseProfile:
+        """One profile from consecutive pieces, each starting when and where (m, m/s) the previous ends.
+
+        Raises :class:`ProfileError` on a gap in time (s), position or velocity larger than ``tol``.
+        """
+        first = pieces[0]
+        kt, kp, kv = list(first._kt), list(first._kp), list(first._kv)
+        durations, accels = list(first.durations), list(first.accelerations)
+        for piece in pieces[1:]:
+            t, p, v = kt[-1], kp[-1], kv[-1]
+            if (
+                abs(piece.t0 - t) > tol * max(1.0, abs(t))
+                or abs(piece.p0 - p) > tol * max(1.0, abs(p))
+                or abs(piece.v0 - v) > tol * max(1.0, abs(v))
+            ):
+                raise ProfileError(
+                    f"join: gap at t={t:g}: (t, p, v) = ({t:.12g}, {p:.12g}, {v:.12g}) then "
+                    f"({piece.t0:.12g}, {piece.p0:.12g}, {piece.v0:.12g})"
+                )
+            kt += piece._kt[1:]
+            kp += piece._kp[1:]
+            kv += piece._kv[1:]
+            durations += piece.durations
+            accels += piece.accelerations
+        return cls._from_knots(tuple(durations), tuple(accels), kt, kp, kv)
 
     def shifted(self, dt: float) -> PiecewiseProfile:
         """The same motion ``dt`` seconds later."""
-        return PiecewiseProfile(self.t0 + dt, self.p0, self.v0, self.durations, self.accelerations)
+        return PiecewiseProfile._from_knots(
+            self.durations, self.accelerations, [t + dt for t in self._kt], list(self._kp), list(self._kv)
+        )
 
     def time_at(self, position: ArrayLike) -> tuple[Array, Array]:
         """First and last times (s) at which a non-decreasing profile is at ``position`` (m).
@@ -274,6 +337,56 @@ class PiecewiseProfile:
         return self._t[k] + tau
 
 
+def plan_trapezoid(
+    distance: float, duration: float | None, a_max: float, d_max: float, v_max: float
+) -> tuple[float, float, float, float, float]:
+    """The rest-to-rest trapezoid in closed form, on plain floats: the planner's fast core.
+
+    Parameters
+    ----------
+    distance : float
+        D (m), ≥ 0.
+    duration : float or None
+        T (s); ``None`` for the time-optimal profile.
+    a_max, d_max, v_max : float
+        Limits (m/s², m/s², m/s), > 0.
+
+    Returns
+    -------
+    (t_min, cruise, t_acc, t_cruise, t_dec) : tuple of float
+        Shortest time (s), cruise speed (m/s), and the three phase durations (s): accelerate at
+        a_max, cruise, decelerate at d_max. ``t_acc + t_cruise + t_dec`` is T (or t_min).
+
+    Raises :class:`InfeasibleProfileError` when T < t_min, :class:`ProfileError` on invalid numbers.
+    """
+    if not (distance >= 0.0 and a_max > 0.0 and d_max > 0.0 and v_max > 0.0) or distance == math.inf:
+        raise ProfileError(f"distance, limits: need D >= 0 and limits > 0, got {distance}, {a_max}, {d_max}, {v_max}")
+    c = 0.5 / a_max + 0.5 / d_max
+    if distance >= c * v_max * v_max:
+        tmin = distance / v_max + c * v_max
+        vp = v_max
+    else:
+        vp = math.sqrt(distance / c)
+        tmin = 2.0 * c * vp
+    if duration is None:
+        vc = vp
+        T = tmin
+    else:
+        T = duration
+        if not (T > 0.0) or T == math.inf:
+            raise ProfileError(f"duration: must be a finite number > 0, got {duration!r}")
+        if T < tmin * (1 - _REL_TOL):
+            raise InfeasibleProfileError(
+                f"duration: {T:.6g} s is below t_min = {tmin:.6g} s for {distance:.6g} m "
+                f"(a_max={a_max:g}, d_max={d_max:g}, v_max={v_max:g})"
+            )
+        disc = T * T - 4.0 * c * distance
+        vc = min(2.0 * distance / (T + math.sqrt(disc if disc > 0.0 else 0.0)), v_max) if distance > 0 else 0.0
+    t_acc, t_dec = vc / a_max, vc / d_max
+    t_cruise = T - t_acc - t_dec
+    return tmin, vc, t_acc, t_cruise if t_cruise > 0.0 else 0.0, t_dec
+
+
 def t_min(distance: float, limits: MotionLimits) -> float:
     """Shortest time (s) to travel ``distance`` (m, ≥ 0) from rest to rest within ``limits``.
 
@@ -281,11 +394,7 @@ def t_min(distance: float, limits: MotionLimits) -> float:
     otherwise a triangle with peak ``v_p = sqrt(2adD/(a + d))`` and ``t_min = v_p/a + v_p/d``.
     """
     D = _check("distance", distance, nonnegative=True)
-    a, d, v = limits.a_max, limits.d_max, limits.v_max
-    if D >= v * v / (2 * a) + v * v / (2 * d):
-        return D / v + v / (2 * a) + v / (2 * d)
-    vp = math.sqrt(2 * a * d * D / (a + d))
-    return vp / a + vp / d
+    return plan_trapezoid(D, None, limits.a_max, limits.d_max, limits.v_max)[0]
 
 
 def cruise_speed(distance: float, duration: float, limits: MotionLimits) -> float:
@@ -297,17 +406,7 @@ def cruise_speed(distance: float, duration: float, limits: MotionLimits) -> floa
     """
     D = _check("distance", distance, nonnegative=True)
     T = _check("duration", duration, positive=True)
-    tm = t_min(D, limits)
-    if T < tm * (1 - _REL_TOL):
-        raise InfeasibleProfileError(
-            f"duration: {T:.6g} s is below t_min = {tm:.6g} s for {D:.6g} m "
-            f"(a_max={limits.a_max:g}, d_max={limits.d_max:g}, v_max={limits.v_max:g})"
-        )
-    if D == 0:
-        return 0.0
-    c = 1 / (2 * limits.a_max) + 1 / (2 * limits.d_max)
-    disc = max(T * T - 4 * c * D, 0.0)
-    return min(2 * D / (T + math.sqrt(disc)), limits.v_max)
+    return plan_trapezoid(D, T, limits.a_max, limits.d_max, limits.v_max)[1]
 
 
 def rest_to_rest(
@@ -325,16 +424,11 @@ def rest_to_rest(
     ``duration`` (s). Raises :class:`InfeasibleProfileError` if ``duration < t_min``.
     """
     D = _check("distance", distance, nonnegative=True)
-    if duration is None:
-        return time_optimal(p0, 0.0, p0 + D, 0.0, limits, t0=t0)
-    T = _check("duration", duration, positive=True)
-    vc = cruise_speed(D, T, limits)
+    T = None if duration is None else _check("duration", duration, positive=True)
+    _, vc, t1, tc, t3 = plan_trapezoid(D, T, limits.a_max, limits.d_max, limits.v_max)
     if vc == 0.0:
-        return PiecewiseProfile(t0, p0, 0.0, (T,), (0.0,))
-    a, d = limits.a_max, limits.d_max
-    t1, t3 = vc / a, vc / d
-    tc = max(T - t1 - t3, 0.0)
-    return PiecewiseProfile(t0, p0, 0.0, (t1, tc, t3), (a, 0.0, -d))
+        return PiecewiseProfile(t0, p0, 0.0, (T or 0.0,), (0.0,))
+    return PiecewiseProfile(t0, p0, 0.0, (t1, tc, t3), (limits.a_max, 0.0, -limits.d_max))
 
 
 def _forward_peak(p0: float, v0: float, p1: float, v1: float, limits: MotionLimits) -> float:
@@ -369,12 +463,39 @@ def _phase_times(v0: float, vc: float, v1: float, dp: float, limits: MotionLimit
     return t1, max(dp - d1 - d3, 0.0) / vc, t3
 
 
+def _min_time_raw(p0: float, v0: float, p1: float, v1: float, a: float, d: float, vmax: float) -> float:
+    """:func:`min_time` on trusted floats (0 ≤ v0, v1 ≤ vmax); ``inf`` when no forward profile exists."""
+    dp = p1 - p0
+    vp2 = (2.0 * a * d * dp + d * v0 * v0 + a * v1 * v1) / (a + d)
+    vhi = v0 if v0 > v1 else v1
+    if vp2 < vhi * vhi * (1 - 1e-12) - 1e-15:
+        return math.inf
+    vc = math.sqrt(vp2) if vp2 > 0.0 else 0.0
+    vc = min(vc if vc > vhi else vhi, vmax)
+    if vc == 0.0:
+        return 0.0
+    t1 = (vc - v0) / a if vc >= v0 else (v0 - vc) / d
+    t3 = (v1 - vc) / a if v1 >= vc else (vc - v1) / d
+    cruise = dp - 0.5 * (vc + v0) * t1 - 0.5 * (vc + v1) * t3
+    return t1 + t3 + (cruise / vc if cruise > 0.0 else 0.0)
+
+
+def _max_time_raw(p0: float, v0: float, p1: float, v1: float, a: float, d: float) -> float:
+    """:func:`max_time` on trusted floats of a request that has a forward profile."""
+    spare = (p1 - p0) - v0 * v0 / (2.0 * d) - v1 * v1 / (2.0 * a)
+    if spare >= 0.0:
+        return math.inf
+    c = 0.5 / a + 0.5 / d
+    vm = min(math.sqrt(-spare / c), v0, v1)
+    return (v0 - vm) / d + (v1 - vm) / a
+
+
 def min_time(p0: float, v0: float, p1: float, v1: float, limits: MotionLimits) -> float:
     """Duration (s) of :func:`time_optimal` from (p0, v0) to (p1, v1) (m, m/s), without building it."""
     vc = _forward_peak(p0, v0, p1, v1, limits)
     if vc == 0.0:
         return 0.0
-    return sum(_phase_times(v0, vc, v1, p1 - p0, limits))
+    return sum(_phase_times(min(v0, limits.v_max), vc, min(v1, limits.v_max), p1 - p0, limits))
 
 
 def max_time(p0: float, v0: float, p1: float, v1: float, limits: MotionLimits) -> float:
@@ -385,13 +506,7 @@ def max_time(p0: float, v0: float, p1: float, v1: float, limits: MotionLimits) -
     Raises :class:`InfeasibleProfileError` when no forward profile exists.
     """
     _forward_peak(p0, v0, p1, v1, limits)
-    a, d = limits.a_max, limits.d_max
-    spare = (p1 - p0) - v0 * v0 / (2 * d) - v1 * v1 / (2 * a)
-    if spare >= 0:
-        return math.inf
-    c = 1 / (2 * a) + 1 / (2 * d)
-    vm = min(math.sqrt(-spare / c), v0, v1)
-    return (v0 - vm) / d + (v1 - vm) / a
+    return _max_time_raw(p0, min(v0, limits.v_max), p1, min(v1, limits.v_max), limits.a_max, limits.d_max)
 
 
 def time_optimal(

@@ -21,6 +21,7 @@ Every re-planned piece keeps 0 ≤ ṡ ≤ v_max, −d_max ≤ s̈ ≤ a_max, an
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from typing import Literal
 
@@ -33,8 +34,9 @@ from .profiles import (
     MotionLimits,
     PiecewiseProfile,
     ProfileError,
+    _max_time_raw,
+    _min_time_raw,
     fit_between,
-    max_time,
     min_time,
     time_optimal,
 )
@@ -73,10 +75,7 @@ def delay(nominal: PiecewiseProfile, t: ArrayLike, progress: ArrayLike) -> Array
 
 def chain(pieces: list[PiecewiseProfile]) -> PiecewiseProfile:
     """Join consecutive profiles (each starting where and when the previous one ends) into one."""
-    out = pieces[0]
-    for piece in pieces[1:]:
-        out = out.splice(piece)
-    return out
+    return PiecewiseProfile.join(pieces)
 
 
 def stop(progress: PiecewiseProfile, t: float, limits: MotionLimits) -> PiecewiseProfile:
@@ -102,30 +101,58 @@ def earliest_rendezvous(
 
     Feasibility of a rendezvous at t means ``min_time ≤ t − t0 ≤ max_time`` to that state. It is
     monotone in t as long as the nominal moves forward (once met, the nominal can be ridden along),
-    so the earliest time is found by bisection to ``tol`` seconds.
+    so the earliest time is bracketed and narrowed to ``tol`` seconds: by regula falsi (Illinois) on
+    g(t) = t − t0 − min_time(t) while g is continuous, else by bisection.
     """
+    a, d, vmax = limits.a_max, limits.d_max, limits.v_max
+    state = nominal.state
 
-    def feasible(t: float) -> bool:
-        p, w = nominal.state(t)
-        w = min(max(w, 0.0), limits.v_max)
+    def probe(t: float) -> tuple[bool, float | None]:
+        p, w = state(t)
+        w = vmax if w > vmax else (w if w > 0.0 else 0.0)
         tau = t - t0
-        try:
-            return min_time(s0, v0, p, w, limits) <= tau + 1e-12 and tau <= max_time(s0, v0, p, w, limits) + 1e-12
-        except InfeasibleProfileError:
-            return False
+        tmin = _min_time_raw(s0, v0, p, w, a, d, vmax)
+        if tmin == math.inf:
+            return False, None
+        g = tau - tmin
+        if g < -1e-12:
+            return False, g
+        if tau <= _max_time_raw(s0, v0, p, w, a, d) + 1e-12:
+            return True, g
+        return False, None  # would arrive early and overtake: g says nothing about the boundary
 
     t_lo = max(t_lo, t0)
-    if t_hi < t_lo or not feasible(t_hi):
+    if t_hi < t_lo:
         return None
-    if feasible(t_lo):
+    ok, g_hi = probe(t_hi)
+    if not ok:
+        return None
+    ok, g_lo = probe(t_lo)
+    if ok:
         return t_lo
-    lo, hi = t_lo, t_hi
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        if feasible(mid):
-            hi = mid
+    lo, hi, side = t_lo, t_hi, 0
+    for _ in range(200):
+        if hi - lo <= tol:
+            break
+        if g_lo is not None and g_hi is not None and g_hi > g_lo:
+            t = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+            if not lo < t < hi:
+                t = 0.5 * (lo + hi)
         else:
-            lo = mid
+            t = 0.5 * (lo + hi)
+        ok, g = probe(t)
+        if ok:
+            hi, g_hi = t, g
+            if g is not None and g <= 1e-13:
+                break  # an exact, time-optimal rendezvous: τ = min_time to rounding
+            if side == 1 and g_lo is not None:
+                g_lo *= 0.5
+            side = 1
+        else:
+            lo, g_lo = t, g
+            if side == -1 and g_hi is not None:
+                g_hi *= 0.5
+            side = -1
     return hi
 
 
