@@ -28,7 +28,7 @@ __all__ = [
     "PiecewiseProfile",
     "ProfileError",
     "InfeasibleProfileError",
-    "plan_trapezoid",
+    "TrapezoidPlanner",
     "t_min",
     "cruise_speed",
     "rest_to_rest",
@@ -311,8 +311,8 @@ class PiecewiseProfile:
         q = np.asarray(position, dtype=float)
         first = self._invert(q, side="left")
         last = self._invert(q, side="right")
-        if self._v[-1] == 0.0:
-            last = np.where(q >= self._p[-1], np.inf, last)
+        if abs(self._kv[-1]) <= 1e-12 * max(1.0, self.peak_speed):  # at rest at the end (to rounding)
+            last = np.where(q >= self._kp[-1] - 1e-12 * max(1.0, abs(self._kp[-1])), np.inf, last)
         return first, last
 
     def _invert(self, q: Array, side: str) -> Array:
@@ -337,54 +337,64 @@ class PiecewiseProfile:
         return self._t[k] + tau
 
 
-def plan_trapezoid(
-    distance: float, duration: float | None, a_max: float, d_max: float, v_max: float
-) -> tuple[float, float, float, float, float]:
-    """The rest-to-rest trapezoid in closed form, on plain floats: the planner's fast core.
+class TrapezoidPlanner:
+    """Rest-to-rest trapezoids for one set of limits, in closed form on plain floats: the fast core
+    of :func:`t_min`, :func:`cruise_speed` and :func:`rest_to_rest`.
+
+    The constants that depend only on the limits are computed once, so that :meth:`plan` is a few
+    float operations (a fraction of a microsecond).
 
     Parameters
     ----------
-    distance : float
-        D (m), ≥ 0.
-    duration : float or None
-        T (s); ``None`` for the time-optimal profile.
-    a_max, d_max, v_max : float
-        Limits (m/s², m/s², m/s), > 0.
-
-    Returns
-    -------
-    (t_min, cruise, t_acc, t_cruise, t_dec) : tuple of float
-        Shortest time (s), cruise speed (m/s), and the three phase durations (s): accelerate at
-        a_max, cruise, decelerate at d_max. ``t_acc + t_cruise + t_dec`` is T (or t_min).
-
-    Raises :class:`InfeasibleProfileError` when T < t_min, :class:`ProfileError` on invalid numbers.
+    limits : MotionLimits
     """
-    if not (distance >= 0.0 and a_max > 0.0 and d_max > 0.0 and v_max > 0.0) or distance == math.inf:
-        raise ProfileError(f"distance, limits: need D >= 0 and limits > 0, got {distance}, {a_max}, {d_max}, {v_max}")
-    c = 0.5 / a_max + 0.5 / d_max
-    if distance >= c * v_max * v_max:
-        tmin = distance / v_max + c * v_max
-        vp = v_max
-    else:
-        vp = math.sqrt(distance / c)
-        tmin = 2.0 * c * vp
-    if duration is None:
-        vc = vp
-        T = tmin
-    else:
-        T = duration
-        if not (T > 0.0) or T == math.inf:
-            raise ProfileError(f"duration: must be a finite number > 0, got {duration!r}")
-        if T < tmin * (1 - _REL_TOL):
-            raise InfeasibleProfileError(
-                f"duration: {T:.6g} s is below t_min = {tmin:.6g} s for {distance:.6g} m "
-                f"(a_max={a_max:g}, d_max={d_max:g}, v_max={v_max:g})"
-            )
-        disc = T * T - 4.0 * c * distance
-        vc = min(2.0 * distance / (T + math.sqrt(disc if disc > 0.0 else 0.0)), v_max) if distance > 0 else 0.0
-    t_acc, t_dec = vc / a_max, vc / d_max
-    t_cruise = T - t_acc - t_dec
-    return tmin, vc, t_acc, t_cruise if t_cruise > 0.0 else 0.0, t_dec
+
+    __slots__ = ("limits", "_c", "_crit", "_inv_v", "_cv", "_inv_a", "_inv_d", "_c4", "_vmax")
+
+    def __init__(self, limits: MotionLimits) -> None:
+        a, d, v = limits.a_max, limits.d_max, limits.v_max
+        self.limits = limits
+        self._c = 0.5 / a + 0.5 / d
+        self._crit = self._c * v * v  # the shortest distance that reaches v_max
+        self._inv_v, self._cv, self._inv_a, self._inv_d = 1.0 / v, self._c * v, 1.0 / a, 1.0 / d
+        self._c4 = 4.0 * self._c
+        self._vmax = v
+
+    def plan(self, distance: float, duration: float | None = None) -> tuple[float, float, float, float, float]:
+        """The trapezoid over ``distance`` (m, ≥ 0) lasting ``duration`` (s; ``None``: t_min).
+
+        Returns ``(t_min, cruise, t_acc, t_cruise, t_dec)``: the shortest time (s), the cruise speed
+        (m/s) and the phase durations (s) — accelerate at a_max, cruise, decelerate at d_max. The
+        cruise speed is the root ≤ v_max of ``D = vT − v²/(2a) − v²/(2d)``, computed as
+        ``2D / (T + sqrt(T² − 4cD))`` with ``c = 1/(2a) + 1/(2d)`` (no cancellation). Raises
+        :class:`InfeasibleProfileError` when T < t_min and :class:`ProfileError` on invalid numbers.
+        """
+        D = distance
+        if not 0.0 <= D < math.inf:
+            raise ProfileError(f"distance: must be a finite number >= 0, got {distance!r}")
+        c = self._c
+        tmin = D * self._inv_v + self._cv if D >= self._crit else 2.0 * math.sqrt(D * c)
+        if duration is None:
+            T = tmin
+        else:
+            T = duration
+            if not 0.0 < T < math.inf:
+                raise ProfileError(f"duration: must be a finite number > 0, got {duration!r}")
+            if T < tmin * (1 - _REL_TOL):
+                lim = self.limits
+                raise InfeasibleProfileError(
+                    f"duration: {T:.6g} s is below t_min = {tmin:.6g} s for {D:.6g} m "
+                    f"(a_max={lim.a_max:g}, d_max={lim.d_max:g}, v_max={lim.v_max:g})"
+                )
+        if D == 0.0:
+            return tmin, 0.0, 0.0, T, 0.0
+        disc = T * T - self._c4 * D
+        vc = 2.0 * D / (T + math.sqrt(disc if disc > 0.0 else 0.0))
+        if vc > self._vmax:
+            vc = self._vmax
+        t_acc, t_dec = vc * self._inv_a, vc * self._inv_d
+        t_cruise = T - t_acc - t_dec
+        return tmin, vc, t_acc, t_cruise if t_cruise > 0.0 else 0.0, t_dec
 
 
 def t_min(distance: float, limits: MotionLimits) -> float:
@@ -394,19 +404,18 @@ def t_min(distance: float, limits: MotionLimits) -> float:
     otherwise a triangle with peak ``v_p = sqrt(2adD/(a + d))`` and ``t_min = v_p/a + v_p/d``.
     """
     D = _check("distance", distance, nonnegative=True)
-    return plan_trapezoid(D, None, limits.a_max, limits.d_max, limits.v_max)[0]
+    return TrapezoidPlanner(limits).plan(D)[0]
 
 
 def cruise_speed(distance: float, duration: float, limits: MotionLimits) -> float:
     """Cruise speed (m/s) of the rest-to-rest trapezoid that covers ``distance`` (m) in ``duration`` (s).
 
-    The root ≤ v_max of ``D = vT − v²/(2a) − v²/(2d)``, computed as ``2D / (T + sqrt(T² − 4cD))`` with
-    ``c = 1/(2a) + 1/(2d)`` (no cancellation). Raises :class:`InfeasibleProfileError` when
-    ``duration < t_min(distance)``.
+    The root ≤ v_max of ``D = vT − v²/(2a) − v²/(2d)`` (see :meth:`TrapezoidPlanner.plan`). Raises
+    :class:`InfeasibleProfileError` when ``duration < t_min(distance)``.
     """
     D = _check("distance", distance, nonnegative=True)
     T = _check("duration", duration, positive=True)
-    return plan_trapezoid(D, T, limits.a_max, limits.d_max, limits.v_max)[1]
+    return TrapezoidPlanner(limits).plan(D, T)[1]
 
 
 def rest_to_rest(
@@ -425,9 +434,9 @@ def rest_to_rest(
     """
     D = _check("distance", distance, nonnegative=True)
     T = None if duration is None else _check("duration", duration, positive=True)
-    _, vc, t1, tc, t3 = plan_trapezoid(D, T, limits.a_max, limits.d_max, limits.v_max)
+    _, vc, t1, tc, t3 = TrapezoidPlanner(limits).plan(D, T)
     if vc == 0.0:
-        return PiecewiseProfile(t0, p0, 0.0, (T or 0.0,), (0.0,))
+        return PiecewiseProfile(t0, p0, 0.0, (tc,), (0.0,))
     return PiecewiseProfile(t0, p0, 0.0, (t1, tc, t3), (limits.a_max, 0.0, -limits.d_max))
 
 
