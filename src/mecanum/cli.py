@@ -278,7 +278,7 @@ def plan_cmd(
     """Show the nominal plan without simulating: t_min, slack, cruise speed and times per mission."""
     console, err = _console(), _console(stderr=True)
     sc = _load(err, scenario, None, None, False)
-    nominal = plan(sc.global_mission, sc.limits)
+    nominal = plan(sc.global_mission, sc.limits, sc.geometry)
     _header(console, sc)
     console.print(plan_table(nominal))
     late = [pm for pm in nominal.missions if not pm.feasible]

@@ -32,6 +32,7 @@ __all__ = [
     "world_to_body",
     "max_abs_wheel_speed",
     "wheel_limit_scale",
+    "max_path_speed",
     "se2_exp_step",
     "se2_log_step",
 ]
@@ -187,6 +188,28 @@ def wheel_limit_scale(geometry: MecanumGeometry, twist_body: ArrayLike) -> Array
         return np.ones_like(peak)
     wmax = geometry.max_wheel_speed
     return np.where(peak > wmax, wmax / np.where(peak > wmax, peak, 1.0), 1.0)
+
+
+def max_path_speed(
+    geometry: MecanumGeometry, direction: float, heading_start: float, heading_end: float, distance: float
+) -> float:
+    """Largest path speed (m/s) a straight move can hold within the wheel-speed limit.
+
+    The move goes ``distance`` (m, > 0) in world ``direction`` φ (rad) while the heading turns
+    linearly with progress from ``heading_start`` to ``heading_end`` (rad, unwrapped). In the body
+    frame the travel direction is β = φ − θ and the rotation rate is θ̇ = k ṡ with k = Δθ/D, so the
+    limit |ẋ_R| + |ẏ_R| + l|θ̇| ≤ R_w ω_max gives ``ṡ ≤ R_w ω_max / (max_β(|cos β| + |sin β|) + l|k|)``:
+    along an axis 1, on a 45° diagonal 1/√2 of it. ``inf`` without a wheel-speed limit.
+    """
+    if geometry.max_wheel_speed is None:
+        return math.inf
+    b0, b1 = sorted((direction - heading_start, direction - heading_end))
+    g = max(abs(math.cos(b)) + abs(math.sin(b)) for b in (b0, b1))
+    first = math.ceil((b0 - math.pi / 4) / (math.pi / 2))  # a diagonal π/4 + nπ/2 inside [b0, b1]?
+    if math.pi / 4 + first * math.pi / 2 <= b1:
+        g = math.sqrt(2.0)
+    k = abs(heading_end - heading_start) / distance
+    return geometry.wheel_radius * geometry.max_wheel_speed / (g + geometry.l * k)
 
 
 def _sinc_terms(phi: Array) -> tuple[Array, Array]:

@@ -16,7 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .kinematics import wrap_angle
+from dataclasses import replace
+
+from .kinematics import MecanumGeometry, max_path_speed, wrap_angle
 from .profiles import MotionLimits, PiecewiseProfile, cruise_speed, rest_to_rest, t_min
 
 __all__ = [
@@ -274,6 +276,9 @@ class PlannedMission:
         earlier mission, or this one, is shorter than its t_min.
     s_start, s_end : float
         Progress along the global path at its start and goal (m).
+    limits : MotionLimits
+        The limits this mission is planned and re-planned with: the robot's, with v_max lowered to
+        what the wheel-speed limit allows for its direction and rotation.
     """
 
     index: int
@@ -286,6 +291,7 @@ class PlannedMission:
     planned_end: float
     s_start: float
     s_end: float
+    limits: MotionLimits
 
     @property
     def feasible(self) -> bool:
@@ -329,8 +335,13 @@ class NominalPlan:
         return self.missions[-1].planned_end
 
 
-def plan(global_mission: GlobalMission, limits: MotionLimits) -> NominalPlan:
+def plan(
+    global_mission: GlobalMission, limits: MotionLimits, geometry: MecanumGeometry | None = None
+) -> NominalPlan:
     """Plan every mission with a trapezoid fitted to its duration.
+
+    With a ``geometry`` that has a wheel-speed limit, each mission's v_max is the smaller of
+    ``limits.v_max`` and :func:`~mecanum.kinematics.max_path_speed` for its direction and rotation.
 
     A mission whose duration is below its t_min cannot be done on time: it is planned at t_min
     (by the paper's logic) and the excess becomes delay. A mission never starts before its nominal
@@ -344,14 +355,19 @@ def plan(global_mission: GlobalMission, limits: MotionLimits) -> NominalPlan:
     planned: list[PlannedMission] = []
     clock = global_mission.start_time
     for i, m in enumerate(global_mission.missions):
-        tm = t_min(m.distance, limits)
+        lim = limits
+        if geometry is not None:
+            cap = max_path_speed(geometry, m.direction, path.headings[i], path.headings[i + 1], m.distance)
+            if cap < limits.v_max:
+                lim = replace(limits, v_max=cap)
+        tm = t_min(m.distance, lim)
         start = max(starts[i], clock)
         run_time = max(starts[i] + m.duration - start, tm)  # a late start is made up if possible
         if start > clock:  # wait at the station for the schedule
             durations.append(start - clock)
             accels.append(0.0)
-        prof = rest_to_rest(m.distance, limits, run_time)
-        vc = cruise_speed(m.distance, run_time, limits)
+        prof = rest_to_rest(m.distance, lim, run_time)
+        vc = cruise_speed(m.distance, run_time, lim)
         durations.extend(prof.durations)
         accels.extend(prof.accelerations)
         clock = start + prof.duration
@@ -367,6 +383,7 @@ def plan(global_mission: GlobalMission, limits: MotionLimits) -> NominalPlan:
                 planned_end=float(clock),
                 s_start=float(path.breaks[i]),
                 s_end=float(path.breaks[i + 1]),
+                limits=lim,
             )
         )
     progress = PiecewiseProfile(global_mission.start_time, 0.0, 0.0, tuple(durations), tuple(accels))

@@ -188,18 +188,21 @@ def replan(
     nominal : NominalPlan
         The plan whose schedule is to be met.
     limits : MotionLimits, optional
-        Limits of the new reference (default: the plan's).
+        Limits of the new reference (default: each mission's planned limits, which include the
+        wheel-speed limit for its direction).
     """
     if policy not in POLICIES:
         raise ValueError(f"policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
-    limits = nominal.limits if limits is None else limits
+    override = limits
     s, v = progress.state(t)
-    v = min(max(v, 0.0), limits.v_max)
+    v = max(v, 0.0)
     pieces = [PiecewiseProfile(t, s, v, (), ())]
     i = _mission_at(nominal, s)
     ref = nominal.progress
     while i is not None:
         pm = nominal.missions[i]
+        limits = pm.limits if override is None else override
+        v = min(v, limits.v_max)
         if policy == "catch-up":
             t_star = earliest_rendezvous(t, s, v, ref, pm.planned_start, pm.planned_end, limits)
             if t_star is not None:

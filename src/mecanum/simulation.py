@@ -315,7 +315,7 @@ def _engine(scenario: Scenario, seeds: list[int], policy: Policy, store: bool, w
     """Simulate one run per seed; returns the raw per-run and per-lane data."""
     if policy not in POLICIES:
         raise ValueError(f"policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
-    nominal = plan(scenario.global_mission, scenario.limits)
+    nominal = plan(scenario.global_mission, scenario.limits, scenario.geometry)
     path, limits = nominal.path, scenario.limits
     ts = scenario.controller.sample_time
     t0 = scenario.global_mission.start_time
@@ -540,7 +540,7 @@ def simulate_batch(
     finally:
         numba.set_num_threads(previous)
     cat = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]} if parts else {}
-    nominal = plan(scenario.global_mission, scenario.limits)
+    nominal = plan(scenario.global_mission, scenario.limits, scenario.geometry)
     return BatchResult(
         scenario=scenario,
         policy=policy,

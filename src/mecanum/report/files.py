@@ -61,6 +61,7 @@ def summary(result: SimulationResult) -> dict[str, Any]:
                 "goal": list(pm.mission.goal),
                 "distance": pm.mission.distance,
                 "duration": pm.mission.duration,
+                "v_max": pm.limits.v_max,
                 "t_min": pm.t_min,
                 "slack": pm.slack,
                 "feasible": pm.feasible,

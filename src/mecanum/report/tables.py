@@ -36,10 +36,11 @@ def mission_table(result: SimulationResult) -> Table:
 
 
 def plan_table(nominal: NominalPlan) -> Table:
-    """The nominal plan: per mission distance, duration, t_min, slack, cruise speed and times; a
-    mission shorter than its t_min is marked with the delay it causes."""
+    """The nominal plan: per mission distance, duration, speed limit (``*``: lowered by the
+    wheel-speed limit), t_min, slack, cruise speed and times; a mission shorter than its t_min is
+    marked with the delay it causes."""
     table = Table(title="Plan", title_justify="left", box=box.SIMPLE_HEAD)
-    cols = ("mission", "dist m", "dur s", "t_min s", "slack s", "v_c m/s", "start s", "end s", "plan end s", "")
+    cols = ("mission", "dist m", "dur s", "v_max m/s", "t_min s", "slack s", "v_c m/s", "start s", "end s", "plan end s", "")
     for col in cols:
         table.add_column(col, justify="left" if col in ("mission", "") else "right", no_wrap=True)
     for pm in nominal.missions:
@@ -50,6 +51,7 @@ def plan_table(nominal: NominalPlan) -> Table:
             pm.mission.name,
             f"{pm.mission.distance:.3f}",
             f"{pm.mission.duration:.3f}",
+            f"{pm.limits.v_max:.4f}" + ("*" if pm.limits.v_max < nominal.limits.v_max else ""),
             f"{pm.t_min:.3f}",
             f"{pm.slack:+.3f}",
             f"{pm.cruise_speed:.4f}",
