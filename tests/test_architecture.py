@@ -10,7 +10,8 @@ import mecanum
 PACKAGE = Path(mecanum.__file__).parent
 #: Layers in import order: a module may import only modules of earlier layers (or its own package).
 LAYERS = [
-    "kernel", "kinematics", "profiles", "missions", "reference", "control", "sensors", "reconfig", "metrics",
+    "kernel", "kinematics", "profiles", "missions", "reference", "control", "estimation", "sensors",
+    "reconfig", "metrics",
     "scenario", "simulation", "report", "cli",
 ]
 

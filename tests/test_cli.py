@@ -142,3 +142,17 @@ def test_bad_policy_exits_2(tmp_path):
     result = runner.invoke(app, ["simulate", "--policy", "hurry", "--out", str(tmp_path / "o")])
     assert result.exit_code == 2 and "--policy" in result.output
     assert not (tmp_path / "o").exists()
+
+
+def test_compare_shows_the_estimator_and_wheel_limit_variants(tmp_path):
+    result = runner.invoke(app, ["compare", "paper-clear", "--out", str(tmp_path), "--no-plots"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads((tmp_path / "compare.json").read_text())
+    labels = [v["label"] for v in doc["variants"]]
+    assert labels[0] == "catch-up, estimator kalman" and labels[1].startswith("catch-up, wheel limit")
+    kalman, limited = doc["variants"]
+    base = next(r for r in doc["policies"] if r["policy"] == "catch-up")
+    assert kalman["estimator"] == "kalman" and kalman["tracking_mean_abs"][0] < base["tracking_mean_abs"][0] / 3
+    assert limited["max_wheel_speed"] > 0 and limited["saturated_fraction"] > 0
+    for label in labels:
+        assert label in result.output

@@ -8,9 +8,11 @@ from __future__ import annotations
 import json
 import logging
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Optional
 
+import numpy as np
 import typer
 from rich.console import Console
 
@@ -30,6 +32,7 @@ from .report import (
 )
 from .scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
 from .missions import plan
+from .kinematics import inverse_kinematics
 from .metrics import ON_TIME_TOLERANCE
 from .simulation import simulate, simulate_batch
 
@@ -159,22 +162,38 @@ def compare_cmd(
     seed: SeedOption = None,
     no_plots: NoPlotsOption = False,
 ) -> None:
-    """Run every reconfiguration policy on the same scenario and seed; print one table, write
+    """Run every reconfiguration policy on the same scenario and seed, then the scenario's policy with
+    the estimator switched and with the wheel-speed limit switched; print one table, write
     compare.json and compare.png."""
     console, err = _console(), _console(stderr=True)
     sc = _load(err, scenario, seed, None, False)
     _prepare_out(err, out)
     results = [simulate(sc, policy=p) for p in POLICIES]
     rows = [compare_row(r) for r in results]
+    base = results[POLICIES.index(sc.policy)]
+    other = "none" if sc.estimator.enabled else "kalman"
+    variants = [(f"{sc.policy}, estimator {other}", sc.with_changes(estimator=replace(sc.estimator, kind=other)))]
+    g = sc.geometry
+    if g.max_wheel_speed is None:
+        planned = inverse_kinematics(g, base.reference_pose[:, 2], base.reference_velocity)
+        limit = round(0.8 * float(np.max(np.abs(planned))), 1)  # 80 % of what the reference needs
+        variants.append((f"{sc.policy}, wheel limit {limit:g} rad/s", sc.with_changes(geometry=replace(g, max_wheel_speed=limit))))
+    else:
+        variants.append((f"{sc.policy}, no wheel limit", sc.with_changes(geometry=replace(g, max_wheel_speed=None))))
+    extra = [(label, simulate(v)) for label, v in variants]
+    extra_rows = [compare_row(r, label) for label, r in extra]
     _header(console, sc)
-    console.print(compare_table(rows))
-    doc = {"scenario": sc.name, "seed": sc.seed, "policies": rows}
+    console.print(compare_table(rows + extra_rows))
+    doc = {"scenario": sc.name, "seed": sc.seed, "policies": rows, "variants": extra_rows}
     write_text_atomic(out / "compare.json", json.dumps(doc, indent=2, allow_nan=False) + "\n")
     written = ["compare.json"]
     if not no_plots:
         from .report.figures import compare_figure, save_figure
 
-        save_figure(compare_figure(results), out / "compare.png")
+        save_figure(
+            compare_figure(results + [r for _, r in extra], list(POLICIES) + [label for label, _ in extra]),
+            out / "compare.png",
+        )
         written.append("compare.png")
     console.print(f"wrote into {out}/: {', '.join(written)}", highlight=False)
 

@@ -45,13 +45,14 @@ def control_law(
     r0x: float, r0y: float, r0t: float,
     r1x: float, r1y: float, r1t: float,
     kx: float, ky: float, kt: float,
-    ts: float, exact: bool, wmax: float, l: float, rw: float,
+    ts: float, exact: bool, wmax: float, l: float, rw: float, efficiency: float = 1.0,
 ) -> tuple[float, float, float, float, float, float, float, float]:  # pragma: no cover - compiled
     """One step of the paper's controller for one measured pose Y (m, m, rad).
 
     ``v = K (Y_ref(t) − Y) + (Y_ref(t+Ts) − Y_ref(t)) / Ts`` (angles wrapped), then the body twist
-    that realises it over the sample (SE(2)-exact when ``exact``, else ``R(Y_θ)ᵀ v``), scaled as a
-    whole to the wheel-speed limit ``wmax`` (rad/s, ≤ 0: none), and the wheel speeds ``J⁺ ξ``.
+    that realises it over the sample (SE(2)-exact when ``exact``, else ``R(Y_θ)ᵀ v``), divided by the
+    wheels' estimated ``efficiency`` (1 without an estimator), scaled as a whole to the wheel-speed
+    limit ``wmax`` (rad/s, ≤ 0: none), and the wheel speeds ``J⁺ ξ``.
     Returns (ω_FL, ω_FR, ω_RL, ω_RR) in rad/s, the scale factor, and v (m/s, m/s, rad/s).
     """
     vx = kx * (r0x - yx) + (r1x - r0x) / ts
@@ -76,6 +77,10 @@ def control_law(
         bx = c * vx + s * vy
         by = -s * vx + c * vy
         bt = vt
+    if efficiency != 1.0:
+        bx /= efficiency
+        by /= efficiency
+        bt /= efficiency
     scale = 1.0
     if wmax > 0.0:
         peak = (abs(bx) + abs(by) + l * abs(bt)) / rw
@@ -94,6 +99,82 @@ def control_law(
         vy,
         vt,
     )
+
+
+@njit(cache=True)
+def _ekf_update(xh: np.ndarray, P: np.ndarray, yx: float, yy: float, yt: float, cov: np.ndarray) -> None:  # pragma: no cover
+    """EKF correction with a measured pose, in place (see :func:`mecanum.estimation.ekf_update`)."""
+    nu0, nu1, nu2 = yx - xh[0], yy - xh[1], _wrap(yt - xh[2])
+    S = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            S[i, j] = P[i, j] + cov[i, j]
+        S[i, i] += 1e-15
+    Si = np.linalg.inv(S)
+    K = np.zeros((4, 3))
+    for i in range(4):
+        for j in range(3):
+            acc = 0.0
+            for m in range(3):
+                acc += P[i, m] * Si[m, j]
+            K[i, j] = acc
+    for i in range(4):
+        xh[i] += K[i, 0] * nu0 + K[i, 1] * nu1 + K[i, 2] * nu2
+    xh[2] = _wrap(xh[2])
+    Pn = np.empty((4, 4))
+    for i in range(4):
+        for j in range(4):
+            Pn[i, j] = P[i, j] - (K[i, 0] * P[0, j] + K[i, 1] * P[1, j] + K[i, 2] * P[2, j])
+    for i in range(4):
+        for j in range(4):
+            P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
+
+
+@njit(cache=True)
+def _se2_step(px: float, py: float, pt: float, wx: float, wy: float, wt: float, ts: float) -> tuple[float, float, float]:  # pragma: no cover
+    """Exact pose after holding the body twist (wx, wy, wt) for ts (see kinematics.se2_exp_step)."""
+    phi = wt * ts
+    if abs(phi) < 0.02:  # sin φ/φ and (1 − cos φ)/φ by their series: exact to rounding here
+        p2 = phi * phi
+        sa = 1.0 - p2 * (1.0 / 6.0 - p2 * (1.0 / 120.0 - p2 * (1.0 / 5040.0 - p2 / 362880.0)))
+        sb = phi * (0.5 - p2 * (1.0 / 24.0 - p2 * (1.0 / 720.0 - p2 / 40320.0)))
+    else:
+        sa = math.sin(phi) / phi
+        sb = (1.0 - math.cos(phi)) / phi
+    mx = (sa * wx - sb * wy) * ts
+    my = (sb * wx + sa * wy) * ts
+    c, s = math.cos(pt), math.sin(pt)
+    return px + (c * mx - s * my), py + (s * mx + c * my), _wrap(pt + phi)
+
+
+@njit(cache=True)
+def _ekf_predict(
+    xh: np.ndarray, P: np.ndarray, u1: float, u2: float, u3: float, u4: float,
+    ts: float, l: float, rw: float, qxy: float, qt: float, walk2: float,
+) -> None:  # pragma: no cover
+    """EKF propagation with the commanded wheel speeds, in place (see estimation.ekf_predict)."""
+    wx = 0.25 * rw * (u1 + u2 + u3 + u4)
+    wy = 0.25 * rw * (-u1 + u2 + u3 - u4)
+    wt = 0.25 * rw / l * (-u1 + u2 - u3 + u4)
+    kap = xh[3]
+    c, s = math.cos(xh[2]), math.sin(xh[2])
+    nx, ny, nt = _se2_step(xh[0], xh[1], xh[2], kap * wx, kap * wy, kap * wt, ts)
+    F = np.eye(4)
+    F[0, 2] = -(ny - xh[1])
+    F[1, 2] = nx - xh[0]
+    F[0, 3] = (c * wx - s * wy) * ts
+    F[1, 3] = (s * wx + c * wy) * ts
+    F[2, 3] = wt * ts
+    xh[0], xh[1], xh[2] = nx, ny, nt
+    FP = F @ P
+    Pn = FP @ F.T
+    for i in range(4):
+        for j in range(4):
+            P[i, j] = Pn[i, j]
+    P[0, 0] += qxy
+    P[1, 1] += qxy
+    P[2, 2] += qt
+    P[3, 3] += walk2
 
 
 @njit(cache=True, parallel=True)
@@ -116,6 +197,12 @@ def track_kernel(
     wheels: np.ndarray,
     sat: np.ndarray,
     acc: np.ndarray,
+    model: np.ndarray,
+    cov: np.ndarray,
+    xhat: np.ndarray,
+    pcov: np.ndarray,
+    wnoise: np.ndarray,
+    est: np.ndarray,
 ) -> None:  # pragma: no cover - compiled; covered through simulation tests
     """Advance R runs over n samples, in place.
 
@@ -150,6 +237,17 @@ def track_kernel(
         Per-sample outputs (written when ``store``).
     acc : (R, 13)
         Accumulators, see :data:`ACC_FIELDS` (updated).
+    model : (6,)
+        [kalman (0/1), q_xy, q_θ, slip walk², plant slip (fraction of wheel speed lost), plant
+        wheel-speed noise std (rad/s)].
+    cov : (3, 3)
+        W, for the filter's update.
+    xhat, pcov : (R, 4), (R, 4, 4)
+        The filter's estimate (x, y, θ, κ) and covariance, updated in place (used when kalman).
+    wnoise : (R, n, 4)
+        Standard-normal draws of the plant's wheel-speed noise (read when its std > 0).
+    est : (R, n, 3)
+        The pose the controller used, per sample (written when ``store``).
     """
     runs = x.shape[0]
     n = noise.shape[1]
@@ -157,6 +255,9 @@ def track_kernel(
     f00, f01, f02 = factor[0, 0], factor[0, 1], factor[0, 2]
     f10, f11, f12 = factor[1, 0], factor[1, 1], factor[1, 2]
     f20, f21, f22 = factor[2, 0], factor[2, 1], factor[2, 2]
+    kalman = model[0] > 0.5
+    qxy, qt, walk2 = model[1], model[2], model[3]
+    eff, wstd = 1.0 - model[4], model[5]
     for r in prange(runs):
         g = group[r]
         px, py, pt = x[r, 0], x[r, 1], x[r, 2]
@@ -168,9 +269,17 @@ def track_kernel(
             yx = px + ((z0 * f00 + z1 * f01) + z2 * f02)
             yy = py + ((z0 * f10 + z1 * f11) + z2 * f12)
             yt = pt + ((z0 * f20 + z1 * f21) + z2 * f22)
+            if kalman:
+                _ekf_update(xhat[r], pcov[r], yx, yy, yt, cov)
+                cx, cy, ct = xhat[r, 0], xhat[r, 1], xhat[r, 2]
+                kap = min(max(xhat[r, 3], 0.5), 1.5)
+            else:
+                cx, cy, ct, kap = yx, yy, yt, 1.0
             u1, u2, u3, u4, scale, _, _, _ = control_law(
-                yx, yy, yt, r0x, r0y, r0t, r1x, r1y, r1t, kx, ky, kt, ts, exact, wmax, l, rw
+                cx, cy, ct, r0x, r0y, r0t, r1x, r1y, r1t, kx, ky, kt, ts, exact, wmax, l, rw, kap
             )
+            if kalman:
+                _ekf_predict(xhat[r], pcov[r], u1, u2, u3, u4, ts, l, rw, qxy, qt, walk2)
             # tracking statistics against the true state
             ex, ey, et = r0x - px, r0y - py, _wrap(r0t - pt)
             aex, aey, aet = abs(ex), abs(ey), abs(et)
@@ -193,22 +302,17 @@ def track_kernel(
                 meas[r, j, 0], meas[r, j, 1], meas[r, j, 2] = yx, yy, yt
                 wheels[r, j, 0], wheels[r, j, 1], wheels[r, j, 2], wheels[r, j, 3] = u1, u2, u3, u4
                 sat[r, j] = scale
-            # the plant: body twist J u held over the sample, integrated exactly on SE(2)
-            wx = 0.25 * rw * (u1 + u2 + u3 + u4)
-            wy = 0.25 * rw * (-u1 + u2 + u3 - u4)
-            wt = 0.25 * rw / l * (-u1 + u2 - u3 + u4)
-            phi2 = wt * ts
-            if abs(phi2) < 0.02:  # sin φ/φ and (1 − cos φ)/φ by their series: exact to rounding here
-                p2 = phi2 * phi2
-                sa = 1.0 - p2 * (1.0 / 6.0 - p2 * (1.0 / 120.0 - p2 * (1.0 / 5040.0 - p2 / 362880.0)))
-                sb = phi2 * (0.5 - p2 * (1.0 / 24.0 - p2 * (1.0 / 720.0 - p2 / 40320.0)))
-            else:
-                sa = math.sin(phi2) / phi2
-                sb = (1.0 - math.cos(phi2)) / phi2
-            mx = (sa * wx - sb * wy) * ts
-            my = (sb * wx + sa * wy) * ts
-            c2, s2 = math.cos(pt), math.sin(pt)
-            px += c2 * mx - s2 * my
-            py += s2 * mx + c2 * my
-            pt = _wrap(pt + phi2)
+                est[r, j, 0], est[r, j, 1], est[r, j, 2] = cx, cy, ct
+            # the plant: the wheels turn at (1 − slip) u plus noise; body twist J u held over the
+            # sample, integrated exactly on SE(2)
+            a1, a2, a3, a4 = eff * u1, eff * u2, eff * u3, eff * u4
+            if wstd > 0.0:
+                a1 += wstd * wnoise[r, j, 0]
+                a2 += wstd * wnoise[r, j, 1]
+                a3 += wstd * wnoise[r, j, 2]
+                a4 += wstd * wnoise[r, j, 3]
+            wx = 0.25 * rw * (a1 + a2 + a3 + a4)
+            wy = 0.25 * rw * (-a1 + a2 + a3 - a4)
+            wt = 0.25 * rw / l * (-a1 + a2 - a3 + a4)
+            px, py, pt = _se2_step(px, py, pt, wx, wy, wt, ts)
         x[r, 0], x[r, 1], x[r, 2] = px, py, pt

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "MecanumGeometry",
+    "ActuationModel",
     "wrap_angle",
     "rotation",
     "body_jacobian",
@@ -74,6 +75,37 @@ class MecanumGeometry:
     def l(self) -> float:  # noqa: E743 - the paper's name
         """l = l_x + l_y (m)."""
         return self.lx + self.ly
+
+
+@dataclass(frozen=True, slots=True)
+class ActuationModel:
+    """How the simulated wheels differ from the commands (off by default: the paper's ideal wheels).
+
+    Each sample the wheels turn at ``(1 − slip) u + wheel_speed_noise · n`` with n standard normal
+    per wheel, so the controller and the filter face a plant they do not know exactly.
+
+    Parameters
+    ----------
+    wheel_speed_noise : float
+        Standard deviation of the wheel-speed error (rad/s per wheel per sample), ≥ 0.
+    slip : float
+        Fraction of the commanded wheel speed lost (1), in [0, 1).
+    """
+
+    wheel_speed_noise: float = 0.0
+    slip: float = 0.0
+
+    def __post_init__(self) -> None:
+        w, sl = self.wheel_speed_noise, self.slip
+        if not (isinstance(w, (int, float)) and math.isfinite(w) and w >= 0):
+            raise ValueError(f"wheel_speed_noise: must be a finite number >= 0, got {w!r}")
+        if not (isinstance(sl, (int, float)) and math.isfinite(sl) and 0 <= sl < 1):
+            raise ValueError(f"slip: must be a number in [0, 1), got {sl!r}")
+
+    @property
+    def ideal(self) -> bool:
+        """True when the wheels do exactly what they are told."""
+        return self.wheel_speed_noise == 0.0 and self.slip == 0.0
 
 
 def wrap_angle(angle: ArrayLike) -> Array | float:

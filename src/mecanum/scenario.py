@@ -20,7 +20,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .control import ControllerParams
-from .kinematics import MecanumGeometry
+from .estimation import EstimatorParams
+from .kinematics import ActuationModel, MecanumGeometry
 from .missions import GlobalMission, Mission, MissionError
 from .profiles import MotionLimits
 from .reconfig import Policy
@@ -72,6 +73,10 @@ class Scenario:
         Reconfiguration policy after an obstacle.
     random_obstacles : RandomBlockages or None
         Blockages drawn per run from its seed (Poisson arrivals per mission), added to ``obstacles``.
+    estimator : EstimatorParams
+        What the controller uses: the raw measurement (default) or a Kalman estimate.
+    actuation : ActuationModel
+        How the simulated wheels deviate from the commands (ideal by default).
     """
 
     name: str
@@ -87,6 +92,8 @@ class Scenario:
     description: str = ""
     policy: Policy = "catch-up"
     random_obstacles: RandomBlockages | None = None
+    estimator: EstimatorParams = field(default_factory=EstimatorParams)
+    actuation: ActuationModel = field(default_factory=ActuationModel)
 
     def with_changes(self, **changes: object) -> Scenario:
         """A copy with some fields replaced (``dataclasses.replace``)."""
@@ -263,6 +270,19 @@ class _Random(_Model):
         return RandomBlockages(tuple(rates), self.distribution, self.mean, self.low, self.high, self.sigma)
 
 
+class _Kalman(_Model):
+    wheel_speed_std: Positive = 0.05
+    slip_std: NonNegative = 0.0
+    slip_walk: NonNegative = 1e-6
+    initial_position_std: NonNegative = 0.001
+    initial_heading_std: NonNegative = 0.001
+
+
+class _Actuation(_Model):
+    wheel_speed_noise: NonNegative = 0.0
+    slip: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.0
+
+
 class _Scenario(_Model):
     name: str = "scenario"
     description: str = ""
@@ -278,6 +298,9 @@ class _Scenario(_Model):
     missions: Annotated[list[_Mission], Field(min_length=1)]
     obstacles: list[Annotated[_Blockage | _Circle, Field(discriminator="kind")]] = []
     random_obstacles: _Random | None = None
+    estimator: Literal["none", "kalman"] = "none"
+    kalman: _Kalman = _Kalman()
+    actuation: _Actuation = _Actuation()
 
     @model_validator(mode="after")
     def _check(self) -> _Scenario:
@@ -296,6 +319,8 @@ _KEYS: dict[str, tuple[str, ...]] = {
     "blockage": tuple(_Blockage.model_fields),
     "circle": tuple(_Circle.model_fields),
     "random_obstacles": tuple(_Random.model_fields),
+    "kalman": tuple(_Kalman.model_fields),
+    "actuation": tuple(_Actuation.model_fields),
 }
 
 
@@ -457,6 +482,15 @@ def _build(doc: _Scenario) -> Scenario:
         horizon=doc.horizon,
         policy=doc.policy,
         random_obstacles=random,
+        estimator=EstimatorParams(
+            doc.estimator,
+            doc.kalman.wheel_speed_std,
+            doc.kalman.slip_std,
+            doc.kalman.slip_walk,
+            doc.kalman.initial_position_std,
+            doc.kalman.initial_heading_std,
+        ),
+        actuation=ActuationModel(doc.actuation.wheel_speed_noise, doc.actuation.slip),
     )
 
 
@@ -507,6 +541,7 @@ def dump_scenario(scenario: Scenario) -> str:
             "seed": sc.seed,
             "horizon": sc.horizon,
             "policy": sc.policy,
+            "estimator": sc.estimator.kind,
             "initial_heading_rad": gm.initial_heading,
         },
     )
@@ -531,6 +566,20 @@ def dump_scenario(scenario: Scenario) -> str:
         },
     )
     out += _table("[noise]", {"covariance": [list(r) for r in sc.sensor.covariance]})
+    est = sc.estimator
+    out += _table(
+        "[kalman]",
+        {
+            "wheel_speed_std": est.wheel_speed_std,
+            "slip_std": est.slip_std,
+            "slip_walk": est.slip_walk,
+            "initial_position_std": est.initial_position_std,
+            "initial_heading_std": est.initial_heading_std,
+        },
+    )
+    out += _table(
+        "[actuation]", {"wheel_speed_noise": sc.actuation.wheel_speed_noise, "slip": sc.actuation.slip}
+    )
     out += _table(
         "[sonar]",
         {

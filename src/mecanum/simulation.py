@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .control import FeedbackLinearizingController
+from .estimation import ekf_initial
 from .kernel import ACC_FIELDS, track_kernel
 from .kinematics import wrap_angle
 from .metrics import (
@@ -93,6 +94,8 @@ class SimulationResult:
         Wheel speeds held from t_k to t_{k+1} (rad/s), order FL, FR, RL, RR.
     saturation : ndarray, shape (N+1,)
         Wheel-limit scaling applied to the command (1: none).
+    estimate : ndarray, shape (N+1, 3), or None
+        The Kalman estimate the controller used (m, m, rad), when the scenario's estimator is on.
     nominal_pose : ndarray, shape (N+1, 3)
         The nominal (planned) reference pose, for comparison (m, m, rad).
     delay : ndarray, shape (N+1,)
@@ -118,6 +121,7 @@ class SimulationResult:
     measurement: Array
     wheel_speeds: Array
     saturation: Array
+    estimate: Array | None
     nominal_pose: Array
     delay: Array
     robot_delay: Array
@@ -195,6 +199,15 @@ def _kernel_args(controller: FeedbackLinearizingController) -> tuple:
     return (p.gains, float(p.sample_time), p.discretization == "exact", wmax, float(g.l), float(g.wheel_radius))
 
 
+def _model_vector(scenario: Scenario) -> Array:
+    """The kernel's model parameters: estimator and actuation (see kernel.track_kernel)."""
+    est, act, g = scenario.estimator, scenario.actuation, scenario.geometry
+    ts = scenario.controller.sample_time
+    q_xy = (est.wheel_speed_std * g.wheel_radius / 2 * ts) ** 2
+    q_t = (est.wheel_speed_std * g.wheel_radius / (2 * g.l) * ts) ** 2
+    return np.array([1.0 if est.enabled else 0.0, q_xy, q_t, est.slip_walk**2, act.slip, act.wheel_speed_noise])
+
+
 def _new_acc(runs: int) -> Array:
     acc = np.zeros((runs, len(ACC_FIELDS)))
     acc[:, ACC_FIELDS.index("min_saturation")] = 1.0
@@ -241,7 +254,11 @@ def track(
     meas = np.empty((runs, samples, 3))
     wheels = np.empty((runs, samples, 4))
     sat = np.empty((runs, samples))
-    track_kernel(ref, group, 0, x, noise, np.eye(3), *_kernel_args(controller), True, state, meas, wheels, sat, _new_acc(runs))
+    track_kernel(
+        ref, group, 0, x, noise, np.eye(3), *_kernel_args(controller), True, state, meas, wheels, sat,
+        _new_acc(runs), np.zeros(6), np.eye(3), np.zeros((runs, 4)), np.zeros((runs, 4, 4)),
+        np.zeros((runs, 0, 4)), np.empty((runs, samples, 3)),
+    )
     return state, meas, wheels, sat, x
 
 
@@ -354,14 +371,22 @@ def _engine(scenario: Scenario, seeds: list[int], policy: Policy, store: bool, w
     ref_v = np.repeat(base_v[None], len(lanes), axis=0)
 
     rngs = [np.random.default_rng(int(seed)) for seed in seeds]
+    wheel_std = scenario.actuation.wheel_speed_noise
+    wheel_rngs = [np.random.default_rng([int(seed), 2]) for seed in seeds] if wheel_std > 0 else []
     x = np.repeat(base_pose[:1], runs, axis=0)
     x[:, 2] = wrap_angle(x[:, 2])
     acc = _new_acc(runs)
+    model = _model_vector(scenario)
+    cov = scenario.sensor.matrix
+    xh0, p0 = ekf_initial(x[0], scenario.estimator)
+    xhat = np.repeat(xh0[None], runs, axis=0)
+    pcov = np.repeat(p0[None], runs, axis=0)
     if store:
         full_state = np.empty((runs, n_max + 1, 3))
         full_meas = np.empty((runs, n_max + 1, 3))
         full_wheels = np.empty((runs, n_max + 1, 4))
         full_sat = np.empty((runs, n_max + 1))
+        full_est = np.empty((runs, n_max + 1, 3))
     dummy3, dummy4, dummy1 = np.empty((0, 0, 3)), np.empty((0, 0, 4)), np.empty((0, 0))
     factor = scenario.sensor.factor
     for lane in lanes:
@@ -401,21 +426,30 @@ def _engine(scenario: Scenario, seeds: list[int], policy: Policy, store: bool, w
         noise = np.empty((idx.size, n, 3))
         for i, r in enumerate(idx):
             rngs[r].standard_normal(out=noise[i])
+        wn = np.empty((idx.size, n if wheel_std > 0 else 0, 4))
+        if wheel_std > 0:
+            for i, r in enumerate(idx):
+                wheel_rngs[r].standard_normal(out=wn[i])
         xa = np.ascontiguousarray(x[idx])
         aa = np.ascontiguousarray(acc[idx])
+        xh, pc = np.ascontiguousarray(xhat[idx]), np.ascontiguousarray(pcov[idx])
         if store:
             st, me, wh, sa = np.empty((idx.size, n, 3)), np.empty((idx.size, n, 3)), np.empty((idx.size, n, 4)), np.empty((idx.size, n))
+            es = np.empty((idx.size, n, 3))
         else:
-            st, me, wh, sa = dummy3, dummy3, dummy4, dummy1
-        track_kernel(ref, lane_of[idx], k, xa, noise, factor, *kargs, store, st, me, wh, sa, aa)
-        x[idx], acc[idx] = xa, aa
+            st, me, wh, sa, es = dummy3, dummy3, dummy4, dummy1, dummy3
+        track_kernel(
+            ref, lane_of[idx], k, xa, noise, factor, *kargs, store, st, me, wh, sa, aa, model, cov, xh, pc, wn, es
+        )
+        x[idx], acc[idx], xhat[idx], pcov[idx] = xa, aa, xh, pc
         if store:
             full_state[idx, k:k_next], full_meas[idx, k:k_next] = st, me
             full_wheels[idx, k:k_next], full_sat[idx, k:k_next] = wh, sa
+            full_est[idx, k:k_next] = es
         k = k_next
     out = dict(nominal=nominal, lanes=lanes, lane_of=lane_of, times=times, ref=ref, ref_s=ref_s, ref_v=ref_v, acc=acc)
     if store:
-        out.update(state=full_state, meas=full_meas, wheels=full_wheels, sat=full_sat)
+        out.update(state=full_state, meas=full_meas, wheels=full_wheels, sat=full_sat, est=full_est)
     return out
 
 
@@ -655,6 +689,7 @@ def _result(scenario: Scenario, seed: int, policy: str, raw: dict, r: int) -> Si
         measurement=raw["meas"][r, :n].copy(),
         wheel_speeds=raw["wheels"][r, :n].copy(),
         saturation=raw["sat"][r, :n].copy(),
+        estimate=raw["est"][r, :n].copy() if scenario.estimator.enabled else None,
         delay=delays,
         robot_delay=robot_delays,
         clearance=lane.monitor.clearance(time, state[:, :2]),

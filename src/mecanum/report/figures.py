@@ -267,12 +267,13 @@ def errors_figure(result: SimulationResult) -> Figure:
     return fig
 
 
-def compare_figure(results: Sequence[SimulationResult]) -> Figure:
-    """δ(t) (s) of several runs (one per policy) on one axis, and their reference speeds (m/s)."""
+def compare_figure(results: Sequence[SimulationResult], labels: Sequence[str] | None = None) -> Figure:
+    """δ(t) (s) of several runs (e.g. one per policy) on one axis, and their reference speeds (m/s)."""
     fig, (ax_d, ax_v) = _figure(2)
-    for r in results:
-        line = ax_d.plot(r.time, r.delay, lw=2, label=r.policy)[0]
-        ax_v.plot(r.time, r.reference.speed(r.time), lw=1.2, color=line.get_color(), label=r.policy)
+    for i, r in enumerate(results):
+        label = r.policy if labels is None else labels[i]
+        line = ax_d.plot(r.time, r.delay, lw=2, label=label)[0]
+        ax_v.plot(r.time, r.reference.speed(r.time), lw=1.2, color=line.get_color(), label=label)
     if results:
         _context(ax_d, results[0], legend=False)
         ax_v.axhline(results[0].plan.limits.v_max, color="k", ls=":", lw=1, label="v_max")

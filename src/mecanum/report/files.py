@@ -130,10 +130,14 @@ def summary(result: SimulationResult) -> dict[str, Any]:
     }
 
 
-def compare_row(result: SimulationResult) -> dict[str, Any]:
-    """The figures ``mecanum compare`` shows for one run (s, m/s, rad²/s)."""
+def compare_row(result: SimulationResult, label: str | None = None) -> dict[str, Any]:
+    """The figures ``mecanum compare`` shows for one run (s, m/s, rad²/s, m)."""
     return {
+        "label": label or result.policy,
         "policy": result.policy,
+        "estimator": result.scenario.estimator.kind,
+        "max_wheel_speed": result.scenario.geometry.max_wheel_speed,
+        "saturated_fraction": float(np.mean(result.saturation < 1.0)),
         "final_delay": result.final_delay,
         "max_delay": float(np.max(result.delay)),
         "nominal_end": result.plan.missions[-1].nominal_end,

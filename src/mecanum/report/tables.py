@@ -80,19 +80,27 @@ def obstacle_table(result: SimulationResult) -> Table:
 
 
 def compare_table(rows: list[dict[str, Any]]) -> Table:
-    """One row per policy, from :func:`compare_row`."""
-    table = Table(title="Reconfiguration policies", title_justify="left", box=box.SIMPLE_HEAD)
-    for col in ("policy", "final δ s", "max δ s", "end s", "vs nominal s", "peak v m/s", "∫‖u‖²dt rad²/s"):
-        table.add_column(col, justify="left" if col == "policy" else "right", no_wrap=True)
+    """One row per run, from :func:`compare_row`."""
+    table = Table(
+        title="Same scenario and seed — δ, end, lateness in s; peak v in m/s; effort ∫‖u‖²dt in rad²/s; m in mm",
+        title_justify="left",
+        box=box.SIMPLE_HEAD,
+    )
+    cols = ("run", "final δ", "max δ", "end", "late", "peak v", "effort", "m_x", "m_y", "saturated %")
+    for col in cols:
+        table.add_column(col, justify="left" if col == "run" else "right", no_wrap=True)
     for r in rows:
         table.add_row(
-            r["policy"],
+            r["label"],
             f"{r['final_delay']:.3f}",
             f"{r['max_delay']:.3f}",
             "—" if r["end"] is None else f"{r['end']:.2f}",
             f"{r['lateness']:+.2f}",
             f"{r['peak_speed']:.3f}",
             f"{r['effort']:.0f}",
+            f"{1000 * r['tracking_mean_abs'][0]:.2f}",
+            f"{1000 * r['tracking_mean_abs'][1]:.2f}",
+            f"{100 * r['saturated_fraction']:.1f}",
         )
     return table
 
