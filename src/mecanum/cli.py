@@ -109,7 +109,9 @@ def _header(console: Console, sc: Scenario) -> None:
     console.print(f"scenario [bold]{sc.name}[/bold] — {sc.description}", highlight=False)
     console.print(
         f"seed {sc.seed}, Ts = {sc.controller.sample_time:g} s, poles {sc.controller.poles} rad/s, "
-        f"policy {sc.policy}, {len(sc.obstacles)} obstacle(s)",
+        f"policy {sc.policy}, {len(sc.obstacles)} obstacle(s)"
+        + (f", jerk-limited (j_max {sc.limits.j_max:g} m/s³)" if sc.limits.jerk_limited else "")
+        + (", Kalman estimator" if sc.estimator.enabled else ""),
         highlight=False,
     )
 

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from dataclasses import replace
 
 from .kinematics import MecanumGeometry, max_path_speed, wrap_angle
-from .profiles import MotionLimits, PiecewiseProfile, cruise_speed, rest_to_rest, t_min
+from .profiles import MotionLimits, PiecewiseProfile, cruise_speed, plan_rest_to_rest, plan_t_min
 
 __all__ = [
     "MissionError",
@@ -343,6 +343,7 @@ def plan(
     With a ``geometry`` that has a wheel-speed limit, each mission's v_max is the smaller of
     ``limits.v_max`` and :func:`~mecanum.kinematics.max_path_speed` for its direction and rotation.
 
+    With ``limits.j_max`` the profiles are jerk-limited (Ruckig, fitted with ``minimum_duration``).
     A mission whose duration is below its t_min cannot be done on time: it is planned at t_min
     (by the paper's logic) and the excess becomes delay. A mission never starts before its nominal
     start time, nor before the previous mission has ended; one that starts late is fitted to end at
@@ -352,6 +353,7 @@ def plan(
     starts = global_mission.nominal_starts
     durations: list[float] = []
     accels: list[float] = []
+    jerks: list[float] = []
     planned: list[PlannedMission] = []
     clock = global_mission.start_time
     for i, m in enumerate(global_mission.missions):
@@ -360,16 +362,18 @@ def plan(
             cap = max_path_speed(geometry, m.direction, path.headings[i], path.headings[i + 1], m.distance)
             if cap < limits.v_max:
                 lim = replace(limits, v_max=cap)
-        tm = t_min(m.distance, lim)
+        tm = plan_t_min(m.distance, lim)
         start = max(starts[i], clock)
         run_time = max(starts[i] + m.duration - start, tm)  # a late start is made up if possible
         if start > clock:  # wait at the station for the schedule
             durations.append(start - clock)
             accels.append(0.0)
-        prof = rest_to_rest(m.distance, lim, run_time)
-        vc = cruise_speed(m.distance, run_time, lim)
+            jerks.append(0.0)
+        prof = plan_rest_to_rest(m.distance, lim, run_time)
+        vc = prof.peak_speed if lim.jerk_limited else cruise_speed(m.distance, run_time, lim)
         durations.extend(prof.durations)
         accels.extend(prof.accelerations)
+        jerks.extend(prof.jerks or (0.0,) * len(prof.durations))
         clock = start + prof.duration
         planned.append(
             PlannedMission(
@@ -386,5 +390,7 @@ def plan(
                 limits=lim,
             )
         )
-    progress = PiecewiseProfile(global_mission.start_time, 0.0, 0.0, tuple(durations), tuple(accels))
+    progress = PiecewiseProfile(
+        global_mission.start_time, 0.0, 0.0, tuple(durations), tuple(accels), tuple(jerks) if limits.jerk_limited else None
+    )
     return NominalPlan(global_mission, limits, path, tuple(planned), progress)

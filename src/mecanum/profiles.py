@@ -22,6 +22,7 @@ from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from ruckig import ControlInterface, InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 __all__ = [
     "MotionLimits",
@@ -36,6 +37,12 @@ __all__ = [
     "min_time",
     "max_time",
     "fit_between",
+    "plan_rest_to_rest",
+    "plan_t_min",
+    "plan_between",
+    "plan_min_time",
+    "plan_stop",
+    "exact_feasible",
 ]
 
 Array = NDArray[np.float64]
@@ -78,20 +85,31 @@ class MotionLimits:
         Largest deceleration, as a positive number (m/s²), > 0.
     v_max : float
         Largest speed (m/s), > 0.
+    j_max : float or None
+        Largest jerk (m/s³), > 0, for jerk-limited profiles (planned with Ruckig); ``None`` (the
+        paper's trapezoids) for accelerations that jump.
     """
 
     a_max: float
     d_max: float
     v_max: float
+    j_max: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("a_max", "d_max", "v_max"):
             _check(name, getattr(self, name), positive=True)
+        if self.j_max is not None:
+            _check("j_max", self.j_max, positive=True)
+
+    @property
+    def jerk_limited(self) -> bool:
+        """Whether profiles are jerk-limited."""
+        return self.j_max is not None
 
 
 @dataclass(frozen=True)
 class PiecewiseProfile:
-    """A motion with piecewise-constant acceleration.
+    """A motion with piecewise-constant acceleration, or piecewise-constant jerk.
 
     Parameters
     ----------
@@ -104,7 +122,9 @@ class PiecewiseProfile:
     durations : tuple of float
         Length of each phase (s), each ≥ 0.
     accelerations : tuple of float
-        Constant acceleration of each phase (m/s²), signed.
+        Acceleration at the start of each phase (m/s²), signed; it may jump between phases.
+    jerks : tuple of float or None
+        Constant jerk of each phase (m/s³); ``None`` for zero jerk everywhere (trapezoids).
 
     Outside ``[t0, t_end]`` the motion is extended at constant velocity (zero acceleration): a
     rest-to-rest profile holds its end points. The knots are kept as Python floats for scalar
@@ -116,22 +136,28 @@ class PiecewiseProfile:
     v0: float
     durations: tuple[float, ...]
     accelerations: tuple[float, ...]
+    jerks: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         d, a = self.durations, self.accelerations
-        if len(d) != len(a):
-            raise ProfileError("durations and accelerations must have the same length")
+        j = self.jerks if self.jerks is not None else (0.0,) * len(d)
+        if len(d) != len(a) or len(j) != len(d):
+            raise ProfileError("durations, accelerations and jerks must have the same length")
         t, p, v = [float(self.t0)], [float(self.p0)], [float(self.v0)]
-        for di, ai in zip(d, a):
-            if not (di >= 0.0 and math.isfinite(di) and math.isfinite(ai)):
-                raise ProfileError("phase durations must be finite and >= 0, accelerations finite")
+        for di, ai, ji in zip(d, a, j):
+            if not (di >= 0.0 and math.isfinite(di) and math.isfinite(ai) and math.isfinite(ji)):
+                raise ProfileError("phase durations must be finite and >= 0, accelerations and jerks finite")
             vi = v[-1]
             t.append(t[-1] + di)
-            v.append(vi + ai * di)
-            p.append(p[-1] + vi * di + 0.5 * ai * di * di)
+            v.append(vi + ai * di + 0.5 * ji * di * di)
+            p.append(p[-1] + vi * di + 0.5 * ai * di * di + ji * di * di * di / 6.0)
         object.__setattr__(self, "_kt", t)
         object.__setattr__(self, "_kp", p)
         object.__setattr__(self, "_kv", v)
+
+    @property
+    def _kj(self) -> tuple[float, ...]:
+        return self.jerks if self.jerks is not None else (0.0,) * len(self.durations)
 
     @cached_property
     def _t(self) -> Array:
@@ -149,6 +175,10 @@ class PiecewiseProfile:
     def _a(self) -> Array:
         # Knot accelerations; the last entry is the constant-velocity extension after t_end.
         return np.append(np.asarray(self.accelerations, dtype=float), 0.0)
+
+    @cached_property
+    def _j(self) -> Array:
+        return np.append(np.asarray(self._kj, dtype=float), 0.0)
 
     @property
     def duration(self) -> float:
@@ -172,8 +202,14 @@ class PiecewiseProfile:
 
     @property
     def peak_speed(self) -> float:
-        """Largest |velocity| reached (m/s)."""
-        return max(abs(v) for v in self._kv)
+        """Largest |velocity| reached (m/s), including inside jerk phases."""
+        peak = max(abs(v) for v in self._kv)
+        if self.jerks is not None:
+            for i, (d, a, j) in enumerate(zip(self.durations, self.accelerations, self.jerks)):
+                if j != 0.0 and 0.0 < -a / j < d:  # velocity extremum inside the phase
+                    tau = -a / j
+                    peak = max(peak, abs(self._kv[i] + a * tau + 0.5 * j * tau * tau))
+        return peak
 
     @property
     def knot_times(self) -> Array:
@@ -187,29 +223,56 @@ class PiecewiseProfile:
         before = k < 0
         k = np.clip(k, 0, self._t.size - 1)
         dt = tt - self._t[k]
-        acc = np.where(before, 0.0, self._a[k])
-        vel = self._v[k] + acc * dt
-        pos = self._p[k] + self._v[k] * dt + 0.5 * acc * dt * dt
+        acc0 = np.where(before, 0.0, self._a[k])
+        if self.jerks is None:
+            vel = self._v[k] + acc0 * dt
+            pos = self._p[k] + self._v[k] * dt + 0.5 * acc0 * dt * dt
+            return pos, vel, acc0
+        jk = np.where(before, 0.0, self._j[k])
+        acc = acc0 + jk * dt
+        vel = self._v[k] + acc0 * dt + 0.5 * jk * dt * dt
+        pos = self._p[k] + self._v[k] * dt + 0.5 * acc0 * dt * dt + jk * dt * dt * dt / 6.0
         return pos, vel, acc
 
     def state(self, t: float) -> tuple[float, float]:
         """Position (m) and velocity (m/s) at one time ``t`` (s), as floats."""
+        p, v, _ = self.state3(t)
+        return p, v
+
+    def state3(self, t: float) -> tuple[float, float, float]:
+        """Position (m), velocity (m/s) and acceleration (m/s²) at one time ``t`` (s)."""
         kt = self._kt
         k = bisect_right(kt, t) - 1
         if k < 0:
-            return self._kp[0], self._kv[0]
+            return self._kp[0], self._kv[0], 0.0
         dt = t - kt[k]
         v = self._kv[k]
-        a = self.accelerations[k] if k < len(self.accelerations) else 0.0
-        return self._kp[k] + v * dt + 0.5 * a * dt * dt, v + a * dt
+        if k >= len(self.durations):
+            return self._kp[k] + v * dt, v, 0.0
+        a = self.accelerations[k]
+        j = self.jerks[k] if self.jerks is not None else 0.0
+        return (
+            self._kp[k] + v * dt + 0.5 * a * dt * dt + j * dt * dt * dt / 6.0,
+            v + a * dt + 0.5 * j * dt * dt,
+            a + j * dt,
+        )
 
     @classmethod
     def _from_knots(
-        cls, durations: tuple[float, ...], accelerations: tuple[float, ...], kt: list[float], kp: list[float], kv: list[float]
+        cls,
+        durations: tuple[float, ...],
+        accelerations: tuple[float, ...],
+        kt: list[float],
+        kp: list[float],
+        kv: list[float],
+        jerks: tuple[float, ...] | None = None,
     ) -> PiecewiseProfile:
         """A profile from already-consistent knots (no validation): for slicing and joining."""
         obj = object.__new__(cls)
-        for name, value in (("t0", kt[0]), ("p0", kp[0]), ("v0", kv[0]), ("durations", durations), ("accelerations", accelerations)):
+        for name, value in (
+            ("t0", kt[0]), ("p0", kp[0]), ("v0", kv[0]), ("durations", durations),
+            ("accelerations", accelerations), ("jerks", jerks),
+        ):
             object.__setattr__(obj, name, value)
         object.__setattr__(obj, "_kt", kt)
         object.__setattr__(obj, "_kp", kp)
@@ -222,31 +285,35 @@ class PiecewiseProfile:
         if t < self.t0:
             raise ProfileError(f"t: {t} is before the profile's start {self.t0}")
         kt = self._kt
-        n = bisect_left(kt, t) - 1  # phases 0 … n-1 end at or before t; phase n holds t
-        n = max(n, 0)
+        n = max(bisect_left(kt, t) - 1, 0)  # phases 0 … n-1 end at or before t; phase n holds t
         p, v = self.state(t)
+        jerks = self.jerks
         if n < len(self.durations):
             durations = self.durations[:n] + (t - kt[n],)
-            accels = self.accelerations[:n] + (self.accelerations[n],)
+            accels = self.accelerations[: n + 1]
+            jerks = None if jerks is None else jerks[: n + 1]
         else:
-            durations = self.durations + ((t - kt[-1],) if t > kt[-1] else ())
-            accels = self.accelerations + ((0.0,) if t > kt[-1] else ())
+            extra = t > kt[-1]
+            durations = self.durations + ((t - kt[-1],) if extra else ())
+            accels = self.accelerations + ((0.0,) if extra else ())
+            jerks = None if jerks is None else jerks + ((0.0,) if extra else ())
         m = len(durations)
         return PiecewiseProfile._from_knots(
-            durations, accels, kt[:m] + [t], self._kp[:m] + [p], self._kv[:m] + [v]
+            durations, accels, kt[:m] + [t], self._kp[:m] + [p], self._kv[:m] + [v], jerks
         )
 
     def tail(self, t: float) -> PiecewiseProfile:
         """The profile from time ``t`` (s) on, starting from its state at ``t``."""
         t = float(t)
-        p, v = self.state(t)
+        p, v, a = self.state3(t)
         kt = self._kt
         i = max(bisect_right(kt, t), 1)  # first knot strictly after t
         if i >= len(kt):
-            return PiecewiseProfile._from_knots((), (), [t], [p], [v])
+            return PiecewiseProfile._from_knots((), (), [t], [p], [v], None if self.jerks is None else ())
         durations = (kt[i] - t,) + self.durations[i:]
-        accels = self.accelerations[i - 1 : i] + self.accelerations[i:]
-        return PiecewiseProfile._from_knots(durations, accels, [t] + kt[i:], [p] + self._kp[i:], [v] + self._kv[i:])
+        accels = (a,) + self.accelerations[i:]
+        jerks = None if self.jerks is None else self.jerks[i - 1 : i] + self.jerks[i:]
+        return PiecewiseProfile._from_knots(durations, accels, [t] + kt[i:], [p] + self._kp[i:], [v] + self._kv[i:], jerks)
 
     def splice(self, other: PiecewiseProfile, *, tol: float = 1e-9) -> PiecewiseProfile:
         """This profile up to ``other.t0``, then ``other``; ``other`` must start from this profile's state.
@@ -254,19 +321,7 @@ class PiecewiseProfile:
         Raises :class:`ProfileError` when the position (m) or velocity (m/s) at the junction differ
         by more than ``tol``.
         """
-        p, v = self.state(other.t0)
-        if abs(p - other.p0) > tol * max(1.0, abs(p)) or abs(v - other.v0) > tol * max(1.0, abs(v)):
-            raise ProfileError(
-                f"splice: discontinuity at t={other.t0:g}: p {p:.12g} vs {other.p0:.12g}, v {v:.12g} vs {other.v0:.12g}"
-            )
-        h = self.head(other.t0)
-        return PiecewiseProfile._from_knots(
-            h.durations + other.durations,
-            h.accelerations + other.accelerations,
-            h._kt + other._kt[1:],
-            h._kp + other._kp[1:],
-            h._kv + other._kv[1:],
-        )
+        return PiecewiseProfile.join([self.head(other.t0), other], tol=tol)
 
     @classmethod
     def join(cls, pieces: list[PiecewiseProfile], *, tol: float = 1e-9) -> PiecewiseProfile:
@@ -277,6 +332,8 @@ class PiecewiseProfile:
         first = pieces[0]
         kt, kp, kv = list(first._kt), list(first._kp), list(first._kv)
         durations, accels = list(first.durations), list(first.accelerations)
+        any_jerk = any(piece.jerks is not None for piece in pieces)
+        jerks = list(first._kj) if any_jerk else []
         for piece in pieces[1:]:
             t, p, v = kt[-1], kp[-1], kv[-1]
             if (
@@ -285,7 +342,7 @@ class PiecewiseProfile:
                 or abs(piece.v0 - v) > tol * max(1.0, abs(v))
             ):
                 raise ProfileError(
-                    f"join: gap at t={t:g}: (t, p, v) = ({t:.12g}, {p:.12g}, {v:.12g}) then "
+                    f"splice: discontinuity at t={t:g}: (t, p, v) = ({t:.12g}, {p:.12g}, {v:.12g}) then "
                     f"({piece.t0:.12g}, {piece.p0:.12g}, {piece.v0:.12g})"
                 )
             kt += piece._kt[1:]
@@ -293,12 +350,14 @@ class PiecewiseProfile:
             kv += piece._kv[1:]
             durations += piece.durations
             accels += piece.accelerations
-        return cls._from_knots(tuple(durations), tuple(accels), kt, kp, kv)
+            if any_jerk:
+                jerks += piece._kj
+        return cls._from_knots(tuple(durations), tuple(accels), kt, kp, kv, tuple(jerks) if any_jerk else None)
 
     def shifted(self, dt: float) -> PiecewiseProfile:
         """The same motion ``dt`` seconds later."""
         return PiecewiseProfile._from_knots(
-            self.durations, self.accelerations, [t + dt for t in self._kt], list(self._kp), list(self._kv)
+            self.durations, self.accelerations, [t + dt for t in self._kt], list(self._kp), list(self._kv), self.jerks
         )
 
     def time_at(self, position: ArrayLike) -> tuple[Array, Array]:
@@ -326,14 +385,25 @@ class PiecewiseProfile:
         dq = qc - pk[k]
         v = self._v[k]
         a = self._a[k]
+        length = self._t[k + 1] - self._t[k]
         root = np.sqrt(np.maximum(v * v + 2.0 * a * dq, 0.0))
         denom = v + root
         with np.errstate(divide="ignore", invalid="ignore"):
             tau = np.where(denom > 0, 2.0 * dq / np.where(denom > 0, denom, 1.0), 0.0)
-        stuck = (v == 0.0) & (a == 0.0)  # a rest phase: its whole interval is at pk[k]
+        if self.jerks is not None:
+            j = self._j[k]
+            cubic = j != 0.0
+            if np.any(cubic):  # p(τ) is monotone in the phase: bisection on [0, length]
+                lo, hi = np.zeros(q.shape), np.broadcast_to(length, q.shape).copy()
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    below = v * mid + 0.5 * a * mid * mid + j * mid * mid * mid / 6.0 < dq
+                    lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+                tau = np.where(cubic, hi if side == "left" else lo, tau)
+        stuck = (v == 0.0) & (a == 0.0) & ((self._j[k] == 0.0) if self.jerks is not None else True)
         if side == "right":
-            tau = np.where(stuck, self._t[k + 1] - self._t[k], tau)
-        tau = np.minimum(tau, self._t[k + 1] - self._t[k])
+            tau = np.where(stuck, length, tau)
+        tau = np.minimum(tau, length)
         return self._t[k] + tau
 
 
@@ -604,3 +674,146 @@ def fit_between(
         return PiecewiseProfile(t0, p0, v0, (t1, max(T - t1 - t3, 0.0), t3), (-d, 0.0, a))
     t1, _, t3 = _phase_times(v0, vc, v1, dp, limits)
     return _build(t0, p0, v0, vc, v1, (t1, max(T - t1 - t3, 0.0), t3), limits)
+
+
+# --- jerk-limited profiles through Ruckig, and the planning functions that serve both kinds -------
+
+
+def _ruckig_input(p0: float, v0: float, a0: float, p1: float, v1: float, a1: float, limits: MotionLimits):
+    inp = InputParameter(1)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [p0], [v0], [a0]
+    inp.target_position, inp.target_velocity, inp.target_acceleration = [p1], [v1], [a1]
+    inp.max_velocity, inp.min_velocity = [limits.v_max], [0.0]
+    inp.max_acceleration, inp.min_acceleration = [limits.a_max], [-limits.d_max]
+    inp.max_jerk = [limits.j_max]
+    return inp
+
+
+def _from_ruckig(traj: Trajectory, t0: float, p0: float, v0: float) -> PiecewiseProfile:
+    prof = traj.profiles[0][0]
+    durations: list[float] = []
+    accels: list[float] = []
+    jerks: list[float] = []
+    for part in (prof.brake, prof.accel):
+        if part is prof.accel:
+            break
+        if part.duration > 0:
+            for i, d in enumerate(part.t):
+                if d > 0:
+                    durations.append(d)
+                    accels.append(part.a[i])
+                    jerks.append(part.j[i])
+    for i, d in enumerate(prof.t):
+        if d > 0:
+            durations.append(d)
+            accels.append(prof.a[i])
+            jerks.append(prof.j[i])
+    return PiecewiseProfile(t0, p0, v0, tuple(durations), tuple(accels), tuple(jerks))
+
+
+def _ruckig(
+    t0: float, p0: float, v0: float, a0: float, p1: float, v1: float, a1: float, limits: MotionLimits,
+    duration: float | None = None,
+) -> PiecewiseProfile:
+    inp = _ruckig_input(p0, v0, a0, p1, v1, a1, limits)
+    if duration is not None:
+        inp.minimum_duration = duration
+    traj = Trajectory(1)
+    try:
+        ok = Ruckig(1).calculate(inp, traj) == Result.Working
+    except RuckigError:
+        ok = False
+    if not ok:
+        raise InfeasibleProfileError(
+            f"no jerk-limited forward motion from (p={p0:g}, v={v0:g}, a={a0:g}) to (p={p1:g}, v={v1:g}, a={a1:g})"
+        )
+    if duration is not None and abs(traj.duration - duration) > 1e-9 * max(1.0, duration):
+        raise InfeasibleProfileError(
+            f"duration: no jerk-limited forward motion lasts exactly {duration:.9g} s (shortest {traj.duration:.9g} s)"
+        )
+    return _from_ruckig(traj, t0, p0, v0)
+
+
+def plan_rest_to_rest(
+    distance: float, limits: MotionLimits, duration: float | None = None, *, t0: float = 0.0, p0: float = 0.0
+) -> PiecewiseProfile:
+    """Rest-to-rest profile over ``distance`` (m), time-optimal or lasting ``duration`` (s): the
+    trapezoid of :func:`rest_to_rest`, or with ``limits.j_max`` the jerk-limited profile of Ruckig
+    (``minimum_duration``)."""
+    if not limits.jerk_limited:
+        return rest_to_rest(distance, limits, duration, t0=t0, p0=p0)
+    D = _check("distance", distance, nonnegative=True)
+    if duration is not None:
+        T = _check("duration", duration, positive=True)
+        tm = plan_t_min(D, limits)
+        if T < tm * (1 - _REL_TOL):
+            raise InfeasibleProfileError(f"duration: {T:.6g} s is below t_min = {tm:.6g} s for {D:.6g} m")
+        duration = max(T, tm)
+    return _ruckig(t0, p0, 0.0, 0.0, p0 + D, 0.0, 0.0, limits, duration)
+
+
+def plan_t_min(distance: float, limits: MotionLimits) -> float:
+    """Shortest rest-to-rest time (s) over ``distance`` (m): :func:`t_min`, or Ruckig's with j_max."""
+    if not limits.jerk_limited:
+        return t_min(distance, limits)
+    D = _check("distance", distance, nonnegative=True)
+    return _ruckig(0.0, 0.0, 0.0, 0.0, D, 0.0, 0.0, limits).duration
+
+
+def plan_between(
+    t0: float, p0: float, v0: float, a0: float, p1: float, v1: float, a1: float, limits: MotionLimits,
+    duration: float | None = None,
+) -> PiecewiseProfile:
+    """Forward motion from (p0, v0, a0) at ``t0`` to (p1, v1, a1) (m, m/s, m/s²), in minimum time or
+    lasting exactly ``duration`` (s). Trapezoids ignore the accelerations (they may jump)."""
+    if not limits.jerk_limited:
+        if duration is None:
+            return time_optimal(p0, v0, p1, v1, limits, t0=t0)
+        return fit_between(p0, v0, p1, v1, duration, limits, t0=t0)
+    return _ruckig(t0, p0, v0, a0, p1, v1, a1, limits, duration)
+
+
+def plan_min_time(p0: float, v0: float, a0: float, p1: float, v1: float, a1: float, limits: MotionLimits) -> float:
+    """Duration (s) of :func:`plan_between` in minimum time; ``inf`` when there is no forward motion."""
+    if not limits.jerk_limited:
+        return _min_time_raw(p0, min(v0, limits.v_max), p1, min(v1, limits.v_max), limits.a_max, limits.d_max, limits.v_max)
+    inp = _ruckig_input(p0, v0, a0, p1, v1, a1, limits)
+    traj = Trajectory(1)
+    try:
+        return traj.duration if Ruckig(1).calculate(inp, traj) == Result.Working else math.inf
+    except RuckigError:
+        return math.inf
+
+
+def exact_feasible(
+    p0: float, v0: float, a0: float, p1: float, v1: float, a1: float, duration: float, limits: MotionLimits
+) -> bool:
+    """Whether a forward motion reaches (p1, v1, a1) from (p0, v0, a0) in exactly ``duration`` (s)."""
+    if not limits.jerk_limited:
+        tmin = _min_time_raw(p0, v0, p1, v1, limits.a_max, limits.d_max, limits.v_max)
+        return tmin <= duration + 1e-12 and duration <= _max_time_raw(p0, v0, p1, v1, limits.a_max, limits.d_max) + 1e-12
+    inp = _ruckig_input(p0, v0, a0, p1, v1, a1, limits)
+    inp.minimum_duration = max(duration, 0.0)
+    traj = Trajectory(1)
+    try:
+        ok = Ruckig(1).calculate(inp, traj) == Result.Working
+    except RuckigError:
+        return False
+    return ok and abs(traj.duration - duration) <= 1e-9 * max(1.0, duration)
+
+
+def plan_stop(t0: float, p0: float, v0: float, a0: float, limits: MotionLimits) -> PiecewiseProfile:
+    """Brake to rest from (p0, v0, a0) at ``t0``: at d_max (trapezoid), or jerk-limited (Ruckig's
+    velocity interface) — then hold."""
+    v0 = max(v0, 0.0)
+    if not limits.jerk_limited:
+        return PiecewiseProfile(t0, p0, v0, (v0 / limits.d_max,), (-limits.d_max,))
+    inp = InputParameter(1)
+    inp.control_interface = ControlInterface.Velocity
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [p0], [v0], [a0]
+    inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
+    inp.max_velocity, inp.max_acceleration, inp.min_acceleration = [max(limits.v_max, v0)], [limits.a_max], [-limits.d_max]
+    inp.max_jerk = [limits.j_max]
+    traj = Trajectory(1)
+    Ruckig(1).calculate(inp, traj)
+    return _from_ruckig(traj, t0, p0, v0)

@@ -36,9 +36,10 @@ from .profiles import (
     ProfileError,
     _max_time_raw,
     _min_time_raw,
-    fit_between,
-    min_time,
-    time_optimal,
+    exact_feasible,
+    plan_between,
+    plan_min_time,
+    plan_stop,
 )
 
 __all__ = [
@@ -79,10 +80,9 @@ def chain(pieces: list[PiecewiseProfile]) -> PiecewiseProfile:
 
 
 def stop(progress: PiecewiseProfile, t: float, limits: MotionLimits) -> PiecewiseProfile:
-    """``progress`` up to ``t`` (s), then a stop at d_max and rest (m along the path)."""
-    s, v = progress.state(t)
-    v = max(v, 0.0)
-    return progress.splice(PiecewiseProfile(t, s, v, (v / limits.d_max,), (-limits.d_max,)))
+    """``progress`` up to ``t`` (s), then a stop — at d_max, or jerk-limited — and rest (m along the path)."""
+    s, v, a = progress.state3(t)
+    return progress.splice(plan_stop(t, s, v, a, limits))
 
 
 def earliest_rendezvous(
@@ -95,9 +95,11 @@ def earliest_rendezvous(
     limits: MotionLimits,
     *,
     tol: float = 1e-10,
+    a0: float = 0.0,
 ) -> float | None:
     """Earliest time t in [t_lo, t_hi] (s) at which a forward motion from (s0, v0) at ``t0`` can be
-    exactly in the nominal state (s_nom(t), ṡ_nom(t)); ``None`` if there is none.
+    exactly in the nominal state (s_nom(t), ṡ_nom(t)); ``None`` if there is none. With jerk limits
+    the acceleration a0 (m/s²) counts too and the nominal's acceleration must be met as well.
 
     Feasibility of a rendezvous at t means ``min_time ≤ t − t0 ≤ max_time`` to that state. It is
     monotone in t as long as the nominal moves forward (once met, the nominal can be ridden along),
@@ -124,6 +126,8 @@ def earliest_rendezvous(
     t_lo = max(t_lo, t0)
     if t_hi < t_lo:
         return None
+    if limits.jerk_limited:
+        return _rendezvous_by_bisection(t0, s0, v0, a0, nominal, t_lo, t_hi, limits, tol)
     ok, g_hi = probe(t_hi)
     if not ok:
         return None
@@ -156,6 +160,27 @@ def earliest_rendezvous(
     return hi
 
 
+def _rendezvous_by_bisection(
+    t0: float, s0: float, v0: float, a0: float, nominal: PiecewiseProfile, t_lo: float, t_hi: float,
+    limits: MotionLimits, tol: float,
+) -> float | None:
+    """Earliest exact rendezvous (position, speed, acceleration) under jerk limits, by bisection."""
+
+    def ok(t: float) -> bool:
+        p, w, acc = nominal.state3(t)
+        return exact_feasible(s0, v0, a0, p, min(max(w, 0.0), limits.v_max), acc, t - t0, limits)
+
+    if not ok(t_hi):
+        return None
+    if ok(t_lo):
+        return t_lo
+    lo, hi = t_lo, t_hi
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    return hi
+
+
 def _mission_at(nominal: NominalPlan, s: float) -> int | None:
     """Index of the mission still to be completed at progress ``s``; None when all are done."""
     for pm in nominal.missions:
@@ -164,9 +189,9 @@ def _mission_at(nominal: NominalPlan, s: float) -> int | None:
     return None
 
 
-def _to_goal(t: float, s: float, v: float, goal: float, limits: MotionLimits) -> PiecewiseProfile:
+def _to_goal(t: float, s: float, v: float, a: float, goal: float, limits: MotionLimits) -> PiecewiseProfile:
     """Minimum-time forward profile to rest at ``goal`` (m)."""
-    return time_optimal(s, v, max(goal, s), 0.0, limits, t0=t)
+    return plan_between(t, s, v, a, max(goal, s), 0.0, 0.0, limits)
 
 
 def replan(
@@ -194,7 +219,7 @@ def replan(
     if policy not in POLICIES:
         raise ValueError(f"policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
     override = limits
-    s, v = progress.state(t)
+    s, v, a = progress.state3(t)
     v = max(v, 0.0)
     pieces = [PiecewiseProfile(t, s, v, (), ())]
     i = _mission_at(nominal, s)
@@ -204,28 +229,31 @@ def replan(
         limits = pm.limits if override is None else override
         v = min(v, limits.v_max)
         if policy == "catch-up":
-            t_star = earliest_rendezvous(t, s, v, ref, pm.planned_start, pm.planned_end, limits)
+            t_star = earliest_rendezvous(t, s, v, ref, pm.planned_start, pm.planned_end, limits, a0=a)
             if t_star is not None:
-                p, w = ref.state(t_star)
-                pieces.append(fit_between(s, v, p, min(max(w, 0.0), limits.v_max), t_star - t, limits, t0=t))
+                p, w, acc = ref.state3(t_star)
+                pieces.append(plan_between(t, s, v, a, p, min(max(w, 0.0), limits.v_max), acc, limits, t_star - t))
                 pieces.append(ref.tail(t_star))
                 break
-            leg = _to_goal(t, s, v, pm.s_end, limits)
+            leg = _to_goal(t, s, v, a, pm.s_end, limits)
         elif policy == "deadline":
             available = pm.planned_end - t
-            if available >= min_time(s, v, max(pm.s_end, s), 0.0, limits):
-                pieces.append(fit_between(s, v, max(pm.s_end, s), 0.0, available, limits, t0=t))
+            goal = max(pm.s_end, s)
+            if available >= plan_min_time(s, v, a, goal, 0.0, 0.0, limits) and (
+                not limits.jerk_limited or exact_feasible(s, v, a, goal, 0.0, 0.0, available, limits)
+            ):
+                pieces.append(plan_between(t, s, v, a, goal, 0.0, 0.0, limits, available))
                 pieces.append(ref.tail(pm.planned_end))
                 break
-            leg = _to_goal(t, s, v, pm.s_end, limits)
+            leg = _to_goal(t, s, v, a, pm.s_end, limits)
         else:  # none: the planned shape, shifted
             shape = replace(limits, v_max=max(pm.cruise_speed, v))
-            leg = _to_goal(t, s, v, pm.s_end, shape)
+            leg = _to_goal(t, s, v, a, pm.s_end, shape)
             pieces.append(leg)
             pieces.append(ref.tail(pm.planned_end).shifted(leg.t_end - pm.planned_end))
             break
         pieces.append(leg)
-        t, s, v = leg.t_end, pm.s_end, 0.0
+        t, s, v, a = leg.t_end, pm.s_end, 0.0, 0.0
         i = i + 1 if i + 1 < len(nominal.missions) else None
     try:
         return progress.splice(chain(pieces))

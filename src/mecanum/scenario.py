@@ -137,12 +137,13 @@ class _Robot(_Model):
     a_max: Positive
     d_max: Positive
     v_max: Positive
+    j_max: Positive | None = None
 
     def geometry(self) -> MecanumGeometry:
         return MecanumGeometry(self.wheel_radius, self.lx, self.ly, self.max_wheel_speed)
 
-    def limits(self) -> MotionLimits:
-        return MotionLimits(self.a_max, self.d_max, self.v_max)
+    def limits(self, jerk_limited: bool = False) -> MotionLimits:
+        return MotionLimits(self.a_max, self.d_max, self.v_max, self.j_max if jerk_limited else None)
 
 
 class _Controller(_Model):
@@ -289,6 +290,7 @@ class _Scenario(_Model):
     seed: Annotated[int, Field(ge=0)] = 0
     horizon: Positive | None = None
     policy: Literal["catch-up", "deadline", "none"] = "catch-up"
+    profile: Literal["trapezoid", "jerk-limited"] = "trapezoid"
     initial_heading_deg: Finite | None = None
     initial_heading_rad: Finite | None = None
     robot: _Robot
@@ -407,7 +409,9 @@ def _pydantic_problems(err: ValidationError) -> list[str]:
 def _build(doc: _Scenario) -> Scenario:
     """Cross-section checks and the frozen :class:`Scenario` (sections are valid on their own)."""
     problems: list[str] = []
-    limits = doc.robot.limits()
+    if doc.profile == "jerk-limited" and doc.robot.j_max is None:
+        raise ScenarioError(["robot.j_max: required with profile = 'jerk-limited' (m/s³)"])
+    limits = doc.robot.limits(doc.profile == "jerk-limited")
     controller = doc.controller.params()
     sonar = doc.sonar.sonar()
 
@@ -541,6 +545,7 @@ def dump_scenario(scenario: Scenario) -> str:
             "seed": sc.seed,
             "horizon": sc.horizon,
             "policy": sc.policy,
+            "profile": "jerk-limited" if sc.limits.jerk_limited else "trapezoid",
             "estimator": sc.estimator.kind,
             "initial_heading_rad": gm.initial_heading,
         },
@@ -555,6 +560,7 @@ def dump_scenario(scenario: Scenario) -> str:
             "a_max": sc.limits.a_max,
             "d_max": sc.limits.d_max,
             "v_max": sc.limits.v_max,
+            "j_max": sc.limits.j_max,
         },
     )
     out += _table(
