@@ -150,7 +150,8 @@ def test_compare_shows_the_estimator_and_wheel_limit_variants(tmp_path):
     doc = json.loads((tmp_path / "compare.json").read_text())
     labels = [v["label"] for v in doc["variants"]]
     assert labels[0] == "catch-up, estimator kalman" and labels[1].startswith("catch-up, wheel limit")
-    kalman, limited = doc["variants"]
+    kalman, limited, jerk = doc["variants"]
+    assert jerk["j_max"] > 0 and abs(jerk["lateness"]) < 0.1
     base = next(r for r in doc["policies"] if r["policy"] == "catch-up")
     assert kalman["estimator"] == "kalman" and kalman["tracking_mean_abs"][0] < base["tracking_mean_abs"][0] / 3
     assert limited["max_wheel_speed"] > 0 and limited["saturated_fraction"] > 0

@@ -165,8 +165,8 @@ def compare_cmd(
     no_plots: NoPlotsOption = False,
 ) -> None:
     """Run every reconfiguration policy on the same scenario and seed, then the scenario's policy with
-    the estimator switched and with the wheel-speed limit switched; print one table, write
-    compare.json and compare.png."""
+    the estimator switched, the wheel-speed limit switched and the profile kind switched; print one
+    table, write compare.json and compare.png."""
     console, err = _console(), _console(stderr=True)
     sc = _load(err, scenario, seed, None, False)
     _prepare_out(err, out)
@@ -182,6 +182,11 @@ def compare_cmd(
         variants.append((f"{sc.policy}, wheel limit {limit:g} rad/s", sc.with_changes(geometry=replace(g, max_wheel_speed=limit))))
     else:
         variants.append((f"{sc.policy}, no wheel limit", sc.with_changes(geometry=replace(g, max_wheel_speed=None))))
+    if sc.limits.jerk_limited:
+        variants.append((f"{sc.policy}, trapezoid", sc.with_changes(limits=replace(sc.limits, j_max=None))))
+    else:
+        jerk = sc.limits.a_max  # full acceleration in one second
+        variants.append((f"{sc.policy}, jerk-limited {jerk:g} m/s³", sc.with_changes(limits=replace(sc.limits, j_max=jerk))))
     extra = [(label, simulate(v)) for label, v in variants]
     extra_rows = [compare_row(r, label) for label, r in extra]
     _header(console, sc)
