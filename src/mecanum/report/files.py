@@ -12,6 +12,7 @@ import math
 import os
 import tempfile
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -183,8 +184,13 @@ def write_trajectory_csv(result: SimulationResult, path: str | Path) -> Path:
             result.robot_delay,
         )
     )
+    return _write_csv(path, TRAJECTORY_COLUMNS, data)
+
+
+def _write_csv(path: str | Path, header: Sequence[str], data: np.ndarray) -> Path:
+    """Rows of ``data`` under ``header``, full float precision, written atomically."""
     buf = io.StringIO()
-    np.savetxt(buf, data, fmt="%.17g", delimiter=",", header=",".join(TRAJECTORY_COLUMNS), comments="")
+    np.savetxt(buf, data, fmt="%.17g", delimiter=",", header=",".join(header), comments="")
     return write_text_atomic(path, buf.getvalue())
 
 
@@ -223,7 +229,4 @@ def write_montecarlo(batch: BatchResult, folder: str | Path, tolerance: float) -
             batch.obstacles_met,
         )
     )
-    buf = io.StringIO()
-    np.savetxt(buf, data, fmt="%.17g", delimiter=",", header=",".join(header), comments="")
-    csv_path = write_text_atomic(folder / "montecarlo_runs.csv", buf.getvalue())
-    return js, csv_path
+    return js, _write_csv(folder / "montecarlo_runs.csv", header, data)
