@@ -102,32 +102,48 @@ def control_law(
 
 
 @njit(cache=True)
-def _ekf_update(xh: np.ndarray, P: np.ndarray, yx: float, yy: float, yt: float, cov: np.ndarray) -> None:  # pragma: no cover
-    """EKF correction with a measured pose, in place (see :func:`mecanum.estimation.ekf_update`)."""
+def _ekf_update(xh: np.ndarray, P: np.ndarray, yx: float, yy: float, yt: float, cov: np.ndarray, K: np.ndarray) -> None:  # pragma: no cover
+    """EKF correction with a measured pose, in place (see :func:`mecanum.estimation.ekf_update`).
+
+    ``K`` is (4, 3) scratch space. S = P₃ₓ₃ + W is inverted by cofactors (it is symmetric).
+    """
     nu0, nu1, nu2 = yx - xh[0], yy - xh[1], _wrap(yt - xh[2])
-    S = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            S[i, j] = P[i, j] + cov[i, j]
-        S[i, i] += 1e-15
-    Si = np.linalg.inv(S)
-    K = np.zeros((4, 3))
+    sa = P[0, 0] + cov[0, 0] + 1e-15
+    sb = 0.5 * (P[0, 1] + P[1, 0]) + 0.5 * (cov[0, 1] + cov[1, 0])
+    sc = 0.5 * (P[0, 2] + P[2, 0]) + 0.5 * (cov[0, 2] + cov[2, 0])
+    sd = P[1, 1] + cov[1, 1] + 1e-15
+    se = 0.5 * (P[1, 2] + P[2, 1]) + 0.5 * (cov[1, 2] + cov[2, 1])
+    sf = P[2, 2] + cov[2, 2] + 1e-15
+    c00 = sd * sf - se * se
+    c01 = sc * se - sb * sf
+    c02 = sb * se - sc * sd
+    c11 = sa * sf - sc * sc
+    c12 = sb * sc - sa * se
+    c22 = sa * sd - sb * sb
+    det = sa * c00 + sb * c01 + sc * c02
     for i in range(4):
-        for j in range(3):
-            acc = 0.0
-            for m in range(3):
-                acc += P[i, m] * Si[m, j]
-            K[i, j] = acc
+        p0, p1, p2 = P[i, 0], P[i, 1], P[i, 2]
+        K[i, 0] = (p0 * c00 + p1 * c01 + p2 * c02) / det
+        K[i, 1] = (p0 * c01 + p1 * c11 + p2 * c12) / det
+        K[i, 2] = (p0 * c02 + p1 * c12 + p2 * c22) / det
     for i in range(4):
         xh[i] += K[i, 0] * nu0 + K[i, 1] * nu1 + K[i, 2] * nu2
     xh[2] = _wrap(xh[2])
-    Pn = np.empty((4, 4))
+    # P ← (I − K H) P, then symmetrised; rows 0..2 of the old P are needed for every row
+    r00, r01, r02, r03 = P[0, 0], P[0, 1], P[0, 2], P[0, 3]
+    r10, r11, r12, r13 = P[1, 0], P[1, 1], P[1, 2], P[1, 3]
+    r20, r21, r22, r23 = P[2, 0], P[2, 1], P[2, 2], P[2, 3]
     for i in range(4):
-        for j in range(4):
-            Pn[i, j] = P[i, j] - (K[i, 0] * P[0, j] + K[i, 1] * P[1, j] + K[i, 2] * P[2, j])
+        k0, k1, k2 = K[i, 0], K[i, 1], K[i, 2]
+        P[i, 0] -= k0 * r00 + k1 * r10 + k2 * r20
+        P[i, 1] -= k0 * r01 + k1 * r11 + k2 * r21
+        P[i, 2] -= k0 * r02 + k1 * r12 + k2 * r22
+        P[i, 3] -= k0 * r03 + k1 * r13 + k2 * r23
     for i in range(4):
-        for j in range(4):
-            P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
+        for j in range(i + 1, 4):
+            m = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = m
+            P[j, i] = m
 
 
 @njit(cache=True)
@@ -150,27 +166,32 @@ def _se2_step(px: float, py: float, pt: float, wx: float, wy: float, wt: float, 
 @njit(cache=True)
 def _ekf_predict(
     xh: np.ndarray, P: np.ndarray, u1: float, u2: float, u3: float, u4: float,
-    ts: float, l: float, rw: float, qxy: float, qt: float, walk2: float,
+    ts: float, l: float, rw: float, qxy: float, qt: float, walk2: float, FP: np.ndarray,
 ) -> None:  # pragma: no cover
-    """EKF propagation with the commanded wheel speeds, in place (see estimation.ekf_predict)."""
+    """EKF propagation with the commanded wheel speeds, in place (see estimation.ekf_predict).
+
+    F = I except F[0,2], F[1,2] (rotation of the displacement) and F[0..2, 3] (efficiency); ``FP`` is
+    (4, 4) scratch space.
+    """
     wx = 0.25 * rw * (u1 + u2 + u3 + u4)
     wy = 0.25 * rw * (-u1 + u2 + u3 - u4)
     wt = 0.25 * rw / l * (-u1 + u2 - u3 + u4)
     kap = xh[3]
     c, s = math.cos(xh[2]), math.sin(xh[2])
     nx, ny, nt = _se2_step(xh[0], xh[1], xh[2], kap * wx, kap * wy, kap * wt, ts)
-    F = np.eye(4)
-    F[0, 2] = -(ny - xh[1])
-    F[1, 2] = nx - xh[0]
-    F[0, 3] = (c * wx - s * wy) * ts
-    F[1, 3] = (s * wx + c * wy) * ts
-    F[2, 3] = wt * ts
+    f02, f12 = -(ny - xh[1]), nx - xh[0]
+    f03, f13, f23 = (c * wx - s * wy) * ts, (s * wx + c * wy) * ts, wt * ts
     xh[0], xh[1], xh[2] = nx, ny, nt
-    FP = F @ P
-    Pn = FP @ F.T
-    for i in range(4):
-        for j in range(4):
-            P[i, j] = Pn[i, j]
+    for j in range(4):  # FP = F P
+        FP[0, j] = P[0, j] + f02 * P[2, j] + f03 * P[3, j]
+        FP[1, j] = P[1, j] + f12 * P[2, j] + f13 * P[3, j]
+        FP[2, j] = P[2, j] + f23 * P[3, j]
+        FP[3, j] = P[3, j]
+    for i in range(4):  # P = FP Fᵀ
+        P[i, 0] = FP[i, 0] + FP[i, 2] * f02 + FP[i, 3] * f03
+        P[i, 1] = FP[i, 1] + FP[i, 2] * f12 + FP[i, 3] * f13
+        P[i, 2] = FP[i, 2] + FP[i, 3] * f23
+        P[i, 3] = FP[i, 3]
     P[0, 0] += qxy
     P[1, 1] += qxy
     P[2, 2] += qt
@@ -261,6 +282,8 @@ def track_kernel(
     for r in prange(runs):
         g = group[r]
         px, py, pt = x[r, 0], x[r, 1], x[r, 2]
+        scratch_k = np.empty((4, 3))
+        scratch_fp = np.empty((4, 4))
         for j in range(n):
             k = k0 + j
             r0x, r0y, r0t = ref[g, k, 0], ref[g, k, 1], ref[g, k, 2]
@@ -270,7 +293,7 @@ def track_kernel(
             yy = py + ((z0 * f10 + z1 * f11) + z2 * f12)
             yt = pt + ((z0 * f20 + z1 * f21) + z2 * f22)
             if kalman:
-                _ekf_update(xhat[r], pcov[r], yx, yy, yt, cov)
+                _ekf_update(xhat[r], pcov[r], yx, yy, yt, cov, scratch_k)
                 cx, cy, ct = xhat[r, 0], xhat[r, 1], xhat[r, 2]
                 kap = min(max(xhat[r, 3], 0.5), 1.5)
             else:
@@ -279,7 +302,7 @@ def track_kernel(
                 cx, cy, ct, r0x, r0y, r0t, r1x, r1y, r1t, kx, ky, kt, ts, exact, wmax, l, rw, kap
             )
             if kalman:
-                _ekf_predict(xhat[r], pcov[r], u1, u2, u3, u4, ts, l, rw, qxy, qt, walk2)
+                _ekf_predict(xhat[r], pcov[r], u1, u2, u3, u4, ts, l, rw, qxy, qt, walk2, scratch_fp)
             # tracking statistics against the true state
             ex, ey, et = r0x - px, r0y - py, _wrap(r0t - pt)
             aex, aey, aet = abs(ex), abs(ey), abs(et)
