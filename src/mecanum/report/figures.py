@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from ..metrics import PAPER_TABLE2
-from ..profiles import rest_to_rest
+from ..profiles import plan_rest_to_rest
 from ..sensors import CircleObstacle
 from ..simulation import BatchResult, SimulationResult
 
@@ -90,10 +90,10 @@ def profile_figure(result: SimulationResult, mission: int = 0) -> Figure:
     """Fig. 4: velocity (m/s) and position (m) profile of one elementary mission of the plan, beside
     its time-optimal (t_min) profile."""
     pm = result.plan.missions[mission]
-    lim = result.plan.limits
+    lim = pm.limits
     t = np.linspace(0.0, pm.planned_end - pm.planned_start, 600)
     s, v, _ = result.plan.progress.sample(pm.planned_start + t)
-    fast = rest_to_rest(pm.mission.distance, lim)
+    fast = plan_rest_to_rest(pm.mission.distance, lim)
     tf = np.linspace(0.0, fast.duration, 600)
     sf, vf, _ = fast.sample(tf)
     fig, (ax_v, ax_p) = _figure(2)
@@ -110,6 +110,7 @@ def profile_figure(result: SimulationResult, mission: int = 0) -> Figure:
     fig.suptitle(
         f"{pm.mission.name}: {pm.mission.distance:g} m in {pm.mission.duration:g} s — "
         f"cruise {pm.cruise_speed:.4f} m/s, a_max {lim.a_max:g}, d_max {lim.d_max:g} m/s²"
+        + (f", j_max {lim.j_max:g} m/s³" if lim.jerk_limited else "")
     )
     return fig
 

@@ -41,7 +41,10 @@ def report_markdown(result: SimulationResult, figures: Mapping[str, str | Path] 
         "|---|---|",
         f"| policy | {result.policy} |",
         f"| seed | {sc.seed} |",
-        f"| limits | a_max {sc.limits.a_max:g} m/s², d_max {sc.limits.d_max:g} m/s², v_max {sc.limits.v_max:g} m/s |",
+        f"| limits | a_max {sc.limits.a_max:g} m/s², d_max {sc.limits.d_max:g} m/s², v_max {sc.limits.v_max:g} m/s"
+        + (f", j_max {sc.limits.j_max:g} m/s³ (jerk-limited)" if sc.limits.jerk_limited else " (trapezoids)")
+        + " |",
+        f"| estimator | {sc.estimator.kind} |",
         f"| controller | Ts {sc.controller.sample_time:g} s, poles {', '.join(f'{p:g}' for p in sc.controller.poles)} rad/s ({sc.controller.discretization}) |",
         f"| noise W | diag({', '.join(f'{sc.sensor.covariance[i][i]:g}' for i in range(3))}) (m², m², rad²) |",
         f"| geometry | R_w {sc.geometry.wheel_radius:g} m, l_x {sc.geometry.lx:g} m, l_y {sc.geometry.ly:g} m |",
