@@ -183,3 +183,17 @@ def test_interrupted_write_leaves_no_partial_file(tmp_path, monkeypatch):
         report.write_text_atomic(target, "new content")
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]
+
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+
+from tests_support_mutations import mutated  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(doc=mutated())
+def test_validate_on_mutated_documents_exits_0_or_2(tmp_path, doc):
+    result = runner.invoke(app, ["validate", _write(tmp_path, doc)])
+    assert result.exit_code in (0, 2), result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)
+    assert (result.exit_code == 0) == result.output.startswith("ok")

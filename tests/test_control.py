@@ -9,10 +9,7 @@ import pytest
 
 from mecanum.control import ControllerError, ControllerParams, FeedbackLinearizingController
 from mecanum.kinematics import MecanumGeometry, body_jacobian, se2_exp_step, wrap_angle
-from mecanum.missions import GlobalMission, Mission, plan
-from mecanum.profiles import MotionLimits
-from mecanum.reference import nominal_reference
-from mecanum.sensors import PoseSensor
+from mecanum.missions import GlobalMission, Mission
 from mecanum.simulation import simulate
 
 GEOM = MecanumGeometry(0.1, 0.25, 0.3)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import math
 import re
 import tomllib
@@ -14,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mecanum.scenario import ScenarioError, builtin_scenarios, dump_scenario, load_scenario, parse_scenario
+from tests_support_mutations import mutated
 
 
 def _doc(name: str = "paper") -> dict:
@@ -161,49 +161,6 @@ def test_missing_file_malformed_toml_and_non_utf8(tmp_path):
 
 
 # --- fuzzing: the only outcomes are a scenario or the project's own error ------------------------
-
-leaf = st.one_of(
-    st.none(),
-    st.booleans(),
-    st.integers(-(10**20), 10**20),
-    st.floats(allow_nan=True, allow_infinity=True),
-    st.text(max_size=8),
-)
-values = st.recursive(leaf, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=3), max_leaves=8)
-
-
-def _paths(doc, prefix=()):
-    yield prefix
-    if isinstance(doc, dict):
-        for k, v in doc.items():
-            yield from _paths(v, prefix + (k,))
-    elif isinstance(doc, list):
-        for i, v in enumerate(doc):
-            yield from _paths(v, prefix + (i,))
-
-
-@st.composite
-def mutated(draw):
-    doc = copy.deepcopy(_doc(draw(st.sampled_from(sorted(builtin_scenarios())))))
-    for _ in range(draw(st.integers(1, 4))):
-        paths = [p for p in _paths(doc) if p]
-        path = draw(st.sampled_from(paths))
-        parent = doc
-        for part in path[:-1]:
-            parent = parent[part]
-        action = draw(st.sampled_from(["set", "delete", "add"]))
-        if action == "delete":
-            del parent[path[-1]]
-        elif action == "add" and isinstance(parent, dict):
-            parent[draw(st.text(min_size=1, max_size=10))] = draw(values)
-        else:
-            value = draw(values)
-            if value is None and isinstance(parent, dict):
-                del parent[path[-1]]
-            elif value is not None:
-                parent[path[-1]] = value
-    return doc
-
 
 @settings(max_examples=400, deadline=None)
 @given(doc=mutated())

@@ -15,7 +15,7 @@ from mecanum.missions import GlobalMission, Mission, plan
 from mecanum.profiles import MotionLimits
 from mecanum.reconfig import replan, stop
 from mecanum.reference import nominal_reference
-from mecanum.sensors import Blockage, PoseSensor
+from mecanum.sensors import Blockage
 from mecanum.simulation import simulate
 
 LIM = MotionLimits(0.5, 0.5, 1.8)

@@ -30,7 +30,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from .missions import NominalPlan
 from .profiles import (
-    InfeasibleProfileError,
     MotionLimits,
     PiecewiseProfile,
     ProfileError,
