@@ -169,3 +169,13 @@ def test_cli_montecarlo_writes_its_files_the_same_for_any_worker_count(tmp_path)
     rows = (outs[0] / "montecarlo_runs.csv").read_text().strip().splitlines()
     assert len(rows) == 31 and rows[0].startswith("seed,lateness")
     assert (outs[0] / "montecarlo.png").stat().st_size > 10_000
+
+
+def test_a_run_cut_by_its_horizon_is_not_on_time():
+    sc = load_scenario("paper").with_changes(horizon=60.0)
+    single = simulate(sc)
+    assert not single.completed and single.lateness == 0.0  # a lower bound: it may still be late
+    batch = simulate_batch(sc, range(3))
+    assert not batch.completed.any() and not batch.on_time(0.1).any()
+    stats = batch.summary()
+    assert stats["completed"] == 0.0 and stats["on_time"] == 0.0

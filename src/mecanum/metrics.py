@@ -169,7 +169,8 @@ def summarize_runs(
     lateness : (R,)
         Global-mission end − nominal end per run (s).
     delays_at_arrival : (R, M)
-        Per run and mission, arrival − nominal end (s); NaN for a mission never reached (late).
+        Per run and mission, arrival − nominal end (s); NaN for a mission never reached (late). A run
+        whose last mission was never reached is not on time, whatever its ``lateness`` bound.
     mean_abs, std_abs : (R, 3)
         Table-2 statistics per run (m, m, rad).
     final_delay : (R,)
@@ -180,7 +181,8 @@ def summarize_runs(
     Returns
     -------
     dict
-        ``runs``; ``on_time`` (probability the global mission is on time) and ``missions_on_time``
+        ``runs``; ``completed`` (fraction finished within the horizon); ``on_time`` (probability the
+        global mission is on time) and ``missions_on_time``
         (per mission); ``lateness`` and ``final_delay`` percentiles p50/p90/p99/max and mean (s);
         ``table2`` with the mean and standard deviation across runs of m_i and s_i.
     """
@@ -194,6 +196,7 @@ def summarize_runs(
         raise ValueError("need at least one run")
     with np.errstate(invalid="ignore"):
         missions = np.where(np.isnan(arrival), False, arrival <= tolerance)
+    completed = ~np.isnan(arrival[:, -1]) if arrival.ndim == 2 and arrival.shape[1] else np.ones(runs, bool)
 
     def pct(x: np.ndarray) -> dict[str, float]:
         p50, p90, p99 = np.percentile(x, [50, 90, 99])
@@ -203,7 +206,8 @@ def summarize_runs(
     return {
         "runs": runs,
         "tolerance": tolerance,
-        "on_time": float(np.mean(late <= tolerance)),
+        "completed": float(np.mean(completed)),
+        "on_time": float(np.mean(completed & (late <= tolerance))),
         "missions_on_time": [float(v) for v in missions.mean(axis=0)],
         "lateness": pct(late),
         "final_delay": pct(final),

@@ -164,10 +164,14 @@ class SimulationResult:
 
     @property
     def lateness(self) -> float:
-        """How late the global mission ended against its nominal end (s); at the horizon if unfinished."""
+        """How late the global mission ended against its nominal end (s).
+
+        For a run that did not finish within its horizon this is a lower bound,
+        ``max(t_end − nominal end, 0)``; see :attr:`completed`.
+        """
         last = self.arrival_times()[-1]
         end = self.plan.missions[-1].nominal_end
-        return (last if last is not None else float(self.time[-1])) - end
+        return last - end if last is not None else max(float(self.time[-1]) - end, 0.0)
 
     @property
     def final_delay(self) -> float:
@@ -471,7 +475,8 @@ class BatchResult:
     nominal_ends : ndarray (M,)
         Nominal end times (s).
     lateness, final_delay, max_delay : ndarray (R,)
-        Global-mission end − nominal end, δ at the end and its maximum (s).
+        Global-mission end − nominal end (a lower bound for a run unfinished within its horizon),
+        δ at the end and its maximum (s).
     peak_speed : ndarray (R,)
         Largest reference speed (m/s).
     effort : ndarray (R,)
@@ -504,9 +509,14 @@ class BatchResult:
     def __len__(self) -> int:
         return int(self.seeds.size)
 
+    @property
+    def completed(self) -> NDArray[np.bool_]:
+        """(R,) whether each run finished the global mission within its horizon."""
+        return np.isfinite(self.arrival_times[:, -1])
+
     def on_time(self, tolerance: float) -> NDArray[np.bool_]:
-        """(R,) whether each run ended the global mission at most ``tolerance`` (s) late."""
-        return self.lateness <= tolerance
+        """(R,) whether each run finished the global mission at most ``tolerance`` (s) late."""
+        return self.completed & (self.lateness <= tolerance)
 
     def summary(self, tolerance: float = ON_TIME_TOLERANCE) -> dict[str, object]:
         """Statistics across the runs (see :func:`mecanum.metrics.summarize_runs`)."""
@@ -602,9 +612,12 @@ def _summaries(raw: dict) -> dict[str, Array]:
             if hit.size:
                 arrival[m] = times[hit[0]]
         d = _lane_delays(nominal, times[:n], s)
-        last = arrival[-1] if np.isfinite(arrival[-1]) else times[n - 1]
+        if np.isfinite(arrival[-1]):
+            late = arrival[-1] - nominal_ends[-1]
+        else:  # unfinished within the horizon: a lower bound, as SimulationResult.lateness
+            late = max(times[n - 1] - nominal_ends[-1], 0.0)
         met = {name for _, kind, names in lane.events if kind == "blocked" for name in names}
-        per_lane.append((n, arrival, arrival - nominal_ends, last - nominal_ends[-1], float(d[-1]),
+        per_lane.append((n, arrival, arrival - nominal_ends, late, float(d[-1]),
                          float(d.max()), float(np.max(np.abs(ref_v[g, :n]))), len(met)))
     lane_of = raw["lane_of"]
     n = np.array([per_lane[g][0] for g in lane_of], dtype=np.int64)

@@ -135,6 +135,8 @@ def montecarlo_table(batch: BatchResult, stats: dict[str, Any]) -> Table:
     table.add_column("figure", no_wrap=True)
     table.add_column("value", justify="right", no_wrap=True)
     table.add_row("global mission on time", f"{100 * stats['on_time']:.1f} %")
+    if stats["completed"] < 1.0:
+        table.add_row("  finished within the horizon", f"{100 * stats['completed']:.1f} %")
     for m, p in zip(batch.scenario.global_mission.missions, stats["missions_on_time"]):
         table.add_row(f"  {m.name} on time", f"{100 * p:.1f} %")
     for key, label in (("lateness", "lateness"), ("final_delay", "final delay")):
