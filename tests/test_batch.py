@@ -179,3 +179,14 @@ def test_a_run_cut_by_its_horizon_is_not_on_time():
     assert not batch.completed.any() and not batch.on_time(0.1).any()
     stats = batch.summary()
     assert stats["completed"] == 0.0 and stats["on_time"] == 0.0
+
+
+def test_single_runs_can_run_in_parallel_threads():
+    from concurrent.futures import ThreadPoolExecutor
+
+    sc = load_scenario("paper")
+    sequential = [simulate(sc, seed=s).state for s in range(4)]
+    with ThreadPoolExecutor(4) as pool:
+        threaded = list(pool.map(lambda s: simulate(sc, seed=s).state, range(4)))
+    for a, b in zip(sequential, threaded):
+        np.testing.assert_array_equal(a, b)

@@ -15,11 +15,12 @@ made it 40x (single run) to 5x (1,000 runs) slower than the targets in ``docs/be
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["ACC_FIELDS", "control_law", "track_kernel"]
+__all__ = ["ACC_FIELDS", "control_law", "track_kernel", "track_kernel_serial"]
 
 #: Columns of the per-run accumulator: Σ|e_i|, Σe_i², max|e_i| (i = x, y, θ; e = y_ref − X), then
 #: Σ‖u‖² (rad²/s²), ‖u_last‖² and max|u_i| (rad/s), then the smallest saturation factor.
@@ -198,8 +199,7 @@ def _ekf_predict(
     P[3, 3] += walk2
 
 
-@njit(cache=True, parallel=True)
-def track_kernel(
+def _track(
     ref: np.ndarray,
     group: np.ndarray,
     k0: int,
@@ -339,3 +339,15 @@ def track_kernel(
             wt = 0.25 * rw / l * (-a1 + a2 - a3 + a4)
             px, py, pt = _se2_step(px, py, pt, wx, wy, wt, ts)
         x[r, 0], x[r, 1], x[r, 2] = px, py, pt
+
+
+#: The kernel compiled for batches: parallel over runs (numba threads).
+track_kernel = njit(cache=True, parallel=True)(_track)
+
+# The same code compiled serially and without the GIL, for single runs: safe to call from many
+# Python threads at once (numba's default threading layer does not allow concurrent parallel calls).
+_serial = types.FunctionType(_track.__code__, _track.__globals__, "track_kernel_serial")
+_serial.__qualname__ = "track_kernel_serial"
+_serial.__doc__ = _track.__doc__
+#: The kernel compiled serially, releasing the GIL (single runs).
+track_kernel_serial = njit(cache=True, nogil=True)(_serial)

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from .control import FeedbackLinearizingController
 from .estimation import ekf_initial
-from .kernel import ACC_FIELDS, track_kernel
+from .kernel import ACC_FIELDS, track_kernel, track_kernel_serial
 from .kinematics import wrap_angle
 from .metrics import (
     ON_TIME_TOLERANCE,
@@ -258,7 +258,7 @@ def track(
     meas = np.empty((runs, samples, 3))
     wheels = np.empty((runs, samples, 4))
     sat = np.empty((runs, samples))
-    track_kernel(
+    track_kernel_serial(
         ref, group, 0, x, noise, np.eye(3), *_kernel_args(controller), True, state, meas, wheels, sat,
         _new_acc(runs), np.zeros(6), np.eye(3), np.zeros((runs, 4)), np.zeros((runs, 4, 4)),
         np.zeros((runs, 0, 4)), np.empty((runs, samples, 3)),
@@ -332,8 +332,12 @@ class _Lane:
 _CHUNK = 4096
 
 
-def _engine(scenario: Scenario, seeds: list[int], policy: Policy, store: bool, workers: int) -> dict:
-    """Simulate one run per seed; returns the raw per-run and per-lane data."""
+def _engine(scenario: Scenario, seeds: list[int], policy: Policy, store: bool, workers: int, serial: bool = False) -> dict:
+    """Simulate one run per seed; returns the raw per-run and per-lane data.
+
+    ``serial`` selects the kernel compiled without threads (and without the GIL) for single runs.
+    """
+    kernel = track_kernel_serial if serial else track_kernel
     if policy not in POLICIES:
         raise ValueError(f"policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
     nominal = plan(scenario.global_mission, scenario.limits, scenario.geometry)
@@ -442,7 +446,7 @@ def _engine(scenario: Scenario, seeds: list[int], policy: Policy, store: bool, w
             es = np.empty((idx.size, n, 3))
         else:
             st, me, wh, sa, es = dummy3, dummy3, dummy4, dummy1, dummy3
-        track_kernel(
+        kernel(
             ref, lane_of[idx], k, xa, noise, factor, *kargs, store, st, me, wh, sa, aa, model, cov, xh, pc, wn, es
         )
         x[idx], acc[idx], xhat[idx], pcov[idx] = xa, aa, xh, pc
@@ -672,7 +676,7 @@ def simulate(scenario: Scenario, *, seed: int | None = None, policy: Policy | No
     """
     policy = scenario.policy if policy is None else policy
     seed = scenario.seed if seed is None else int(seed)
-    raw = _engine(scenario, [seed], policy, True, 1)
+    raw = _engine(scenario, [seed], policy, True, 1, serial=True)
     return _result(scenario, seed, policy, raw, 0)
 
 
