@@ -157,3 +157,25 @@ def test_compare_shows_the_estimator_and_wheel_limit_variants(tmp_path):
     assert limited["max_wheel_speed"] > 0 and limited["saturated_fraction"] > 0
     for label in labels:
         assert label in result.output
+
+
+def test_estimator_and_jerk_options(tmp_path):
+    result = runner.invoke(app, ["simulate", "paper", "--estimator", "kalman", "--jerk", "0.5", "--no-plots", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "jerk-limited (j_max 0.5 m/s³), Kalman estimator" in result.output
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["tracking_error"]["mean_abs"][0] < 5e-3 and abs(summary["global_mission"]["lateness"]) < 0.1
+    for args, message in [(["--estimator", "ukf"], "--estimator"), (["--jerk", "0"], "--jerk")]:
+        bad = runner.invoke(app, ["simulate", "--out", str(tmp_path / "x")] + args)
+        assert bad.exit_code == 2 and message in bad.output
+
+
+def test_scenarios_show_prints_a_loadable_file(tmp_path):
+    result = runner.invoke(app, ["scenarios", "--show", "fab-bay"])
+    assert result.exit_code == 0
+    path = tmp_path / "mine.toml"
+    path.write_text(result.output, encoding="utf-8")
+    from mecanum.scenario import load_scenario
+
+    assert load_scenario(path) == load_scenario("fab-bay")
+    assert runner.invoke(app, ["scenarios", "--show", "nope"]).exit_code == 2

@@ -7,8 +7,10 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import sys
 from dataclasses import replace
+from importlib import resources
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -16,6 +18,9 @@ import numpy as np
 import typer
 from rich.console import Console
 
+from .kinematics import inverse_kinematics
+from .metrics import ON_TIME_TOLERANCE
+from .missions import plan
 from .reconfig import POLICIES
 from .report import (
     compare_row,
@@ -31,9 +36,6 @@ from .report import (
     write_trajectory_csv,
 )
 from .scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
-from .missions import plan
-from .kinematics import inverse_kinematics
-from .metrics import ON_TIME_TOLERANCE
 from .simulation import simulate, simulate_batch
 
 __all__ = ["app", "main"]
@@ -87,13 +89,35 @@ OutOption = Annotated[Path, typer.Option("--out", help="Output folder.")]
 ScenarioArg = Annotated[str, typer.Argument(help="Scenario file (TOML) or built-in name.", show_default=True)]
 NoObstaclesOption = Annotated[bool, typer.Option("--no-obstacles", help="Ignore the scenario's obstacles.")]
 NoPlotsOption = Annotated[bool, typer.Option("--no-plots", help="Do not write figures.")]
+EstimatorOption = Annotated[
+    Optional[str], typer.Option("--estimator", help="What the controller uses: none (raw measurements) or kalman.")
+]
+JerkOption = Annotated[
+    Optional[float], typer.Option("--jerk", help="Jerk-limited profiles with this j_max (m/s³).")
+]
 
 
-def _load(err: Console, scenario: str, seed: int | None, policy: str | None, no_obstacles: bool) -> Scenario:
+def _load(
+    err: Console,
+    scenario: str,
+    seed: int | None,
+    policy: str | None,
+    no_obstacles: bool,
+    estimator: str | None = None,
+    jerk: float | None = None,
+) -> Scenario:
     try:
         sc = load_scenario(scenario)
     except ScenarioError as exc:
         _fail(err, "\n  ".join([f"scenario {exc.source or scenario!r} is invalid:"] + exc.problems))
+    if estimator is not None:
+        if estimator not in ("none", "kalman"):
+            _fail(err, f"--estimator: must be none or kalman, got {estimator!r}")
+        sc = sc.with_changes(estimator=replace(sc.estimator, kind=estimator))
+    if jerk is not None:
+        if not (math.isfinite(jerk) and jerk > 0):
+            _fail(err, f"--jerk: must be a finite number > 0 (m/s³), got {jerk!r}")
+        sc = sc.with_changes(limits=replace(sc.limits, j_max=jerk))
     if policy is not None:
         if policy not in POLICIES:
             _fail(err, f"--policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
@@ -124,11 +148,13 @@ def simulate_cmd(
     policy: PolicyOption = None,
     no_obstacles: NoObstaclesOption = False,
     no_plots: NoPlotsOption = False,
+    estimator: EstimatorOption = None,
+    jerk: JerkOption = None,
 ) -> None:
     """Simulate a scenario: print the missions, the obstacles' delays and Table 2; write summary.json,
     trajectory.csv, report.md and the figures."""
     console, err = _console(), _console(stderr=True)
-    sc = _load(err, scenario, seed, policy, no_obstacles)
+    sc = _load(err, scenario, seed, policy, no_obstacles, estimator, jerk)
     _prepare_out(err, out)
     result = simulate(sc)
     _header(console, sc)
@@ -217,11 +243,13 @@ def montecarlo_cmd(
     ] = ON_TIME_TOLERANCE,
     out: OutOption = Path("mecanum-out"),
     no_plots: NoPlotsOption = False,
+    estimator: EstimatorOption = None,
+    jerk: JerkOption = None,
 ) -> None:
     """Many noisy runs (with the scenario's random obstacles): on-time probabilities, delay
     percentiles, Table 2 across runs; write montecarlo.json, montecarlo_runs.csv, montecarlo.png."""
     console, err = _console(), _console(stderr=True)
-    sc = _load(err, scenario, seed, policy, False)
+    sc = _load(err, scenario, seed, policy, False, estimator, jerk)
     _prepare_out(err, out)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
@@ -300,10 +328,11 @@ def validate_cmd(scenario: Annotated[str, typer.Argument(help="Scenario file (TO
 def plan_cmd(
     scenario: ScenarioArg = "paper",
     strict: Annotated[bool, typer.Option("--strict", help="Exit 1 when a mission is shorter than its t_min.")] = False,
+    jerk: JerkOption = None,
 ) -> None:
     """Show the nominal plan without simulating: t_min, slack, cruise speed and times per mission."""
     console, err = _console(), _console(stderr=True)
-    sc = _load(err, scenario, None, None, False)
+    sc = _load(err, scenario, None, None, False, None, jerk)
     nominal = plan(sc.global_mission, sc.limits, sc.geometry)
     _header(console, sc)
     console.print(plan_table(nominal))
@@ -319,10 +348,21 @@ def plan_cmd(
 
 
 @app.command("scenarios")
-def scenarios_cmd() -> None:
-    """List the built-in scenarios."""
-    console = _console()
-    for name, description in builtin_scenarios().items():
+def scenarios_cmd(
+    show: Annotated[
+        Optional[str], typer.Option("--show", help="Print this built-in scenario's TOML (to start a file of your own).")
+    ] = None,
+) -> None:
+    """List the built-in scenarios, or print one."""
+    console, err = _console(), _console(stderr=True)
+    names = builtin_scenarios()
+    if show is not None:
+        if show not in names:
+            _fail(err, f"--show: no built-in scenario {show!r} (built-ins: {', '.join(names)})")
+        text = resources.files("mecanum").joinpath("scenarios").joinpath(f"{show}.toml").read_text("utf-8")
+        sys.stdout.write(text)
+        return
+    for name, description in names.items():
         console.print(f"[bold]{name}[/bold]  {description}", highlight=False)
 
 
