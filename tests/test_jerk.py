@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 
 import numpy as np
 import pytest
@@ -150,4 +152,30 @@ def test_scenario_profile_key():
     assert parse_scenario(doc).limits.j_max is None
     doc["profile"] = "smooth"
     with pytest.raises(ScenarioError, match="profile: must be one of"):
+        parse_scenario(doc)
+
+
+def test_circle_obstacle_with_jerk_limits_keeps_the_safety_distance():
+    from mecanum.sensors import CircleObstacle, Sonar
+
+    sc = load_scenario("paper")
+    lim = MotionLimits(0.5, 0.5, 1.8, 0.3)
+    sonar = Sonar(range=10.0, field_of_view=math.radians(60), safety_distance=1.0)
+    box = CircleObstacle((20.0, 0.0), 0.5, 0.0, 40.0, "box")
+    res = simulate(sc.with_changes(limits=lim, sonar=sonar, obstacles=(box,)))
+    assert [e.kind for e in res.events] == ["blocked", "clear"]
+    assert np.min(res.clearance) >= sonar.safety_distance
+    assert abs(res.lateness) < 0.1
+
+
+def test_sonar_range_check_counts_the_jerk_ramp():
+    import tomllib
+    from importlib import resources
+
+    doc = tomllib.loads(resources.files("mecanum").joinpath("scenarios").joinpath("paper.toml").read_text("utf-8"))
+    doc["obstacles"] = [{"kind": "circle", "center": [20.0, 0.0], "radius": 0.5, "appear": 0.0, "disappear": 40.0}]
+    doc["sonar"]["range"] = 4.5  # enough with trapezoids (3.24 + 0.5 + 0.018 m)
+    parse_scenario(doc)
+    doc["profile"], doc["robot"]["j_max"] = "jerk-limited", 0.3  # +3 m of braking ramp
+    with pytest.raises(ScenarioError, match=r"sonar\.range: must be at least .* \+ v_max d_max / j_max"):
         parse_scenario(doc)

@@ -441,10 +441,14 @@ def _build(doc: _Scenario) -> Scenario:
     obstacles: list[Obstacle] = [o.obstacle(i) for i, o in enumerate(doc.obstacles)]
     circles = [o for o in obstacles if isinstance(o, CircleObstacle)]
     needed = limits.v_max**2 / (2 * limits.d_max) + sonar.safety_distance + limits.v_max * controller.sample_time
+    ramp = ""
+    if limits.jerk_limited:  # braking needs d_max/j_max to build up: at most v_max d_max / j_max more
+        needed += limits.v_max * limits.d_max / limits.j_max
+        ramp = " + v_max d_max / j_max"
     if circles and sonar.range < needed:
         problems.append(
             f"sonar.range: must be at least {needed:.3f} m with circle obstacles (stopping distance "
-            f"v_max²/(2 d_max) + safety_distance + v_max Ts), got {sonar.range:g}"
+            f"v_max²/(2 d_max){ramp} + safety_distance + v_max Ts), got {sonar.range:g}"
         )
     if doc.horizon is not None and controller.sample_time > doc.horizon:
         problems.append(
