@@ -329,3 +329,26 @@ def test_splice_rejects_a_discontinuous_profile():
     prof = rest_to_rest(10.0, PAPER)
     with pytest.raises(ProfileError, match="discontinuity"):
         prof.splice(rest_to_rest(5.0, PAPER, t0=3.0, p0=100.0))
+
+
+def test_fit_between_can_stop_wait_and_go():
+    """From 1 m/s with exactly its braking distance to go and time to spare: brake, then wait."""
+    prof = fit_between(0.0, 1.0, 1.0, 0.0, 10.0, PAPER)  # v²/(2d) = 1 m
+    assert prof.duration == pytest.approx(10.0) and prof.p_end == pytest.approx(1.0) and prof.v_end == pytest.approx(0.0)
+    _check_limits(prof, PAPER)
+
+
+def test_jerk_limited_requests_that_cannot_be_met_raise():
+    from mecanum.profiles import exact_feasible, plan_between, plan_rest_to_rest, plan_t_min
+
+    smooth = MotionLimits(0.5, 0.5, 1.8, 0.5)
+    with pytest.raises(InfeasibleProfileError, match="below t_min"):
+        plan_rest_to_rest(40.0, smooth, plan_t_min(40.0, smooth) - 1.0)
+    with pytest.raises(InfeasibleProfileError, match="no jerk-limited forward motion"):
+        plan_between(0.0, 0.0, 1.5, 0.0, 1.0, 1.5, 0.0, smooth, duration=5.0)  # would have to stop and reverse
+    with pytest.raises(InfeasibleProfileError, match="exactly"):  # at rest to rest, far: no 1 s motion
+        plan_between(0.0, 0.0, 0.0, 0.0, 30.0, 0.0, 0.0, smooth, duration=1.0)
+    assert not exact_feasible(0.0, 1.5, 0.0, 1.0, 1.5, 0.0, 5.0, smooth)
+    assert exact_feasible(0.0, 1.5, 0.0, 3.0, 1.5, 0.0, 2.5, PAPER) == (
+        min_time(0.0, 1.5, 3.0, 1.5, PAPER) <= 2.5 <= max_time(0.0, 1.5, 3.0, 1.5, PAPER)
+    )

@@ -92,3 +92,11 @@ def test_errors_against_measurement_are_larger(run):
     assert all(a < b for a, b in zip(st.mean_abs, meas.mean_abs))
     with pytest.raises(ValueError, match="against"):
         run.errors("nonsense")
+
+
+def test_pose_sensor_measure_has_the_covariance_W(paper):
+    rng = np.random.default_rng(5)
+    x = np.zeros((200_000, 3))
+    y = paper.sensor.measure(x, rng)
+    np.testing.assert_allclose(np.cov(y.T), paper.sensor.matrix, atol=3e-4)
+    np.testing.assert_allclose(y.mean(axis=0), 0.0, atol=1e-3)
