@@ -634,12 +634,12 @@ def fit_between(
     vpk = _forward_peak(p0, v0, p1, v1, limits)
     v0, v1 = min(v0, limits.v_max), min(v1, limits.v_max)
     dp = p1 - p0
-    tmin = min_time(p0, v0, p1, v1, limits)
+    tmin = 0.0 if vpk == 0.0 else sum(_phase_times(v0, vpk, v1, dp, limits))  # min_time, validated once
     if T < tmin * (1 - _REL_TOL) - 1e-12:
         raise InfeasibleProfileError(f"duration: {T:.9g} s is below the minimum {tmin:.9g} s")
     if T <= tmin or vpk == 0.0:
         return time_optimal(p0, v0, p1, v1, limits, t0=t0)
-    tmax = max_time(p0, v0, p1, v1, limits)
+    tmax = _max_time_raw(p0, v0, p1, v1, limits.a_max, limits.d_max)
     if T > tmax * (1 + _REL_TOL) + 1e-12:
         raise InfeasibleProfileError(f"duration: {T:.9g} s is above the maximum {tmax:.9g} s moving forward")
     a, d = limits.a_max, limits.d_max

@@ -255,7 +255,7 @@ def replan(
         t, s, v, a = leg.t_end, pm.s_end, 0.0, 0.0
         i = i + 1 if i + 1 < len(nominal.missions) else None
     try:
-        return progress.splice(chain(pieces))
+        return chain([progress.head(pieces[0].t0)] + pieces[1:])  # pieces[0]: the empty start at (t, s, ṡ)
     except ProfileError as exc:  # pragma: no cover - a bug, not an input problem
         raise RuntimeError(f"re-planning produced a discontinuous reference: {exc}") from exc
 
