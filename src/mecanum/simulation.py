@@ -558,7 +558,7 @@ def simulate_batch(
     policy : {"catch-up", "deadline", "none"}, optional
         Overrides ``scenario.policy``.
     keep_runs : bool
-        Also return every run's full :class:`SimulationResult` (memory: ~90 bytes per sample per run).
+        Also return every run's full :class:`SimulationResult` (memory: ~120 bytes per sample per run).
     workers : int
         Threads for the kernel (0: every core).
     block : int
