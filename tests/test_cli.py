@@ -179,3 +179,20 @@ def test_scenarios_show_prints_a_loadable_file(tmp_path):
 
     assert load_scenario(path) == load_scenario("fab-bay")
     assert runner.invoke(app, ["scenarios", "--show", "nope"]).exit_code == 2
+
+
+def test_out_folder_without_write_permission_exits_2(tmp_path, monkeypatch):
+    """As root the permission test above cannot run; the same path, with the OS refusing the write."""
+    from pathlib import Path
+
+    real = Path.write_bytes
+
+    def refuse(self, data):
+        if self.name == ".mecanum-write-test":
+            raise PermissionError(13, "Permission denied")
+        return real(self, data)
+
+    monkeypatch.setattr(Path, "write_bytes", refuse)
+    result = runner.invoke(app, ["simulate", "paper-clear", "--out", str(tmp_path / "ro")])
+    assert result.exit_code == 2 and "--out" in result.output and "not writable" in result.output
+    assert not (tmp_path / "ro" / "summary.json").exists()
