@@ -25,7 +25,7 @@ def test_compiled_filter_equals_the_numpy_reference(slip_std, act):
     for k in range(res.time.size):
         xh, P = ekf_update(xh, P, res.measurement[k], W)
         np.testing.assert_allclose(xh[:3], res.estimate[k], atol=1e-9)
-        xh, P = ekf_predict(xh, P, res.wheel_speeds[k] * (1.0 if slip_std == 0 else 1.0), sc.geometry, 0.01, est)
+        xh, P = ekf_predict(xh, P, res.wheel_speeds[k], sc.geometry, 0.01, est)
     assert np.all(np.linalg.eigvalsh(P) > 0)
 
 

@@ -332,7 +332,7 @@ class _Lane:
 _CHUNK = 4096
 
 
-def _engine(scenario: Scenario, seeds: list[int], policy: Policy, store: bool, workers: int, serial: bool = False) -> dict:
+def _engine(scenario: Scenario, seeds: list[int], policy: Policy, store: bool, serial: bool = False) -> dict:
     """Simulate one run per seed; returns the raw per-run and per-lane data.
 
     ``serial`` selects the kernel compiled without threads (and without the GIL) for single runs.
@@ -579,7 +579,7 @@ def simulate_batch(
     try:
         for b in range(0, len(seeds), block):
             chunk = seeds[b : b + block]
-            raw = _engine(scenario, chunk, policy, keep_runs, workers)
+            raw = _engine(scenario, chunk, policy, keep_runs)
             parts.append(_summaries(raw))
             if keep_runs:
                 runs.extend(_result(scenario, seed, policy, raw, r) for r, seed in enumerate(chunk))
@@ -676,7 +676,7 @@ def simulate(scenario: Scenario, *, seed: int | None = None, policy: Policy | No
     """
     policy = scenario.policy if policy is None else policy
     seed = scenario.seed if seed is None else int(seed)
-    raw = _engine(scenario, [seed], policy, True, 1, serial=True)
+    raw = _engine(scenario, [seed], policy, True, serial=True)
     return _result(scenario, seed, policy, raw, 0)
 
 
