@@ -10,9 +10,9 @@ import mecanum
 PACKAGE = Path(mecanum.__file__).parent
 #: Layers in import order: a module may import only modules of earlier layers (or its own package).
 LAYERS = [
-    "kernel", "kinematics", "profiles", "missions", "reference", "control", "estimation", "sensors",
+    "kernel_random", "kernel", "kinematics", "profiles", "missions", "reference", "control", "estimation", "sensors",
     "reconfig", "metrics",
-    "scenario", "simulation", "report", "cli",
+    "scenario", "results", "simulation", "report", "cli",
 ]
 
 

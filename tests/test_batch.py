@@ -10,40 +10,39 @@ import pytest
 from typer.testing import CliRunner
 
 from mecanum.cli import app
-from mecanum.control import ControllerParams, FeedbackLinearizingController
-from mecanum.kinematics import MecanumGeometry, body_jacobian, se2_exp_step
+import oracles
+from mecanum.control import ControllerParams
+from mecanum.kinematics import MecanumGeometry, body_jacobian, wrap_angle
 from mecanum.scenario import ScenarioError, load_scenario, parse_scenario
 from mecanum.sensors import Blockage, RandomBlockages
-from mecanum.simulation import resolve, run_obstacles, simulate, simulate_batch, track
+from mecanum.simulation import resolve, run_obstacles, simulate, simulate_batch
 
 runner = CliRunner()
 
 
 @pytest.mark.parametrize("discretization", ["exact", "paper"])
 @pytest.mark.parametrize("wmax", [None, 12.0])
-def test_compiled_kernel_equals_the_numpy_reference_implementation(discretization, wmax):
-    """The kernel against controller.command + kinematics.se2_exp_step, step by step."""
+def test_compiled_loop_equals_the_numpy_oracle_step_by_step(discretization, wmax):
+    """Each stored sample of a run against the oracle's control law and SE(2) step: the wheel speeds
+    from (Y_k, Y_ref(t_k), Y_ref(t_k+1)), the next true state from the held wheel speeds, and the
+    measurement Y_k = X_k + L z_k with z the run's default_rng(seed) stream."""
     geom = MecanumGeometry(0.1, 0.25, 0.3, wmax)
-    ctrl = FeedbackLinearizingController(geom, ControllerParams((-2.5, -4.0, -20.0), 0.01, discretization))
-    rng = np.random.default_rng(3)
-    n, runs = 600, 5
-    t = 0.01 * np.arange(n + 1)
-    ref = np.column_stack((np.sin(0.3 * t) * 5, 1.2 * t, 2.0 * np.sin(0.5 * t) + 3.0))  # rotates, wraps past π
-    noise = rng.normal(scale=[0.1, 0.1, 0.03], size=(runs, n, 3))
-    x0 = ref[:1] + rng.normal(scale=0.2, size=(runs, 3))
-    state, meas, wheels, sat, xf = track(ctrl, ref, x0, noise)
-    x = x0.copy()
-    jt = body_jacobian(geom).T
-    for k in range(n):
-        y = x + noise[:, k]
-        cmd = ctrl.command(y, ref[k], ref[k + 1])
-        np.testing.assert_allclose(state[:, k], x, atol=1e-12)
-        np.testing.assert_allclose(wheels[:, k], cmd.wheel_speeds, atol=1e-10)
-        np.testing.assert_allclose(sat[:, k], cmd.saturation, atol=1e-12)
-        x = se2_exp_step(x, cmd.wheel_speeds @ jt, 0.01)
-    np.testing.assert_allclose(xf, x, atol=1e-12)
+    sc = load_scenario("fab-bay").with_changes(  # rotations (θ wraps past π) and circles
+        geometry=geom, controller=ControllerParams((-2.5, -4.0, -20.0), 0.01, discretization), seed=3
+    )
+    res = simulate(sc)
+    n = res.time.size
+    ref_next = np.vstack((res.reference_pose[1:], res.reference.pose(res.time[-1:] + 0.01)))
+    u, _, scale = oracles.command(geom, sc.controller.poles, 0.01, discretization, res.measurement, res.reference_pose, ref_next)
+    np.testing.assert_allclose(res.wheel_speeds, u, atol=1e-9)
+    np.testing.assert_allclose(res.saturation, scale, atol=1e-12)
+    nxt = oracles.se2_exp(res.state[:-1], res.wheel_speeds[:-1] @ body_jacobian(geom).T, 0.01)
+    np.testing.assert_allclose(nxt[:, :2], res.state[1:, :2], atol=1e-12)
+    assert np.max(np.abs(wrap_angle(nxt[:, 2] - res.state[1:, 2]))) < 1e-12
+    e = oracles.noise(sc.sensor.matrix, np.random.default_rng(3), n)
+    np.testing.assert_allclose(res.measurement - res.state, e, atol=1e-12)
     if wmax is not None:
-        assert np.any(sat < 1) and np.max(np.abs(wheels)) <= wmax * (1 + 1e-12)
+        assert np.any(res.saturation < 1) and np.max(np.abs(res.wheel_speeds)) <= wmax * (1 + 1e-12)
 
 
 def _assert_same(batch_run, single):

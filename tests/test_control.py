@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from oracles import velocity_command
 
 from mecanum.control import ControllerError, ControllerParams, FeedbackLinearizingController
 from mecanum.kinematics import MecanumGeometry, body_jacobian, se2_exp_step, wrap_angle
@@ -54,7 +55,7 @@ def test_exact_discretization_reaches_its_target_in_one_sample_even_when_rotatin
     ctrl = FeedbackLinearizingController(GEOM, params)
     x = np.array([0.0, 0.0, 0.3])
     ref0, ref1 = np.array([0.01, -0.02, 0.31]), np.array([0.08, 0.03, 0.45])
-    v = ctrl.velocity_command(x, ref0, ref1)
+    v = velocity_command(params.gains, params.sample_time, x, ref0, ref1)
     u = ctrl.command(x, ref0, ref1).wheel_speeds
     x1 = se2_exp_step(x, u @ body_jacobian(GEOM).T, params.sample_time)
     target = x + v * params.sample_time

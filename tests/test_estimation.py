@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mecanum.estimation import EstimatorError, EstimatorParams, ekf_initial, ekf_predict, ekf_update
+from mecanum.estimation import EstimatorError, EstimatorParams, ekf_initial
+from oracles import ekf_predict, ekf_update
 from mecanum.kinematics import ActuationModel
 from mecanum.scenario import ScenarioError, dump_scenario, load_scenario, parse_scenario
 from mecanum.simulation import simulate, simulate_batch

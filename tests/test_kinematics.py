@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from oracles import se2_exp, se2_log
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -20,7 +21,6 @@ from mecanum.kinematics import (
     inverse_kinematics,
     max_abs_wheel_speed,
     se2_exp_step,
-    se2_log_step,
     wheel_limit_scale,
     world_twist,
     wrap_angle,
@@ -116,7 +116,8 @@ def test_log_inverts_exp(pose, twist, dt):
     if abs(twist[2] * dt) >= math.pi:  # the log returns the shorter rotation
         return
     target = se2_exp_step(pose, twist, dt)
-    np.testing.assert_allclose(se2_log_step(pose, target, dt), twist, atol=1e-8)
+    np.testing.assert_allclose(se2_log(pose, target, dt), twist, atol=1e-8)
+    np.testing.assert_allclose(se2_exp(pose, twist, dt)[:2], target[:2], atol=1e-9)  # the compiled step = the numpy oracle
 
 
 @given(twist=twists, wmax=st.floats(0.5, 50.0))

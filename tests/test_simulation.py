@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mecanum.control import FeedbackLinearizingController
+import oracles
 from mecanum.kinematics import body_twist
-from mecanum.metrics import PAPER_TABLE2, tracking_statistics
-from mecanum.simulation import simulate, track
+from mecanum.metrics import PAPER_TABLE2
+from mecanum.simulation import simulate, simulate_batch
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +40,7 @@ def test_result_shapes_and_times(run, paper):
 
 
 def test_measurement_is_state_plus_seeded_gaussian_noise(run, paper):
-    noise = paper.sensor.draw(np.random.default_rng(paper.seed), run.time.size)
+    noise = oracles.noise(paper.sensor.matrix, np.random.default_rng(paper.seed), run.time.size)
     np.testing.assert_allclose(run.measurement - run.state, noise, atol=1e-12)
 
 
@@ -66,25 +66,17 @@ def test_true_state_is_the_exact_solution_of_the_held_wheel_speeds(run, paper):
         assert math.remainder(sol.y[2, -1] - run.state[k + 1, 2], 2 * math.pi) == pytest.approx(0, abs=1e-9)
 
 
-def test_error_statistics_follow_the_discrete_closed_loop_law(paper, run):
+def test_error_statistics_follow_the_discrete_closed_loop_law(paper):
     """e_{k+1} = (1 − g) e_k + g n_k with g = |p| Ts gives Var e = g σ² / (2 − g) in steady state,
     so m = sqrt(2/π) sqrt(Var e) and s = sqrt(1 − 2/π) sqrt(Var e). Checked over 64 seeded runs."""
-    runs = 64
+    clear = paper.with_changes(obstacles=())
+    batch = simulate_batch(clear, range(64))
     ts = paper.controller.sample_time
-    time = np.append(run.time, run.time[-1] + ts)
-    ref = run.reference.pose(time)
-    rng = np.random.default_rng(123)
-    noise = paper.sensor.draw(rng, runs * run.time.size).reshape(runs, run.time.size, 3)
-    ctrl = FeedbackLinearizingController(paper.geometry, paper.controller)
-    state, _, _, _, _ = track(ctrl, ref, np.repeat(ref[:1], runs, axis=0), noise)
-    stats = [tracking_statistics(ref[:-1], state[r]) for r in range(runs)]
-    m = np.mean([s.mean_abs for s in stats], axis=0)
-    s = np.mean([s.std_abs for s in stats], axis=0)
     g = -np.asarray(paper.controller.poles) * ts
     sigma = np.sqrt(np.diag(paper.sensor.covariance))
     sd = sigma * np.sqrt(g / (2 - g))
-    np.testing.assert_allclose(m, math.sqrt(2 / math.pi) * sd, rtol=0.03)
-    np.testing.assert_allclose(s, math.sqrt(1 - 2 / math.pi) * sd, rtol=0.04)
+    np.testing.assert_allclose(batch.mean_abs.mean(axis=0), math.sqrt(2 / math.pi) * sd, rtol=0.03)
+    np.testing.assert_allclose(batch.std_abs.mean(axis=0), math.sqrt(1 - 2 / math.pi) * sd, rtol=0.04)
 
 
 def test_errors_against_measurement_are_larger(run):
@@ -94,9 +86,6 @@ def test_errors_against_measurement_are_larger(run):
         run.errors("nonsense")
 
 
-def test_pose_sensor_measure_has_the_covariance_W(paper):
-    rng = np.random.default_rng(5)
-    x = np.zeros((200_000, 3))
-    y = paper.sensor.measure(x, rng)
-    np.testing.assert_allclose(np.cov(y.T), paper.sensor.matrix, atol=3e-4)
-    np.testing.assert_allclose(y.mean(axis=0), 0.0, atol=1e-3)
+def test_pose_sensor_factor_reproduces_W(paper):
+    f = paper.sensor.factor
+    np.testing.assert_allclose(f @ f.T, paper.sensor.matrix, atol=1e-15)

@@ -8,7 +8,7 @@ with a zero-order hold on the wheel speeds, so two choices make it exact in disc
   ``(Y_ref(t + Ts) − Y_ref(t)) / Ts``, not its velocity at the sample start;
 * with ``discretization="exact"`` (the default) the wheel speeds are those whose constant body twist
   moves the measured pose to ``Y + v Ts`` in one sample (SE(2) logarithm, see
-  :func:`~mecanum.kinematics.se2_log_step`); ``"paper"`` uses ``B(Y_θ)⁺ v`` as printed. The two agree
+  in the compiled law); ``"paper"`` uses ``B(Y_θ)⁺ v`` as printed. The two agree
   whenever the commanded rotation over the sample is zero, and to first order in θ̇ Ts otherwise.
 
 The sampled error then obeys ``e_{k+1} = (1 + p Ts) e_k`` on each axis, stable only for
@@ -24,15 +24,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .kernel import control_law
-from .kinematics import (
-    MecanumGeometry,
-    body_jacobian_pinv,
-    se2_log_step,
-    wheel_limit_scale,
-    world_to_body,
-    wrap_angle,
-)
+from .kernel import ControlLaw, control_many
+from .kinematics import MecanumGeometry
 
 __all__ = ["ControllerError", "ControllerParams", "Command", "FeedbackLinearizingController"]
 
@@ -110,59 +103,41 @@ class Command:
 
 @dataclass(frozen=True, slots=True)
 class FeedbackLinearizingController:
-    """The paper's controller for one geometry and one parameter set."""
+    """The paper's controller for one geometry and one parameter set.
+
+    The law itself is compiled once, in :func:`mecanum.kernel.control_law` (the closed loop of the
+    simulator runs the same function); :attr:`law` holds its typed constants.
+    """
 
     geometry: MecanumGeometry
     params: ControllerParams
-    _gains: Array = field(init=False, repr=False, compare=False)
-    _jpinv_t: Array = field(init=False, repr=False, compare=False)
+    law: ControlLaw = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "_gains", self.params.gains)
-        object.__setattr__(self, "_jpinv_t", body_jacobian_pinv(self.geometry).T.copy())
-
-    def velocity_command(self, measured: ArrayLike, ref_now: ArrayLike, ref_next: ArrayLike) -> Array:
-        """v = K (Y_ref − Y) + (Y_ref(t+Ts) − Y_ref(t)) / Ts in (m/s, m/s, rad/s), shape (..., 3).
-
-        ``measured`` is Y, ``ref_now`` and ``ref_next`` the reference poses at t and t + Ts
-        (m, m, rad); angle differences are wrapped.
-        """
-        y = np.asarray(measured, dtype=float)
-        r0 = np.asarray(ref_now, dtype=float)
-        r1 = np.asarray(ref_next, dtype=float)
-        err = r0 - y
-        err[..., 2] = wrap_angle(err[..., 2])
-        ff = r1 - r0
-        ff[..., 2] = wrap_angle(ff[..., 2])
-        return self._gains * err + ff / self.params.sample_time
+        p, g = self.params, self.geometry
+        k = p.gains
+        wmax = math.inf if g.max_wheel_speed is None else float(g.max_wheel_speed)
+        law = ControlLaw(float(k[0]), float(k[1]), float(k[2]), float(p.sample_time), p.discretization == "exact",
+                         wmax, float(g.l), float(g.wheel_radius))
+        object.__setattr__(self, "law", law)
 
     def command(self, measured: ArrayLike, ref_now: ArrayLike, ref_next: ArrayLike) -> Command:
-        """Wheel speeds for one sample; see :meth:`velocity_command` for the arguments.
+        """Wheel speeds for one sample, for one pose or a batch (leading dimensions ``...``).
 
-        One pose (arrays of shape (3,)) goes through the compiled control law of
-        :func:`mecanum.kernel.control_law`; batches through the numpy implementation below. The two
-        are the same law (tested equal).
+        ``measured`` is Y, ``ref_now`` and ``ref_next`` the reference poses at t and t + Ts
+        (m, m, rad), each of shape (..., 3) (broadcast). The velocity command is
+        ``v = K (Y_ref − Y) + (Y_ref(t+Ts) − Y_ref(t)) / Ts`` (angle differences wrapped).
         """
-        y = np.asarray(measured, dtype=float)
-        if y.shape == (3,) and np.shape(ref_now) == (3,) and np.shape(ref_next) == (3,):
-            p, g = self.params, self.geometry
-            k = self._gains
-            r0, r1 = ref_now, ref_next
-            out = control_law(
-                float(y[0]), float(y[1]), float(y[2]),
-                float(r0[0]), float(r0[1]), float(r0[2]),
-                float(r1[0]), float(r1[1]), float(r1[2]),
-                float(k[0]), float(k[1]), float(k[2]),
-                p.sample_time, p.discretization == "exact",
-                -1.0 if g.max_wheel_speed is None else g.max_wheel_speed, g.l, g.wheel_radius,
-            )
-            return Command(np.array(out[:4]), np.array(out[5:]), np.array(out[4]))
-        v = self.velocity_command(y, ref_now, ref_next)
-        ts = self.params.sample_time
-        if self.params.discretization == "exact":
-            twist = se2_log_step(y, y + v * ts, ts)
-        else:
-            twist = world_to_body(y[..., 2], v)
-        scale = wheel_limit_scale(self.geometry, twist)
-        u = (twist * scale[..., None]) @ self._jpinv_t
-        return Command(u, v, scale)
+        y, r0, r1 = np.broadcast_arrays(
+            np.asarray(measured, dtype=float), np.asarray(ref_now, dtype=float), np.asarray(ref_next, dtype=float)
+        )
+        if y.shape[-1:] != (3,):
+            raise ValueError(f"measured, ref_now, ref_next: need poses of shape (..., 3), got {y.shape}")
+        lead = y.shape[:-1]
+        out = np.empty((int(np.prod(lead, dtype=int)), 8))
+        control_many(
+            self.law, np.ascontiguousarray(y.reshape(-1, 3)), np.ascontiguousarray(r0.reshape(-1, 3)),
+            np.ascontiguousarray(r1.reshape(-1, 3)), out,
+        )
+        out = out.reshape(lead + (8,))
+        return Command(out[..., :4].copy(), out[..., 5:].copy(), out[..., 4].copy())

@@ -17,8 +17,9 @@ twist noise is then ``(σ R_w / 2)²`` on x and y and ``(σ R_w / (2 l))²`` on 
 κ of ``slip_walk`` per sample. Estimating κ lets the filter follow a plant that loses a fraction of
 its wheel speed (the actuation model's slip), which a pose-only filter would turn into a lag.
 
-This module is the readable reference (numpy, one run); the simulation runs the same filter compiled
-in :mod:`mecanum.kernel`, and the tests hold the two equal.
+The filter runs compiled in :mod:`mecanum.kernel` (``_ekf_predict``, ``_ekf_update``); this module
+holds its parameters, its initial state and its process noise (:func:`process_noise`, the one place
+of that formula). A readable numpy version lives in the tests as an oracle.
 """
 
 from __future__ import annotations
@@ -30,9 +31,9 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .kinematics import MecanumGeometry, body_jacobian, se2_exp_step, wrap_angle
+from .kinematics import MecanumGeometry
 
-__all__ = ["EstimatorParams", "EstimatorError", "ekf_initial", "ekf_predict", "ekf_update"]
+__all__ = ["EstimatorParams", "EstimatorError", "ekf_initial", "process_noise"]
 
 Array = NDArray[np.float64]
 
@@ -97,34 +98,13 @@ def ekf_initial(pose: ArrayLike, params: EstimatorParams) -> tuple[Array, Array]
     return xh, np.diag([p * p, p * p, h * h, params.slip_std**2])
 
 
-def ekf_predict(
-    xh: Array, P: Array, wheel_speeds: ArrayLike, geometry: MecanumGeometry, ts: float, params: EstimatorParams
-) -> tuple[Array, Array]:
-    """Propagate (estimate, covariance) over one sample of ``ts`` (s) holding ``wheel_speeds`` (rad/s)."""
-    xi = body_jacobian(geometry) @ np.asarray(wheel_speeds, dtype=float)
-    kappa = xh[3]
-    pose = se2_exp_step(xh[:3], kappa * xi, ts)
-    d = pose[:2] - xh[:2]
-    c, s = math.cos(xh[2]), math.sin(xh[2])
-    F = np.eye(4)
-    F[0, 2], F[1, 2] = -d[1], d[0]
-    F[0, 3] = (c * xi[0] - s * xi[1]) * ts
-    F[1, 3] = (s * xi[0] + c * xi[1]) * ts
-    F[2, 3] = xi[2] * ts
-    q_xy = (params.wheel_speed_std * geometry.wheel_radius / 2 * ts) ** 2
-    q_t = (params.wheel_speed_std * geometry.wheel_radius / (2 * geometry.l) * ts) ** 2
-    Q = np.diag([q_xy, q_xy, q_t, params.slip_walk**2])
-    return np.append(pose, kappa), F @ P @ F.T + Q
+def process_noise(params: EstimatorParams, geometry: MecanumGeometry, ts: float) -> tuple[float, float, float]:
+    """The filter's process noise per sample of ``ts`` (s): (q_xy in m², q_θ in rad², κ walk² in 1).
 
-
-def ekf_update(xh: Array, P: Array, measured: ArrayLike, covariance: ArrayLike) -> tuple[Array, Array]:
-    """Correct (estimate, covariance) with one measured pose (m, m, rad) of covariance W."""
-    y = np.asarray(measured, dtype=float)
-    nu = y - xh[:3]
-    nu[2] = wrap_angle(nu[2])
-    S = P[:3, :3] + np.asarray(covariance, dtype=float) + 1e-15 * np.eye(3)
-    K = P[:, :3] @ np.linalg.inv(S)
-    out = xh + K @ nu
-    out[2] = wrap_angle(out[2])
-    Pn = P - K @ P[:3, :]
-    return out, 0.5 * (Pn + Pn.T)
+    Wheel-speed noise σ (rad/s per wheel) gives body-twist noise ``(σ R_w / 2)²`` on x and y and
+    ``(σ R_w / (2 l))²`` on θ, over Ts; κ walks by ``slip_walk`` per sample.
+    """
+    sigma, r = params.wheel_speed_std, geometry.wheel_radius
+    q_xy = (sigma * r / 2 * ts) ** 2
+    q_t = (sigma * r / (2 * geometry.l) * ts) ** 2
+    return float(q_xy), float(q_t), float(params.slip_walk**2)

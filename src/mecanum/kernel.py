@@ -1,66 +1,281 @@
-"""The compiled closed-loop kernel: controller + exact plant integration, sample after sample.
+"""The compiled closed loop (numba): the System's frozen parameters, its explicit state, one step.
 
-This is the inner loop of :mod:`mecanum.simulation`, compiled with numba: for each run and each
-sample k it forms ``Y_k = X_k + e_k``, the paper's control law (feedback linearisation with the
-zero-order-hold-exact feed-forward, see :mod:`mecanum.control`), the wheel speeds through J⁺ with the
-wheel-speed limit, and moves the true state exactly over the sample (closed-form SE(2) exponential,
-see :mod:`mecanum.kinematics`). The same compiled code serves a single run and a batch of runs, so a
-batch reproduces single runs exactly. The vectorised numpy functions of :mod:`mecanum.control` and
-:mod:`mecanum.kinematics` are the readable reference implementation; the tests hold the two equal.
+Drake's System/Context split, compiled: :class:`LoopParams` holds everything that stays fixed during a
+run (gains, sample time, geometry, wheel limit, noise factor, filter settings — built once per
+scenario); :class:`RunState`, :class:`LaneStats` and :class:`Trace` hold what changes (each run's pose,
+filter, generator and accumulators; each reference's delay and arrivals; the stored samples). The
+reference is not sampled ahead of time: the kernel evaluates it from the knots of its progress
+profile s(t) (piecewise-constant acceleration or jerk) and the segments of the path, so a re-plan
+changes only knots. Each sample is a chain of small inlined stages::
 
-Numba is used because the loop is sequential in time and tiny per step: numpy's per-call overhead
-made it 40x (single run) to 5x (1,000 runs) slower than the targets in ``docs/benchmarks.md``.
+    reference → measure (Y = X + L z, z drawn here) → estimate (EKF) → control law → accumulate → plant
+
+:func:`advance` moves runs of a block from their own next sample to their lane's stop index; it
+is compiled without the GIL, so a batch runs it from several Python threads on disjoint runs, with
+no spin-waiting between calls. The same code serves a single run and a batch, so a batch
+reproduces single runs exactly. The Gaussian draws are
+numpy's own algorithm (PCG64 + ziggurat, :mod:`mecanum.kernel_random`), so each run's noise is the
+stream of ``numpy.random.default_rng(seed)``.
+
+Units: SI throughout (m, s, rad, rad/s); poses are (x, y, θ) in (m, m, rad).
 """
 
 from __future__ import annotations
 
 import math
-import types
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-__all__ = ["ACC_FIELDS", "control_law", "track_kernel", "track_kernel_serial"]
+from .kernel_random import standard_normal
 
-#: Columns of the per-run accumulator: Σ|e_i|, Σe_i², max|e_i| (i = x, y, θ; e = y_ref − X), then
-#: Σ‖u‖² (rad²/s²), ‖u_last‖² and max|u_i| (rad/s), then the smallest saturation factor.
-ACC_FIELDS = (
-    "sum_abs_x", "sum_abs_y", "sum_abs_theta",
-    "sum_sq_x", "sum_sq_y", "sum_sq_theta",
-    "max_abs_x", "max_abs_y", "max_abs_theta",
-    "sum_u2", "last_u2", "max_wheel", "min_saturation",
-)
+__all__ = [
+    "ACC_DTYPE",
+    "LANE_DTYPE",
+    "ControlLaw",
+    "LoopParams",
+    "PlanArrays",
+    "Knots",
+    "RunState",
+    "LaneStats",
+    "Trace",
+    "control_law",
+    "control_many",
+    "se2_step",
+    "se2_steps",
+    "profile_at",
+    "path_pose",
+    "delay_at",
+    "delays",
+    "advance",
+]
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 
+#: Per-run accumulators (e = y_ref − X against the true state): Σ|e_i|, Σe_i², max|e_i| (m, m, rad);
+#: Σ‖u‖² Ts and the last sample's ‖u‖² Ts (rad²/s); max |u_i| (rad/s); the smallest wheel-limit
+#: factor and how many samples were scaled by it; samples processed.
+ACC_DTYPE = np.dtype([
+    ("sum_abs", np.float64, (3,)),
+    ("sum_sq", np.float64, (3,)),
+    ("max_abs", np.float64, (3,)),
+    ("effort", np.float64),
+    ("last_effort", np.float64),
+    ("max_wheel", np.float64),
+    ("min_saturation", np.float64),
+    ("saturated", np.int64),
+    ("samples", np.int64),
+])
+
+#: Per-lane (per-reference) figures, computed in the same pass: the sample index the lane's runs stop
+#: before; δ at the last sample and its maximum (s); the largest path speed (m/s); the next mission
+#: whose arrival is awaited; whether the global mission is done (δ frozen from then on).
+LANE_DTYPE = np.dtype([
+    ("stop", np.int64),
+    ("delay", np.float64),
+    ("max_delay", np.float64),
+    ("peak_speed", np.float64),
+    ("next_goal", np.int64),
+    ("done", np.bool_),
+])
+
+
+class ControlLaw(NamedTuple):
+    """The controller's constants: gains K = −poles (1/s), Ts (s), SE(2)-exact discretisation or the
+    paper's ``B(Y_θ)⁺ v``, wheel-speed limit (rad/s; ``inf``: none), l = l_x + l_y and R_w (m)."""
+
+    kx: float
+    ky: float
+    kt: float
+    ts: float
+    exact: bool
+    wmax: float
+    l: float  # noqa: E741 - the paper's name
+    rw: float
+
+
+class LoopParams(NamedTuple):
+    """Frozen parameters of the closed loop (built once per scenario by the simulation layer).
+
+    ``factor`` is L with L Lᵀ = W (3×3, m/m/rad), ``cov`` is W for the filter; ``kalman`` switches the
+    EKF on; ``q_xy``, ``q_t`` (m², rad²) and ``walk2`` are its process noise per sample;
+    ``efficiency`` = 1 − slip of the simulated wheels and ``wheel_std`` their speed noise (rad/s);
+    ``t0`` is the time of sample 0 (s).
+    """
+
+    law: ControlLaw
+    t0: float
+    factor: np.ndarray
+    cov: np.ndarray
+    kalman: bool
+    q_xy: float
+    q_t: float
+    walk2: float
+    efficiency: float
+    wheel_std: float
+
+
+class PlanArrays(NamedTuple):
+    """The path and the nominal plan as arrays.
+
+    ``breaks`` (S+1,) progress at the segment ends (m); ``px``, ``py`` (S+1,) their points (m);
+    ``ux``, ``uy`` (S,) unit directions; ``h`` (S+1,) headings (rad, unwrapped); ``dh`` (S,) dθ/ds
+    (rad/m); ``s_end`` (M,) progress at each mission's goal (m); ``nominal`` the nominal progress
+    profile; ``rests`` whether it ends at rest (then a late arrival keeps its delay).
+    """
+
+    breaks: np.ndarray
+    px: np.ndarray
+    py: np.ndarray
+    ux: np.ndarray
+    uy: np.ndarray
+    h: np.ndarray
+    dh: np.ndarray
+    s_end: np.ndarray
+    nominal: "Knots"
+    rests: bool
+
+
+class Knots(NamedTuple):
+    """Progress profiles s(t), one per row (G rows, padded): knot times (s), positions (m),
+    velocities (m/s), accelerations (m/s², the last entry 0: constant velocity after the end) and
+    jerks (m/s³) at the start of each phase; ``n`` (G,) the number of knots of each row."""
+
+    t: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    j: np.ndarray
+    n: np.ndarray
+
+
+class RunState(NamedTuple):
+    """What each of R runs carries from sample to sample.
+
+    ``k`` (R,) next sample index; ``lane`` (R,) the reference each run tracks; ``leader`` (R,)
+    whether the run computes its lane's figures; ``pose`` (R, 3) true pose; ``xhat`` (R, 4) and
+    ``pcov`` (R, 4, 4) the filter's estimate (x, y, θ, κ) and covariance; ``rng`` and ``wheel_rng``
+    (R, 4) PCG64 states of the measurement noise and of the wheels' noise; ``acc`` (R,) of
+    :data:`ACC_DTYPE`.
+    """
+
+    k: np.ndarray
+    lane: np.ndarray
+    leader: np.ndarray
+    pose: np.ndarray
+    xhat: np.ndarray
+    pcov: np.ndarray
+    rng: np.ndarray
+    wheel_rng: np.ndarray
+    acc: np.ndarray
+
+
+class LaneStats(NamedTuple):
+    """Per lane: ``rec`` (G,) of :data:`LANE_DTYPE` and ``arrival`` (G, M) the first sample time (s)
+    at which the reference reached each mission's goal (NaN until then)."""
+
+    rec: np.ndarray
+    arrival: np.ndarray
+
+
+class Trace(NamedTuple):
+    """Stored samples of R runs (index [r, k]): true pose, measurement, the pose the controller used
+    (m, m, rad), wheel speeds (rad/s), wheel-limit factor, reference progress (m) and speed (m/s),
+    reference pose and velocity, nominal pose, δ of the reference and of the robot (s), the robot's
+    projected progress (m) and segment cursor, and the robot's frozen δ once it is at the end (NaN
+    before)."""
+
+    state: np.ndarray
+    meas: np.ndarray
+    est: np.ndarray
+    wheels: np.ndarray
+    sat: np.ndarray
+    progress: np.ndarray
+    speed: np.ndarray
+    ref: np.ndarray
+    ref_vel: np.ndarray
+    nominal: np.ndarray
+    delay: np.ndarray
+    robot_delay: np.ndarray
+    robot_seg: np.ndarray
+    robot_frozen: np.ndarray
+
+
+# --- small stages ---------------------------------------------------------------------------------
+
 
 @njit(cache=True, inline="always")
-def _wrap(a: float) -> float:
+def _wrap(a: float) -> float:  # pragma: no cover - compiled
+    """a wrapped to (−π, π] (rad); a branch for the common in-range case."""
+    if -_PI < a <= _PI:
+        return a
     return _PI - (_PI - a) % _TWO_PI
+
+
+@njit(cache=True, inline="always")
+def _twist(rw: float, l: float, u1: float, u2: float, u3: float, u4: float) -> tuple[float, float, float]:  # pragma: no cover
+    """Forward kinematics: body twist J u (m/s, m/s, rad/s) of wheel speeds (rad/s)."""
+    return (
+        0.25 * rw * (u1 + u2 + u3 + u4),
+        0.25 * rw * (-u1 + u2 + u3 - u4),
+        0.25 * rw / l * (-u1 + u2 - u3 + u4),
+    )
+
+
+@njit(cache=True, inline="always")
+def _wheels(rw: float, l: float, bx: float, by: float, bt: float) -> tuple[float, float, float, float]:  # pragma: no cover
+    """Inverse kinematics: wheel speeds J⁺ ξ (rad/s) of a body twist."""
+    return (bx - by - l * bt) / rw, (bx + by + l * bt) / rw, (bx + by - l * bt) / rw, (bx - by + l * bt) / rw
+
+
+@njit(cache=True)
+def se2_step(px: float, py: float, pt: float, wx: float, wy: float, wt: float, ts: float) -> tuple[float, float, float]:  # pragma: no cover
+    """Exact pose (m, m, rad; θ wrapped) after holding the body twist (wx, wy, wt) (m/s, m/s,
+    rad/s) for ts (s): the closed-form SE(2) exponential."""
+    phi = wt * ts
+    if abs(phi) < 0.02:  # sin φ/φ and (1 − cos φ)/φ by their series: exact to rounding here
+        p2 = phi * phi
+        sa = 1.0 - p2 * (1.0 / 6.0 - p2 * (1.0 / 120.0 - p2 * (1.0 / 5040.0 - p2 / 362880.0)))
+        sb = phi * (0.5 - p2 * (1.0 / 24.0 - p2 * (1.0 / 720.0 - p2 / 40320.0)))
+    else:
+        sa = math.sin(phi) / phi
+        sb = (1.0 - math.cos(phi)) / phi
+    mx = (sa * wx - sb * wy) * ts
+    my = (sb * wx + sa * wy) * ts
+    c, s = math.cos(pt), math.sin(pt)
+    return px + (c * mx - s * my), py + (s * mx + c * my), _wrap(pt + phi)
+
+
+@njit(cache=True)
+def se2_steps(pose: np.ndarray, twist: np.ndarray, ts: float, out: np.ndarray) -> None:  # pragma: no cover
+    """:func:`se2_step` for rows of (N, 3) poses and body twists, into ``out`` (N, 3)."""
+    for i in range(pose.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = se2_step(
+            pose[i, 0], pose[i, 1], pose[i, 2], twist[i, 0], twist[i, 1], twist[i, 2], ts
+        )
 
 
 @njit(cache=True)
 def control_law(
-    yx: float, yy: float, yt: float,
-    r0x: float, r0y: float, r0t: float,
-    r1x: float, r1y: float, r1t: float,
-    kx: float, ky: float, kt: float,
-    ts: float, exact: bool, wmax: float, l: float, rw: float, efficiency: float = 1.0,
+    law: ControlLaw, yx: float, yy: float, yt: float,
+    r0x: float, r0y: float, r0t: float, r1x: float, r1y: float, r1t: float, efficiency: float,
 ) -> tuple[float, float, float, float, float, float, float, float]:  # pragma: no cover - compiled
     """One step of the paper's controller for one measured pose Y (m, m, rad).
 
     ``v = K (Y_ref(t) − Y) + (Y_ref(t+Ts) − Y_ref(t)) / Ts`` (angles wrapped), then the body twist
-    that realises it over the sample (SE(2)-exact when ``exact``, else ``R(Y_θ)ᵀ v``), divided by the
-    wheels' estimated ``efficiency`` (1 without an estimator), scaled as a whole to the wheel-speed
-    limit ``wmax`` (rad/s, ≤ 0: none), and the wheel speeds ``J⁺ ξ``.
+    that realises it over the sample (SE(2)-exact when ``law.exact``, else ``R(Y_θ)ᵀ v``), divided by
+    the wheels' estimated ``efficiency`` (1 without an estimator), scaled as a whole to the
+    wheel-speed limit, and the wheel speeds ``J⁺ ξ``.
     Returns (ω_FL, ω_FR, ω_RL, ω_RR) in rad/s, the scale factor, and v (m/s, m/s, rad/s).
     """
-    vx = kx * (r0x - yx) + (r1x - r0x) / ts
-    vy = ky * (r0y - yy) + (r1y - r0y) / ts
-    vt = kt * _wrap(r0t - yt) + _wrap(r1t - r0t) / ts
+    ts = law.ts
+    vx = law.kx * (r0x - yx) + (r1x - r0x) / ts
+    vy = law.ky * (r0y - yy) + (r1y - r0y) / ts
+    vt = law.kt * _wrap(r0t - yt) + _wrap(r1t - r0t) / ts
     c, s = math.cos(yt), math.sin(yt)
-    if exact:
+    if law.exact:  # the SE(2) logarithm of the step to Y + v Ts
         dx, dy = vx * ts, vy * ts
         dxb = c * dx + s * dy
         dyb = -s * dx + c * dy
@@ -83,31 +298,166 @@ def control_law(
         by /= efficiency
         bt /= efficiency
     scale = 1.0
-    if wmax > 0.0:
-        peak = (abs(bx) + abs(by) + l * abs(bt)) / rw
-        if peak > wmax:
-            scale = wmax / peak
-    bx *= scale
-    by *= scale
-    bt *= scale
-    return (
-        (bx - by - l * bt) / rw,
-        (bx + by + l * bt) / rw,
-        (bx + by - l * bt) / rw,
-        (bx - by + l * bt) / rw,
-        scale,
-        vx,
-        vy,
-        vt,
-    )
+    peak = (abs(bx) + abs(by) + law.l * abs(bt)) / law.rw
+    if peak > law.wmax:
+        scale = law.wmax / peak
+        bx *= scale
+        by *= scale
+        bt *= scale
+    u1, u2, u3, u4 = _wheels(law.rw, law.l, bx, by, bt)
+    return u1, u2, u3, u4, scale, vx, vy, vt
 
 
 @njit(cache=True)
-def _ekf_update(xh: np.ndarray, P: np.ndarray, yx: float, yy: float, yt: float, cov: np.ndarray, K: np.ndarray) -> None:  # pragma: no cover
-    """EKF correction with a measured pose, in place (see :func:`mecanum.estimation.ekf_update`).
+def control_many(law: ControlLaw, y: np.ndarray, r0: np.ndarray, r1: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+    """:func:`control_law` (efficiency 1) for rows of (N, 3) poses; ``out`` (N, 8) gets the wheel
+    speeds (rad/s), the scale factor and v (m/s, m/s, rad/s)."""
+    for i in range(y.shape[0]):
+        res = control_law(law, y[i, 0], y[i, 1], y[i, 2], r0[i, 0], r0[i, 1], r0[i, 2], r1[i, 0], r1[i, 1], r1[i, 2], 1.0)
+        for c in range(8):
+            out[i, c] = res[c]
 
-    ``K`` is (4, 3) scratch space. S = P₃ₓ₃ + W is inverted by cofactors (it is symmetric).
-    """
+
+# --- the reference from knots ---------------------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def _seek(times: np.ndarray, n: int, t: float, i: int) -> int:  # pragma: no cover
+    """Index of the last knot ≤ t (0 before the first), moving a cursor ``i`` either way."""
+    if i >= n:
+        i = n - 1
+    while i > 0 and times[i] > t:
+        i -= 1
+    while i + 1 < n and times[i + 1] <= t:
+        i += 1
+    return i
+
+
+@njit(cache=True)
+def profile_at(kn: Knots, g: int, t: float, i: int) -> tuple[float, float, float, int]:  # pragma: no cover
+    """Position (m), velocity (m/s) and acceleration (m/s²) of profile row ``g`` at time t (s),
+    and the knot cursor (pass it back for the next, later time). Before the start: the start
+    state; after the end: constant velocity (as ``PiecewiseProfile.sample``)."""
+    tt = kn.t[g]
+    i = _seek(tt, kn.n[g], t, i)
+    dt = t - tt[i]
+    if t < tt[0]:
+        a = 0.0
+        jk = 0.0
+    else:
+        a = kn.a[g, i]
+        jk = kn.j[g, i]
+    v0 = kn.v[g, i]
+    return (
+        kn.p[g, i] + v0 * dt + 0.5 * a * dt * dt + jk * dt * dt * dt / 6.0,
+        v0 + a * dt + 0.5 * jk * dt * dt,
+        a + jk * dt,
+        i,
+    )
+
+
+@njit(cache=True, inline="always")
+def _segment(breaks: np.ndarray, s: float, i: int) -> int:  # pragma: no cover
+    """Segment holding progress s (a break point belongs to the next one), from a cursor."""
+    last = breaks.size - 2
+    if i > last:
+        i = last
+    while i > 0 and breaks[i] > s:
+        i -= 1
+    while i < last and breaks[i + 1] <= s:
+        i += 1
+    return i
+
+
+@njit(cache=True)
+def path_pose(pa: PlanArrays, s: float, i: int) -> tuple[float, float, float, int]:  # pragma: no cover
+    """Pose (m, m, rad; θ unwrapped) at progress s (m) and the segment cursor."""
+    i = _segment(pa.breaks, s, i)
+    ds = s - pa.breaks[i]
+    return pa.px[i] + ds * pa.ux[i], pa.py[i] + ds * pa.uy[i], pa.h[i] + ds * pa.dh[i], i
+
+
+@njit(cache=True)
+def _invert(kn: Knots, q: float, left: bool) -> float:  # pragma: no cover
+    """First (``left``) or last time (s) at which the non-decreasing profile row 0 is at q (m)."""
+    n = kn.n[0]
+    t, p, v, a, j = kn.t[0], kn.p[0], kn.v[0], kn.a[0], kn.j[0]
+    if n == 1:
+        return t[0]
+    qc = min(max(q, p[0]), p[n - 1])
+    # left: the phase k with p[k] < q <= p[k+1]; right: p[k] <= q < p[k+1]
+    lo, hi = 0, n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if (p[mid] < qc) if left else (p[mid] <= qc):
+            lo = mid + 1
+        else:
+            hi = mid
+    k = min(max(lo - 1, 0), n - 2)
+    dq = qc - p[k]
+    vk, ak, jk = v[k], a[k], j[k]
+    length = t[k + 1] - t[k]
+    root = math.sqrt(max(vk * vk + 2.0 * ak * dq, 0.0))
+    denom = vk + root
+    tau = 2.0 * dq / denom if denom > 0 else 0.0
+    if jk != 0.0:  # p(τ) is monotone in the phase: bisection on [0, length]
+        blo, bhi = 0.0, length
+        for _ in range(60):
+            mid_t = 0.5 * (blo + bhi)
+            if vk * mid_t + 0.5 * ak * mid_t * mid_t + jk * mid_t * mid_t * mid_t / 6.0 < dq:
+                blo = mid_t
+            else:
+                bhi = mid_t
+        tau = bhi if left else blo
+    if not left and vk == 0.0 and ak == 0.0 and jk == 0.0:
+        tau = length
+    return t[k] + min(tau, length)
+
+
+@njit(cache=True)
+def delay_at(pa: PlanArrays, t: float, s: float) -> float:  # pragma: no cover
+    """δ = t − s_nom⁻¹(s) (s) at time t (s) for progress s (m): the distance from t to the interval
+    of times at which the nominal is at s (0 inside; a late arrival at the end keeps its delay)."""
+    nom = pa.nominal
+    first = _invert(nom, s, True)
+    n = nom.n[0]
+    p_end = nom.p[0, n - 1]
+    if pa.rests and s >= p_end - 1e-12 * max(1.0, abs(p_end)):
+        last = first
+    else:
+        last = _invert(nom, s, False)
+    return t - min(max(t, first), last)
+
+
+@njit(cache=True)
+def delays(pa: PlanArrays, t: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+    """:func:`delay_at` for arrays of times (s) and progress (m), into ``out`` (s)."""
+    for i in range(t.size):
+        out[i] = delay_at(pa, t[i], s[i])
+
+
+@njit(cache=True, inline="always")
+def _project(pa: PlanArrays, x: float, y: float, lo: int, hi: int) -> tuple[float, int]:  # pragma: no cover
+    """Progress (m) of the point of segments lo … hi nearest to (x, y) (m), and its segment."""
+    best, best_d2, best_i = 0.0, math.inf, lo
+    for i in range(lo, hi + 1):
+        rx, ry = x - pa.px[i], y - pa.py[i]
+        length = pa.breaks[i + 1] - pa.breaks[i]
+        along = min(max(rx * pa.ux[i] + ry * pa.uy[i], 0.0), length)
+        fx, fy = rx - along * pa.ux[i], ry - along * pa.uy[i]
+        d2 = fx * fx + fy * fy
+        if d2 < best_d2:
+            best, best_d2, best_i = pa.breaks[i] + along, d2, i
+    return best, best_i
+
+
+# --- filter ---------------------------------------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def _ekf_update(xh: np.ndarray, P: np.ndarray, yx: float, yy: float, yt: float, cov: np.ndarray, K: np.ndarray) -> None:  # pragma: no cover
+    """EKF correction with a measured pose (H = [I₃ 0], R = W), in place; ``K`` (4, 3) scratch.
+    S = P₃ₓ₃ + W is symmetric and inverted by cofactors."""
     nu0, nu1, nu2 = yx - xh[0], yy - xh[1], _wrap(yt - xh[2])
     sa = P[0, 0] + cov[0, 0] + 1e-15
     sb = 0.5 * (P[0, 1] + P[1, 0]) + 0.5 * (cov[0, 1] + cov[1, 0])
@@ -147,39 +497,15 @@ def _ekf_update(xh: np.ndarray, P: np.ndarray, yx: float, yy: float, yt: float, 
             P[j, i] = m
 
 
-@njit(cache=True)
-def _se2_step(px: float, py: float, pt: float, wx: float, wy: float, wt: float, ts: float) -> tuple[float, float, float]:  # pragma: no cover
-    """Exact pose after holding the body twist (wx, wy, wt) for ts (see kinematics.se2_exp_step)."""
-    phi = wt * ts
-    if abs(phi) < 0.02:  # sin φ/φ and (1 − cos φ)/φ by their series: exact to rounding here
-        p2 = phi * phi
-        sa = 1.0 - p2 * (1.0 / 6.0 - p2 * (1.0 / 120.0 - p2 * (1.0 / 5040.0 - p2 / 362880.0)))
-        sb = phi * (0.5 - p2 * (1.0 / 24.0 - p2 * (1.0 / 720.0 - p2 / 40320.0)))
-    else:
-        sa = math.sin(phi) / phi
-        sb = (1.0 - math.cos(phi)) / phi
-    mx = (sa * wx - sb * wy) * ts
-    my = (sb * wx + sa * wy) * ts
-    c, s = math.cos(pt), math.sin(pt)
-    return px + (c * mx - s * my), py + (s * mx + c * my), _wrap(pt + phi)
-
-
-@njit(cache=True)
-def _ekf_predict(
-    xh: np.ndarray, P: np.ndarray, u1: float, u2: float, u3: float, u4: float,
-    ts: float, l: float, rw: float, qxy: float, qt: float, walk2: float, FP: np.ndarray,
-) -> None:  # pragma: no cover
-    """EKF propagation with the commanded wheel speeds, in place (see estimation.ekf_predict).
-
-    F = I except F[0,2], F[1,2] (rotation of the displacement) and F[0..2, 3] (efficiency); ``FP`` is
-    (4, 4) scratch space.
-    """
-    wx = 0.25 * rw * (u1 + u2 + u3 + u4)
-    wy = 0.25 * rw * (-u1 + u2 + u3 - u4)
-    wt = 0.25 * rw / l * (-u1 + u2 - u3 + u4)
+@njit(cache=True, inline="always")
+def _ekf_predict(xh: np.ndarray, P: np.ndarray, wx: float, wy: float, wt: float, prm: LoopParams, FP: np.ndarray) -> None:  # pragma: no cover
+    """EKF propagation with the commanded body twist (wx, wy, wt) held over Ts, in place; ``FP``
+    (4, 4) scratch. The pose moves by the exact SE(2) step of κ ξ; F = I except F[0,2], F[1,2]
+    (rotation of the displacement) and F[0..2, 3] (efficiency); P ← F P Fᵀ + Q."""
+    ts = prm.law.ts
     kap = xh[3]
     c, s = math.cos(xh[2]), math.sin(xh[2])
-    nx, ny, nt = _se2_step(xh[0], xh[1], xh[2], kap * wx, kap * wy, kap * wt, ts)
+    nx, ny, nt = se2_step(xh[0], xh[1], xh[2], kap * wx, kap * wy, kap * wt, ts)
     f02, f12 = -(ny - xh[1]), nx - xh[0]
     f03, f13, f23 = (c * wx - s * wy) * ts, (s * wx + c * wy) * ts, wt * ts
     xh[0], xh[1], xh[2] = nx, ny, nt
@@ -193,161 +519,160 @@ def _ekf_predict(
         P[i, 1] = FP[i, 1] + FP[i, 2] * f12 + FP[i, 3] * f13
         P[i, 2] = FP[i, 2] + FP[i, 3] * f23
         P[i, 3] = FP[i, 3]
-    P[0, 0] += qxy
-    P[1, 1] += qxy
-    P[2, 2] += qt
-    P[3, 3] += walk2
+    P[0, 0] += prm.q_xy
+    P[1, 1] += prm.q_xy
+    P[2, 2] += prm.q_t
+    P[3, 3] += prm.walk2
 
 
-def _track(
-    ref: np.ndarray,
-    group: np.ndarray,
-    k0: int,
-    x: np.ndarray,
-    noise: np.ndarray,
-    factor: np.ndarray,
-    gains: np.ndarray,
-    ts: float,
-    exact: bool,
-    wmax: float,
-    l: float,
-    rw: float,
-    store: bool,
-    state: np.ndarray,
-    meas: np.ndarray,
-    wheels: np.ndarray,
-    sat: np.ndarray,
-    acc: np.ndarray,
-    model: np.ndarray,
-    cov: np.ndarray,
-    xhat: np.ndarray,
-    pcov: np.ndarray,
-    wnoise: np.ndarray,
-    est: np.ndarray,
-) -> None:  # pragma: no cover - compiled; covered through simulation tests
-    """Advance R runs over n samples, in place.
+# --- one run between two stops --------------------------------------------------------------------
 
-    Parameters
-    ----------
-    ref : (G, M, 3)
-        Reference poses of G distinct references at samples 0 … M−1 (m, m, rad).
-    group : (R,) int
-        Which reference each run tracks.
-    k0 : int
-        Index of the first sample of this chunk in ``ref``; samples k0 … k0+n−1 are processed and
-        ``ref[:, k0 + n]`` must exist (the feed-forward of the last one).
-    x : (R, 3)
-        True state at sample k0 (m, m, rad); overwritten with the state at k0 + n.
-    noise : (R, n, 3)
-        Standard-normal draws z of the chunk; the measurement noise is ``e = factor @ z``.
-    factor : (3, 3)
-        A square root of the noise covariance W (m, m, rad).
-    gains : (3,)
-        K = −poles (1/s).
-    ts : float
-        Sample time (s).
-    exact : bool
-        SE(2)-exact discretisation (True) or the paper's ``B(Y_θ)⁺ v`` (False).
-    wmax : float
-        Wheel-speed limit (rad/s), or ≤ 0 for none.
-    l, rw : float
-        l = l_x + l_y and the wheel radius (m).
-    store : bool
-        Whether to write the per-sample outputs.
-    state, meas : (R, n, 3); wheels : (R, n, 4); sat : (R, n)
-        Per-sample outputs (written when ``store``).
-    acc : (R, 13)
-        Accumulators, see :data:`ACC_FIELDS` (updated).
-    model : (6,)
-        [kalman (0/1), q_xy, q_θ, slip walk², plant slip (fraction of wheel speed lost), plant
-        wheel-speed noise std (rad/s)].
-    cov : (3, 3)
-        W, for the filter's update.
-    xhat, pcov : (R, 4), (R, 4, 4)
-        The filter's estimate (x, y, θ, κ) and covariance, updated in place (used when kalman).
-    wnoise : (R, n, 4)
-        Standard-normal draws of the plant's wheel-speed noise (read when its std > 0).
-    est : (R, n, 3)
-        The pose the controller used, per sample (written when ``store``).
-    """
-    runs = x.shape[0]
-    n = noise.shape[1]
-    kx, ky, kt = gains[0], gains[1], gains[2]
-    f00, f01, f02 = factor[0, 0], factor[0, 1], factor[0, 2]
-    f10, f11, f12 = factor[1, 0], factor[1, 1], factor[1, 2]
-    f20, f21, f22 = factor[2, 0], factor[2, 1], factor[2, 2]
-    kalman = model[0] > 0.5
-    qxy, qt, walk2 = model[1], model[2], model[3]
-    eff, wstd = 1.0 - model[4], model[5]
-    for r in prange(runs):
-        g = group[r]
-        px, py, pt = x[r, 0], x[r, 1], x[r, 2]
-        scratch_k = np.empty((4, 3))
-        scratch_fp = np.empty((4, 4))
-        for j in range(n):
-            k = k0 + j
-            r0x, r0y, r0t = ref[g, k, 0], ref[g, k, 1], ref[g, k, 2]
-            r1x, r1y, r1t = ref[g, k + 1, 0], ref[g, k + 1, 1], ref[g, k + 1, 2]
-            z0, z1, z2 = noise[r, j, 0], noise[r, j, 1], noise[r, j, 2]
-            yx = px + ((z0 * f00 + z1 * f01) + z2 * f02)
-            yy = py + ((z0 * f10 + z1 * f11) + z2 * f12)
-            yt = pt + ((z0 * f20 + z1 * f21) + z2 * f22)
-            if kalman:
-                _ekf_update(xhat[r], pcov[r], yx, yy, yt, cov, scratch_k)
-                cx, cy, ct = xhat[r, 0], xhat[r, 1], xhat[r, 2]
-                kap = min(max(xhat[r, 3], 0.5), 1.5)
+
+@njit(cache=True, inline="always")
+def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneStats, trace, r: int) -> None:  # pragma: no cover
+    """Advance run r from its next sample to its lane's stop index."""
+    g = st.lane[r]
+    lrec = lanes.rec[g]
+    k = st.k[r]
+    stop = lrec.stop
+    if k >= stop:
+        return
+    law = prm.law
+    ts, t0 = law.ts, prm.t0
+    f = prm.factor
+    leader = st.leader[r]
+    acc = st.acc[r]
+    eff, wstd = prm.efficiency, prm.wheel_std
+    L = pa.breaks[pa.breaks.size - 1]
+    nm = pa.s_end.size
+    scratch_k = np.empty((4, 3))
+    scratch_fp = np.empty((4, 4))
+    px, py, pt = st.pose[r, 0], st.pose[r, 1], st.pose[r, 2]
+    ci = 0
+    t = t0 + ts * k
+    s0, v0, _, ci = profile_at(ref, g, t, ci)
+    si = 0
+    r0x, r0y, r0t, si = path_pose(pa, s0, si)
+    ni, nsi = 0, 0
+    rseg = 0
+    if trace is not None:
+        rseg = trace.robot_seg[r]
+    for k in range(k, stop):
+        t = t0 + ts * k
+        t1 = t0 + ts * (k + 1)
+        s1, v1, _, ci = profile_at(ref, g, t1, ci)
+        seg0 = si
+        r1x, r1y, r1t, si = path_pose(pa, s1, si)
+        # measure: Y = X + L z
+        z0 = standard_normal(st.rng, r)
+        z1 = standard_normal(st.rng, r)
+        z2 = standard_normal(st.rng, r)
+        yx = px + ((z0 * f[0, 0] + z1 * f[0, 1]) + z2 * f[0, 2])
+        yy = py + ((z0 * f[1, 0] + z1 * f[1, 1]) + z2 * f[1, 2])
+        yt = pt + ((z0 * f[2, 0] + z1 * f[2, 1]) + z2 * f[2, 2])
+        # estimate
+        if prm.kalman:
+            xh = st.xhat[r]
+            _ekf_update(xh, st.pcov[r], yx, yy, yt, prm.cov, scratch_k)
+            cx, cy, ct = xh[0], xh[1], xh[2]
+            kap = min(max(xh[3], 0.5), 1.5)
+        else:
+            cx, cy, ct, kap = yx, yy, yt, 1.0
+        # control law
+        u1, u2, u3, u4, scale, _, _, _ = control_law(law, cx, cy, ct, r0x, r0y, r0t, r1x, r1y, r1t, kap)
+        if prm.kalman:
+            cwx, cwy, cwt = _twist(law.rw, law.l, u1, u2, u3, u4)
+            _ekf_predict(st.xhat[r], st.pcov[r], cwx, cwy, cwt, prm, scratch_fp)
+        # accumulate (errors against the true state)
+        ex, ey, et = r0x - px, r0y - py, _wrap(r0t - pt)
+        aex, aey, aet = abs(ex), abs(ey), abs(et)
+        acc.sum_abs[0] += aex
+        acc.sum_abs[1] += aey
+        acc.sum_abs[2] += aet
+        acc.sum_sq[0] += ex * ex
+        acc.sum_sq[1] += ey * ey
+        acc.sum_sq[2] += et * et
+        acc.max_abs[0] = max(acc.max_abs[0], aex)
+        acc.max_abs[1] = max(acc.max_abs[1], aey)
+        acc.max_abs[2] = max(acc.max_abs[2], aet)
+        u2sum = (u1 * u1 + u2 * u2 + u3 * u3 + u4 * u4) * ts
+        acc.effort += u2sum
+        acc.last_effort = u2sum
+        acc.max_wheel = max(acc.max_wheel, max(max(abs(u1), abs(u2)), max(abs(u3), abs(u4))))
+        acc.min_saturation = min(acc.min_saturation, scale)
+        if scale < 1.0:
+            acc.saturated += 1
+        acc.samples += 1
+        # the reference's own figures, once per lane
+        if leader:
+            if lrec.done:
+                d = lrec.delay
             else:
-                cx, cy, ct, kap = yx, yy, yt, 1.0
-            u1, u2, u3, u4, scale, _, _, _ = control_law(
-                cx, cy, ct, r0x, r0y, r0t, r1x, r1y, r1t, kx, ky, kt, ts, exact, wmax, l, rw, kap
-            )
-            if kalman:
-                _ekf_predict(xhat[r], pcov[r], u1, u2, u3, u4, ts, l, rw, qxy, qt, walk2, scratch_fp)
-            # tracking statistics against the true state
-            ex, ey, et = r0x - px, r0y - py, _wrap(r0t - pt)
-            aex, aey, aet = abs(ex), abs(ey), abs(et)
-            acc[r, 0] += aex
-            acc[r, 1] += aey
-            acc[r, 2] += aet
-            acc[r, 3] += ex * ex
-            acc[r, 4] += ey * ey
-            acc[r, 5] += et * et
-            acc[r, 6] = max(acc[r, 6], aex)
-            acc[r, 7] = max(acc[r, 7], aey)
-            acc[r, 8] = max(acc[r, 8], aet)
-            u2sum = u1 * u1 + u2 * u2 + u3 * u3 + u4 * u4
-            acc[r, 9] += u2sum * ts
-            acc[r, 10] = u2sum * ts
-            acc[r, 11] = max(acc[r, 11], max(max(abs(u1), abs(u2)), max(abs(u3), abs(u4))))
-            acc[r, 12] = min(acc[r, 12], scale)
-            if store:
-                state[r, j, 0], state[r, j, 1], state[r, j, 2] = px, py, pt
-                meas[r, j, 0], meas[r, j, 1], meas[r, j, 2] = yx, yy, yt
-                wheels[r, j, 0], wheels[r, j, 1], wheels[r, j, 2], wheels[r, j, 3] = u1, u2, u3, u4
-                sat[r, j] = scale
-                est[r, j, 0], est[r, j, 1], est[r, j, 2] = cx, cy, ct
-            # the plant: the wheels turn at (1 − slip) u plus noise; body twist J u held over the
-            # sample, integrated exactly on SE(2)
-            a1, a2, a3, a4 = eff * u1, eff * u2, eff * u3, eff * u4
-            if wstd > 0.0:
-                a1 += wstd * wnoise[r, j, 0]
-                a2 += wstd * wnoise[r, j, 1]
-                a3 += wstd * wnoise[r, j, 2]
-                a4 += wstd * wnoise[r, j, 3]
-            wx = 0.25 * rw * (a1 + a2 + a3 + a4)
-            wy = 0.25 * rw * (-a1 + a2 + a3 - a4)
-            wt = 0.25 * rw / l * (-a1 + a2 - a3 + a4)
-            px, py, pt = _se2_step(px, py, pt, wx, wy, wt, ts)
-        x[r, 0], x[r, 1], x[r, 2] = px, py, pt
+                d = delay_at(pa, t, s0)
+                if s0 >= L - 1e-9:
+                    lrec.done = True
+            lrec.delay = d
+            lrec.max_delay = max(lrec.max_delay, d)
+            lrec.peak_speed = max(lrec.peak_speed, abs(v0))
+            m = lrec.next_goal
+            while m < nm and s0 >= pa.s_end[m] - 1e-9:
+                lanes.arrival[g, m] = t
+                m += 1
+            lrec.next_goal = m
+        if trace is not None:
+            trace.state[r, k, 0], trace.state[r, k, 1], trace.state[r, k, 2] = px, py, pt
+            trace.meas[r, k, 0], trace.meas[r, k, 1], trace.meas[r, k, 2] = yx, yy, yt
+            trace.est[r, k, 0], trace.est[r, k, 1], trace.est[r, k, 2] = cx, cy, ct
+            trace.wheels[r, k, 0], trace.wheels[r, k, 1] = u1, u2
+            trace.wheels[r, k, 2], trace.wheels[r, k, 3] = u3, u4
+            trace.sat[r, k] = scale
+            trace.progress[r, k] = s0
+            trace.speed[r, k] = v0
+            trace.ref[r, k, 0], trace.ref[r, k, 1], trace.ref[r, k, 2] = r0x, r0y, r0t
+            trace.ref_vel[r, k, 0] = pa.ux[seg0] * v0
+            trace.ref_vel[r, k, 1] = pa.uy[seg0] * v0
+            trace.ref_vel[r, k, 2] = pa.dh[seg0] * v0
+            sn, _, _, ni = profile_at(pa.nominal, 0, t, ni)
+            nx, ny, nt, nsi = path_pose(pa, sn, nsi)
+            trace.nominal[r, k, 0], trace.nominal[r, k, 1], trace.nominal[r, k, 2] = nx, ny, nt
+            trace.delay[r, k] = lrec.delay if leader else delay_at(pa, t, s0)
+            if trace.robot_frozen[r] == trace.robot_frozen[r]:  # not NaN: the robot is at the end
+                trace.robot_delay[r, k] = trace.robot_frozen[r]
+            else:
+                hi = max(seg0, rseg) + 1
+                if hi > pa.ux.size - 1:
+                    hi = pa.ux.size - 1
+                sr, rseg = _project(pa, px, py, max(rseg - 1, 0), hi)
+                d = delay_at(pa, t, sr)
+                trace.robot_delay[r, k] = d
+                if sr >= L - 1e-9:
+                    trace.robot_frozen[r] = d
+        # the plant: the wheels turn at (1 − slip) u plus noise; body twist J u held over the
+        # sample, integrated exactly on SE(2)
+        a1, a2, a3, a4 = eff * u1, eff * u2, eff * u3, eff * u4
+        if wstd > 0.0:
+            a1 += wstd * standard_normal(st.wheel_rng, r)
+            a2 += wstd * standard_normal(st.wheel_rng, r)
+            a3 += wstd * standard_normal(st.wheel_rng, r)
+            a4 += wstd * standard_normal(st.wheel_rng, r)
+        wx, wy, wt = _twist(law.rw, law.l, a1, a2, a3, a4)
+        px, py, pt = se2_step(px, py, pt, wx, wy, wt, ts)
+        s0, v0 = s1, v1
+        r0x, r0y, r0t = r1x, r1y, r1t
+    st.pose[r, 0], st.pose[r, 1], st.pose[r, 2] = px, py, pt
+    st.k[r] = stop
+    if trace is not None:
+        trace.robot_seg[r] = rseg
 
 
-#: The kernel compiled for batches: parallel over runs (numba threads).
-track_kernel = njit(cache=True, parallel=True)(_track)
+@njit(cache=True, nogil=True)
+def advance(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneStats, trace, first: int, step: int) -> None:  # pragma: no cover
+    """Advance runs ``first, first + step, …`` of ``st`` from their next sample ``st.k[r]`` to their
+    lane's stop index ``lanes.rec[st.lane[r]].stop``, in place. ``trace`` is a :class:`Trace` or
+    None (accumulate only).
 
-# The same code compiled serially and without the GIL, for single runs: safe to call from many
-# Python threads at once (numba's default threading layer does not allow concurrent parallel calls).
-_serial = types.FunctionType(_track.__code__, _track.__globals__, "track_kernel_serial")
-_serial.__qualname__ = "track_kernel_serial"
-_serial.__doc__ = _track.__doc__
-#: The kernel compiled serially, releasing the GIL (single runs).
-track_kernel_serial = njit(cache=True, nogil=True)(_serial)
+    Compiled without the GIL: W Python threads calling it with ``first = 0 … W−1`` and ``step = W``
+    advance disjoint runs in parallel (a lane's figures are written by its leader run only).
+    """
+    for r in range(first, st.k.size, step):
+        _run(prm, pa, ref, st, lanes, trace, r)

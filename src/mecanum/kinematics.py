@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .kernel import se2_steps
+
 __all__ = [
     "MecanumGeometry",
     "ActuationModel",
@@ -35,7 +37,6 @@ __all__ = [
     "wheel_limit_scale",
     "max_path_speed",
     "se2_exp_step",
-    "se2_log_step",
 ]
 
 Array = NDArray[np.float64]
@@ -244,18 +245,10 @@ def max_path_speed(
     return geometry.wheel_radius * geometry.max_wheel_speed / (g + geometry.l * k)
 
 
-def _sinc_terms(phi: Array) -> tuple[Array, Array]:
-    """(sin φ / φ, (1 − cos φ) / φ) with series expansions near φ = 0."""
-    small = np.abs(phi) < 1e-4
-    safe = np.where(small, 1.0, phi)
-    phi2 = phi * phi
-    a = np.where(small, 1.0 - phi2 / 6.0, np.sin(safe) / safe)
-    b = np.where(small, phi / 2.0 - phi * phi2 / 24.0, (1.0 - np.cos(safe)) / safe)
-    return a, b
-
-
 def se2_exp_step(pose: ArrayLike, twist_body: ArrayLike, dt: float) -> Array:
     """Exact pose after holding a constant body twist for ``dt`` seconds (closed-form SE(2) exponential).
+
+    The compiled step of the simulator (:func:`mecanum.kernel.se2_step`), for arrays.
 
     Parameters
     ----------
@@ -271,43 +264,7 @@ def se2_exp_step(pose: ArrayLike, twist_body: ArrayLike, dt: float) -> Array:
     ndarray, shape (..., 3)
         End pose, θ wrapped to (−π, π].
     """
-    p = np.asarray(pose, dtype=float)
-    xi = np.asarray(twist_body, dtype=float)
-    phi = xi[..., 2] * dt
-    a, b = _sinc_terms(phi)
-    dxb = (a * xi[..., 0] - b * xi[..., 1]) * dt
-    dyb = (b * xi[..., 0] + a * xi[..., 1]) * dt
-    th = p[..., 2]
-    c, s = np.cos(th), np.sin(th)
-    out = np.empty(np.broadcast_shapes(p.shape, xi.shape))
-    out[..., 0] = p[..., 0] + c * dxb - s * dyb
-    out[..., 1] = p[..., 1] + s * dxb + c * dyb
-    out[..., 2] = wrap_angle(th + phi)
-    return out
-
-
-def se2_log_step(pose: ArrayLike, target: ArrayLike, dt: float) -> Array:
-    """Constant body twist (m/s, m/s, rad/s) that takes ``pose`` exactly to ``target`` in ``dt`` s.
-
-    The inverse of :func:`se2_exp_step`: ``se2_exp_step(pose, se2_log_step(pose, target, dt), dt)``
-    equals ``target`` (θ wrapped). The rotation taken is the wrapped difference of headings, in
-    (−π, π]. Shapes (..., 3).
-    """
-    p = np.asarray(pose, dtype=float)
-    q = np.asarray(target, dtype=float)
-    th = p[..., 2]
-    c, s = np.cos(th), np.sin(th)
-    dx = q[..., 0] - p[..., 0]
-    dy = q[..., 1] - p[..., 1]
-    dxb = c * dx + s * dy
-    dyb = -s * dx + c * dy
-    phi = np.asarray(wrap_angle(q[..., 2] - th), dtype=float)
-    half = phi / 2.0
-    small = np.abs(phi) < 1e-4
-    safe = np.where(small, 1.0, half)
-    a = np.where(small, 1.0 - phi * phi / 12.0, safe * np.cos(safe) / np.where(small, 1.0, np.sin(safe)))
-    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
-    out[..., 0] = (a * dxb + half * dyb) / dt
-    out[..., 1] = (-half * dxb + a * dyb) / dt
-    out[..., 2] = phi / dt
+    p, xi = np.broadcast_arrays(np.asarray(pose, dtype=float), np.asarray(twist_body, dtype=float))
+    out = np.empty(p.shape)
+    se2_steps(np.ascontiguousarray(p.reshape(-1, 3)), np.ascontiguousarray(xi.reshape(-1, 3)), float(dt), out.reshape(-1, 3))
     return out

@@ -25,6 +25,9 @@ __all__ = [
     "DELAY_TOLERANCE",
     "ON_TIME_TOLERANCE",
     "summarize_runs",
+    "on_time",
+    "statistics_from_sums",
+    "moments_from_sums",
 ]
 
 #: Lateness (s) up to which a mission counts as on time in Monte Carlo statistics.
@@ -73,15 +76,39 @@ def tracking_errors(reference: ArrayLike, actual: ArrayLike) -> Array:
 
 def tracking_statistics(reference: ArrayLike, actual: ArrayLike) -> TrackingStatistics:
     """Table-2 statistics of ``actual`` against ``reference``, both (N, 3) pose arrays (m, m, rad)."""
-    e = np.abs(tracking_errors(reference, actual))
+    e = tracking_errors(reference, actual)
     if e.ndim != 2 or e.shape[0] < 2:
         raise ValueError(f"need at least two samples of shape (N, 3), got {e.shape}")
+    a = np.abs(e)
+    return statistics_from_sums(e.shape[0], a.sum(axis=0), (e * e).sum(axis=0), a.max(axis=0))
+
+
+def moments_from_sums(samples: ArrayLike, sum_abs: ArrayLike, sum_sq: ArrayLike) -> tuple[Array, Array]:
+    """m_i = Σ|e_i| / N and s_i = sqrt((Σe_i² − N m_i²) / (N − 1)) from the sums over N samples.
+
+    Shapes broadcast: ``samples`` (...,), sums (..., 3); units those of e (m, m, rad).
+    """
+    n = np.asarray(samples, dtype=float)[..., None]
+    mean = np.asarray(sum_abs, dtype=float) / n
+    var = np.maximum(np.asarray(sum_sq, dtype=float) - n * mean * mean, 0.0) / np.maximum(n - 1, 1)
+    return mean, np.sqrt(var)
+
+
+def statistics_from_sums(samples: int, sum_abs: ArrayLike, sum_sq: ArrayLike, max_abs: ArrayLike) -> TrackingStatistics:
+    """Table-2 statistics of one run from Σ|e_i|, Σe_i² and max|e_i| over ``samples`` samples."""
+    mean, std = moments_from_sums(samples, sum_abs, sum_sq)
     return TrackingStatistics(
-        mean_abs=tuple(float(v) for v in e.mean(axis=0)),
-        std_abs=tuple(float(v) for v in e.std(axis=0, ddof=1)),
-        max_abs=tuple(float(v) for v in e.max(axis=0)),
-        samples=int(e.shape[0]),
+        mean_abs=tuple(float(v) for v in mean),
+        std_abs=tuple(float(v) for v in std),
+        max_abs=tuple(float(v) for v in np.asarray(max_abs, dtype=float)),
+        samples=int(samples),
     )
+
+
+def on_time(completed: ArrayLike, lateness: ArrayLike, tolerance: float = ON_TIME_TOLERANCE) -> NDArray[np.bool_]:
+    """Whether a global mission is on time: completed within its horizon and at most ``tolerance``
+    (s) late (``lateness`` in s). The one on-time rule of the package; shapes broadcast."""
+    return np.asarray(completed, dtype=bool) & (np.asarray(lateness, dtype=float) <= tolerance)
 
 
 @dataclass(frozen=True, slots=True)
@@ -207,7 +234,7 @@ def summarize_runs(
         "runs": runs,
         "tolerance": tolerance,
         "completed": float(np.mean(completed)),
-        "on_time": float(np.mean(completed & (late <= tolerance))),
+        "on_time": float(np.mean(on_time(completed, late, tolerance))),
         "missions_on_time": [float(v) for v in missions.mean(axis=0)],
         "lateness": pct(late),
         "final_delay": pct(final),

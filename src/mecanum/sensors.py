@@ -1,7 +1,7 @@
 """Sensors and obstacles (the *sensors* and *sonar / obstacle* blocks of Fig. 3).
 
-* :class:`PoseSensor` — the paper's measurement ``Y = X + e``, ``e ~ N(0, W)``, drawn from a
-  ``numpy.random.Generator``.
+* :class:`PoseSensor` — the paper's measurement ``Y = X + e``, ``e ~ N(0, W)``: its covariance and
+  the factor L (``e = L z``, z drawn per run by the compiled loop from ``default_rng(seed)``).
 * :class:`Blockage` — a scripted obstacle: from a start time the way is blocked for a duration.
 * :class:`CircleObstacle` — a geometric obstacle present during a time window.
 * :class:`Sonar` — range and field of view of the obstacle sensor, and the safety distance kept.
@@ -96,22 +96,6 @@ class PoseSensor:
     def noiseless(self) -> bool:
         """True when W = 0."""
         return not np.any(self.covariance)
-
-    def draw(self, rng: np.random.Generator, n: int) -> Array:
-        """``n`` noise samples e (m, m, rad), shape (n, 3), from ``rng``.
-
-        Drawing n₁ then n₂ samples gives the same numbers as drawing n₁ + n₂ at once (the factor is
-        applied element-wise, row by row), so a run's noise can be drawn in chunks.
-        """
-        z = rng.standard_normal((n, 3))
-        f = self._factor
-        return z[:, 0:1] * f[:, 0] + z[:, 1:2] * f[:, 1] + z[:, 2:3] * f[:, 2]
-
-    def measure(self, state: ArrayLike, rng: np.random.Generator) -> Array:
-        """A measurement of one or more poses ``state`` (..., 3); θ left unwrapped as X + e."""
-        x = np.asarray(state, dtype=float)
-        e = self.draw(rng, int(np.prod(x.shape[:-1], dtype=int))).reshape(x.shape)
-        return x + e
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,0 +1,338 @@
+"""What a simulation returns: typed result objects (the report layer reads only these).
+
+* :class:`Event` — a change of the way ahead during a run (blocked, clear).
+* :class:`RunFigures` — one run's figures, computed by the compiled loop in the same pass as the run
+  (Table-2 sums, arrivals, delay, peak speed, effort): no stored samples are needed for them.
+* :class:`SimulationResult` — one run with every sample stored, and its :class:`RunFigures`.
+* :class:`BatchResult` — the figures of many runs, one row per run.
+
+The on-time rule lives once, in :func:`mecanum.metrics.on_time`; every result, table and figure uses it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .metrics import (
+    ON_TIME_TOLERANCE,
+    ObstacleDelay,
+    TrackingStatistics,
+    obstacle_delays,
+    on_time,
+    statistics_from_sums,
+    summarize_runs,
+    tracking_errors,
+    tracking_statistics,
+)
+from .missions import NominalPlan
+from .reference import Reference
+from .scenario import Scenario
+
+__all__ = ["Event", "RunFigures", "SimulationResult", "BatchResult", "RunFailure"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """A change of the way ahead during a run.
+
+    Attributes
+    ----------
+    time : float
+        Sample time (s) at which it was acted on.
+    kind : {"blocked", "clear"}
+        ``blocked``: the reference starts to stop; ``clear``: it is re-planned by the policy.
+    obstacles : tuple of str
+        Names of the obstacles blocking at that time (empty for ``clear``).
+    progress : float
+        Reference progress then (m).
+    delay : float
+        δ then (s).
+    """
+
+    time: float
+    kind: str
+    obstacles: tuple[str, ...]
+    progress: float
+    delay: float
+
+
+@dataclass(frozen=True, slots=True)
+class RunFailure:
+    """A run that could not be completed: its seed and the reason (the batch goes on without it)."""
+
+    seed: int
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class RunFigures:
+    """One run's figures, from the compiled loop's accumulators and its reference's own pass.
+
+    Attributes
+    ----------
+    tracking : TrackingStatistics
+        Table 2 against the true state (m, m, rad).
+    arrival_times : tuple of float
+        Per mission, the first sample time (s) at which the reference reached its goal; NaN if never.
+    nominal_ends : tuple of float
+        Per mission, its nominal end (s).
+    lateness : float
+        Global-mission end − nominal end (s); for a run cut by its horizon a lower bound,
+        ``max(t_end − nominal end, 0)``.
+    final_delay, max_delay : float
+        δ at the last sample and its maximum (s).
+    peak_speed : float
+        Largest path speed of the reference tracked (m/s).
+    effort : float
+        ∫‖u‖² dt over the applied commands (rad²/s).
+    max_wheel_speed : float
+        Largest |ω_i| commanded (rad/s).
+    saturated_fraction : float
+        Fraction of samples whose command the wheel-speed limit scaled down.
+    obstacles_met : int
+        How many obstacles blocked the way.
+    samples : int
+    """
+
+    tracking: TrackingStatistics
+    arrival_times: tuple[float, ...]
+    nominal_ends: tuple[float, ...]
+    lateness: float
+    final_delay: float
+    max_delay: float
+    peak_speed: float
+    effort: float
+    max_wheel_speed: float
+    saturated_fraction: float
+    obstacles_met: int
+    samples: int
+
+    @property
+    def completed(self) -> bool:
+        """Whether the reference reached the last goal within the horizon."""
+        return bool(np.isfinite(self.arrival_times[-1]))
+
+
+@dataclass(frozen=True, slots=True)
+class SimulationResult:
+    """What a closed-loop run produced; every array has one row per sample k = 0..N.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The run's own scenario: seed and policy set, random obstacles drawn and made explicit, so
+        ``simulate(result.scenario)`` gives the same run.
+    plan : NominalPlan
+    policy : str
+        Reconfiguration policy used (also ``scenario.policy``).
+    reference : Reference
+        The reference tracked, with every re-planning spliced in.
+    time : ndarray, shape (N+1,)
+        Sample times (s).
+    progress : ndarray, shape (N+1,)
+        Reference progress s along the global path (m).
+    reference_pose, reference_velocity : ndarray, shape (N+1, 3)
+        Y_ref (m, m, rad; θ unwrapped) and Ẏ_ref (m/s, m/s, rad/s).
+    state : ndarray, shape (N+1, 3)
+        True pose X (m, m, rad; θ wrapped).
+    measurement : ndarray, shape (N+1, 3)
+        Measured pose Y = X + e.
+    wheel_speeds : ndarray, shape (N+1, 4)
+        Wheel speeds held from t_k to t_{k+1} (rad/s), order FL, FR, RL, RR.
+    saturation : ndarray, shape (N+1,)
+        Wheel-limit scaling applied to the command (1: none).
+    estimate : ndarray, shape (N+1, 3), or None
+        The Kalman estimate the controller used (m, m, rad), when the scenario's estimator is on.
+    nominal_pose : ndarray, shape (N+1, 3)
+        The nominal (planned) reference pose, for comparison (m, m, rad).
+    delay : ndarray, shape (N+1,)
+        δ(t) of the reference tracked (s): t − s_nom⁻¹(s_ref(t)).
+    robot_delay : ndarray, shape (N+1,)
+        The same for the robot's true position projected on the path (s); noisy where the nominal
+        is slow.
+    clearance : ndarray, shape (N+1,)
+        Distance from the robot centre to the nearest present geometric obstacle's edge (m); inf
+        when none is present.
+    events : tuple of Event
+    figures : RunFigures
+        The run's figures, computed by the loop itself.
+    """
+
+    scenario: Scenario
+    plan: NominalPlan
+    policy: str
+    reference: Reference
+    time: Array
+    progress: Array
+    reference_pose: Array
+    reference_velocity: Array
+    state: Array
+    measurement: Array
+    wheel_speeds: Array
+    saturation: Array
+    estimate: Array | None
+    nominal_pose: Array
+    delay: Array
+    robot_delay: Array
+    clearance: Array
+    events: tuple[Event, ...]
+    figures: RunFigures
+
+    def errors(self, against: str = "state") -> Array:
+        """Tracking error ``Y_ref − X`` (``against="state"``) or ``Y_ref − Y`` (``"measurement"``), (N+1, 3)."""
+        return tracking_errors(self.reference_pose, self._actual(against))
+
+    def tracking_statistics(self, against: str = "state") -> TrackingStatistics:
+        """Table-2 statistics of the run against the true state (from the loop's sums) or the measurement."""
+        actual = self._actual(against)
+        if against == "state":
+            return self.figures.tracking
+        return tracking_statistics(self.reference_pose, actual)
+
+    def _actual(self, against: str) -> Array:
+        if against == "state":
+            return self.state
+        if against == "measurement":
+            return self.measurement
+        raise ValueError(f"against: must be 'state' or 'measurement', got {against!r}")
+
+    def arrival_times(self) -> list[float | None]:
+        """Per mission, the first sample time (s) at which the reference has reached its goal, or None."""
+        return [None if not np.isfinite(a) else float(a) for a in self.figures.arrival_times]
+
+    @property
+    def completed(self) -> bool:
+        """Whether the reference reached the last goal within the horizon."""
+        return self.figures.completed
+
+    def delays_at_arrival(self) -> list[float | None]:
+        """Per mission, arrival time − nominal end time (s), or None if it did not arrive."""
+        return [None if a is None else a - e for a, e in zip(self.arrival_times(), self.figures.nominal_ends)]
+
+    @property
+    def lateness(self) -> float:
+        """How late the global mission ended against its nominal end (s).
+
+        For a run that did not finish within its horizon this is a lower bound,
+        ``max(t_end − nominal end, 0)``; see :attr:`completed`.
+        """
+        return self.figures.lateness
+
+    def on_time(self, tolerance: float = ON_TIME_TOLERANCE) -> bool:
+        """Whether the global mission was completed at most ``tolerance`` (s) late."""
+        return bool(on_time(self.completed, self.lateness, tolerance))
+
+    @property
+    def final_delay(self) -> float:
+        """δ at the last sample (s)."""
+        return self.figures.final_delay
+
+    @property
+    def peak_speed(self) -> float:
+        """Largest path speed of the reference tracked (m/s)."""
+        return self.figures.peak_speed
+
+    @property
+    def effort(self) -> float:
+        """Control effort ∫‖u‖² dt over the applied commands (rad²/s)."""
+        return self.figures.effort
+
+    def obstacle_delays(self) -> list[ObstacleDelay]:
+        """Per obstacle of the scenario: when it was met, the peak delay and when it was compensated."""
+        met: list[tuple[str, float | None]] = []
+        for ob in self.scenario.obstacles:
+            times = [e.time for e in self.events if e.kind == "blocked" and ob.name in e.obstacles]
+            met.append((ob.name, times[0] if times else None))
+        return obstacle_delays(self.time, self.delay, met)
+
+
+@dataclass(frozen=True, slots=True)
+class BatchResult:
+    """Per-run figures of a batch of runs (index r = run, m = mission).
+
+    Attributes
+    ----------
+    scenario : Scenario
+    policy : str
+    seeds : ndarray (R,) of int
+    mean_abs, std_abs, max_abs : ndarray (R, 3)
+        Table-2 statistics of each run against the true state (m, m, rad).
+    arrival_times : ndarray (R, M)
+        First sample at which the reference reached each goal (s); NaN if it did not.
+    delays_at_arrival : ndarray (R, M)
+        arrival − nominal end (s); NaN if it did not arrive.
+    nominal_ends : ndarray (M,)
+        Nominal end times (s).
+    lateness, final_delay, max_delay : ndarray (R,)
+        Global-mission end − nominal end (a lower bound for a run unfinished within its horizon),
+        δ at the end and its maximum (s).
+    peak_speed : ndarray (R,)
+        Largest reference speed (m/s).
+    effort : ndarray (R,)
+        ∫‖u‖² dt (rad²/s).
+    saturated_fraction : ndarray (R,)
+        Fraction of samples scaled by the wheel-speed limit.
+    obstacles_met : ndarray (R,) of int
+        How many obstacles blocked the way.
+    samples : ndarray (R,) of int
+    runs : tuple of SimulationResult or None
+        The full results, when asked for.
+    failures : tuple of RunFailure
+        Runs that could not be completed (left out of the arrays above).
+    """
+
+    scenario: Scenario
+    policy: str
+    seeds: NDArray[np.int64]
+    mean_abs: Array
+    std_abs: Array
+    max_abs: Array
+    arrival_times: Array
+    delays_at_arrival: Array
+    nominal_ends: Array
+    lateness: Array
+    final_delay: Array
+    max_delay: Array
+    peak_speed: Array
+    effort: Array
+    saturated_fraction: Array
+    obstacles_met: NDArray[np.int64]
+    samples: NDArray[np.int64]
+    runs: tuple[SimulationResult, ...] | None = None
+    failures: tuple[RunFailure, ...] = ()
+
+    def __len__(self) -> int:
+        return int(self.seeds.size)
+
+    @property
+    def completed(self) -> NDArray[np.bool_]:
+        """(R,) whether each run finished the global mission within its horizon."""
+        return np.isfinite(self.arrival_times[:, -1])
+
+    def on_time(self, tolerance: float = ON_TIME_TOLERANCE) -> NDArray[np.bool_]:
+        """(R,) whether each run finished the global mission at most ``tolerance`` (s) late."""
+        return on_time(self.completed, self.lateness, tolerance)
+
+    def summary(self, tolerance: float = ON_TIME_TOLERANCE) -> dict[str, object]:
+        """Statistics across the runs (see :func:`mecanum.metrics.summarize_runs`)."""
+        return summarize_runs(
+            self.lateness, self.delays_at_arrival, self.mean_abs, self.std_abs, self.final_delay, tolerance
+        )
+
+    def missions_on_time(self, tolerance: float = ON_TIME_TOLERANCE) -> NDArray[np.bool_]:
+        """(R, M) whether each mission arrived at most ``tolerance`` (s) after its nominal end."""
+        with np.errstate(invalid="ignore"):
+            return self.delays_at_arrival <= tolerance
+
+
+def figures_from_sums(
+    samples: int, sum_abs: Array, sum_sq: Array, max_abs: Array, **rest: object
+) -> RunFigures:
+    """A :class:`RunFigures` whose Table 2 comes from the loop's sums (see
+    :func:`mecanum.metrics.statistics_from_sums`)."""
+    return RunFigures(tracking=statistics_from_sums(samples, sum_abs, sum_sq, max_abs), samples=samples, **rest)  # type: ignore[arg-type]

@@ -1,0 +1,121 @@
+"""Independent numpy implementations of the compiled equations, for the tests only (oracles).
+
+The package computes the control law, the SE(2) step and logarithm and the EKF once, compiled, in
+``mecanum.kernel``; these are the same equations written again from docs/DESIGN in plain numpy, so
+the tests can hold the compiled code to them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mecanum.estimation import EstimatorParams, process_noise
+from mecanum.kinematics import (
+    MecanumGeometry,
+    body_jacobian,
+    body_jacobian_pinv,
+    wheel_limit_scale,
+    world_to_body,
+    wrap_angle,
+)
+
+
+def se2_exp(pose, twist, dt):
+    """Pose after holding a body twist for dt (closed form, numpy)."""
+    p = np.asarray(pose, dtype=float)
+    xi = np.asarray(twist, dtype=float)
+    phi = xi[..., 2] * dt
+    small = np.abs(phi) < 1e-4
+    safe = np.where(small, 1.0, phi)
+    a = np.where(small, 1.0 - phi * phi / 6.0, np.sin(safe) / safe)
+    b = np.where(small, phi / 2.0 - phi**3 / 24.0, (1.0 - np.cos(safe)) / safe)
+    dxb = (a * xi[..., 0] - b * xi[..., 1]) * dt
+    dyb = (b * xi[..., 0] + a * xi[..., 1]) * dt
+    th = p[..., 2]
+    out = np.empty(np.broadcast_shapes(p.shape, xi.shape))
+    out[..., 0] = p[..., 0] + np.cos(th) * dxb - np.sin(th) * dyb
+    out[..., 1] = p[..., 1] + np.sin(th) * dxb + np.cos(th) * dyb
+    out[..., 2] = wrap_angle(th + phi)
+    return out
+
+
+def se2_log(pose, target, dt):
+    """Constant body twist that takes pose to target in dt (the inverse of se2_exp)."""
+    p = np.asarray(pose, dtype=float)
+    q = np.asarray(target, dtype=float)
+    th = p[..., 2]
+    c, s = np.cos(th), np.sin(th)
+    dx, dy = q[..., 0] - p[..., 0], q[..., 1] - p[..., 1]
+    dxb, dyb = c * dx + s * dy, -s * dx + c * dy
+    phi = np.asarray(wrap_angle(q[..., 2] - th), dtype=float)
+    half = phi / 2.0
+    small = np.abs(phi) < 1e-4
+    safe = np.where(small, 1.0, half)
+    a = np.where(small, 1.0 - phi * phi / 12.0, safe * np.cos(safe) / np.where(small, 1.0, np.sin(safe)))
+    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
+    out[..., 0] = (a * dxb + half * dyb) / dt
+    out[..., 1] = (-half * dxb + a * dyb) / dt
+    out[..., 2] = phi / dt
+    return out
+
+
+def velocity_command(gains, ts, measured, ref_now, ref_next):
+    """v = K (Y_ref − Y) + (Y_ref(t+Ts) − Y_ref(t)) / Ts, angle differences wrapped."""
+    y, r0, r1 = (np.asarray(a, dtype=float) for a in (measured, ref_now, ref_next))
+    err = r0 - y
+    err[..., 2] = wrap_angle(err[..., 2])
+    ff = r1 - r0
+    ff[..., 2] = wrap_angle(ff[..., 2])
+    return np.asarray(gains, dtype=float) * err + ff / ts
+
+
+def command(geometry: MecanumGeometry, poles, ts, discretization, measured, ref_now, ref_next):
+    """(wheel speeds (..., 4), v (..., 3), saturation (...)) of the paper's controller, in numpy."""
+    y = np.asarray(measured, dtype=float)
+    v = velocity_command(-np.asarray(poles, dtype=float), ts, y, ref_now, ref_next)
+    twist = se2_log(y, y + v * ts, ts) if discretization == "exact" else world_to_body(y[..., 2], v)
+    scale = wheel_limit_scale(geometry, twist)
+    return (twist * scale[..., None]) @ body_jacobian_pinv(geometry).T, v, scale
+
+
+def ekf_predict(xh, P, wheel_speeds, geometry: MecanumGeometry, ts: float, params: EstimatorParams):
+    """Propagate (estimate (x, y, θ, κ), covariance) over one sample holding the wheel speeds."""
+    xi = body_jacobian(geometry) @ np.asarray(wheel_speeds, dtype=float)
+    kappa = xh[3]
+    pose = se2_exp(xh[:3], kappa * xi, ts)
+    d = pose[:2] - xh[:2]
+    c, s = math.cos(xh[2]), math.sin(xh[2])
+    F = np.eye(4)
+    F[0, 2], F[1, 2] = -d[1], d[0]
+    F[0, 3] = (c * xi[0] - s * xi[1]) * ts
+    F[1, 3] = (s * xi[0] + c * xi[1]) * ts
+    F[2, 3] = xi[2] * ts
+    q_xy, q_t, walk2 = process_noise(params, geometry, ts)
+    return np.append(pose, kappa), F @ P @ F.T + np.diag([q_xy, q_xy, q_t, walk2])
+
+
+def ekf_update(xh, P, measured, covariance):
+    """Correct (estimate, covariance) with one measured pose of covariance W (H = [I₃ 0])."""
+    y = np.asarray(measured, dtype=float)
+    nu = y - xh[:3]
+    nu[2] = wrap_angle(nu[2])
+    S = P[:3, :3] + np.asarray(covariance, dtype=float) + 1e-15 * np.eye(3)
+    K = P[:, :3] @ np.linalg.inv(S)
+    out = xh + K @ nu
+    out[2] = wrap_angle(out[2])
+    Pn = P - K @ P[:3, :]
+    return out, 0.5 * (Pn + Pn.T)
+
+
+def noise(covariance, rng: np.random.Generator, n: int):
+    """n measurement-noise samples e = L z (L Lᵀ = W) from rng's standard normals, shape (n, 3)."""
+    w = np.asarray(covariance, dtype=float)
+    try:
+        f = np.linalg.cholesky(w)
+    except np.linalg.LinAlgError:
+        lam, q = np.linalg.eigh(w)
+        f = q * np.sqrt(np.clip(lam, 0.0, None))
+    z = rng.standard_normal((n, 3))
+    return z[:, 0:1] * f[:, 0] + z[:, 1:2] * f[:, 1] + z[:, 2:3] * f[:, 2]
