@@ -185,7 +185,7 @@ class Trace(NamedTuple):
     (m, m, rad), wheel speeds (rad/s), wheel-limit factor, reference progress (m) and speed (m/s),
     reference pose and velocity, nominal pose, δ of the reference and of the robot (s), the robot's
     projected progress (m) and segment cursor, and the robot's frozen δ once it is at the end (NaN
-    before)."""
+    before). ``delay`` is written for each lane's leader run only (the lane's runs share it)."""
 
     state: np.ndarray
     meas: np.ndarray
@@ -333,27 +333,32 @@ def _seek(times: np.ndarray, n: int, t: float, i: int) -> int:  # pragma: no cov
     return i
 
 
-@njit(cache=True)
-def profile_at(kn: Knots, g: int, t: float, i: int) -> tuple[float, float, float, int]:  # pragma: no cover
-    """Position (m), velocity (m/s) and acceleration (m/s²) of profile row ``g`` at time t (s),
-    and the knot cursor (pass it back for the next, later time). Before the start: the start
-    state; after the end: constant velocity (as ``PiecewiseProfile.sample``)."""
-    tt = kn.t[g]
-    i = _seek(tt, kn.n[g], t, i)
+@njit(cache=True, inline="always")
+def _profile(tt: np.ndarray, pp: np.ndarray, vv: np.ndarray, aa: np.ndarray, jj: np.ndarray, n: int, t: float, i: int) -> tuple[float, float, float, int]:  # pragma: no cover
+    """State of one profile (its knot arrays) at t, from the knot cursor i (see :func:`profile_at`)."""
+    i = _seek(tt, n, t, i)
     dt = t - tt[i]
     if t < tt[0]:
         a = 0.0
         jk = 0.0
     else:
-        a = kn.a[g, i]
-        jk = kn.j[g, i]
-    v0 = kn.v[g, i]
+        a = aa[i]
+        jk = jj[i]
+    v0 = vv[i]
     return (
-        kn.p[g, i] + v0 * dt + 0.5 * a * dt * dt + jk * dt * dt * dt / 6.0,
+        pp[i] + v0 * dt + 0.5 * a * dt * dt + jk * dt * dt * dt / 6.0,
         v0 + a * dt + 0.5 * jk * dt * dt,
         a + jk * dt,
         i,
     )
+
+
+@njit(cache=True)
+def profile_at(kn: Knots, g: int, t: float, i: int) -> tuple[float, float, float, int]:  # pragma: no cover
+    """Position (m), velocity (m/s) and acceleration (m/s²) of profile row ``g`` at time t (s),
+    and the knot cursor (pass it back for the next, later time). Before the start: the start
+    state; after the end: constant velocity (as ``PiecewiseProfile.sample``)."""
+    return _profile(kn.t[g], kn.p[g], kn.v[g], kn.a[g], kn.j[g], kn.n[g], t, i)
 
 
 @njit(cache=True, inline="always")
@@ -378,40 +383,67 @@ def path_pose(pa: PlanArrays, s: float, i: int) -> tuple[float, float, float, in
 
 
 @njit(cache=True)
-def _invert(kn: Knots, q: float, left: bool) -> float:  # pragma: no cover
-    """First (``left``) or last time (s) at which the non-decreasing profile row 0 is at q (m)."""
-    n = kn.n[0]
-    t, p, v, a, j = kn.t[0], kn.p[0], kn.v[0], kn.a[0], kn.j[0]
-    if n == 1:
-        return t[0]
-    qc = min(max(q, p[0]), p[n - 1])
-    # left: the phase k with p[k] < q <= p[k+1]; right: p[k] <= q < p[k+1]
-    lo, hi = 0, n
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if (p[mid] < qc) if left else (p[mid] <= qc):
-            lo = mid + 1
+def _cubic_time(v: float, a: float, j: float, dq: float, length: float, left: bool) -> float:  # pragma: no cover
+    """Time τ in [0, length] (s) at which v τ + a τ²/2 + j τ³/6 = dq (m), by bisection (p is
+    monotone in the phase): the upper end of the bracket for the first time, the lower for the last."""
+    lo, hi = 0.0, length
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if v * mid + 0.5 * a * mid * mid + j * mid * mid * mid / 6.0 < dq:
+            lo = mid
         else:
             hi = mid
-    k = min(max(lo - 1, 0), n - 2)
-    dq = qc - p[k]
-    vk, ak, jk = v[k], a[k], j[k]
-    length = t[k + 1] - t[k]
-    root = math.sqrt(max(vk * vk + 2.0 * ak * dq, 0.0))
-    denom = vk + root
+    return hi if left else lo
+
+
+@njit(cache=True, inline="always")
+def _phase_time(t0: float, length: float, v: float, a: float, j: float, dq: float, left: bool) -> float:  # pragma: no cover
+    """Time (s) at which a phase starting at t0 (s) with (v, a, j) has advanced dq (m): the first
+    time (``left``) or the last (a phase at rest holds q over its whole length)."""
+    root = math.sqrt(max(v * v + 2.0 * a * dq, 0.0))
+    denom = v + root
     tau = 2.0 * dq / denom if denom > 0 else 0.0
-    if jk != 0.0:  # p(τ) is monotone in the phase: bisection on [0, length]
-        blo, bhi = 0.0, length
-        for _ in range(60):
-            mid_t = 0.5 * (blo + bhi)
-            if vk * mid_t + 0.5 * ak * mid_t * mid_t + jk * mid_t * mid_t * mid_t / 6.0 < dq:
-                blo = mid_t
-            else:
-                bhi = mid_t
-        tau = bhi if left else blo
-    if not left and vk == 0.0 and ak == 0.0 and jk == 0.0:
+    if j != 0.0:
+        tau = _cubic_time(v, a, j, dq, length, left)
+    if not left and v == 0.0 and a == 0.0 and j == 0.0:
         tau = length
-    return t[k] + min(tau, length)
+    return t0 + min(tau, length)
+
+
+@njit(cache=True, inline="always")
+def _span(t: np.ndarray, p: np.ndarray, v: np.ndarray, a: np.ndarray, j: np.ndarray, n: int, q: float,
+          kl: int, kr: int) -> tuple[float, float, int, int]:  # pragma: no cover
+    """First and last times (s) at which a non-decreasing profile is at q (m), and the two phase
+    cursors: kl the phase with p[k] < q ≤ p[k+1] (first arrival), kr with p[k] ≤ q < p[k+1] (last
+    departure); q is clipped to the profile's range."""
+    if n == 1:
+        return t[0], t[0], 0, 0
+    qc = min(max(q, p[0]), p[n - 1])
+    top = n - 2
+    kl = min(kl, top)
+    while kl > 0 and p[kl] >= qc:
+        kl -= 1
+    while kl < top and p[kl + 1] < qc:
+        kl += 1
+    kr = min(kr, top)
+    while kr > 0 and p[kr] > qc:
+        kr -= 1
+    while kr < top and p[kr + 1] <= qc:
+        kr += 1
+    first = _phase_time(t[kl], t[kl + 1] - t[kl], v[kl], a[kl], j[kl], qc - p[kl], True)
+    last = _phase_time(t[kr], t[kr + 1] - t[kr], v[kr], a[kr], j[kr], qc - p[kr], False)
+    return first, last, kl, kr
+
+
+@njit(cache=True, inline="always")
+def _delay(t_: np.ndarray, p_: np.ndarray, v_: np.ndarray, a_: np.ndarray, j_: np.ndarray, n: int, rests: bool,
+           t: float, s: float, kl: int, kr: int) -> tuple[float, int, int]:  # pragma: no cover
+    """δ = t − s_nom⁻¹(s) (s) from the nominal's knot arrays, with the two phase cursors."""
+    first, last, kl, kr = _span(t_, p_, v_, a_, j_, n, s, kl, kr)
+    p_end = p_[n - 1]
+    if rests and s >= p_end - 1e-12 * max(1.0, abs(p_end)):
+        last = first
+    return t - min(max(t, first), last), kl, kr
 
 
 @njit(cache=True)
@@ -419,21 +451,18 @@ def delay_at(pa: PlanArrays, t: float, s: float) -> float:  # pragma: no cover
     """δ = t − s_nom⁻¹(s) (s) at time t (s) for progress s (m): the distance from t to the interval
     of times at which the nominal is at s (0 inside; a late arrival at the end keeps its delay)."""
     nom = pa.nominal
-    first = _invert(nom, s, True)
-    n = nom.n[0]
-    p_end = nom.p[0, n - 1]
-    if pa.rests and s >= p_end - 1e-12 * max(1.0, abs(p_end)):
-        last = first
-    else:
-        last = _invert(nom, s, False)
-    return t - min(max(t, first), last)
+    d, _, _ = _delay(nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0], pa.rests, t, s, 0, 0)
+    return d
 
 
 @njit(cache=True)
 def delays(pa: PlanArrays, t: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
     """:func:`delay_at` for arrays of times (s) and progress (m), into ``out`` (s)."""
+    nom = pa.nominal
+    n_t, n_p, n_v, n_a, n_j, n_n = nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0]
+    kl, kr = 0, 0
     for i in range(t.size):
-        out[i] = delay_at(pa, t[i], s[i])
+        out[i], kl, kr = _delay(n_t, n_p, n_v, n_a, n_j, n_n, pa.rests, t[i], s[i], kl, kr)
 
 
 @njit(cache=True, inline="always")
@@ -548,9 +577,22 @@ def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneS
     scratch_k = np.empty((4, 3))
     scratch_fp = np.empty((4, 4))
     px, py, pt = st.pose[r, 0], st.pose[r, 1], st.pose[r, 2]
+    # the accumulators live in registers during the call and are written back at its end
+    sax, say, sat = acc.sum_abs[0], acc.sum_abs[1], acc.sum_abs[2]
+    sqx, sqy, sqt = acc.sum_sq[0], acc.sum_sq[1], acc.sum_sq[2]
+    mx, my, mt = acc.max_abs[0], acc.max_abs[1], acc.max_abs[2]
+    effort, mwheel, minsat, nsat = acc.effort, acc.max_wheel, acc.min_saturation, acc.saturated
+    u2sum = acc.last_effort
+    ldelay, lmax, lpeak, lgoal, ldone = lrec.delay, lrec.max_delay, lrec.peak_speed, lrec.next_goal, lrec.done
+    # the knot arrays of this lane's reference and of the nominal, viewed once per call
+    rt, rp, rv, ra, rj, rn = ref.t[g], ref.p[g], ref.v[g], ref.a[g], ref.j[g], ref.n[g]
+    nom = pa.nominal
+    nom_t, nom_p, nom_v, nom_a, nom_j, nom_n = nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0]
+    rests = pa.rests
+    kl, kr, rkl, rkr = 0, 0, 0, 0  # phase cursors of the two delays
     ci = 0
     t = t0 + ts * k
-    s0, v0, _, ci = profile_at(ref, g, t, ci)
+    s0, v0, _, ci = _profile(rt, rp, rv, ra, rj, rn, t, ci)
     si = 0
     r0x, r0y, r0t, si = path_pose(pa, s0, si)
     ni, nsi = 0, 0
@@ -560,7 +602,7 @@ def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneS
     for k in range(k, stop):
         t = t0 + ts * k
         t1 = t0 + ts * (k + 1)
-        s1, v1, _, ci = profile_at(ref, g, t1, ci)
+        s1, v1, _, ci = _profile(rt, rp, rv, ra, rj, rn, t1, ci)
         seg0 = si
         r1x, r1y, r1t, si = path_pose(pa, s1, si)
         # measure: Y = X + L z
@@ -586,39 +628,31 @@ def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneS
         # accumulate (errors against the true state)
         ex, ey, et = r0x - px, r0y - py, _wrap(r0t - pt)
         aex, aey, aet = abs(ex), abs(ey), abs(et)
-        acc.sum_abs[0] += aex
-        acc.sum_abs[1] += aey
-        acc.sum_abs[2] += aet
-        acc.sum_sq[0] += ex * ex
-        acc.sum_sq[1] += ey * ey
-        acc.sum_sq[2] += et * et
-        acc.max_abs[0] = max(acc.max_abs[0], aex)
-        acc.max_abs[1] = max(acc.max_abs[1], aey)
-        acc.max_abs[2] = max(acc.max_abs[2], aet)
+        sax += aex
+        say += aey
+        sat += aet
+        sqx += ex * ex
+        sqy += ey * ey
+        sqt += et * et
+        mx = max(mx, aex)
+        my = max(my, aey)
+        mt = max(mt, aet)
         u2sum = (u1 * u1 + u2 * u2 + u3 * u3 + u4 * u4) * ts
-        acc.effort += u2sum
-        acc.last_effort = u2sum
-        acc.max_wheel = max(acc.max_wheel, max(max(abs(u1), abs(u2)), max(abs(u3), abs(u4))))
-        acc.min_saturation = min(acc.min_saturation, scale)
+        effort += u2sum
+        mwheel = max(mwheel, max(max(abs(u1), abs(u2)), max(abs(u3), abs(u4))))
         if scale < 1.0:
-            acc.saturated += 1
-        acc.samples += 1
+            minsat = min(minsat, scale)
+            nsat += 1
         # the reference's own figures, once per lane
         if leader:
-            if lrec.done:
-                d = lrec.delay
-            else:
-                d = delay_at(pa, t, s0)
-                if s0 >= L - 1e-9:
-                    lrec.done = True
-            lrec.delay = d
-            lrec.max_delay = max(lrec.max_delay, d)
-            lrec.peak_speed = max(lrec.peak_speed, abs(v0))
-            m = lrec.next_goal
-            while m < nm and s0 >= pa.s_end[m] - 1e-9:
-                lanes.arrival[g, m] = t
-                m += 1
-            lrec.next_goal = m
+            if not ldone:
+                ldelay, kl, kr = _delay(nom_t, nom_p, nom_v, nom_a, nom_j, nom_n, rests, t, s0, kl, kr)
+                ldone = s0 >= L - 1e-9
+            lmax = max(lmax, ldelay)
+            lpeak = max(lpeak, abs(v0))
+            while lgoal < nm and s0 >= pa.s_end[lgoal] - 1e-9:
+                lanes.arrival[g, lgoal] = t
+                lgoal += 1
         if trace is not None:
             trace.state[r, k, 0], trace.state[r, k, 1], trace.state[r, k, 2] = px, py, pt
             trace.meas[r, k, 0], trace.meas[r, k, 1], trace.meas[r, k, 2] = yx, yy, yt
@@ -632,10 +666,11 @@ def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneS
             trace.ref_vel[r, k, 0] = pa.ux[seg0] * v0
             trace.ref_vel[r, k, 1] = pa.uy[seg0] * v0
             trace.ref_vel[r, k, 2] = pa.dh[seg0] * v0
-            sn, _, _, ni = profile_at(pa.nominal, 0, t, ni)
+            sn, _, _, ni = _profile(nom_t, nom_p, nom_v, nom_a, nom_j, nom_n, t, ni)
             nx, ny, nt, nsi = path_pose(pa, sn, nsi)
             trace.nominal[r, k, 0], trace.nominal[r, k, 1], trace.nominal[r, k, 2] = nx, ny, nt
-            trace.delay[r, k] = lrec.delay if leader else delay_at(pa, t, s0)
+            if leader:  # the lane's δ; its other runs share it (see the simulation layer)
+                trace.delay[r, k] = ldelay
             if trace.robot_frozen[r] == trace.robot_frozen[r]:  # not NaN: the robot is at the end
                 trace.robot_delay[r, k] = trace.robot_frozen[r]
             else:
@@ -643,7 +678,7 @@ def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneS
                 if hi > pa.ux.size - 1:
                     hi = pa.ux.size - 1
                 sr, rseg = _project(pa, px, py, max(rseg - 1, 0), hi)
-                d = delay_at(pa, t, sr)
+                d, rkl, rkr = _delay(nom_t, nom_p, nom_v, nom_a, nom_j, nom_n, rests, t, sr, rkl, rkr)
                 trace.robot_delay[r, k] = d
                 if sr >= L - 1e-9:
                     trace.robot_frozen[r] = d
@@ -660,6 +695,14 @@ def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneS
         s0, v0 = s1, v1
         r0x, r0y, r0t = r1x, r1y, r1t
     st.pose[r, 0], st.pose[r, 1], st.pose[r, 2] = px, py, pt
+    acc.sum_abs[0], acc.sum_abs[1], acc.sum_abs[2] = sax, say, sat
+    acc.sum_sq[0], acc.sum_sq[1], acc.sum_sq[2] = sqx, sqy, sqt
+    acc.max_abs[0], acc.max_abs[1], acc.max_abs[2] = mx, my, mt
+    acc.effort, acc.last_effort, acc.max_wheel = effort, u2sum, mwheel
+    acc.min_saturation, acc.saturated = minsat, nsat
+    acc.samples += stop - st.k[r]
+    if leader:
+        lrec.delay, lrec.max_delay, lrec.peak_speed, lrec.next_goal, lrec.done = ldelay, lmax, lpeak, lgoal, ldone
     st.k[r] = stop
     if trace is not None:
         trace.robot_seg[r] = rseg

@@ -400,7 +400,7 @@ def _result(out: _Output, r: int) -> SimulationResult:
         obstacles_met=len({nm for _, kind, names in lane.events if kind == "blocked" for nm in names}),
     )
     progress = tr.progress[r, :n].copy()
-    delays = tr.delay[r, :n].copy()
+    delays = tr.delay[lane.runs[0], :n].copy()  # written by the lane's leader
     state = tr.state[r, :n].copy()
     return SimulationResult(
         scenario=spec,

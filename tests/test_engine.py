@@ -1,0 +1,205 @@
+"""The engine (System/Context): runs resolved once, each mission's own limits, failures per run,
+the reference evaluated from knots, delays computed in the loop — through the library and the CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from mecanum import kernel
+from mecanum.cli import app
+from mecanum.kinematics import MecanumGeometry
+from mecanum.missions import plan
+from mecanum.profiles import ProfileError
+from mecanum.reconfig import delay
+from mecanum.scenario import dump_scenario, load_scenario
+from mecanum.simulation import plan_arrays, profile_knots, resolve, simulate, simulate_batch
+
+runner = CliRunner()
+
+
+def test_the_result_records_the_policy_and_seed_it_ran_with():
+    """Bug: simulate(sc, policy="none") recorded the scenario's own policy, so re-running
+    result.scenario gave another run (lateness 0 instead of 15 s)."""
+    sc = load_scenario("paper")
+    res = simulate(sc, policy="none", seed=5)
+    assert res.scenario.policy == "none" and res.policy == "none" and res.scenario.seed == 5
+    assert res.lateness == pytest.approx(15.0, abs=0.02)
+    again = simulate(res.scenario)
+    np.testing.assert_array_equal(again.state, res.state)
+    assert again.lateness == res.lateness
+
+
+def test_resolve_draws_random_obstacles_once_and_validates():
+    sc = load_scenario("paper-random")
+    spec = resolve(sc, 11, "deadline")
+    assert spec.random_obstacles is None and spec.seed == 11 and spec.policy == "deadline"
+    np.testing.assert_array_equal(simulate(spec).state, simulate(sc, seed=11, policy="deadline").state)
+    with pytest.raises(ValueError, match="policy"):
+        resolve(sc, 0, "sideways")
+    with pytest.raises(ValueError, match="seed"):
+        resolve(sc, -1)
+
+
+@pytest.fixture(scope="module")
+def wheel_limited():
+    sc = load_scenario("paper")
+    return sc.with_changes(geometry=replace(sc.geometry, max_wheel_speed=15.0))
+
+
+def _mission_speeds(res):
+    """Per mission, the largest reference path speed on its segment (m/s)."""
+    out = []
+    for pm in res.plan.missions:
+        on = (res.progress >= pm.s_start) & (res.progress < pm.s_end)
+        speed = np.linalg.norm(res.reference_velocity[on, :2], axis=1)
+        out.append(float(speed.max()) if on.any() else 0.0)
+    return out
+
+
+@pytest.mark.parametrize("policy", ["catch-up", "deadline", "none"])
+def test_replanning_keeps_each_missions_own_speed_limit(wheel_limited, policy):
+    """Bug: re-planning used the robot's v_max (1.8 m/s) instead of each mission's (lowered by the
+    wheel limit to 1.5/1.5/1.06 m/s): the reference outran the wheels, 60 % of samples saturated and
+    the robot fell 5 m behind."""
+    res = simulate(wheel_limited, policy=policy)
+    caps = [pm.limits.v_max for pm in res.plan.missions]
+    assert caps[2] < caps[0] < 1.8  # the limit binds, harder on the diagonal
+    for got, cap in zip(_mission_speeds(res), caps):
+        assert got <= cap * (1 + 1e-9), (got, cap)
+    # with the bug the robot fell 5 m behind (mean error 0.51 m); re-planned at the cap it lags by
+    # what the noisy feedback loses to saturation while cruising there (see docs/extensions.md)
+    assert max(res.tracking_statistics().mean_abs[:2]) < 0.3
+    assert max(res.tracking_statistics().max_abs[:2]) < 1.5
+
+
+def test_wheel_limited_scenario_through_the_cli(wheel_limited, tmp_path):
+    path = tmp_path / "limited.toml"
+    path.write_text(dump_scenario(wheel_limited))
+    caps = [pm.limits.v_max for pm in plan(wheel_limited.global_mission, wheel_limited.limits, wheel_limited.geometry).missions]
+    out = tmp_path / "sim"
+    result = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["peak_speed"] <= max(caps) * (1 + 1e-9)
+    assert all(isinstance(m["feasible"], bool) for m in summary["missions"])
+    out = tmp_path / "cmp"
+    result = runner.invoke(app, ["compare", str(path), "--no-plots", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    doc = json.loads((out / "compare.json").read_text())
+    rows = doc if isinstance(doc, list) else doc.get("runs", doc.get("policies", []))
+    peaks = [r["peak_speed"] for r in (rows.values() if isinstance(rows, dict) else rows)]
+    assert peaks and max(peaks) <= max(caps) * (1 + 1e-9)
+
+
+def test_a_failed_replan_is_reported_per_run_and_the_batch_goes_on(monkeypatch):
+    """A run whose re-plan fails is listed with its seed and reason; the other runs are unchanged."""
+    import mecanum.simulation as simulation
+
+    sc = load_scenario("paper-random")
+    seeds = list(range(12))
+    clean = simulate_batch(sc, seeds)
+    met = {int(s) for s, n in zip(clean.seeds, clean.obstacles_met) if n > 0}
+    assert met and len(met) < len(seeds)
+
+    def broken(*args, **kwargs):
+        raise ProfileError("cannot go forward (injected)")
+
+    monkeypatch.setattr(simulation, "replan", broken)
+    batch = simulate_batch(sc, seeds)
+    assert {f.seed for f in batch.failures} == met
+    assert all("injected" in f.reason and "t =" in f.reason for f in batch.failures)
+    kept = [seeds.index(int(s)) for s in batch.seeds]
+    np.testing.assert_array_equal(batch.mean_abs, clean.mean_abs[kept])
+    with pytest.raises(ProfileError, match="seed"):
+        simulate(sc, seed=min(met))
+
+
+def test_paper_random_seeds_0_to_3000_all_complete():
+    """Bug: seed 2744 raised InfeasibleProfileError in a re-plan (a braking distance equal to the
+    distance left, up to rounding) and killed a 2,745-run Monte Carlo."""
+    batch = simulate_batch(load_scenario("paper-random"), range(3001), workers=2)
+    assert not batch.failures
+    assert len(batch) == 3001 and batch.completed.all()
+    i = int(np.nonzero(batch.seeds == 2744)[0][0])
+    single = simulate(load_scenario("paper-random"), seed=2744)
+    assert batch.lateness[i] == single.lateness
+
+
+def test_reference_from_knots_equals_the_profile_and_path():
+    """The kernel's reference (knots + segments) against PiecewiseProfile.sample and GlobalPath.pose."""
+    sc = load_scenario("fab-bay")
+    nominal = plan(sc.global_mission, sc.limits, sc.geometry)
+    pa = plan_arrays(nominal)
+    kn = profile_knots([nominal.progress])
+    t = np.concatenate(([-1.0], np.linspace(0.0, nominal.end_time + 5.0, 997), nominal.progress.knot_times))
+    s, v, a = nominal.progress.sample(t)
+    pose = nominal.path.pose(s)
+    ci, si = 0, 0
+    for i, ti in enumerate(np.sort(t)):
+        k = np.searchsorted(np.sort(t), ti)
+        p, vel, acc, ci = kernel.profile_at(kn, 0, float(ti), ci)
+        order = np.argsort(t)[i]
+        assert p == pytest.approx(s[order], abs=1e-12) and vel == pytest.approx(v[order], abs=1e-12)
+        x, y, th, si = kernel.path_pose(pa, p, si)
+        np.testing.assert_allclose([x, y, th], pose[order], atol=1e-12)
+        assert k >= 0
+
+
+def test_delays_in_the_loop_equal_the_numpy_definition():
+    """δ computed by the loop (the lane's pass) against reconfig.delay on the stored progress."""
+    res = simulate(load_scenario("paper"))
+    ref = delay(res.plan.progress, res.time, res.progress)
+    done = np.nonzero(res.progress >= res.plan.path.length - 1e-9)[0]
+    ref[done[0]:] = ref[done[0]]  # frozen once the global mission is done
+    np.testing.assert_allclose(res.delay, ref, atol=1e-9)
+    assert res.final_delay == res.delay[-1] and res.figures.max_delay == res.delay.max()
+
+
+def test_batch_equals_single_runs_exactly_whatever_the_threads():
+    sc = load_scenario("fab-bay")  # circles: every run its own lane, events from its own motion
+    seeds = [0, 5, 9]
+    for workers in (1, 2):
+        batch = simulate_batch(sc, seeds, keep_runs=True, workers=workers)
+        for run, seed in zip(batch.runs, seeds):
+            single = simulate(sc, seed=seed)
+            for name in ("state", "measurement", "wheel_speeds", "delay", "robot_delay", "reference_pose"):
+                np.testing.assert_array_equal(getattr(run, name), getattr(single, name), err_msg=name)
+            assert run.figures == single.figures
+
+
+def test_lane_figures_equal_the_stored_samples():
+    """The loop's own figures (sums, arrivals, peak speed, effort) against the stored samples."""
+    res = simulate(load_scenario("paper"), seed=4)
+    e = np.abs(res.errors())
+    f = res.figures
+    np.testing.assert_allclose(f.tracking.mean_abs, e.mean(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(f.tracking.std_abs, e.std(axis=0, ddof=1), rtol=1e-6)
+    np.testing.assert_allclose(f.tracking.max_abs, e.max(axis=0), rtol=1e-12)
+    for pm, arrival in zip(res.plan.missions, f.arrival_times):
+        assert arrival == res.time[np.nonzero(res.progress >= pm.s_end - 1e-9)[0][0]]
+    assert f.peak_speed == np.max(np.abs(res.reference.speed(res.time)))
+    u = res.wheel_speeds[:-1]
+    assert f.effort == pytest.approx(float(np.sum(u * u)) * 0.01, rel=1e-12)
+    assert f.samples == res.time.size and math.isfinite(f.max_wheel_speed)
+
+
+def test_long_horizons_do_not_allocate_ahead():
+    """Without stored samples a block of runs holds a few kB per run, whatever the horizon."""
+    sc = load_scenario("paper").with_changes(horizon=2000.0)
+    batch = simulate_batch(sc, range(3))
+    assert (batch.samples == 200_001).all() and batch.completed.all()
+
+
+def test_the_wheel_limit_of_the_loop_is_inf_without_a_limit():
+    sc = load_scenario("paper")
+    from mecanum.simulation import loop_params
+
+    assert loop_params(sc).law.wmax == math.inf
+    limited = loop_params(sc.with_changes(geometry=MecanumGeometry(0.1, 0.25, 0.3, 12.0)))
+    assert limited.law.wmax == 12.0
