@@ -352,3 +352,168 @@ def test_jerk_limited_requests_that_cannot_be_met_raise():
     assert exact_feasible(0.0, 1.5, 0.0, 3.0, 1.5, 0.0, 2.5, PAPER) == (
         min_time(0.0, 1.5, 3.0, 1.5, PAPER) <= 2.5 <= max_time(0.0, 1.5, 3.0, 1.5, PAPER)
     )
+
+
+# --- feasible up to rounding: the distance left is exactly the speed change's ------------------------
+# Regression: paper-random seed 2744 re-planned from (99.998775, 0.035 m/s) to rest at 100 m, where
+# p1 − p0 (rounded relative to 100 m) came out 2e-14 m short of v0²/(2d): an absolute slack refused it.
+
+def _ulps(x, k):
+    """``x`` moved by ``k`` ulps (towards +inf when k > 0)."""
+    for _ in range(abs(k)):
+        x = math.nextafter(x, math.inf if k > 0 else -math.inf)
+    return x
+
+
+def _integrated_end(prof):
+    """(p, v) at the end, integrating the phases from (p0, v0): the motion itself, not its last knot."""
+    p, v = prof.p0, prof.v0
+    for d, a in zip(prof.durations, prof.accelerations):
+        p, v = p + v * d + 0.5 * a * d * d, v + a * d
+    return p, v
+
+
+def _check_valid(prof, lim, p1, v1, duration=None):
+    """Ends exactly at (p1, v1) (and t0 + duration), valid phases, within the limits, and the motion
+    itself reaches the end within 1e-9 relative."""
+    assert prof.p_end == p1 and prof.v_end == v1
+    if duration is not None:
+        assert prof.duration == pytest.approx(duration, rel=1e-12, abs=1e-12)
+    assert all(d >= 0.0 for d in prof.durations)
+    assert np.all(np.diff(prof.knot_times) >= 0.0)
+    assert prof.peak_speed <= lim.v_max and min(prof._kv) >= 0.0
+    assert all(-lim.d_max <= a <= lim.a_max for a in prof.accelerations)
+    # forward only (to rounding: the target may be an ulp behind the start), no knot past the end
+    assert np.all(np.diff(prof._kp) >= -1e-12 * max(1.0, abs(p1))) and max(prof._kp[1:]) == p1
+    p, v = _integrated_end(prof)
+    assert p == pytest.approx(p1, rel=1e-9, abs=1e-9)
+    assert v == pytest.approx(v1, rel=1e-9, abs=1e-9 * lim.v_max)
+
+
+@given(
+    lim=lims,
+    p0=st.one_of(st.floats(-1e4, 1e4), st.sampled_from([0.0, 40.0, 100.0, 99.99877500000002])),
+    f0=st.floats(1e-6, 1.0),
+    k=st.integers(-4, 4),
+    stretch=st.floats(0.0, 5.0),
+)
+def test_braking_to_rest_over_exactly_the_stopping_distance_is_feasible(lim, p0, f0, k, stretch):
+    """p1 − p0 = v0²/(2d) up to a few ulps of p1: every planner succeeds and ends at rest at p1."""
+    from mecanum.profiles import plan_between, plan_min_time
+
+    v0 = f0 * lim.v_max
+    p1 = _ulps(p0 + v0 * v0 / (2 * lim.d_max), k)
+    tmin = min_time(p0, v0, p1, 0.0, lim)
+    # braking at once takes v0/d; the few ulps of distance beyond it (k > 0) take at most 2δ/v0 more
+    excess = max(p1 - p0 - v0 * v0 / (2 * lim.d_max), 0.0)
+    assert v0 / lim.d_max * (1 - 1e-12) <= tmin <= v0 / lim.d_max * (1 + 1e-12) + 2 * excess / v0 + 1e-15
+    assert plan_min_time(p0, v0, 0.0, p1, 0.0, 0.0, lim) == tmin
+    assert max_time(p0, v0, p1, 0.0, lim) == math.inf  # it can always stop there and wait
+    for prof in (time_optimal(p0, v0, p1, 0.0, lim, t0=123.93), plan_between(123.93, p0, v0, -lim.d_max, p1, 0.0, 0.0, lim)):
+        _check_valid(prof, lim, p1, 0.0, tmin)
+        assert prof.t0 == 123.93
+    T = tmin * (1.0 + stretch)
+    for prof in (fit_between(p0, v0, p1, 0.0, T, lim, t0=7.0), plan_between(7.0, p0, v0, 0.0, p1, 0.0, 0.0, lim, T)):
+        _check_valid(prof, lim, p1, 0.0, T)
+        assert prof.t_end == 7.0 + T
+
+
+@given(lim=lims, p0=st.floats(-1e4, 1e4), f=st.tuples(st.floats(0.0, 1.0), st.floats(1e-6, 1.0)), k=st.integers(-4, 4))
+def test_speeding_up_over_exactly_the_distance_of_the_speed_change_is_feasible(lim, p0, f, k):
+    """p1 − p0 = (v1² − v0²)/(2a) up to a few ulps: full acceleration all the way, ending at (p1, v1)."""
+    v0, v1 = sorted((f[0] * lim.v_max, f[1] * lim.v_max))
+    if v1 == v0:
+        return
+    p1 = _ulps(p0 + (v1 * v1 - v0 * v0) / (2 * lim.a_max), k)
+    prof = time_optimal(p0, v0, p1, v1, lim)
+    _check_valid(prof, lim, p1, v1, min_time(p0, v0, p1, v1, lim))
+    excess = max(p1 - p0 - (v1 * v1 - v0 * v0) / (2 * lim.a_max), 0.0)
+    assert (v1 - v0) / lim.a_max * (1 - 1e-9) - 1e-15 <= prof.duration <= (v1 - v0) / lim.a_max * (1 + 1e-9) + 2 * excess / v1 + 1e-15
+    prof = fit_between(p0, v0, p1, v1, prof.duration, lim)
+    _check_valid(prof, lim, p1, v1)
+
+
+@given(lim=lims, p0=st.floats(-1e4, 1e4), f0=st.floats(1e-3, 1.0), short=st.floats(1e-9, 1e-3))
+def test_stopping_short_by_more_than_rounding_is_still_infeasible(lim, p0, f0, short):
+    """Short of the stopping distance by ≥ 1e-9 of the scale (positions, stopping distance): refused."""
+    from mecanum.profiles import plan_min_time
+
+    v0 = f0 * lim.v_max
+    need = v0 * v0 / (2 * lim.d_max)
+    p1 = p0 + need - short * max(abs(p0), abs(p0 + need), need)
+    with pytest.raises(InfeasibleProfileError, match="moving forward"):
+        time_optimal(p0, v0, p1, 0.0, lim)
+    with pytest.raises(InfeasibleProfileError):
+        fit_between(p0, v0, p1, 0.0, 10.0, lim)
+    assert plan_min_time(p0, v0, 0.0, p1, 0.0, 0.0, lim) == math.inf
+
+
+def test_the_paper_random_seed_2744_request_is_planned():
+    s, v = 99.99877500000002, 0.034999999999999254  # the reference state, braking to rest at 100 m
+    prof = time_optimal(s, v, 100.0, 0.0, PAPER, t0=123.93)
+    _check_valid(prof, PAPER, 100.0, 0.0)
+    assert prof.duration == pytest.approx(0.07, abs=1e-12)
+
+
+@given(lim=lims, D=st.floats(1e-3, 1e3), k=st.integers(-3, 0))
+def test_a_duration_a_few_ulps_below_t_min_is_t_min(lim, D, k):
+    tm = t_min(D, lim)
+    T = _ulps(tm, k)
+    assert cruise_speed(D, T, lim) == cruise_speed(D, tm, lim)
+    prof = rest_to_rest(D, lim, T, p0=1.0)
+    assert prof.p_end == 1.0 + D and prof.duration == pytest.approx(tm, rel=1e-14)
+    fit = fit_between(0.0, 0.0, D, 0.0, T, lim, t0=50.0)
+    assert fit.t_end == 50.0 + T and fit.p_end == D and all(d >= 0 for d in fit.durations)
+
+
+# --- the fast public rest-to-rest functions --------------------------------------------------------
+
+
+@given(lim=lims, D=st.one_of(st.floats(0.0, 1e3), st.just(0.0)), stretch=st.floats(1.0, 10.0))
+def test_public_functions_agree_bit_for_bit_with_the_planner(lim, D, stretch):
+    from mecanum.profiles import TrapezoidPlanner
+
+    planner = TrapezoidPlanner(lim)
+    tm, *_ = planner.plan(D)
+    assert t_min(D, lim) == tm
+    T = tm * stretch if tm > 0 else stretch
+    _, vc, t1, tc, t3 = planner.plan(D, T)
+    assert cruise_speed(D, T, lim) == vc
+    prof = rest_to_rest(D, lim, T, t0=2.0, p0=-3.0)
+    if D > 0:
+        assert prof.durations == (t1, tc, t3) and prof.peak_speed == vc
+    # the closed-form knots are those the validating constructor integrates from the phases
+    ref = PiecewiseProfile(2.0, -3.0, 0.0, prof.durations, prof.accelerations)
+    np.testing.assert_allclose(prof._kt, ref._kt, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(prof._kp, ref._kp, rtol=1e-12, atol=1e-12 * max(1.0, D))
+    np.testing.assert_allclose(prof._kv, ref._kv, rtol=1e-12, atol=1e-12 * lim.v_max)
+    assert prof.p_end == -3.0 + D and prof.t_end == 2.0 + T and prof.v_end == 0.0
+    assert rest_to_rest(D, lim, t0=2.0).duration == pytest.approx(tm, rel=1e-15, abs=1e-15)
+
+
+@pytest.mark.parametrize(
+    "call,field",
+    [
+        (lambda: t_min("far", PAPER), "distance"),
+        (lambda: t_min(-0.5, PAPER), "distance"),
+        (lambda: t_min(math.inf, PAPER), "distance"),
+        (lambda: cruise_speed(math.nan, 10.0, PAPER), "distance"),
+        (lambda: cruise_speed(1.0, -2.0, PAPER), "duration"),
+        (lambda: cruise_speed(1.0, None, PAPER), "duration"),
+        (lambda: rest_to_rest(-1.0, PAPER, 10.0), "distance"),
+        (lambda: rest_to_rest(1.0, PAPER, math.nan), "duration"),
+        (lambda: rest_to_rest(1.0, PAPER, 0.0), "duration"),
+        (lambda: rest_to_rest(1.0, PAPER, 10.0, t0=math.inf), "t0"),
+        (lambda: rest_to_rest(1.0, PAPER, 10.0, p0="here"), "p0"),
+    ],
+)
+def test_fast_paths_still_validate_and_name_the_field(call, field):
+    with pytest.raises(ProfileError, match=rf"^{field}: "):
+        call()
+
+
+def test_fast_paths_accept_ints_and_numpy_floats():
+    assert t_min(40, PAPER) == t_min(np.float64(40.0), PAPER) == t_min(40.0, PAPER)
+    assert cruise_speed(np.float32(40.0), 35, PAPER) == cruise_speed(40.0, 35.0, PAPER)
+    prof = rest_to_rest(np.int64(40), PAPER, np.float64(35.0), t0=1, p0=np.float64(2.0))
+    assert prof.p_end == 42.0 and prof.t_end == 36.0 and type(prof.t0) is float

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from mecanum.missions import plan
-from mecanum.profiles import InfeasibleProfileError, MotionLimits, min_time, rest_to_rest
+from mecanum.profiles import InfeasibleProfileError, MotionLimits, PiecewiseProfile, min_time, rest_to_rest
 from mecanum.reconfig import POLICIES, delay, earliest_rendezvous, replan, stop
 from mecanum.scenario import load_scenario
 from mecanum.sensors import Blockage, CircleObstacle, PoseSensor, Sonar
@@ -310,3 +310,81 @@ def test_delay_is_frozen_at_the_arrival_once_the_global_mission_is_over(paper_ob
     assert res.time[-1] == pytest.approx(150.0)
     np.testing.assert_allclose(res.delay[after], arrival - res.plan.missions[-1].nominal_end, atol=1e-5)
     assert res.final_delay == pytest.approx(res.lateness, abs=1e-5)  # sqrt-sensitive near rest
+
+
+# --- re-planning from a reference braking to rest exactly at a mission goal ------------------------
+# Regression: paper-random seed 2744 re-planned at 123.93 s from (99.998775 m, 0.035 m/s, −0.5 m/s²),
+# braking to rest at the goal (100 m) of the last mission; the distance left, rounded relative to
+# 100 m, came out 2e-14 m short of v²/(2d) and the re-plan raised InfeasibleProfileError.
+
+
+def _check_replanned(progress, nominal, lim):
+    """Within the limits, forward only, every mission's goal reached at rest, the path's end too."""
+    kt, kp, kv = np.array(progress._kt), np.array(progress._kp), np.array(progress._kv)
+    assert np.all(np.diff(kt) >= 0.0) and all(d >= 0.0 for d in progress.durations)
+    assert np.all(kv >= -1e-12) and np.all(kv <= lim.v_max * (1 + 1e-9))
+    assert all(-lim.d_max * (1 + 1e-9) <= a <= lim.a_max * (1 + 1e-9) for a in progress.accelerations)
+    assert np.all(np.diff(kp) >= -1e-9 * max(1.0, nominal.path.length))
+    t = np.linspace(progress.t0, progress.t_end + 1.0, 4001)
+    s, v, _ = progress.sample(t)
+    assert np.all(np.diff(s) >= -1e-9 * max(1.0, nominal.path.length)) and np.all(v <= lim.v_max * (1 + 1e-9))
+    for pm in nominal.missions:
+        at_goal = np.abs(kp - pm.s_end) <= 1e-9 * max(1.0, pm.s_end)
+        assert np.any(at_goal & (np.abs(kv) <= 1e-9 * lim.v_max)), pm.mission.name
+    assert progress.p_end == pytest.approx(nominal.path.length, rel=1e-9)
+    assert progress.v_end == pytest.approx(0.0, abs=1e-12 * lim.v_max)  # the nominal's own rounding
+
+
+def _braking_into(progress, goal, lim):
+    """(start, end) times of the phase in which ``progress`` brakes at d_max to rest at ``goal``."""
+    kt, kp, kv = progress._kt, progress._kp, progress._kv
+    for k in range(1, len(kt)):
+        if (
+            abs(kp[k] - goal) <= 1e-9 * max(1.0, goal) and kv[k] == pytest.approx(0.0, abs=1e-12)
+            and progress.accelerations[k - 1] == -lim.d_max and kt[k] > kt[k - 1]
+        ):
+            return kt[k - 1], kt[k]
+    raise AssertionError(f"no braking phase into {goal}")
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    policy=st.sampled_from(POLICIES),
+    lim=st.builds(MotionLimits, st.floats(0.2, 3.0), st.floats(0.2, 3.0), st.floats(0.3, 3.0)),
+    legs=st.lists(st.tuples(st.floats(0.5, 60.0), st.floats(1.0, 2.0)), min_size=1, max_size=3),
+    start=st.floats(0.0, 1e3),
+    which=st.integers(0, 2),
+    late=st.one_of(st.just(0.0), st.floats(1e-3, 20.0)),
+    frac=st.one_of(st.floats(0.0, 1.0, exclude_max=True), st.floats(0.99, 1.0, exclude_max=True)),
+)
+def test_replan_from_a_reference_braking_to_rest_exactly_at_a_mission_goal(policy, lim, legs, start, which, late, frac):
+    """The reference brakes at d_max to rest at a mission's goal — on time, or late by ``late`` s, when
+    catch-up finds no rendezvous and must go to the goal in minimum time: a distance left equal to the
+    stopping distance up to rounding. Every policy re-plans, within the limits, ending at the goal."""
+    from mecanum.missions import GlobalMission, Mission
+    from mecanum.profiles import t_min
+
+    x, missions = start, []
+    for D, stretch in legs:
+        missions.append(Mission((x, 0.0), (x + D, 0.0), t_min(D, lim) * stretch))
+        x += D
+    nominal = plan(GlobalMission(tuple(missions), start_time=start / 7.0), lim)
+    which = min(which, len(missions) - 1)
+    reference = nominal.progress.shifted(late)
+    t_a, t_b = _braking_into(reference, nominal.missions[which].s_end, lim)
+    t = t_a + frac * (t_b - t_a)
+    out = replan(policy, reference, t, nominal)
+    _check_replanned(out, nominal, lim)
+    assert out.state(t) == pytest.approx(reference.state(t), rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.parametrize("policy", POLICIES)
+def test_replan_of_the_paper_random_seed_2744_state(paper_obstacles, policy):
+    nominal = plan(paper_obstacles.global_mission, paper_obstacles.limits)
+    lim = nominal.limits
+    t, s, v = 123.93, 99.99877500000002, 0.034999999999999254  # the reference state, braking to 100 m
+    braking = PiecewiseProfile(t, s, v, (v / lim.d_max,), (-lim.d_max,))
+    out = replan(policy, braking, t, nominal)
+    assert out.p_end == pytest.approx(100.0, rel=1e-12) and out.v_end == pytest.approx(0.0, abs=1e-12)
+    assert out.t_end == pytest.approx(124.0, abs=1e-9)
+    assert all(d >= 0.0 for d in out.durations) and out.peak_speed <= v

@@ -11,6 +11,11 @@ to the mission's duration. Everything here is closed form and exact:
 
 Profiles are :class:`PiecewiseProfile` objects: piecewise-constant acceleration, sampled at arrays of
 times with :meth:`PiecewiseProfile.sample`.
+
+Feasibility is decided to rounding, relative to the scale of what is compared (``_FEAS_TOL``): a
+request that misses a limit by rounding only — a distance left equal to the stopping distance, a
+duration equal to the minimum — is planned, the profile clamped to be valid and ending exactly at the
+target; one that misses it by more (~1e-10 of the positions or durations involved) is refused.
 """
 
 from __future__ import annotations
@@ -47,8 +52,18 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-#: Relative slack when comparing a requested duration or speed with its limit (rounding only).
-_REL_TOL = 1e-12
+#: Relative tolerance of every feasibility check. A request that misses its limit by less than this
+#: fraction of the scale of the quantities compared counts as feasible — it is feasible up to rounding
+#: — and the profile built for it is clamped to be valid (no negative phase, no speed above v_max,
+#: ending exactly at the target). The scales: for a distance, the positions and stopping distances
+#: involved (p1 − p0 is rounded relative to |p0| and |p1|, not to itself); for a duration, the
+#: durations and, where known, the clock time it starts at (a duration t* − t is rounded relative to
+#: |t|). Rounding is ~1e-16 of these scales; a request off by more than ~1e-10 of them is refused.
+_FEAS_TOL = 1e-10
+_INF = math.inf
+_sqrt = math.sqrt
+_new = object.__new__
+_setattr = object.__setattr__
 
 
 class ProfileError(ValueError):
@@ -60,6 +75,10 @@ class InfeasibleProfileError(ProfileError):
 
 
 def _check(name: str, value: float, *, positive: bool = False, nonnegative: bool = False) -> float:
+    if type(value) is float and -_INF < value < _INF:  # fast path: a finite float (NaN fails too)
+        if (positive and not value > 0.0) or (nonnegative and not value >= 0.0):
+            raise ProfileError(f"{name}: must be {'> 0' if positive else '>= 0'}, got {value!r}")
+        return value
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -267,16 +286,14 @@ class PiecewiseProfile:
         kv: list[float],
         jerks: tuple[float, ...] | None = None,
     ) -> PiecewiseProfile:
-        """A profile from already-consistent knots (no validation): for slicing and joining."""
-        obj = object.__new__(cls)
-        for name, value in (
-            ("t0", kt[0]), ("p0", kp[0]), ("v0", kv[0]), ("durations", durations),
-            ("accelerations", accelerations), ("jerks", jerks),
-        ):
-            object.__setattr__(obj, name, value)
-        object.__setattr__(obj, "_kt", kt)
-        object.__setattr__(obj, "_kp", kp)
-        object.__setattr__(obj, "_kv", kv)
+        """A profile from already-consistent knots (no validation): for slicing, joining and the
+        closed-form trapezoids. ``kt`` non-decreasing, one more knot than phases."""
+        obj = _new(cls)
+        # One store of the whole instance dict instead of nine frozen-dataclass setattrs.
+        _setattr(obj, "__dict__", {
+            "t0": kt[0], "p0": kp[0], "v0": kv[0], "durations": durations, "accelerations": accelerations,
+            "jerks": jerks, "_kt": kt, "_kp": kp, "_kv": kv,
+        })
         return obj
 
     def head(self, t: float) -> PiecewiseProfile:
@@ -408,8 +425,9 @@ class PiecewiseProfile:
 
 
 class TrapezoidPlanner:
-    """Rest-to-rest trapezoids for one set of limits, in closed form on plain floats: the fast core
-    of :func:`t_min`, :func:`cruise_speed` and :func:`rest_to_rest`.
+    """Rest-to-rest trapezoids for one set of limits, in closed form on plain floats: the reference
+    implementation of :func:`t_min`, :func:`cruise_speed` and :func:`rest_to_rest` (which inline the
+    same arithmetic, bit for bit, to save the calls).
 
     The constants that depend only on the limits are computed once, so that :meth:`plan` is a few
     float operations (a fraction of a microsecond).
@@ -419,16 +437,16 @@ class TrapezoidPlanner:
     limits : MotionLimits
     """
 
-    __slots__ = ("limits", "_c", "_crit", "_inv_v", "_cv", "_inv_a", "_inv_d", "_c4", "_vmax")
+    __slots__ = ("limits", "_c", "_crit", "_cv", "_c4", "_vmax", "_a", "_d")
 
     def __init__(self, limits: MotionLimits) -> None:
         a, d, v = limits.a_max, limits.d_max, limits.v_max
         self.limits = limits
-        self._c = 0.5 / a + 0.5 / d
-        self._crit = self._c * v * v  # the shortest distance that reaches v_max
-        self._inv_v, self._cv, self._inv_a, self._inv_d = 1.0 / v, self._c * v, 1.0 / a, 1.0 / d
-        self._c4 = 4.0 * self._c
-        self._vmax = v
+        self._c = c = 0.5 / a + 0.5 / d
+        self._crit = c * v * v  # the shortest distance that reaches v_max
+        self._cv = c * v
+        self._c4 = 4.0 * c
+        self._vmax, self._a, self._d = v, a, d
 
     def plan(self, distance: float, duration: float | None = None) -> tuple[float, float, float, float, float]:
         """The trapezoid over ``distance`` (m, ≥ 0) lasting ``duration`` (s; ``None``: t_min).
@@ -436,35 +454,50 @@ class TrapezoidPlanner:
         Returns ``(t_min, cruise, t_acc, t_cruise, t_dec)``: the shortest time (s), the cruise speed
         (m/s) and the phase durations (s) — accelerate at a_max, cruise, decelerate at d_max. The
         cruise speed is the root ≤ v_max of ``D = vT − v²/(2a) − v²/(2d)``, computed as
-        ``2D / (T + sqrt(T² − 4cD))`` with ``c = 1/(2a) + 1/(2d)`` (no cancellation). Raises
+        ``2D / (T + sqrt(T² − 4cD))`` with ``c = 1/(2a) + 1/(2d)`` (no cancellation). A duration
+        short of t_min by rounding only (see ``_FEAS_TOL``) gives the time-optimal trapezoid. Raises
         :class:`InfeasibleProfileError` when T < t_min and :class:`ProfileError` on invalid numbers.
         """
         D = distance
-        if not 0.0 <= D < math.inf:
+        if not 0.0 <= D < _INF:
             raise ProfileError(f"distance: must be a finite number >= 0, got {distance!r}")
         c = self._c
-        tmin = D * self._inv_v + self._cv if D >= self._crit else 2.0 * math.sqrt(D * c)
+        tmin = D / self._vmax + self._cv if D >= self._crit else 2.0 * _sqrt(D * c)
         if duration is None:
             T = tmin
         else:
             T = duration
-            if not 0.0 < T < math.inf:
+            if not 0.0 < T < _INF:
                 raise ProfileError(f"duration: must be a finite number > 0, got {duration!r}")
-            if T < tmin * (1 - _REL_TOL):
-                lim = self.limits
-                raise InfeasibleProfileError(
-                    f"duration: {T:.6g} s is below t_min = {tmin:.6g} s for {D:.6g} m "
-                    f"(a_max={lim.a_max:g}, d_max={lim.d_max:g}, v_max={lim.v_max:g})"
-                )
-        if D == 0.0:
+            if T < tmin:
+                if T < tmin - _FEAS_TOL * tmin:
+                    raise _below_t_min(T, tmin, D, self.limits)
+                T = tmin
+        if D == 0.0 or T == 0.0:  # T = 0: D so small that t_min underflows
             return tmin, 0.0, 0.0, T, 0.0
         disc = T * T - self._c4 * D
-        vc = 2.0 * D / (T + math.sqrt(disc if disc > 0.0 else 0.0))
+        vc = 2.0 * D / (T + _sqrt(disc if disc > 0.0 else 0.0))
         if vc > self._vmax:
             vc = self._vmax
-        t_acc, t_dec = vc * self._inv_a, vc * self._inv_d
+        t_acc, t_dec = vc / self._a, vc / self._d
         t_cruise = T - t_acc - t_dec
         return tmin, vc, t_acc, t_cruise if t_cruise > 0.0 else 0.0, t_dec
+
+
+def _below_t_min(T: float, tmin: float, D: float, lim: MotionLimits) -> InfeasibleProfileError:
+    return InfeasibleProfileError(
+        f"duration: {T:.6g} s is below t_min = {tmin:.6g} s for {D:.6g} m "
+        f"(a_max={lim.a_max:g}, d_max={lim.d_max:g}, v_max={lim.v_max:g})"
+    )
+
+
+# The three public rest-to-rest functions below are on the hot path of callers that plan many
+# missions (sweeps, re-planning), so they inline TrapezoidPlanner.plan's arithmetic (same expressions,
+# same results bit for bit; tests/test_profiles.py checks it) instead of building a planner per call.
+# The per-limits constants are a handful of float operations, cheaper than any cache lookup keyed by
+# the MotionLimits (whose dataclass __hash__ runs in Python), so there is no cache and no module state.
+# Plain finite floats are validated by one chained comparison; anything else goes through _check,
+# which converts and names the offending field.
 
 
 def t_min(distance: float, limits: MotionLimits) -> float:
@@ -473,8 +506,12 @@ def t_min(distance: float, limits: MotionLimits) -> float:
     Trapezoid when ``distance ≥ v²/(2a) + v²/(2d)`` (v = v_max): ``D/v + v/(2a) + v/(2d)``;
     otherwise a triangle with peak ``v_p = sqrt(2adD/(a + d))`` and ``t_min = v_p/a + v_p/d``.
     """
-    D = _check("distance", distance, nonnegative=True)
-    return TrapezoidPlanner(limits).plan(D)[0]
+    D = distance
+    if type(D) is not float or not 0.0 <= D < _INF:
+        D = _check("distance", distance, nonnegative=True)
+    v = limits.v_max
+    c = 0.5 / limits.a_max + 0.5 / limits.d_max
+    return D / v + c * v if D >= c * v * v else 2.0 * _sqrt(D * c)
 
 
 def cruise_speed(distance: float, duration: float, limits: MotionLimits) -> float:
@@ -483,9 +520,21 @@ def cruise_speed(distance: float, duration: float, limits: MotionLimits) -> floa
     The root ≤ v_max of ``D = vT − v²/(2a) − v²/(2d)`` (see :meth:`TrapezoidPlanner.plan`). Raises
     :class:`InfeasibleProfileError` when ``duration < t_min(distance)``.
     """
-    D = _check("distance", distance, nonnegative=True)
-    T = _check("duration", duration, positive=True)
-    return TrapezoidPlanner(limits).plan(D, T)[1]
+    D, T = distance, duration
+    if type(D) is not float or not 0.0 <= D < _INF:
+        D = _check("distance", distance, nonnegative=True)
+    if type(T) is not float or not 0.0 < T < _INF:
+        T = _check("duration", duration, positive=True)
+    v = limits.v_max
+    c = 0.5 / limits.a_max + 0.5 / limits.d_max
+    tmin = D / v + c * v if D >= c * v * v else 2.0 * _sqrt(D * c)
+    if T < tmin:
+        if T < tmin - _FEAS_TOL * tmin:
+            raise _below_t_min(T, tmin, D, limits)
+        T = tmin
+    disc = T * T - 4.0 * c * D
+    vc = 2.0 * D / (T + _sqrt(disc if disc > 0.0 else 0.0))
+    return vc if vc < v else v
 
 
 def rest_to_rest(
@@ -500,92 +549,191 @@ def rest_to_rest(
 
     With ``duration=None`` the profile is time-optimal (lasts :func:`t_min`); otherwise it accelerates
     at a_max to the :func:`cruise_speed`, cruises, and decelerates at d_max so that it lasts exactly
-    ``duration`` (s). Raises :class:`InfeasibleProfileError` if ``duration < t_min``.
+    ``duration`` (s). It ends exactly at ``(t0 + duration, p0 + distance)``, at rest. Raises
+    :class:`InfeasibleProfileError` if ``duration < t_min``.
     """
-    D = _check("distance", distance, nonnegative=True)
-    T = None if duration is None else _check("duration", duration, positive=True)
-    _, vc, t1, tc, t3 = TrapezoidPlanner(limits).plan(D, T)
-    if vc == 0.0:
-        return PiecewiseProfile(t0, p0, 0.0, (tc,), (0.0,))
-    return PiecewiseProfile(t0, p0, 0.0, (t1, tc, t3), (limits.a_max, 0.0, -limits.d_max))
+    D = distance
+    if type(D) is not float or not 0.0 <= D < _INF:
+        D = _check("distance", distance, nonnegative=True)
+    if type(t0) is not float or not -_INF < t0 < _INF:
+        t0 = _check("t0", t0)
+    if type(p0) is not float or not -_INF < p0 < _INF:
+        p0 = _check("p0", p0)
+    a, d, v = limits.a_max, limits.d_max, limits.v_max
+    c = 0.5 / a + 0.5 / d
+    tmin = D / v + c * v if D >= c * v * v else 2.0 * _sqrt(D * c)
+    if duration is None:
+        T = tmin
+    else:
+        T = duration
+        if type(T) is not float or not 0.0 < T < _INF:
+            T = _check("duration", duration, positive=True)
+        if T < tmin:
+            if T < tmin - _FEAS_TOL * tmin:
+                raise _below_t_min(T, tmin, D, limits)
+            T = tmin
+    t_end = t0 + T
+    if D == 0.0 or T == 0.0:  # T = 0: D so small that t_min underflows
+        return PiecewiseProfile._from_knots((T,), (0.0,), [t0, t_end], [p0, p0 + D], [0.0, 0.0])
+    disc = T * T - 4.0 * c * D
+    vc = 2.0 * D / (T + _sqrt(disc if disc > 0.0 else 0.0))
+    if vc > v:
+        vc = v
+    t1, t3 = vc / a, vc / d
+    tc = T - t1 - t3
+    if tc < 0.0:
+        tc = 0.0
+    ta = t0 + t1
+    tb = ta + tc
+    pa = p0 + 0.5 * vc * t1
+    obj = _new(PiecewiseProfile)  # PiecewiseProfile._from_knots, inlined: the knots are known in closed form
+    _setattr(obj, "__dict__", {
+        "t0": t0, "p0": p0, "v0": 0.0, "durations": (t1, tc, t3), "accelerations": (a, 0.0, -d), "jerks": None,
+        "_kt": [t0, ta, tb if tb < t_end else t_end, t_end], "_kp": [p0, pa, pa + vc * tc, p0 + D],
+        "_kv": [0.0, vc, vc, 0.0],
+    })
+    return obj
 
 
-def _forward_peak(p0: float, v0: float, p1: float, v1: float, limits: MotionLimits) -> float:
-    """Cruise (peak) speed of the time-optimal forward profile; validates the request."""
-    p0 = _check("p0", p0)
-    p1 = _check("p1", p1)
-    v0 = _check("v0", v0, nonnegative=True)
-    v1 = _check("v1", v1, nonnegative=True)
-    a, d, vmax = limits.a_max, limits.d_max, limits.v_max
-    slack = vmax * 1e-9
-    if v0 > vmax + slack or v1 > vmax + slack:
-        raise ProfileError(f"v0, v1: must be <= v_max = {vmax:g}, got v0={v0:g}, v1={v1:g}")
-    v0, v1 = min(v0, vmax), min(v1, vmax)
+# --- forward profiles between two states ------------------------------------------------------------
+
+
+def _dist_scale(p0: float, v0: float, p1: float, v1: float, a: float, d: float) -> float:
+    """Scale (m) of a distance comparison: the positions (p1 − p0 is rounded relative to them) and
+    the distances to stop from v0 and to start to v1."""
+    return max(abs(p0), abs(p1), v0 * v0 / (2.0 * d) + v1 * v1 / (2.0 * a))
+
+
+def _forward(
+    p0: float, v0: float, p1: float, v1: float, a: float, d: float, vmax: float
+) -> tuple[float, float, float, float] | None:
+    """``(v_c, t1, tc, t3)`` of the time-optimal forward profile (p0, v0) → (p1, v1) on trusted floats
+    (0 ≤ v0, v1 ≤ vmax): peak speed, then the durations of the change to v_c, the cruise and the
+    change to v1. ``None`` when no forward profile exists.
+
+    The peak is ``v_p = sqrt((2adΔp + d v0² + a v1²)/(a + d))`` capped at vmax. Feasible means
+    ``v_p ≥ max(v0, v1)``, i.e. Δp at least the distance of the speed change v0 → v1; a Δp short of
+    it by rounding only (``(max² − v_p²)(a + d)/(2ad) ≤ _FEAS_TOL × scale``) counts, with v_c = max(v0,
+    v1): the speed changes at once, there is no cruise, and the builder ends the profile at p1.
+    """
     dp = p1 - p0
-    vp2 = (2 * a * d * dp + d * v0 * v0 + a * v1 * v1) / (a + d)
-    vhi = max(v0, v1)
-    if vp2 < vhi * vhi * (1 - 1e-12) - 1e-15:
-        raise InfeasibleProfileError(
-            f"cannot go from (p={p0:g}, v={v0:g}) to (p={p1:g}, v={v1:g}) moving forward: "
-            f"the distance {dp:g} m is too short for the speed change"
-        )
-    return min(max(math.sqrt(max(vp2, 0.0)), vhi), vmax)
-
-
-def _phase_times(v0: float, vc: float, v1: float, dp: float, limits: MotionLimits) -> tuple[float, float, float]:
-    """(t1, tc, t3) of the profile v0 → vc, cruise, vc → v1 over ``dp``; vc > 0."""
-    a, d = limits.a_max, limits.d_max
+    vp2 = (2.0 * a * d * dp + d * v0 * v0 + a * v1 * v1) / (a + d)
+    vhi = v0 if v0 > v1 else v1
+    if vp2 >= vhi * vhi:
+        vc = _sqrt(vp2)
+        if vc < vhi:  # rounding of the square root
+            vc = vhi
+        elif vc > vmax:
+            vc = vmax
+    elif (vhi * vhi - vp2) * (a + d) / (2.0 * a * d) <= _FEAS_TOL * _dist_scale(p0, v0, p1, v1, a, d):
+        vc = vhi
+    else:
+        return None
+    if vc == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
     t1 = (vc - v0) / a if vc >= v0 else (v0 - vc) / d
     t3 = (v1 - vc) / a if v1 >= vc else (vc - v1) / d
-    d1 = (vc + v0) * 0.5 * t1
-    d3 = (vc + v1) * 0.5 * t3
-    return t1, max(dp - d1 - d3, 0.0) / vc, t3
+    cruise = dp - 0.5 * (vc + v0) * t1 - 0.5 * (vc + v1) * t3
+    return vc, t1, (cruise / vc if cruise > 0.0 else 0.0), t3
 
 
 def _min_time_raw(p0: float, v0: float, p1: float, v1: float, a: float, d: float, vmax: float) -> float:
     """:func:`min_time` on trusted floats (0 ≤ v0, v1 ≤ vmax); ``inf`` when no forward profile exists."""
-    dp = p1 - p0
-    vp2 = (2.0 * a * d * dp + d * v0 * v0 + a * v1 * v1) / (a + d)
-    vhi = v0 if v0 > v1 else v1
-    if vp2 < vhi * vhi * (1 - 1e-12) - 1e-15:
-        return math.inf
-    vc = math.sqrt(vp2) if vp2 > 0.0 else 0.0
-    vc = min(vc if vc > vhi else vhi, vmax)
-    if vc == 0.0:
-        return 0.0
-    t1 = (vc - v0) / a if vc >= v0 else (v0 - vc) / d
-    t3 = (v1 - vc) / a if v1 >= vc else (vc - v1) / d
-    cruise = dp - 0.5 * (vc + v0) * t1 - 0.5 * (vc + v1) * t3
-    return t1 + t3 + (cruise / vc if cruise > 0.0 else 0.0)
+    f = _forward(p0, v0, p1, v1, a, d, vmax)
+    if f is None:
+        return _INF
+    return f[1] + f[2] + f[3]
 
 
 def _max_time_raw(p0: float, v0: float, p1: float, v1: float, a: float, d: float) -> float:
     """:func:`max_time` on trusted floats of a request that has a forward profile."""
-    spare = (p1 - p0) - v0 * v0 / (2.0 * d) - v1 * v1 / (2.0 * a)
-    if spare >= 0.0:
-        return math.inf
+    stop0, start1 = v0 * v0 / (2.0 * d), v1 * v1 / (2.0 * a)
+    spare = (p1 - p0) - stop0 - start1
+    if spare >= 0.0 or -spare <= _FEAS_TOL * max(abs(p0), abs(p1), stop0 + start1):
+        return _INF  # it can stop on the way (to rounding) and wait
     c = 0.5 / a + 0.5 / d
-    vm = min(math.sqrt(-spare / c), v0, v1)
+    vm = min(_sqrt(-spare / c), v0, v1)
     return (v0 - vm) / d + (v1 - vm) / a
+
+
+def _time_slack(t0: float, T: float, tmin: float) -> float:
+    """Slack (s) of a duration comparison: T is typically a difference of clock times near |t0|."""
+    return _FEAS_TOL * max(abs(t0), T, tmin)
+
+
+def _validated(p0: float, v0: float, p1: float, v1: float, limits: MotionLimits) -> tuple[float, float, float, float]:
+    """The end states as floats, speeds capped at v_max; raises :class:`ProfileError` on bad numbers."""
+    p0 = _check("p0", p0)
+    p1 = _check("p1", p1)
+    v0 = _check("v0", v0, nonnegative=True)
+    v1 = _check("v1", v1, nonnegative=True)
+    vmax = limits.v_max
+    slack = vmax * 1e-9
+    if v0 > vmax + slack or v1 > vmax + slack:
+        raise ProfileError(f"v0, v1: must be <= v_max = {vmax:g}, got v0={v0:g}, v1={v1:g}")
+    return p0, min(v0, vmax), p1, min(v1, vmax)
+
+
+def _forward_or_raise(
+    p0: float, v0: float, p1: float, v1: float, limits: MotionLimits
+) -> tuple[float, float, float, float]:
+    f = _forward(p0, v0, p1, v1, limits.a_max, limits.d_max, limits.v_max)
+    if f is None:
+        raise InfeasibleProfileError(
+            f"cannot go from (p={p0:.12g}, v={v0:.12g}) to (p={p1:.12g}, v={v1:.12g}) moving forward: "
+            f"the distance {p1 - p0:.12g} m is too short for the speed change"
+        )
+    return f
+
+
+def _assemble(
+    t0: float, p0: float, v0: float, vc: float, v1: float, times: tuple[float, float, float],
+    t_end: float, p_end: float, limits: MotionLimits,
+) -> PiecewiseProfile:
+    """The profile v0 → vc (at a_max or d_max), cruise at vc, vc → v1, with the phase durations
+    ``times``, built from its knots in closed form and ending exactly at (t_end, p_end, v1).
+
+    The phases are clamped to fit: a cruise that would be negative is empty, and the knot times never
+    pass ``t_end``; what the target and the phases disagree by is rounding, left at the last knot."""
+    a, d = limits.a_max, limits.d_max
+    t1, tc, t3 = times
+    if tc < 0.0:
+        tc = 0.0
+    ta = t0 + t1
+    if ta > t_end:
+        ta = t_end
+    tb = ta + tc
+    if tb > t_end:
+        tb = t_end
+    pa = p0 + 0.5 * (v0 + vc) * t1
+    pb = pa + vc * tc
+    if pb > p_end:  # moving forward, no knot passes the end (rounding)
+        pb = p_end
+        if pa > p_end:
+            pa = p_end
+    return PiecewiseProfile._from_knots(
+        (t1, tc, t3), (a if vc >= v0 else -d, 0.0, a if v1 >= vc else -d),
+        [t0, ta, tb, t_end], [p0, pa, pb, p_end], [v0, vc, vc, v1],
+    )
 
 
 def min_time(p0: float, v0: float, p1: float, v1: float, limits: MotionLimits) -> float:
     """Duration (s) of :func:`time_optimal` from (p0, v0) to (p1, v1) (m, m/s), without building it."""
-    vc = _forward_peak(p0, v0, p1, v1, limits)
-    if vc == 0.0:
-        return 0.0
-    return sum(_phase_times(min(v0, limits.v_max), vc, min(v1, limits.v_max), p1 - p0, limits))
+    p0, v0, p1, v1 = _validated(p0, v0, p1, v1, limits)
+    _, t1, tc, t3 = _forward_or_raise(p0, v0, p1, v1, limits)
+    return t1 + tc + t3
 
 
 def max_time(p0: float, v0: float, p1: float, v1: float, limits: MotionLimits) -> float:
     """Longest duration (s) of a forward profile from (p0, v0) to (p1, v1) (m, m/s); may be ``inf``.
 
-    Unbounded when the robot can stop on the way (``Δp ≥ v0²/(2d) + v1²/(2a)``) and wait; otherwise
-    the slowest profile decelerates at d_max to ``v_m`` and accelerates at a_max to v1 at once.
-    Raises :class:`InfeasibleProfileError` when no forward profile exists.
+    Unbounded when the robot can stop on the way (``Δp ≥ v0²/(2d) + v1²/(2a)``, to rounding) and
+    wait; otherwise the slowest profile decelerates at d_max to ``v_m`` and accelerates at a_max to
+    v1 at once. Raises :class:`InfeasibleProfileError` when no forward profile exists.
     """
-    _forward_peak(p0, v0, p1, v1, limits)
-    return _max_time_raw(p0, min(v0, limits.v_max), p1, min(v1, limits.v_max), limits.a_max, limits.d_max)
+    p0, v0, p1, v1 = _validated(p0, v0, p1, v1, limits)
+    _forward_or_raise(p0, v0, p1, v1, limits)
+    return _max_time_raw(p0, v0, p1, v1, limits.a_max, limits.d_max)
 
 
 def time_optimal(
@@ -596,21 +744,15 @@ def time_optimal(
     Positions in m, speeds in m/s with ``0 ≤ v0, v1 ≤ v_max``. The peak speed is
     ``v_p = sqrt((2adΔp + d v0² + a v1²)/(a + d))``, capped at v_max with a cruise phase. Raises
     :class:`InfeasibleProfileError` when ``v_p < max(v0, v1)``: the target can only be met by
-    overshooting and reversing.
+    overshooting and reversing. A request feasible up to rounding (Δp short of the distance of the
+    speed change by less than ~1e-10 of the positions) gets that speed change, ending exactly at p1.
     """
-    vc = _forward_peak(p0, v0, p1, v1, limits)
+    t0 = _check("t0", t0)
+    p0, v0, p1, v1 = _validated(p0, v0, p1, v1, limits)
+    vc, t1, tc, t3 = _forward_or_raise(p0, v0, p1, v1, limits)
     if vc == 0.0:
-        return PiecewiseProfile(t0, p0, 0.0, (), ())
-    return _build(t0, p0, v0, vc, v1, _phase_times(v0, vc, v1, p1 - p0, limits), limits)
-
-
-def _build(
-    t0: float, p0: float, v0: float, vc: float, v1: float, times: tuple[float, float, float], limits: MotionLimits
-) -> PiecewiseProfile:
-    a, d = limits.a_max, limits.d_max
-    a1 = a if vc >= v0 else -d
-    a3 = a if v1 >= vc else -d
-    return PiecewiseProfile(t0, p0, v0, times, (a1, 0.0, a3))
+        return PiecewiseProfile._from_knots((), (), [t0], [p0], [0.0])
+    return _assemble(t0, p0, v0, vc, v1, (t1, tc, t3), t0 + (t1 + tc + t3), p1, limits)
 
 
 def fit_between(
@@ -628,26 +770,41 @@ def fit_between(
     The profile changes speed at a_max or d_max to a cruise speed v_c, cruises, and changes speed to
     v1: the total time decreases with v_c, so v_c follows in closed form from the duration in each of
     the four shapes (v_c above both end speeds, between them, or below both). Raises
-    :class:`InfeasibleProfileError` when ``duration`` is outside [:func:`min_time`, :func:`max_time`].
+    :class:`InfeasibleProfileError` when ``duration`` is outside [:func:`min_time`, :func:`max_time`]
+    by more than rounding (relative to the durations and to the clock time ``t0``).
     """
     T = _check("duration", duration, nonnegative=True)
-    vpk = _forward_peak(p0, v0, p1, v1, limits)
-    v0, v1 = min(v0, limits.v_max), min(v1, limits.v_max)
-    dp = p1 - p0
-    tmin = 0.0 if vpk == 0.0 else sum(_phase_times(v0, vpk, v1, dp, limits))  # min_time, validated once
-    if T < tmin * (1 - _REL_TOL) - 1e-12:
-        raise InfeasibleProfileError(f"duration: {T:.9g} s is below the minimum {tmin:.9g} s")
-    if T <= tmin or vpk == 0.0:
-        return time_optimal(p0, v0, p1, v1, limits, t0=t0)
-    tmax = _max_time_raw(p0, v0, p1, v1, limits.a_max, limits.d_max)
-    if T > tmax * (1 + _REL_TOL) + 1e-12:
-        raise InfeasibleProfileError(f"duration: {T:.9g} s is above the maximum {tmax:.9g} s moving forward")
+    t0 = _check("t0", t0)
+    p0, v0, p1, v1 = _validated(p0, v0, p1, v1, limits)
+    vpk, t1, tc, t3 = _forward_or_raise(p0, v0, p1, v1, limits)
+    tmin = t1 + tc + t3  # as _min_time_raw computes it, so that re-planning agrees with this check
+    slack = _time_slack(t0, T, tmin)
+    if T < tmin - slack:
+        raise InfeasibleProfileError(f"duration: {T:.12g} s is below the minimum {tmin:.12g} s")
+    t_end = t0 + T
+    if vpk == 0.0:  # at rest, already there (to rounding): wait
+        if T == 0.0:
+            return PiecewiseProfile._from_knots((), (), [t0], [p0], [0.0])
+        return PiecewiseProfile._from_knots((T,), (0.0,), [t0, t_end], [p0, p1], [0.0, 0.0])
+    if T <= tmin:  # time-optimal, squeezed into T if T is short of tmin by rounding
+        return _assemble(t0, p0, v0, vpk, v1, (t1, T - t1 - t3, t3), t_end, p1, limits)
     a, d = limits.a_max, limits.d_max
+    tmax = _max_time_raw(p0, v0, p1, v1, a, d)
+    if T > tmax + slack:
+        raise InfeasibleProfileError(f"duration: {T:.12g} s is above the maximum {tmax:.12g} s moving forward")
     c = 1 / (2 * a) + 1 / (2 * d)
+    dp = p1 - p0
     vhi, vlo = max(v0, v1), min(v0, v1)
 
+    def phases(vc: float) -> tuple[float, float]:  # durations of the two speed changes
+        return (vc - v0) / a if vc >= v0 else (v0 - vc) / d, (v1 - vc) / a if v1 >= vc else (vc - v1) / d
+
     def total(vc: float) -> float:
-        return sum(_phase_times(v0, vc, v1, dp, limits)) if vc > 0 else math.inf
+        if vc <= 0:
+            return math.inf
+        ta, tb = phases(vc)
+        cruise = dp - 0.5 * (vc + v0) * ta - 0.5 * (vc + v1) * tb
+        return ta + tb + (cruise / vc if cruise > 0.0 else 0.0)
 
     if T <= total(vhi):
         # above both end speeds: c v² − (T + v0/a + v1/d) v + (Δp + v0²/(2a) + v1²/(2d)) = 0, smaller root
@@ -669,11 +826,10 @@ def fit_between(
         disc = math.sqrt(max(b * b + 4 * c * C, 0.0))
         vc = 2 * C / (b + disc) if b > 0 else (disc - b) / (2 * c)
         vc = min(max(vc, 0.0), vlo)
-    if vc <= 0.0:  # stop, wait, start again: the wait takes up the spare time
-        t1, t3 = v0 / d, v1 / a
-        return PiecewiseProfile(t0, p0, v0, (t1, max(T - t1 - t3, 0.0), t3), (-d, 0.0, a))
-    t1, _, t3 = _phase_times(v0, vc, v1, dp, limits)
-    return _build(t0, p0, v0, vc, v1, (t1, max(T - t1 - t3, 0.0), t3), limits)
+    if vc < 0.0:
+        vc = 0.0
+    ta, tb = phases(vc)  # vc = 0: stop, wait, start again — the wait takes up the spare time
+    return _assemble(t0, p0, v0, vc, v1, (ta, T - ta - tb, tb), t_end, p1, limits)
 
 
 # --- jerk-limited profiles through Ruckig, and the planning functions that serve both kinds -------
@@ -746,7 +902,7 @@ def plan_rest_to_rest(
     if duration is not None:
         T = _check("duration", duration, positive=True)
         tm = plan_t_min(D, limits)
-        if T < tm * (1 - _REL_TOL):
+        if T < tm - _FEAS_TOL * tm:
             raise InfeasibleProfileError(f"duration: {T:.6g} s is below t_min = {tm:.6g} s for {D:.6g} m")
         duration = max(T, tm)
     return _ruckig(t0, p0, 0.0, 0.0, p0 + D, 0.0, 0.0, limits, duration)
@@ -791,7 +947,10 @@ def exact_feasible(
     """Whether a forward motion reaches (p1, v1, a1) from (p0, v0, a0) in exactly ``duration`` (s)."""
     if not limits.jerk_limited:
         tmin = _min_time_raw(p0, v0, p1, v1, limits.a_max, limits.d_max, limits.v_max)
-        return tmin <= duration + 1e-12 and duration <= _max_time_raw(p0, v0, p1, v1, limits.a_max, limits.d_max) + 1e-12
+        if tmin == _INF:
+            return False
+        slack = _FEAS_TOL * max(duration, tmin)
+        return tmin - slack <= duration <= _max_time_raw(p0, v0, p1, v1, limits.a_max, limits.d_max) + slack
     inp = _ruckig_input(p0, v0, a0, p1, v1, a1, limits)
     inp.minimum_duration = max(duration, 0.0)
     traj = Trajectory(1)

@@ -56,8 +56,14 @@ Policy = Literal["catch-up", "deadline", "none"]
 #: The reconfiguration policies, the paper's first.
 POLICIES: tuple[Policy, ...] = ("catch-up", "deadline", "none")
 
-#: Progress (m) within which a position counts as a mission's goal.
+#: Progress within which a position counts as a mission's goal, relative to the goal's (m).
 _AT_GOAL = 1e-9
+#: Relative slack (to the clock time and the durations compared) of the comparisons that choose
+#: between two valid plans — is the rendezvous at t possible, is the deadline still reachable: a
+#: few dozen ulps, rounding only, so that the rendezvous found is the earliest one to rounding, not
+#: up to a tolerance. The planners refuse a request only beyond ``_FEAS_TOL`` ≫ this, so whatever is
+#: chosen here can be planned.
+_ROUND_TOL = 1e-14
 
 
 def delay(nominal: PiecewiseProfile, t: ArrayLike, progress: ArrayLike) -> Array:
@@ -100,7 +106,9 @@ def earliest_rendezvous(
     exactly in the nominal state (s_nom(t), ṡ_nom(t)); ``None`` if there is none. With jerk limits
     the acceleration a0 (m/s²) counts too and the nominal's acceleration must be met as well.
 
-    Feasibility of a rendezvous at t means ``min_time ≤ t − t0 ≤ max_time`` to that state. It is
+    Feasibility of a rendezvous at t means ``min_time ≤ t − t0 ≤ max_time`` to that state, to
+    rounding (``_ROUND_TOL`` relative to the clock time and the durations; fit_between, which plans
+    the rendezvous, tolerates more). It is
     monotone in t as long as the nominal moves forward (once met, the nominal can be ridden along),
     so the earliest time is bracketed and narrowed to ``tol`` seconds: by regula falsi (Illinois) on
     g(t) = t − t0 − min_time(t) while g is continuous, else by bisection.
@@ -116,9 +124,10 @@ def earliest_rendezvous(
         if tmin == math.inf:
             return False, None
         g = tau - tmin
-        if g < -1e-12:
+        slack = _ROUND_TOL * max(abs(t0), tau, tmin)
+        if g < -slack:
             return False, g
-        if tau <= _max_time_raw(s0, v0, p, w, a, d) + 1e-12:
+        if tau <= _max_time_raw(s0, v0, p, w, a, d) + slack:
             return True, g
         return False, None  # would arrive early and overtake: g says nothing about the boundary
 
@@ -146,7 +155,7 @@ def earliest_rendezvous(
         ok, g = probe(t)
         if ok:
             hi, g_hi = t, g
-            if g is not None and g <= 1e-13:
+            if g is not None and g <= _ROUND_TOL * max(abs(t0), t - t0):
                 break  # an exact, time-optimal rendezvous: τ = min_time to rounding
             if side == 1 and g_lo is not None:
                 g_lo *= 0.5
@@ -180,10 +189,13 @@ def _rendezvous_by_bisection(
     return hi
 
 
-def _mission_at(nominal: NominalPlan, s: float) -> int | None:
-    """Index of the mission still to be completed at progress ``s``; None when all are done."""
+def _mission_at(nominal: NominalPlan, s: float, v: float = 0.0) -> int | None:
+    """Index of the mission still to be completed at progress ``s`` (m) and speed ``v`` (m/s); None
+    when all are done. A mission is done once its goal is reached at rest: a reference still braking
+    into the goal, however close to it, has to be brought to rest there (missions end at rest)."""
     for pm in nominal.missions:
-        if s < pm.s_end - _AT_GOAL:
+        tol = _AT_GOAL * max(1.0, abs(pm.s_end))
+        if s < pm.s_end - tol or (v > 0.0 and s <= pm.s_end + tol):
             return pm.index
     return None
 
@@ -221,7 +233,7 @@ def replan(
     s, v, a = progress.state3(t)
     v = max(v, 0.0)
     pieces = [PiecewiseProfile(t, s, v, (), ())]
-    i = _mission_at(nominal, s)
+    i = _mission_at(nominal, s, v)
     ref = nominal.progress
     while i is not None:
         pm = nominal.missions[i]
@@ -238,7 +250,8 @@ def replan(
         elif policy == "deadline":
             available = pm.planned_end - t
             goal = max(pm.s_end, s)
-            if available >= plan_min_time(s, v, a, goal, 0.0, 0.0, limits) and (
+            tmin = plan_min_time(s, v, a, goal, 0.0, 0.0, limits)
+            if available >= tmin - _ROUND_TOL * max(abs(t), available, tmin) and (
                 not limits.jerk_limited or exact_feasible(s, v, a, goal, 0.0, 0.0, available, limits)
             ):
                 pieces.append(plan_between(t, s, v, a, goal, 0.0, 0.0, limits, available))
