@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -196,3 +197,189 @@ def test_out_folder_without_write_permission_exits_2(tmp_path, monkeypatch):
     result = runner.invoke(app, ["simulate", "paper-clear", "--out", str(tmp_path / "ro")])
     assert result.exit_code == 2 and "--out" in result.output and "not writable" in result.output
     assert not (tmp_path / "ro" / "summary.json").exists()
+
+
+# --- numpy values in JSON, failed runs, exact CSV numbers, start-up cost --------------------------
+
+
+def _paper_with(tmp_path, **robot) -> str:
+    """The built-in paper scenario (as ``mecanum scenarios --show paper`` prints it) with keys set
+    in its [robot] table."""
+    text = runner.invoke(app, ["scenarios", "--show", "paper"]).output
+    head, sep, rest = text.partition("[robot]\n")
+    assert sep, "no [robot] table in the paper scenario"
+    extra = "".join(f"{k} = {v!r}\n" for k, v in robot.items())
+    path = tmp_path / "paper-limited.toml"
+    path.write_text(head + sep + extra + rest, encoding="utf-8")
+    return str(path)
+
+
+def test_wheel_speed_limit_scenario_writes_json_booleans(tmp_path):
+    """A wheel-speed limit makes ``feasible`` a numpy bool: summary.json must still be written."""
+    scenario = _paper_with(tmp_path, max_wheel_speed=15)
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["simulate", scenario, "--no-plots", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["missions"] and all(type(m["feasible"]) is bool for m in summary["missions"])
+    assert sorted(p.name for p in out.iterdir()) == ["report.md", "summary.json", "trajectory.csv"]
+
+
+def test_json_writer_converts_numpy_values():
+    from mecanum.report.files import dumps_json
+
+    doc = {"b": np.bool_(True), "i": np.int64(3), "f": np.float32(0.5), "a": np.arange(3), "m": [np.zeros((2, 2), bool)]}
+    assert json.loads(dumps_json(doc)) == {"b": True, "i": 3, "f": 0.5, "a": [0, 1, 2], "m": [[[False, False], [False, False]]]}
+    with pytest.raises(TypeError, match="not JSON serializable"):
+        dumps_json({"x": object()})
+    with pytest.raises(ValueError):
+        dumps_json({"x": np.float64("nan")})  # strict JSON: NaN is refused, not written
+
+
+def _explode(*args, **kwargs):
+    raise RuntimeError("disk on fire")
+
+
+def test_a_failed_run_leaves_no_output_folder(tmp_path, monkeypatch):
+    import mecanum.report.files as files
+
+    monkeypatch.setattr(files, "write_trajectory_csv", _explode)
+    out = tmp_path / "new" / "out"
+    result = runner.invoke(app, ["simulate", "paper-clear", "--no-plots", "--out", str(out)])
+    assert result.exit_code != 0 and isinstance(result.exception, RuntimeError)
+    assert not (tmp_path / "new").exists()  # the folders this command created are gone again
+
+
+def test_a_failed_run_keeps_the_previous_files(tmp_path, monkeypatch):
+    import mecanum.report.files as files
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text("{}\n")
+    monkeypatch.setattr(files, "write_trajectory_csv", _explode)
+    result = runner.invoke(app, ["simulate", "paper-clear", "--no-plots", "--out", str(out)])
+    assert result.exit_code != 0
+    assert [p.name for p in out.iterdir()] == ["summary.json"]  # no staging folder, no partial file
+    assert (out / "summary.json").read_text() == "{}\n"  # not replaced by the failed run's
+
+
+@pytest.fixture(scope="module")
+def paper_run():
+    from mecanum.scenario import load_scenario
+    from mecanum.simulation import simulate
+
+    return simulate(load_scenario("paper"))
+
+
+def test_trajectory_csv_numbers_round_trip_exactly(paper_run, tmp_path):
+    from mecanum.report.files import write_trajectory_csv
+
+    r = paper_run
+    path = write_trajectory_csv(r, tmp_path / "t.csv")
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0]) == TRAJECTORY_COLUMNS
+    data = np.array(rows[1:], dtype=float)
+    expected = np.column_stack(
+        (r.reference_pose, r.state, r.measurement, r.wheel_speeds, r.progress, r.delay, r.robot_delay)
+    )
+    np.testing.assert_array_equal(data[:, 1:], expected)  # every float64 exactly, not to a tolerance
+    assert all(len(v) <= 24 for row in rows[1:] for v in row)  # shortest decimals, not %.17g padding
+    ts = r.scenario.controller.sample_time
+    times = [row[0] for row in rows[1:]]
+    assert times == [repr(round(float(r.time[0]) + k * ts, 12)) for k in range(len(times))]
+    assert times[12399] == "123.99" and times[-1] == "124.0"
+    np.testing.assert_allclose(data[:, 0], r.time, rtol=0, atol=1e-9)
+
+
+def _significant_digits(text: str) -> int:
+    mantissa = text.split("e")[0].replace("-", "").replace(".", "")
+    return len(mantissa.strip("0")) if mantissa.strip("0") else 1
+
+
+def test_float_formatter_round_trips_awkward_doubles():
+    from mecanum.report.csvtext import format_rows
+
+    rng = np.random.default_rng(7)
+    bits = rng.integers(0, 2**63, 60_000, dtype=np.uint64) | (rng.integers(0, 2, 60_000, dtype=np.uint64) << np.uint64(63))
+    x = bits.view(np.float64)
+    special = [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 2.225073858507201e-308, 1.7976931348623157e308,
+               1e-5, 1e-4, 0.1, 0.3, 1e16, 1e22, 1e23, 9007199254740993.0, 123.99000000000001, 2.0**-1074 * 3]
+    data = np.concatenate([x[np.isfinite(x)], special, rng.standard_normal(20_000)])
+    data = data[: data.size // 10 * 10].reshape(-1, 10)
+    rows = format_rows(data)
+    back = np.array([r.split(",") for r in rows], dtype=float)
+    assert np.array_equal(back.view(np.uint64), data.view(np.uint64))  # bit for bit, signed zeros too
+    text = [v for r in rows for v in r.split(",")]
+    shortest = [repr(v) for v in data.ravel().tolist()]
+    assert sum(a == b for a, b in zip(text, shortest)) / len(text) > 0.99  # Python's repr, nearly always
+    assert all(len(a) >= len(b) and _significant_digits(a) <= 17 for a, b in zip(text, shortest))
+    assert format_rows(np.array([[np.nan, np.inf, -np.inf, 1.0, 1e-5, 1.5e300, -0.0]])) == ["nan,inf,-inf,1.0,1e-05,1.5e+300,-0.0"]
+
+
+def test_montecarlo_csv_has_integer_seeds_and_exact_numbers(tmp_path):
+    from mecanum.report.files import write_montecarlo
+    from mecanum.scenario import load_scenario
+    from mecanum.simulation import simulate_batch
+
+    batch = simulate_batch(load_scenario("paper-random").with_changes(horizon=40.0), [3, 4, 5])
+    _, path = write_montecarlo(batch, tmp_path, 0.1)
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["seed"] for r in rows] == ["3", "4", "5"]
+    assert [float(r["lateness"]) for r in rows] == batch.lateness.tolist()
+    for i in range(batch.delays_at_arrival.shape[1]):
+        np.testing.assert_array_equal([float(r[f"delay_at_arrival_{i + 1}"]) for r in rows], batch.delays_at_arrival[:, i])
+    assert [int(r["obstacles_met"]) for r in rows] == batch.obstacles_met.tolist()
+    assert json.loads((tmp_path / "montecarlo.json").read_text())["runs"] == 3
+
+
+def _fresh(code: str) -> list[str]:
+    """Modules (of a few heavy packages) a fresh interpreter has imported after running ``code``."""
+    import subprocess
+    import sys
+
+    probe = (
+        f"import sys\n{code}\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'numpy', 'pydantic', 'matplotlib', 'scipy'}))\n"
+        "print('scipy.linalg' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return out.stdout.strip().splitlines()[-2:]
+
+
+def test_import_mecanum_and_help_load_no_heavy_package():
+    assert _fresh("import mecanum")[0] == "[]"
+    cli = "sys.argv = ['mecanum', '--help']\nfrom mecanum.cli import main\ntry:\n    main()\nexcept SystemExit:\n    pass"
+    assert _fresh(cli)[0] == "[]"
+    assert _every_public_name_resolves()
+
+
+def _every_public_name_resolves() -> bool:
+    import mecanum
+
+    return all(getattr(mecanum, name) is not None for name in mecanum.__all__) and "simulate" in dir(mecanum)
+
+
+def test_simulate_does_not_import_scipy_linalg_nor_matplotlib(tmp_path):
+    code = (
+        f"sys.argv = ['mecanum', 'simulate', 'paper-clear', '--no-plots', '--out', {str(tmp_path / 'o')!r}]\n"
+        "from mecanum.cli import main\ntry:\n    main()\nexcept SystemExit:\n    pass\n"
+        "import numba.np.arraymath as am, importlib.util\n"
+        "assert am._HAVE_BLAS == (importlib.util.find_spec('scipy') is not None), am._HAVE_BLAS"
+    )
+    packages, linalg = _fresh(code)
+    assert "numba" in packages and "matplotlib" not in packages
+    assert linalg == "False"
+    assert (tmp_path / "o" / "trajectory.csv").exists()
+
+
+def test_tolerance_default_shown_in_help_is_the_library_default():
+    from mecanum.cli import TOLERANCE_DEFAULT_TEXT
+    from mecanum.metrics import ON_TIME_TOLERANCE
+
+    assert float(TOLERANCE_DEFAULT_TEXT) == ON_TIME_TOLERANCE
+    result = runner.invoke(app, ["montecarlo", "--help"])
+    assert result.exit_code == 0
+    option = result.output.split("--tolerance", 1)[1].split("--out", 1)[0]
+    assert re.search(rf"default: \(?{re.escape(TOLERANCE_DEFAULT_TEXT)}\)?\]", option), option

@@ -176,3 +176,49 @@ def test_cli_animate(tmp_path):
     assert Image.open(gif).n_frames == 3 and Image.open(gif).size == (200, 150)
     bad = runner.invoke(app, ["animate", "--out", str(tmp_path / "r.mp4")])
     assert bad.exit_code == 2 and "--out" in bad.output
+
+
+def test_montecarlo_legend_uses_the_batch_on_time_rule():
+    """A horizon that cuts every run: lateness is only a lower bound (0 s here), so no run is on
+    time — the summary, the batch's rule and the figure's legend must all say 0 %."""
+    from mecanum.simulation import simulate_batch
+
+    batch = simulate_batch(load_scenario("paper").with_changes(horizon=30.0), [0, 1, 2, 3])
+    tolerance = 0.1
+    assert not batch.completed.any() and (batch.lateness <= tolerance).all()  # the trap: "late ≤ tol"
+    stats = batch.summary(tolerance)
+    assert stats["on_time"] == float(np.mean(batch.on_time(tolerance))) == 0.0
+    fig = F.montecarlo_figure(batch, tolerance)
+    legend = " | ".join(_legend(fig, 0))
+    assert f"on time ≤ {tolerance:g} s: {100 * stats['on_time']:.1f} %" in legend, legend
+    assert "100.0 % unfinished within the horizon" in legend
+    missions = _legend(fig, 1)
+    for text, share in zip(missions, stats["missions_on_time"]):
+        assert text.endswith(f"on time {100 * share:.1f} %"), (text, share)
+
+
+def test_montecarlo_legend_matches_the_summary_when_runs_finish():
+    from mecanum.simulation import simulate_batch
+
+    batch = simulate_batch(load_scenario("paper-random"), [0, 1, 2, 3, 4])
+    tolerance = 0.1
+    stats = batch.summary(tolerance)
+    legend = _legend(F.montecarlo_figure(batch, tolerance), 0)
+    assert any(f"on time ≤ {tolerance:g} s: {100 * stats['on_time']:.1f} %" == t for t in legend), legend
+    assert not any("unfinished" in t for t in legend) or not batch.completed.all()
+
+
+def test_cli_montecarlo_with_a_cutting_horizon_says_zero_on_time(tmp_path):
+    import json
+
+    text = runner.invoke(app, ["scenarios", "--show", "paper-random"]).output  # paper's obstacles: after 30 s
+    path = tmp_path / "paper-30.toml"
+    path.write_text("horizon = 30.0\n" + text, encoding="utf-8")
+    out = tmp_path / "mc"
+    result = runner.invoke(app, ["montecarlo", str(path), "--runs", "3", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    doc = json.loads((out / "montecarlo.json").read_text())
+    assert doc["on_time"] == 0.0 and doc["completed"] == 0.0
+    assert "global mission on time" in result.output and "0.0 %" in result.output
+    assert Image.open(out / "montecarlo.png").size[0] > 0
+    assert sorted(p.name for p in out.iterdir()) == ["montecarlo.json", "montecarlo.png", "montecarlo_runs.csv"]

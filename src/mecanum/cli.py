@@ -5,38 +5,28 @@ Exit codes: 0 success, 2 bad input (scenario, options, unwritable output folder)
 
 from __future__ import annotations
 
-import json
 import logging
 import math
+import os
+import shutil
 import sys
+import tempfile
+import types
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import replace
-from importlib import resources
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import TYPE_CHECKING, Annotated, Optional
 
-import numpy as np
 import typer
-from rich.console import Console
 
-from .kinematics import inverse_kinematics
-from .metrics import ON_TIME_TOLERANCE
-from .missions import plan
-from .reconfig import POLICIES
-from .report import (
-    compare_row,
-    compare_table,
-    mission_table,
-    montecarlo_table,
-    obstacle_table,
-    plan_table,
-    table2,
-    write_montecarlo,
-    write_summary,
-    write_text_atomic,
-    write_trajectory_csv,
-)
-from .scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
-from .simulation import simulate, simulate_batch
+# Only the standard library and typer are imported here: numpy, numba, pydantic, rich, matplotlib
+# and the package's own modules are imported inside the commands that use them, so ``mecanum --help``
+# and ``mecanum validate`` start in a fraction of the time a simulation needs.
+if TYPE_CHECKING:
+    from rich.console import Console
+
+    from .scenario import Scenario
 
 __all__ = ["app", "main"]
 
@@ -49,10 +39,15 @@ app = typer.Typer(
 )
 
 EXIT_BAD_INPUT = 2
+#: Shown as the default of ``montecarlo --tolerance`` (s); a test holds it equal to
+#: ``mecanum.metrics.ON_TIME_TOLERANCE``, which is imported only when the command runs.
+TOLERANCE_DEFAULT_TEXT = "0.1"
 
 
 def _console(stderr: bool = False) -> Console:
     """A console; 140 columns wide when writing to a pipe or file (rich's default there is 80)."""
+    from rich.console import Console
+
     console = Console(stderr=stderr)
     return console if console.is_terminal else Console(stderr=stderr, width=140)
 
@@ -62,17 +57,126 @@ def _fail(console: Console, message: str) -> None:
     raise typer.Exit(EXIT_BAD_INPUT)
 
 
-def _prepare_out(err: Console, out: Path) -> None:
+def _missing_parents(folder: Path) -> list[Path]:
+    """``folder`` and those of its parents that do not exist yet, outermost first."""
+    missing = []
+    for p in (folder, *folder.parents):
+        if p.exists():
+            break
+        missing.append(p)
+    return missing[::-1]
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Remove the folders this command created, innermost first, as far as they are empty."""
+    for folder in reversed(folders):
+        try:
+            folder.rmdir()
+        except OSError:
+            break
+
+
+def _prepare_out(err: Console, out: Path) -> list[Path]:
+    """Create the output folder (exit 2 when that fails or it is not writable); returns the folders
+    created, for :func:`_remove_empty` should the command fail later."""
+    created = _missing_parents(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
+        _remove_empty(created)
         _fail(err, f"--out: cannot create folder {str(out)!r}: {exc.strerror}")
     probe = out / ".mecanum-write-test"
     try:
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as exc:
+        _remove_empty(created)
         _fail(err, f"--out: folder {str(out)!r} is not writable: {exc.strerror}")
+    return created
+
+
+@contextmanager
+def _output(err: Console, out: Path) -> Iterator[Path]:
+    """The folder a command writes its files into: a hidden staging folder inside ``out``.
+
+    When the command's body completes, the files are moved into ``out`` (each ``os.replace``, same
+    file system); when it fails — an exception or an exit — the staging folder is removed, and so is
+    ``out`` (and any parent) if this command created it, so a failed run leaves no half-written or
+    empty output behind and the files of an earlier run untouched.
+    """
+    created = _prepare_out(err, out)
+    try:
+        stage = Path(tempfile.mkdtemp(prefix=".mecanum-", dir=out))
+    except OSError as exc:
+        _remove_empty(created)
+        _fail(err, f"--out: folder {str(out)!r} is not writable: {exc.strerror}")
+    try:
+        yield stage
+        for entry in sorted(stage.iterdir()):
+            os.replace(entry, out / entry.name)
+        stage.rmdir()
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        _remove_empty(created)
+        raise
+
+
+@contextmanager
+def _created_folders(err: Console, folder: Path) -> Iterator[None]:
+    """Create ``folder`` for a command writing one file atomically; remove it again (if this command
+    created it and it is still empty) when the command fails."""
+    created = _prepare_out(err, folder)
+    try:
+        yield
+    except BaseException:
+        _remove_empty(created)
+        raise
+
+
+def _load_numba_registries() -> None:
+    """Load numba's CPU implementations now, without running the ``scipy.linalg`` package.
+
+    The first call of a cached numba function — loading it from the cache, not compiling —
+    refreshes numba's CPU target, which imports ``numba.np.arraymath``. At import, that module asks
+    whether BLAS is there (``import scipy.linalg.cython_blas``), only to choose how it would compile
+    ``np.dot``-like code later; importing the extension first runs the whole ``scipy.linalg``
+    package (0.15–0.3 s), which the compiled loop never uses. When the extension is installed, a
+    stand-in module under its name answers that question during the refresh, and is removed right
+    after: a later real import (say, to compile ``np.linalg`` code) loads the real one. Without
+    scipy, or with numba internals other than expected, this does nothing special.
+    """
+    name = "scipy.linalg.cython_blas"
+    if name in sys.modules or "numba.np.arraymath" in sys.modules:
+        return
+    try:
+        import importlib.machinery
+        import importlib.util
+
+        from numba.core.registry import cpu_target
+
+        scipy_spec = importlib.util.find_spec("scipy")
+    except (ImportError, ValueError):
+        return
+    stand_in = None
+    if scipy_spec is not None and scipy_spec.submodule_search_locations:
+        dirs = [os.path.join(d, "linalg") for d in scipy_spec.submodule_search_locations]
+        if importlib.machinery.PathFinder.find_spec("cython_blas", dirs) is not None:
+            stand_in = sys.modules[name] = types.ModuleType(name)
+    try:
+        cpu_target.target_context.refresh()
+    except Exception:  # pragma: no cover - numba will refresh itself on the first call
+        pass
+    finally:
+        if stand_in is not None and sys.modules.get(name) is stand_in:
+            del sys.modules[name]
+
+
+def _simulation() -> types.ModuleType:
+    """:mod:`mecanum.simulation`, with numba's registries loaded (see :func:`_load_numba_registries`)."""
+    from . import simulation
+
+    _load_numba_registries()
+    return simulation
 
 
 @app.callback()
@@ -106,6 +210,9 @@ def _load(
     estimator: str | None = None,
     jerk: float | None = None,
 ) -> Scenario:
+    from .reconfig import POLICIES
+    from .scenario import ScenarioError, load_scenario
+
     try:
         sc = load_scenario(scenario)
     except ScenarioError as exc:
@@ -155,31 +262,33 @@ def simulate_cmd(
     trajectory.csv, report.md and the figures."""
     console, err = _console(), _console(stderr=True)
     sc = _load(err, scenario, seed, policy, no_obstacles, estimator, jerk)
-    _prepare_out(err, out)
-    result = simulate(sc)
-    _header(console, sc)
-    console.print(mission_table(result))
-    if sc.obstacles:
-        console.print(obstacle_table(result))
-    console.print(table2(result))
-    console.print(
-        f"global mission: nominal end {result.plan.missions[-1].nominal_end:.2f} s, "
-        f"lateness {result.lateness:+.3f} s, max delay {result.delay.max():.3f} s",
-        highlight=False,
-    )
-    write_summary(result, out / "summary.json")
-    write_trajectory_csv(result, out / "trajectory.csv")
-    written = ["summary.json", "trajectory.csv"]
-    figures: dict[str, Path] = {}
-    if not no_plots:
-        from .report.figures import save_all
+    with _output(err, out) as stage:
+        result = _simulation().simulate(sc)
+        from .report.files import write_summary, write_trajectory_csv
+        from .report.markdown import write_report
+        from .report.tables import mission_table, obstacle_table, table2
 
-        figures = {name: path.relative_to(out) for name, path in save_all(result, out).items()}
-        written += [f"{name}.png" for name in figures]
-    from .report.markdown import write_report
+        _header(console, sc)
+        console.print(mission_table(result))
+        if sc.obstacles:
+            console.print(obstacle_table(result))
+        console.print(table2(result))
+        console.print(
+            f"global mission: nominal end {result.plan.missions[-1].nominal_end:.2f} s, "
+            f"lateness {result.lateness:+.3f} s, max delay {result.delay.max():.3f} s",
+            highlight=False,
+        )
+        write_summary(result, stage / "summary.json")
+        write_trajectory_csv(result, stage / "trajectory.csv")
+        written = ["summary.json", "trajectory.csv"]
+        figures: dict[str, Path] = {}
+        if not no_plots:
+            from .report.figures import save_all
 
-    write_report(result, out / "report.md", figures)
-    written.append("report.md")
+            figures = {name: path.relative_to(stage) for name, path in save_all(result, stage).items()}
+            written += [f"{name}.png" for name in figures]
+        write_report(result, stage / "report.md", figures)
+        written.append("report.md")
     console.print(f"wrote into {out}/: {', '.join(written)}", highlight=False)
 
 
@@ -195,39 +304,47 @@ def compare_cmd(
     table, write compare.json and compare.png."""
     console, err = _console(), _console(stderr=True)
     sc = _load(err, scenario, seed, None, False)
-    _prepare_out(err, out)
-    results = [simulate(sc, policy=p) for p in POLICIES]
-    rows = [compare_row(r) for r in results]
-    base = results[POLICIES.index(sc.policy)]
-    other = "none" if sc.estimator.enabled else "kalman"
-    variants = [(f"{sc.policy}, estimator {other}", sc.with_changes(estimator=replace(sc.estimator, kind=other)))]
-    g = sc.geometry
-    if g.max_wheel_speed is None:
-        planned = inverse_kinematics(g, base.reference_pose[:, 2], base.reference_velocity)
-        limit = round(0.8 * float(np.max(np.abs(planned))), 1)  # 80 % of what the reference needs
-        variants.append((f"{sc.policy}, wheel limit {limit:g} rad/s", sc.with_changes(geometry=replace(g, max_wheel_speed=limit))))
-    else:
-        variants.append((f"{sc.policy}, no wheel limit", sc.with_changes(geometry=replace(g, max_wheel_speed=None))))
-    if sc.limits.jerk_limited:
-        variants.append((f"{sc.policy}, trapezoid", sc.with_changes(limits=replace(sc.limits, j_max=None))))
-    else:
-        jerk = sc.limits.a_max  # full acceleration in one second
-        variants.append((f"{sc.policy}, jerk-limited {jerk:g} m/s³", sc.with_changes(limits=replace(sc.limits, j_max=jerk))))
-    extra = [(label, simulate(v)) for label, v in variants]
-    extra_rows = [compare_row(r, label) for label, r in extra]
-    _header(console, sc)
-    console.print(compare_table(rows + extra_rows))
-    doc = {"scenario": sc.name, "seed": sc.seed, "policies": rows, "variants": extra_rows}
-    write_text_atomic(out / "compare.json", json.dumps(doc, indent=2, allow_nan=False) + "\n")
-    written = ["compare.json"]
-    if not no_plots:
-        from .report.figures import compare_figure, save_figure
+    with _output(err, out) as stage:
+        import numpy as np
 
-        save_figure(
-            compare_figure(results + [r for _, r in extra], list(POLICIES) + [label for label, _ in extra]),
-            out / "compare.png",
-        )
-        written.append("compare.png")
+        from .kinematics import inverse_kinematics
+        from .reconfig import POLICIES
+        from .report.files import compare_row, write_json
+        from .report.tables import compare_table
+
+        simulate = _simulation().simulate
+        results = [simulate(sc, policy=p) for p in POLICIES]
+        rows = [compare_row(r) for r in results]
+        base = results[POLICIES.index(sc.policy)]
+        other = "none" if sc.estimator.enabled else "kalman"
+        variants = [(f"{sc.policy}, estimator {other}", sc.with_changes(estimator=replace(sc.estimator, kind=other)))]
+        g = sc.geometry
+        if g.max_wheel_speed is None:
+            planned = inverse_kinematics(g, base.reference_pose[:, 2], base.reference_velocity)
+            limit = round(0.8 * float(np.max(np.abs(planned))), 1)  # 80 % of what the reference needs
+            variants.append((f"{sc.policy}, wheel limit {limit:g} rad/s", sc.with_changes(geometry=replace(g, max_wheel_speed=limit))))
+        else:
+            variants.append((f"{sc.policy}, no wheel limit", sc.with_changes(geometry=replace(g, max_wheel_speed=None))))
+        if sc.limits.jerk_limited:
+            variants.append((f"{sc.policy}, trapezoid", sc.with_changes(limits=replace(sc.limits, j_max=None))))
+        else:
+            jerk = sc.limits.a_max  # full acceleration in one second
+            variants.append((f"{sc.policy}, jerk-limited {jerk:g} m/s³", sc.with_changes(limits=replace(sc.limits, j_max=jerk))))
+        extra = [(label, simulate(v)) for label, v in variants]
+        extra_rows = [compare_row(r, label) for label, r in extra]
+        _header(console, sc)
+        console.print(compare_table(rows + extra_rows))
+        doc = {"scenario": sc.name, "seed": sc.seed, "policies": rows, "variants": extra_rows}
+        write_json(stage / "compare.json", doc)
+        written = ["compare.json"]
+        if not no_plots:
+            from .report.figures import compare_figure, save_figure
+
+            save_figure(
+                compare_figure(results + [r for _, r in extra], list(POLICIES) + [label for label, _ in extra]),
+                stage / "compare.png",
+            )
+            written.append("compare.png")
     console.print(f"wrote into {out}/: {', '.join(written)}", highlight=False)
 
 
@@ -239,8 +356,9 @@ def montecarlo_cmd(
     workers: Annotated[int, typer.Option("--workers", help="Threads (0: every core).", min=0)] = 1,
     seed: SeedOption = None,
     tolerance: Annotated[
-        float, typer.Option("--tolerance", help="On time means at most this late (s).", min=0.0)
-    ] = ON_TIME_TOLERANCE,
+        Optional[float],
+        typer.Option("--tolerance", help="On time means at most this late (s).", min=0.0, show_default=TOLERANCE_DEFAULT_TEXT),
+    ] = None,
     out: OutOption = Path("mecanum-out"),
     no_plots: NoPlotsOption = False,
     estimator: EstimatorOption = None,
@@ -250,27 +368,35 @@ def montecarlo_cmd(
     percentiles, Table 2 across runs; write montecarlo.json, montecarlo_runs.csv, montecarlo.png."""
     console, err = _console(), _console(stderr=True)
     sc = _load(err, scenario, seed, policy, False, estimator, jerk)
-    _prepare_out(err, out)
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    if tolerance is None:
+        from .metrics import ON_TIME_TOLERANCE
 
-    seeds = range(sc.seed, sc.seed + runs)
-    with Progress(
-        TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=err, transient=True
-    ) as bar:
-        task = bar.add_task("runs", total=runs)
-        batch = simulate_batch(
-            sc, seeds, workers=workers, block=64, progress=lambda done, total: bar.update(task, completed=done)
-        )
-    _header(console, sc)
-    stats = batch.summary(tolerance)
-    console.print(montecarlo_table(batch, stats))
-    write_montecarlo(batch, out, tolerance)
-    written = ["montecarlo.json", "montecarlo_runs.csv"]
-    if not no_plots:
-        from .report.figures import montecarlo_figure, save_figure
+        tolerance = ON_TIME_TOLERANCE
+    with _output(err, out) as stage:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-        save_figure(montecarlo_figure(batch, tolerance), out / "montecarlo.png")
-        written.append("montecarlo.png")
+        from .report.files import write_montecarlo
+        from .report.tables import montecarlo_table
+
+        simulate_batch = _simulation().simulate_batch
+        seeds = range(sc.seed, sc.seed + runs)
+        with Progress(
+            TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=err, transient=True
+        ) as bar:
+            task = bar.add_task("runs", total=runs)
+            batch = simulate_batch(
+                sc, seeds, workers=workers, block=64, progress=lambda done, total: bar.update(task, completed=done)
+            )
+        _header(console, sc)
+        stats = batch.summary(tolerance)
+        console.print(montecarlo_table(batch, stats))
+        write_montecarlo(batch, stage, tolerance)
+        written = ["montecarlo.json", "montecarlo_runs.csv"]
+        if not no_plots:
+            from .report.figures import montecarlo_figure, save_figure
+
+            save_figure(montecarlo_figure(batch, tolerance), stage / "montecarlo.png")
+            written.append("montecarlo.png")
     console.print(f"wrote into {out}/: {', '.join(written)}", highlight=False)
 
 
@@ -291,37 +417,39 @@ def animate_cmd(
     sc = _load(err, scenario, seed, policy, no_obstacles)
     if out.suffix.lower() != ".gif":
         _fail(err, f"--out: must name a .gif file, got {str(out)!r}")
-    _prepare_out(err, out.parent)
-    result = simulate(sc)
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    with _created_folders(err, out.parent):
+        result = _simulation().simulate(sc)
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from .report.animation import animate, frame_times
+        from .report.animation import animate, frame_times
 
-    n = len(frame_times(result, fps, speed))
-    with Progress(
-        TextColumn("rendering"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=err, transient=True
-    ) as bar:
-        task = bar.add_task("frames", total=n)
-        animate(
-            result, out, fps=fps, speed=speed, width=width, height=height,
-            progress=lambda i, total: bar.update(task, completed=i + 1),
-        )
+        n = len(frame_times(result, fps, speed))
+        with Progress(
+            TextColumn("rendering"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=err, transient=True
+        ) as bar:
+            task = bar.add_task("frames", total=n)
+            animate(
+                result, out, fps=fps, speed=speed, width=width, height=height,
+                progress=lambda i, total: bar.update(task, completed=i + 1),
+            )
     console.print(f"wrote {out}: {n} frames, {width}x{height} px, {fps:g} fps, {speed:g}x", highlight=False)
 
 
 @app.command("validate")
 def validate_cmd(scenario: Annotated[str, typer.Argument(help="Scenario file (TOML) or built-in name.")]) -> None:
     """Check a scenario: print every problem, one line each naming the field (exit 2), or "ok"."""
-    console, err = _console(), _console(stderr=True)
+    from .scenario import ScenarioError, load_scenario
+
+    # plain lines, no markup: no need to load rich
     try:
         sc = load_scenario(scenario)
     except ScenarioError as exc:
         for problem in exc.problems:
-            err.print(problem, highlight=False, markup=False, soft_wrap=True)
-        err.print(f"{len(exc.problems)} problem(s) in {exc.source or scenario}", highlight=False, markup=False)
+            typer.echo(problem, err=True)
+        typer.echo(f"{len(exc.problems)} problem(s) in {exc.source or scenario}", err=True)
         raise typer.Exit(EXIT_BAD_INPUT) from None
     n = len(sc.global_mission.missions)
-    console.print(f"ok: {sc.name} ({n} mission(s), {len(sc.obstacles)} obstacle(s))", highlight=False)
+    typer.echo(f"ok: {sc.name} ({n} mission(s), {len(sc.obstacles)} obstacle(s))")
 
 
 @app.command("plan")
@@ -331,6 +459,9 @@ def plan_cmd(
     jerk: JerkOption = None,
 ) -> None:
     """Show the nominal plan without simulating: t_min, slack, cruise speed and times per mission."""
+    from .missions import plan
+    from .report.tables import plan_table
+
     console, err = _console(), _console(stderr=True)
     sc = _load(err, scenario, None, None, False, None, jerk)
     nominal = plan(sc.global_mission, sc.limits, sc.geometry)
@@ -354,6 +485,10 @@ def scenarios_cmd(
     ] = None,
 ) -> None:
     """List the built-in scenarios, or print one."""
+    from importlib import resources
+
+    from .scenario import builtin_scenarios
+
     console, err = _console(), _console(stderr=True)
     names = builtin_scenarios()
     if show is not None:

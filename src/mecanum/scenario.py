@@ -126,7 +126,9 @@ def _angle(doc: BaseModel, name: str, default: float | None) -> float | None:
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # defer_build: the validators are built on the first parse, not when this module is imported
+    # (``import mecanum.simulation`` needs the Scenario dataclass, not the file schema)
+    model_config = ConfigDict(extra="forbid", frozen=True, defer_build=True)
 
 
 class _Robot(_Model):
@@ -294,15 +296,15 @@ class _Scenario(_Model):
     initial_heading_deg: Finite | None = None
     initial_heading_rad: Finite | None = None
     robot: _Robot
-    controller: _Controller = _Controller()
+    controller: _Controller = Field(default_factory=_Controller)
     noise: _Noise
-    sonar: _Sonar = _Sonar()
+    sonar: _Sonar = Field(default_factory=_Sonar)
     missions: Annotated[list[_Mission], Field(min_length=1)]
     obstacles: list[Annotated[_Blockage | _Circle, Field(discriminator="kind")]] = []
     random_obstacles: _Random | None = None
     estimator: Literal["none", "kalman"] = "none"
-    kalman: _Kalman = _Kalman()
-    actuation: _Actuation = _Actuation()
+    kalman: _Kalman = Field(default_factory=_Kalman)
+    actuation: _Actuation = Field(default_factory=_Actuation)
 
     @model_validator(mode="after")
     def _check(self) -> _Scenario:

@@ -8,6 +8,7 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
@@ -16,8 +17,10 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 
 from ..sensors import CircleObstacle
-from ..simulation import SimulationResult
 from .figures import NOMINAL, REF, ROBOT, blocked_intervals
+
+if TYPE_CHECKING:
+    from ..simulation import SimulationResult
 
 __all__ = ["frame_times", "animate"]
 

@@ -11,6 +11,7 @@ import os
 import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -20,7 +21,9 @@ from matplotlib.patches import Circle
 from ..metrics import PAPER_TABLE2
 from ..profiles import plan_rest_to_rest
 from ..sensors import CircleObstacle
-from ..simulation import BatchResult, SimulationResult
+
+if TYPE_CHECKING:
+    from ..simulation import BatchResult, SimulationResult
 
 __all__ = [
     "FIGURES",
@@ -288,13 +291,22 @@ def compare_figure(results: Sequence[SimulationResult], labels: Sequence[str] | 
 
 
 def montecarlo_figure(batch: BatchResult, tolerance: float) -> Figure:
-    """Histograms across runs: the global mission's lateness (s) and each mission's delay at arrival (s)."""
+    """Histograms across runs: the global mission's lateness (s) and each mission's delay at arrival (s).
+
+    The on-time shares in the legends are the batch's own (:meth:`BatchResult.on_time`,
+    :meth:`BatchResult.missions_on_time`): a run cut by its horizon is never on time, whatever its
+    lateness bound.
+    """
     fig, (ax_g, ax_m) = _figure(2, size=(10.0, 7.0), sharex=False)
     late = batch.lateness
-    on_time = float(np.mean(late <= tolerance))
+    on_time = float(np.mean(batch.on_time(tolerance)))
+    unfinished = 1.0 - float(np.mean(batch.completed))
     bins = np.linspace(min(late.min(), 0.0), max(late.max(), tolerance) + 1e-9, 41)
     ax_g.hist(late, bins=bins, color=REF, alpha=0.8, label=f"global mission ({len(batch)} runs)")
-    ax_g.axvline(tolerance, color="k", ls="--", lw=1, label=f"on time ≤ {tolerance:g} s: {100 * on_time:.1f} %")
+    label = f"on time ≤ {tolerance:g} s: {100 * on_time:.1f} %"
+    if unfinished > 0:
+        label += f" ({100 * unfinished:.1f} % unfinished within the horizon)"
+    ax_g.axvline(tolerance, color="k", ls="--", lw=1, label=label)
     ax_g.set_xlabel("lateness of the global mission (s)")
     ax_g.set_ylabel("runs (count)")
     ax_g.legend(loc="upper right", fontsize=8)
@@ -302,9 +314,10 @@ def montecarlo_figure(batch: BatchResult, tolerance: float) -> Figure:
     d = batch.delays_at_arrival
     finite = d[np.isfinite(d)]
     edges = np.linspace(min(finite.min(), 0.0) if finite.size else 0.0, max(finite.max() if finite.size else 1.0, tolerance) + 1e-9, 41)
+    missions_on_time = np.mean(batch.missions_on_time(tolerance), axis=0)
     for i, name in enumerate(names):
         col = d[:, i][np.isfinite(d[:, i])]
-        ax_m.hist(col, bins=edges, histtype="step", lw=1.5, label=f"{name}: on time {100 * np.mean(col <= tolerance) * col.size / len(batch):.1f} %")
+        ax_m.hist(col, bins=edges, histtype="step", lw=1.5, label=f"{name}: on time {100 * missions_on_time[i]:.1f} %")
     ax_m.axvline(tolerance, color="k", ls="--", lw=1)
     ax_m.set_xlabel("delay at arrival (s)")
     ax_m.set_ylabel("runs (count)")

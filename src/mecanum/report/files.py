@@ -1,27 +1,33 @@
 """Report layer: ``summary.json``, ``trajectory.csv`` and ``compare.json`` from simulation results.
 
 Files are written atomically (to a temporary file in the same folder, then renamed), so an interrupted
-run never leaves a half-written output.
+run never leaves a half-written output. JSON goes through :func:`dumps_json`, which turns numpy
+scalars and arrays into plain numbers, booleans and lists wherever they appear. CSV numbers are the
+shortest decimals that parse back to the very float64 (see :mod:`mecanum.report.csvtext`).
 """
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import os
 import tempfile
-from pathlib import Path
 from collections.abc import Sequence
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
 from ..metrics import PAPER_TABLE2
-from ..simulation import BatchResult, SimulationResult
+
+if TYPE_CHECKING:
+    from ..simulation import BatchResult, SimulationResult
 
 __all__ = [
     "summary",
     "compare_row",
+    "dumps_json",
+    "write_json",
     "write_montecarlo",
     "write_text_atomic",
     "write_summary",
@@ -165,33 +171,64 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     return target
 
 
+def _json_default(obj: object) -> object:
+    """``json`` hook for what it cannot write itself: numpy scalars (``np.bool_``, ``np.int64``, …)
+    become Python scalars, numpy arrays nested lists."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
+
+
+def dumps_json(doc: Any) -> str:
+    """``doc`` as indented, strict JSON (no NaN or infinity), numpy values converted; ends with a newline."""
+    return json.dumps(doc, indent=2, allow_nan=False, default=_json_default) + "\n"
+
+
+def write_json(path: str | Path, doc: Any) -> Path:
+    """Write :func:`dumps_json` of ``doc`` to ``path`` (atomically)."""
+    return write_text_atomic(path, dumps_json(doc))
+
+
 def write_summary(result: SimulationResult, path: str | Path) -> Path:
     """Write :func:`summary` as JSON to ``path``."""
-    return write_text_atomic(path, json.dumps(summary(result), indent=2, allow_nan=False) + "\n")
+    return write_json(path, summary(result))
 
 
 def write_trajectory_csv(result: SimulationResult, path: str | Path) -> Path:
-    """Write one row per sample with the columns :data:`TRAJECTORY_COLUMNS`."""
-    data = np.column_stack(
-        (
-            result.time,
-            result.reference_pose,
-            result.state,
-            result.measurement,
-            result.wheel_speeds,
-            result.progress,
-            result.delay,
-            result.robot_delay,
-        )
-    )
-    return _write_csv(path, TRAJECTORY_COLUMNS, data)
+    """Write one row per sample with the columns :data:`TRAJECTORY_COLUMNS`.
+
+    Times are printed as t0 + k·Ts exactly (``123.99``, not the float sum ``123.99000000000001``);
+    every other number is the shortest decimal that parses back to the float64 of the result.
+    """
+    from .csvtext import sample_times_text
+
+    time = np.asarray(result.time, dtype=float)
+    times: Sequence[str] | np.ndarray = time  # fallback: the floats themselves, exactly
+    ts = float(result.scenario.controller.sample_time)
+    if time.size and np.allclose(time, time[0] + ts * np.arange(time.size), rtol=1e-12, atol=1e-9):
+        times = sample_times_text(float(time[0]), ts, time.size) or time
+    columns: list[Sequence[str] | np.ndarray] = [times]
+    for block in (
+        result.reference_pose,
+        result.state,
+        result.measurement,
+        result.wheel_speeds,
+        result.progress,
+        result.delay,
+        result.robot_delay,
+    ):
+        block = np.asarray(block, dtype=float)
+        columns += [block] if block.ndim == 1 else list(block.T)
+    return _write_csv(path, TRAJECTORY_COLUMNS, columns)
 
 
-def _write_csv(path: str | Path, header: Sequence[str], data: np.ndarray) -> Path:
-    """Rows of ``data`` under ``header``, full float precision, written atomically."""
-    buf = io.StringIO()
-    np.savetxt(buf, data, fmt="%.17g", delimiter=",", header=",".join(header), comments="")
-    return write_text_atomic(path, buf.getvalue())
+def _write_csv(path: str | Path, header: Sequence[str], columns: Sequence[Sequence[str] | np.ndarray]) -> Path:
+    """``columns`` under ``header``, numbers that round-trip exactly, written atomically."""
+    from .csvtext import csv_text
+
+    return write_text_atomic(path, csv_text(header, columns))
 
 
 def write_montecarlo(batch: BatchResult, folder: str | Path, tolerance: float) -> tuple[Path, Path]:
@@ -208,25 +245,23 @@ def write_montecarlo(batch: BatchResult, folder: str | Path, tolerance: float) -
         **batch.summary(tolerance),
         "missions": [m.name for m in sc.global_mission.missions],
     }
-    js = write_text_atomic(folder / "montecarlo.json", json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    js = write_json(folder / "montecarlo.json", doc)
     m = len(sc.global_mission.missions)
     header = (
         ["seed", "lateness", "final_delay", "max_delay"]
         + [f"delay_at_arrival_{i + 1}" for i in range(m)]
         + ["m_x", "m_y", "m_theta", "s_x", "s_y", "s_theta", "peak_speed", "effort", "obstacles_met"]
     )
-    data = np.column_stack(
-        (
-            batch.seeds,
-            batch.lateness,
-            batch.final_delay,
-            batch.max_delay,
-            batch.delays_at_arrival,
-            batch.mean_abs,
-            batch.std_abs,
-            batch.peak_speed,
-            batch.effort,
-            batch.obstacles_met,
-        )
+    arrival = np.asarray(batch.delays_at_arrival, dtype=float).reshape(len(batch), m)
+    mean_abs = np.asarray(batch.mean_abs, dtype=float).reshape(len(batch), 3)
+    std_abs = np.asarray(batch.std_abs, dtype=float).reshape(len(batch), 3)
+    columns = (
+        [np.asarray(batch.seeds, dtype=np.int64)]
+        + [np.asarray(a, dtype=float) for a in (batch.lateness, batch.final_delay, batch.max_delay)]
+        + list(arrival.T)
+        + list(mean_abs.T)
+        + list(std_abs.T)
+        + [np.asarray(batch.peak_speed, dtype=float), np.asarray(batch.effort, dtype=float)]
+        + [np.asarray(batch.obstacles_met, dtype=np.int64)]
     )
-    return js, _write_csv(folder / "montecarlo_runs.csv", header, data)
+    return js, _write_csv(folder / "montecarlo_runs.csv", header, columns)

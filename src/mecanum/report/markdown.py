@@ -4,10 +4,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..metrics import PAPER_TABLE2
-from ..simulation import SimulationResult
 from .files import write_text_atomic
+
+if TYPE_CHECKING:
+    from ..simulation import SimulationResult
 
 __all__ = ["report_markdown", "write_report"]
 

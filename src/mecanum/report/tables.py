@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich import box
 from rich.table import Table
 
 from ..metrics import PAPER_TABLE2
-from ..missions import NominalPlan
-from ..simulation import BatchResult, SimulationResult
+
+if TYPE_CHECKING:
+    from ..missions import NominalPlan
+    from ..simulation import BatchResult, SimulationResult
 
 __all__ = ["mission_table", "plan_table", "obstacle_table", "compare_table", "table2", "montecarlo_table"]
 
