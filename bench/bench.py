@@ -1,152 +1,176 @@
-"""Benchmarks of mecanum: prints one table of figures, targets and ratios.
+"""Benchmarks of mecanum: one table of figures, targets and ratios, measured side by side in one run.
 
-Run from the repository root after ``pip install '.[test]'`` (Ruckig is the reference planner):
+Run from the repository root after ``pip install '.[test]'`` (Ruckig is the planner's peer):
 
-    python bench/bench.py            # the full table (about a minute)
-    python bench/bench.py --quick    # fewer repetitions, 200 instead of 1,000 single runs
+    python bench/bench.py            # the full table (a few minutes)
+    python bench/bench.py --quick    # fewer repetitions and runs
 
-Times are the best of several repetitions (the machine's other load only ever slows a run down).
+Every figure is the median of several repetitions (the machine is shared and noisy: ratios between
+figures measured in the same run are the numbers to read). The peers and floors: Ruckig's Python
+call for the planner, the simulator's own compiled loop for ``simulate``, a batch run for a single
+run, a minimal kernel doing the same per-step arithmetic (``bench/floor.py``) for the batch.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import platform
+import statistics
+import subprocess
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
-import numba
 import numpy as np
 
-from mecanum.control import FeedbackLinearizingController
-from mecanum.missions import plan
-from mecanum.profiles import MotionLimits, TrapezoidPlanner
-from mecanum.reconfig import replan, stop
-from mecanum.scenario import load_scenario
-from mecanum.simulation import simulate, simulate_batch
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import floor  # noqa: E402
+import planner  # noqa: E402
+
+import mecanum.simulation as simulation  # noqa: E402
+from mecanum.control import FeedbackLinearizingController  # noqa: E402
+from mecanum.missions import plan  # noqa: E402
+from mecanum.reconfig import replan, stop  # noqa: E402
+from mecanum.scenario import load_scenario  # noqa: E402
+
+Row = tuple[str, str, str, str]
 
 
-def best_per_call(fn: Callable[[], object], calls: int, repeats: int = 5) -> float:
-    """Best over ``repeats`` of the mean time of one call (s) over ``calls`` calls."""
-    best = math.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        best = min(best, (time.perf_counter() - t) / calls)
-    return best
-
-
-def best_once(fn: Callable[[], object], repeats: int) -> float:
-    best = math.inf
-    for _ in range(repeats):
+def median_time(fn: Callable[[], object], repeats: int) -> float:
+    """Median wall time of one call (s) over ``repeats`` calls."""
+    times = []
+    for _ in range(max(repeats, 1)):
         t = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def median_per_call(fn: Callable[[], object], calls: int, repeats: int) -> float:
+    """Median over ``repeats`` of the mean time of one call (s) over ``calls`` calls."""
+    def many() -> None:
+        for _ in range(calls):
+            fn()
+
+    return median_time(many, repeats) / calls
+
+
+def kernel_share(sc, repeats: int) -> tuple[float, float]:
+    """(whole ``simulate`` time, time inside the compiled loop) of one run, medians (s)."""
+    inner = simulation.advance
+    spent = [0.0]
+
+    def timed(*args):
+        t = time.perf_counter()
+        inner(*args)
+        spent[0] += time.perf_counter() - t
+
+    simulation.advance = timed
+    try:
+        totals, kernels = [], []
+        for _ in range(repeats):
+            spent[0] = 0.0
+            t = time.perf_counter()
+            simulation.simulate(sc)
+            totals.append(time.perf_counter() - t)
+            kernels.append(spent[0])
+    finally:
+        simulation.advance = inner
+    return statistics.median(totals), statistics.median(kernels)
+
+
+def peak_memory(runs: int, block: int) -> float:
+    """Peak resident memory (MiB) of a process running ``montecarlo paper-random`` (one worker)."""
+    code = (
+        "import resource, sys\n"
+        "from mecanum.scenario import load_scenario\n"
+        "from mecanum.simulation import simulate_batch\n"
+        f"simulate_batch(load_scenario('paper-random'), range({runs}), block={block})\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return int(out.stdout.strip().splitlines()[-1]) / 1024
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer repetitions and single runs")
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions and runs")
     args = parser.parse_args()
-    reps = 3 if args.quick else 5
-    rows: list[tuple[str, str, str, str]] = []
-    rng = np.random.default_rng(0)
+    reps = 3 if args.quick else 7
+    runs = 300 if args.quick else 1000
+    rows: list[Row] = []
 
-    # 1. trapezoid planning (t_min + fit to a duration) against Ruckig on the same problems
-    problems = [(float(D), float(T)) for D, T in zip(rng.uniform(1, 80, 1000), rng.uniform(1.0, 2.0, 1000))]
-    planner = TrapezoidPlanner(MotionLimits(0.5, 0.5, 1.8))
-    problems = [(D, T * planner.plan(D)[0]) for D, T in problems]
-    it = iter(problems * 1000)
-    plan_one = planner.plan
+    paper, rand = load_scenario("paper"), load_scenario("paper-random")
+    simulation.simulate(paper)
+    simulation.simulate_batch(rand, range(8), workers=2)
+    simulation.simulate_batch(rand, range(8), workers=1)
 
-    def ours() -> None:
-        D, T = next(it)
-        plan_one(D, T)
+    # 1. a single run against its own compiled loop, and against a run of a batch
+    total, inside = kernel_share(paper, 3 * reps)
+    rows.append(("simulate(paper), Ts = 0.01 s, 12,401 samples", f"{total * 1e3:.2f} ms", "≤ 2x its own kernel",
+                 f"kernel {inside * 1e3:.2f} ms → {total / inside:.2f}x; {124.0 / total:,.0f}x real time"))
+    t_paper = median_time(lambda: simulation.simulate_batch(paper, range(runs), workers=1), reps) / runs
+    rows.append(("  a batch run of the same (1 worker, per run)", f"{t_paper * 1e3:.2f} ms", "single ≤ 3x a batch run",
+                 f"single run {total / t_paper:.2f}x a batch run"))
 
-    t_ours = best_per_call(ours, 20_000, reps)
-    try:
-        from ruckig import InputParameter, Ruckig, Trajectory
+    # 2. random obstacles: every run its own reference and events
+    t_rand = median_time(lambda: simulation.simulate_batch(rand, range(runs), workers=1), reps) / runs
+    rows.append(("paper-random batch run (1 worker, per run)", f"{t_rand * 1e3:.2f} ms", "≤ 1.3x paper's",
+                 f"{t_rand / t_paper:.2f}x a paper batch run"))
+    t1000 = t_rand * 1000
+    rows.append(("1,000 paper-random runs, 1 worker", f"{t1000:.2f} s", "≤ 2 s", ""))
 
-        inp = InputParameter(1)
-        inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
-        inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
-        inp.max_velocity, inp.max_acceleration, inp.min_acceleration = [1.8], [0.5], [-0.5]
-        inp.max_jerk = [math.inf]
-        otg, traj = Ruckig(1), Trajectory(1)
-        it2 = iter(problems * 1000)
+    # 3. against the compute floor (same runs x steps, one thread)
+    seeds = floor.run_seeds(runs)
+    floor.floor_kernel_serial(2, 10, seeds[:2], 0.0, 0.0)
+    t_floor = median_time(lambda: floor.floor_kernel_serial(runs, 12401, seeds, 0.0, 0.0), reps) / runs
+    clear = paper.with_changes(obstacles=())
+    t_clear = median_time(lambda: simulation.simulate_batch(clear, range(runs), workers=1), reps) / runs
+    rows.append(("paper-clear batch run vs the compute floor (1 thread)", f"{t_clear * 1e3:.2f} ms",
+                 "≤ 1.5x the floor", f"floor {t_floor * 1e3:.2f} ms → {t_clear / t_floor:.2f}x "
+                 f"({t_clear / 12401 * 1e9:.0f} vs {t_floor / 12401 * 1e9:.0f} ns per robot-step)"))
 
-        def theirs() -> None:
-            D, T = next(it2)
-            inp.target_position = [D]
-            inp.minimum_duration = T
-            otg.calculate(inp, traj)
+    # 4. threads: 2 workers against 1, on the same batch
+    for name, sc in (("paper", paper), ("paper-random", rand)):
+        one = median_time(lambda: simulation.simulate_batch(sc, range(runs), workers=1), reps)
+        two = median_time(lambda: simulation.simulate_batch(sc, range(runs), workers=2), reps)
+        rows.append((f"{runs:,} {name} runs, 2 workers", f"{two:.2f} s", "≥ 1.0x (≥ 1.6x idle)",
+                     f"1 worker {one:.2f} s → {one / two:.2f}x"))
 
-        t_ruckig = best_per_call(theirs, 20_000, reps)
-        rows.append(("trapezoid plan: t_min + fit (TrapezoidPlanner.plan)", f"{t_ours * 1e6:.3f} µs",
-                     "≤ Ruckig's Python call", f"Ruckig {t_ruckig * 1e6:.3f} µs → ours {t_ruckig / t_ours:.2f}x as fast"))
-    except ImportError:
-        rows.append(("trapezoid plan: t_min + fit (TrapezoidPlanner.plan)", f"{t_ours * 1e6:.3f} µs", "≤ Ruckig", "Ruckig not installed"))
+    # 5. memory: a long Monte Carlo holds one block at a time
+    small = peak_memory(1000 if not args.quick else 300, 256)
+    big = peak_memory(10000 if not args.quick else 3000, 256)
+    rows.append((f"peak memory, montecarlo paper-random ({'10,000' if not args.quick else '3,000'} runs, block 256)",
+                 f"{big:.0f} MiB", "bounded by the block", f"{small:.0f} MiB for a tenth of the runs"))
 
-    # 2. one catch-up re-plan after the paper's obstacle 1 (from rest, no rendezvous in mission 1)
-    sc = load_scenario("paper")
-    nominal = plan(sc.global_mission, sc.limits)
-    stopped = stop(nominal.progress, 28.0, sc.limits)
-    t_replan = best_per_call(lambda: replan("catch-up", stopped, 33.0, nominal), 2000, reps)
-    braking = stop(nominal.progress, 40.0, sc.limits)
-    t_replan2 = best_per_call(lambda: replan("catch-up", braking, 41.0, nominal), 2000, reps)
-    rows.append(("catch-up re-plan (paper obstacle 1, at rest)", f"{t_replan * 1e6:.1f} µs", "≤ 50 µs", ""))
-    rows.append(("catch-up re-plan (while braking, mission 2)", f"{t_replan2 * 1e6:.1f} µs", "≤ 50 µs", ""))
-
-    # 3. one controller step through the public API
-    ctrl = FeedbackLinearizingController(sc.geometry, sc.controller)
+    # 6. re-planning and one controller step through the public API
+    nominal = plan(paper.global_mission, paper.limits)
+    stopped = stop(nominal.progress, 28.0, paper.limits)
+    rows.append(("catch-up re-plan (paper obstacle 1, at rest)",
+                 f"{median_per_call(lambda: replan('catch-up', stopped, 33.0, nominal), 500, reps) * 1e6:.1f} µs", "≤ 50 µs", ""))
+    ctrl = FeedbackLinearizingController(paper.geometry, paper.controller)
     y, r0, r1 = np.array([1.0, 0.1, 0.01]), np.array([1.02, 0.1, 0.0]), np.array([1.03, 0.1, 0.0])
     ctrl.command(y, r0, r1)
-    t_step = best_per_call(lambda: ctrl.command(y, r0, r1), 20_000, reps)
-    yb, r0b = np.tile(y, (1000, 1)), np.tile(r0, (1000, 1))
-    t_vec = best_per_call(lambda: ctrl.command(yb, r0b, r1), 200, reps)
-    rows.append(("controller step, one pose (FeedbackLinearizingController.command)", f"{t_step * 1e6:.2f} µs", "≤ 20 µs", ""))
-    rows.append(("controller step, 1,000 poses at once (numpy)", f"{t_vec * 1e6 / 1000:.3f} µs/pose", "", ""))
+    rows.append(("controller step, one pose (FeedbackLinearizingController.command)",
+                 f"{median_per_call(lambda: ctrl.command(y, r0, r1), 5000, reps) * 1e6:.2f} µs", "≤ 20 µs", ""))
 
-    # 4. one paper-scenario run at Ts = 0.01 s (with its two obstacles)
-    simulate(sc)  # compile / load the kernel
-    t_run = best_once(lambda: simulate(sc), reps * 2)
-    span = 124.0
-    steps = int(round(span / sc.controller.sample_time)) + 1
-    rows.append(("paper run, Ts = 0.01 s, 12,401 samples (simulate)", f"{t_run * 1e3:.1f} ms",
-                 "≥ 2,000x real time", f"{span / t_run:,.0f}x real time"))
+    # 7. the planner against Ruckig, and whole-process start-up
+    rows.extend(planner.rows(reps))
+    try:
+        import startup
 
-    # 5. 1,000 runs of the paper scenario
-    cores = numba.config.NUMBA_NUM_THREADS
-    simulate_batch(sc, range(8), workers=cores)
-    t_batch = best_once(lambda: simulate_batch(sc, range(1000), workers=cores), reps)
-    t_batch1 = best_once(lambda: simulate_batch(sc, range(1000), workers=1), max(reps - 2, 1))
-    singles = 200 if args.quick else 1000
-    t0 = time.perf_counter()
-    for s in range(singles):
-        simulate(sc, seed=s)
-    t_singles = (time.perf_counter() - t0) * 1000 / singles
-    rows.append((f"1,000 runs, batch ({cores} threads)", f"{t_batch:.2f} s", "≤ 1.5 s on 2 cores",
-                 f"{1000 * steps / t_batch / 1e6:.1f} M robot-steps/s"))
-    rows.append(("1,000 runs, batch (1 thread)", f"{t_batch1:.2f} s", "", f"{1000 * steps / t_batch1 / 1e6:.1f} M robot-steps/s"))
-    rows.append((f"1,000 single runs (simulate in a loop{', 200 measured' if args.quick else ''})", f"{t_singles:.2f} s",
-                 "batch ≥ 50x faster", f"batch {t_singles / t_batch:.1f}x faster"))
-
-    # 6. where the batch time goes: the noise draws alone
-    def noise_only() -> None:
-        for s in range(1000):
-            np.random.default_rng(s).standard_normal((steps, 3))
-
-    t_noise = best_once(noise_only, reps)
-    rows.append(("  of which: drawing the 1,000 runs' noise (numpy, serial)", f"{t_noise:.2f} s", "", f"{100 * t_noise / t_batch:.0f} % of the batch"))
+        rows.extend(startup.rows(reps))
+    except ImportError:  # pragma: no cover - bench/startup.py is optional
+        pass
 
     print(f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores; "
-          f"Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}")
-    widths = [max(len(r[i]) for r in rows + [("benchmark", "figure", "target", "comparison")]) for i in range(4)]
+          f"Python {platform.python_version()}, numpy {np.__version__}")
     head = ("benchmark", "figure", "target", "comparison")
+    widths = [max(len(r[i]) for r in rows + [head]) for i in range(4)]
     print("  ".join(h.ljust(w) for h, w in zip(head, widths)))
     print("  ".join("-" * w for w in widths))
     for r in rows:

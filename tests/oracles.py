@@ -119,3 +119,48 @@ def noise(covariance, rng: np.random.Generator, n: int):
         f = q * np.sqrt(np.clip(lam, 0.0, None))
     z = rng.standard_normal((n, 3))
     return z[:, 0:1] * f[:, 0] + z[:, 1:2] * f[:, 1] + z[:, 2:3] * f[:, 2]
+
+
+def _arrays(profile):
+    t, p, v = (np.array(x, dtype=float) for x in (profile._kt, profile._kp, profile._kv))
+    a = np.append(np.asarray(profile.accelerations, dtype=float), 0.0)
+    j = np.append(np.asarray(profile.jerks if profile.jerks is not None else [0.0] * len(profile.durations)), 0.0)
+    return t, p, v, a, j
+
+
+def sample(profile, times):
+    """Position, velocity, acceleration of a PiecewiseProfile at times (numpy, searchsorted)."""
+    t, p, v, a, j = _arrays(profile)
+    tt = np.asarray(times, dtype=float)
+    k = np.searchsorted(t, tt, side="right") - 1
+    before = k < 0
+    k = np.clip(k, 0, t.size - 1)
+    dt = tt - t[k]
+    acc0 = np.where(before, 0.0, a[k])
+    jk = np.where(before, 0.0, j[k])
+    pos = p[k] + v[k] * dt + 0.5 * acc0 * dt * dt + jk * dt**3 / 6.0
+    return pos, v[k] + acc0 * dt + 0.5 * jk * dt * dt, acc0 + jk * dt
+
+
+def invert(profile, q, side):
+    """First (side="left") or last ("right") time a non-decreasing profile is at q (numpy)."""
+    t, p, v, a, j = _arrays(profile)
+    q = np.asarray(q, dtype=float)
+    if p.size == 1:
+        return np.full(q.shape, t[0])
+    qc = np.clip(q, p[0], p[-1])
+    k = np.clip(np.searchsorted(p, qc, side=side) - 1, 0, p.size - 2)
+    dq = qc - p[k]
+    vk, ak, jk, length = v[k], a[k], j[k], t[k + 1] - t[k]
+    root = np.sqrt(np.maximum(vk * vk + 2.0 * ak * dq, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(vk + root > 0, 2.0 * dq / np.where(vk + root > 0, vk + root, 1.0), 0.0)
+    lo, hi = np.zeros(q.shape), np.broadcast_to(length, q.shape).copy()
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        below = vk * mid + 0.5 * ak * mid * mid + jk * mid**3 / 6.0 < dq
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    tau = np.where(jk != 0.0, hi if side == "left" else lo, tau)
+    if side == "right":
+        tau = np.where((vk == 0.0) & (ak == 0.0) & (jk == 0.0), length, tau)
+    return t[k] + np.minimum(tau, length)

@@ -203,3 +203,26 @@ def test_the_wheel_limit_of_the_loop_is_inf_without_a_limit():
     assert loop_params(sc).law.wmax == math.inf
     limited = loop_params(sc.with_changes(geometry=MecanumGeometry(0.1, 0.25, 0.3, 12.0)))
     assert limited.law.wmax == 12.0
+
+
+@pytest.mark.parametrize("jerk", [None, 0.8])
+def test_compiled_profile_evaluation_and_inversion_equal_the_numpy_oracle(jerk):
+    """PiecewiseProfile.sample/time_at (compiled) against an independent numpy implementation, on the
+    nominal of fab-bay (stations where the plan waits) and on a stop-and-re-plan reference."""
+    import oracles
+    from mecanum.reconfig import replan as replan_, stop as stop_
+
+    sc = load_scenario("fab-bay")
+    limits = replace(sc.limits, j_max=jerk)
+    nominal = plan(sc.global_mission, limits, sc.geometry)
+    prof = replan_("catch-up", stop_(nominal.progress, 9.0, limits), 14.0, nominal)
+    rng = np.random.default_rng(0)
+    for p in (nominal.progress, prof):
+        t = np.concatenate((rng.uniform(p.t0 - 3, p.t_end + 3, 2000), p.knot_times))
+        for got, want in zip(p.sample(t), oracles.sample(p, t)):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+        q = np.concatenate((rng.uniform(-1.0, p.p_end + 1.0, 2000), p._kp))
+        first, last = p.time_at(q)
+        np.testing.assert_allclose(first, oracles.invert(p, q, "left"), atol=1e-9)
+        finite = np.isfinite(last)
+        np.testing.assert_allclose(last[finite], oracles.invert(p, q[finite], "right"), atol=1e-9)

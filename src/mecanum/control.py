@@ -19,13 +19,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .kernel import ControlLaw, control_many
 from .kinematics import MecanumGeometry
+
+if TYPE_CHECKING:  # numba is loaded on first use, not on import
+    from .kernel import ControlLaw
 
 __all__ = ["ControllerError", "ControllerParams", "Command", "FeedbackLinearizingController"]
 
@@ -114,6 +116,8 @@ class FeedbackLinearizingController:
     law: ControlLaw = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        from .kernel import ControlLaw
+
         p, g = self.params, self.geometry
         k = p.gains
         wmax = math.inf if g.max_wheel_speed is None else float(g.max_wheel_speed)
@@ -133,6 +137,8 @@ class FeedbackLinearizingController:
         )
         if y.shape[-1:] != (3,):
             raise ValueError(f"measured, ref_now, ref_next: need poses of shape (..., 3), got {y.shape}")
+        from .kernel import control_many
+
         lead = y.shape[:-1]
         out = np.empty((int(np.prod(lead, dtype=int)), 8))
         control_many(

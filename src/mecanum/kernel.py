@@ -45,6 +45,8 @@ __all__ = [
     "se2_step",
     "se2_steps",
     "profile_at",
+    "sample_profile",
+    "profile_span",
     "path_pose",
     "delay_at",
     "delays",
@@ -53,6 +55,7 @@ __all__ = [
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
+_THREE_PI = 3.0 * math.pi
 
 #: Per-run accumulators (e = y_ref − X against the true state): Σ|e_i|, Σe_i², max|e_i| (m, m, rad);
 #: Σ‖u‖² Ts and the last sample's ‖u‖² Ts (rad²/s); max |u_i| (rad/s); the smallest wheel-limit
@@ -208,10 +211,19 @@ class Trace(NamedTuple):
 
 @njit(cache=True, inline="always")
 def _wrap(a: float) -> float:  # pragma: no cover - compiled
-    """a wrapped to (−π, π] (rad); a branch for the common in-range case."""
-    if -_PI < a <= _PI:
-        return a
-    return _PI - (_PI - a) % _TWO_PI
+    """a wrapped to (−π, π] (rad).
+
+    A loop, so that the compiler keeps the (rarely taken) reduction a branch instead of computing it
+    every time for a select; for π < |a| ≤ 3π one ±2π is exact (Sterbenz), beyond the modulo.
+    """
+    while a > _PI or a <= -_PI:
+        if a > _THREE_PI or a < -_THREE_PI:
+            a = _PI - (_PI - a) % _TWO_PI
+        elif a > 0.0:
+            a -= _TWO_PI
+        else:
+            a += _TWO_PI
+    return a
 
 
 @njit(cache=True, inline="always")
@@ -230,7 +242,7 @@ def _wheels(rw: float, l: float, bx: float, by: float, bt: float) -> tuple[float
     return (bx - by - l * bt) / rw, (bx + by + l * bt) / rw, (bx + by - l * bt) / rw, (bx - by + l * bt) / rw
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def se2_step(px: float, py: float, pt: float, wx: float, wy: float, wt: float, ts: float) -> tuple[float, float, float]:  # pragma: no cover
     """Exact pose (m, m, rad; θ wrapped) after holding the body twist (wx, wy, wt) (m/s, m/s,
     rad/s) for ts (s): the closed-form SE(2) exponential."""
@@ -257,7 +269,7 @@ def se2_steps(pose: np.ndarray, twist: np.ndarray, ts: float, out: np.ndarray) -
         )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def control_law(
     law: ControlLaw, yx: float, yy: float, yt: float,
     r0x: float, r0y: float, r0t: float, r1x: float, r1y: float, r1t: float, efficiency: float,
@@ -361,6 +373,15 @@ def profile_at(kn: Knots, g: int, t: float, i: int) -> tuple[float, float, float
     return _profile(kn.t[g], kn.p[g], kn.v[g], kn.a[g], kn.j[g], kn.n[g], t, i)
 
 
+@njit(cache=True)
+def sample_profile(kn: Knots, t: np.ndarray, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray) -> None:  # pragma: no cover
+    """:func:`profile_at` of profile row 0 at times t (s), into pos (m), vel (m/s), acc (m/s²)."""
+    tt, pp, vv, aa, jj, n = kn.t[0], kn.p[0], kn.v[0], kn.a[0], kn.j[0], kn.n[0]
+    i = 0
+    for m in range(t.size):
+        pos[m], vel[m], acc[m], i = _profile(tt, pp, vv, aa, jj, n, t[m], i)
+
+
 @njit(cache=True, inline="always")
 def _segment(breaks: np.ndarray, s: float, i: int) -> int:  # pragma: no cover
     """Segment holding progress s (a break point belongs to the next one), from a cursor."""
@@ -435,6 +456,15 @@ def _span(t: np.ndarray, p: np.ndarray, v: np.ndarray, a: np.ndarray, j: np.ndar
     return first, last, kl, kr
 
 
+@njit(cache=True)
+def profile_span(kn: Knots, q: np.ndarray, first: np.ndarray, last: np.ndarray) -> None:  # pragma: no cover
+    """First and last times (s) at which the non-decreasing profile row 0 is at each q (m)."""
+    tt, pp, vv, aa, jj, n = kn.t[0], kn.p[0], kn.v[0], kn.a[0], kn.j[0], kn.n[0]
+    kl, kr = 0, 0
+    for m in range(q.size):
+        first[m], last[m], kl, kr = _span(tt, pp, vv, aa, jj, n, q[m], kl, kr)
+
+
 @njit(cache=True, inline="always")
 def _delay(t_: np.ndarray, p_: np.ndarray, v_: np.ndarray, a_: np.ndarray, j_: np.ndarray, n: int, rests: bool,
            t: float, s: float, kl: int, kr: int) -> tuple[float, int, int]:  # pragma: no cover
@@ -456,13 +486,13 @@ def delay_at(pa: PlanArrays, t: float, s: float) -> float:  # pragma: no cover
 
 
 @njit(cache=True)
-def delays(pa: PlanArrays, t: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
-    """:func:`delay_at` for arrays of times (s) and progress (m), into ``out`` (s)."""
-    nom = pa.nominal
+def delays(nom: Knots, rests: bool, t: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+    """δ = t − s_nom⁻¹(s) (s) for arrays of times (s) and progress (m), into ``out``, against the
+    nominal profile row 0 of ``nom`` (``rests``: it ends at rest, so a late arrival keeps its delay)."""
     n_t, n_p, n_v, n_a, n_j, n_n = nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0]
     kl, kr = 0, 0
     for i in range(t.size):
-        out[i], kl, kr = _delay(n_t, n_p, n_v, n_a, n_j, n_n, pa.rests, t[i], s[i], kl, kr)
+        out[i], kl, kr = _delay(n_t, n_p, n_v, n_a, n_j, n_n, rests, t[i], s[i], kl, kr)
 
 
 @njit(cache=True, inline="always")

@@ -17,8 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .kernel import se2_steps
-
 __all__ = [
     "MecanumGeometry",
     "ActuationModel",
@@ -264,6 +262,8 @@ def se2_exp_step(pose: ArrayLike, twist_body: ArrayLike, dt: float) -> Array:
     ndarray, shape (..., 3)
         End pose, θ wrapped to (−π, π].
     """
+    from .kernel import se2_steps  # numba is loaded on first use, not on import
+
     p, xi = np.broadcast_arrays(np.asarray(pose, dtype=float), np.asarray(twist_body, dtype=float))
     out = np.empty(p.shape)
     se2_steps(np.ascontiguousarray(p.reshape(-1, 3)), np.ascontiguousarray(xi.reshape(-1, 3)), float(dt), out.reshape(-1, 3))

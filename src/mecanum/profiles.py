@@ -24,6 +24,7 @@ import math
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -51,6 +52,9 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+
+if TYPE_CHECKING:  # numba is loaded on first use, not on import
+    from .kernel import Knots
 
 #: Relative tolerance of every feasibility check. A request that misses its limit by less than this
 #: fraction of the scale of the quantities compared counts as feasible — it is feasible up to rounding
@@ -179,25 +183,20 @@ class PiecewiseProfile:
         return self.jerks if self.jerks is not None else (0.0,) * len(self.durations)
 
     @cached_property
-    def _t(self) -> Array:
-        return np.array(self._kt)
+    def knots(self) -> Knots:
+        """The profile as the compiled loop's knots (one row): times (s), positions (m), speeds
+        (m/s), accelerations (m/s², the last one 0: constant speed after the end) and jerks (m/s³)."""
+        from .kernel import Knots
 
-    @cached_property
-    def _p(self) -> Array:
-        return np.array(self._kp)
-
-    @cached_property
-    def _v(self) -> Array:
-        return np.array(self._kv)
-
-    @cached_property
-    def _a(self) -> Array:
-        # Knot accelerations; the last entry is the constant-velocity extension after t_end.
-        return np.append(np.asarray(self.accelerations, dtype=float), 0.0)
-
-    @cached_property
-    def _j(self) -> Array:
-        return np.append(np.asarray(self._kj, dtype=float), 0.0)
+        n = len(self.durations) + 1
+        acc, jerk = np.zeros((1, n)), np.zeros((1, n))
+        acc[0, : n - 1] = self.accelerations
+        if self.jerks is not None:
+            jerk[0, : n - 1] = self.jerks
+        return Knots(
+            np.array([self._kt], dtype=float), np.array([self._kp], dtype=float), np.array([self._kv], dtype=float),
+            acc, jerk, np.array([n], dtype=np.int64),
+        )
 
     @property
     def duration(self) -> float:
@@ -231,27 +230,29 @@ class PiecewiseProfile:
         return peak
 
     @property
+    def rests_at_end(self) -> bool:
+        """Whether the profile ends at rest (its end speed is 0 to rounding)."""
+        return abs(self._kv[-1]) <= 1e-12 * max(1.0, self.peak_speed)
+
+    @property
     def knot_times(self) -> Array:
         """Times of the phase boundaries (s), shape (n_phases + 1,)."""
-        return self._t.copy()
+        return np.array(self._kt)
 
     def sample(self, t: ArrayLike) -> tuple[Array, Array, Array]:
-        """Position (m), velocity (m/s) and acceleration (m/s²) at times ``t`` (s), each shaped like ``t``."""
+        """Position (m), velocity (m/s) and acceleration (m/s²) at times ``t`` (s), each shaped like ``t``.
+
+        Evaluated by the compiled loop's own function (:func:`mecanum.kernel.profile_at`), so a
+        result's reference samples equal this exactly. Before ``t0`` the start state is held at
+        its speed (zero acceleration); after ``t_end`` the end speed is held.
+        """
+        from .kernel import sample_profile
+
         tt = np.asarray(t, dtype=float)
-        k = np.searchsorted(self._t, tt, side="right") - 1
-        before = k < 0
-        k = np.clip(k, 0, self._t.size - 1)
-        dt = tt - self._t[k]
-        acc0 = np.where(before, 0.0, self._a[k])
-        if self.jerks is None:
-            vel = self._v[k] + acc0 * dt
-            pos = self._p[k] + self._v[k] * dt + 0.5 * acc0 * dt * dt
-            return pos, vel, acc0
-        jk = np.where(before, 0.0, self._j[k])
-        acc = acc0 + jk * dt
-        vel = self._v[k] + acc0 * dt + 0.5 * jk * dt * dt
-        pos = self._p[k] + self._v[k] * dt + 0.5 * acc0 * dt * dt + jk * dt * dt * dt / 6.0
-        return pos, vel, acc
+        flat = np.ascontiguousarray(tt.reshape(-1))
+        pos, vel, acc = np.empty(flat.size), np.empty(flat.size), np.empty(flat.size)
+        sample_profile(self.knots, flat, pos, vel, acc)
+        return pos.reshape(tt.shape), vel.reshape(tt.shape), acc.reshape(tt.shape)
 
     def state(self, t: float) -> tuple[float, float]:
         """Position (m) and velocity (m/s) at one time ``t`` (s), as floats."""
@@ -384,44 +385,16 @@ class PiecewiseProfile:
         the end is reached, and the last time is ``inf`` where the profile rests at its end.
         Intervals appear where the profile rests. Shapes follow ``position``.
         """
+        from .kernel import profile_span
+
         q = np.asarray(position, dtype=float)
-        first = self._invert(q, side="left")
-        last = self._invert(q, side="right")
-        if abs(self._kv[-1]) <= 1e-12 * max(1.0, self.peak_speed):  # at rest at the end (to rounding)
+        flat = np.ascontiguousarray(q.reshape(-1))
+        first, last = np.empty(flat.size), np.empty(flat.size)
+        profile_span(self.knots, flat, first, last)
+        first, last = first.reshape(q.shape), last.reshape(q.shape)
+        if self.rests_at_end:
             last = np.where(q >= self._kp[-1] - 1e-12 * max(1.0, abs(self._kp[-1])), np.inf, last)
         return first, last
-
-    def _invert(self, q: Array, side: str) -> Array:
-        pk, n = self._p, self._p.size
-        if n == 1:
-            return np.full(q.shape, self.t0)
-        qc = np.clip(q, pk[0], pk[-1])
-        # side="left": the phase k with pk[k] < q <= pk[k+1] (first arrival);
-        # side="right": the phase k with pk[k] <= q < pk[k+1] (last departure).
-        k = np.clip(np.searchsorted(pk, qc, side=side) - 1, 0, n - 2)
-        dq = qc - pk[k]
-        v = self._v[k]
-        a = self._a[k]
-        length = self._t[k + 1] - self._t[k]
-        root = np.sqrt(np.maximum(v * v + 2.0 * a * dq, 0.0))
-        denom = v + root
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tau = np.where(denom > 0, 2.0 * dq / np.where(denom > 0, denom, 1.0), 0.0)
-        if self.jerks is not None:
-            j = self._j[k]
-            cubic = j != 0.0
-            if np.any(cubic):  # p(τ) is monotone in the phase: bisection on [0, length]
-                lo, hi = np.zeros(q.shape), np.broadcast_to(length, q.shape).copy()
-                for _ in range(60):
-                    mid = 0.5 * (lo + hi)
-                    below = v * mid + 0.5 * a * mid * mid + j * mid * mid * mid / 6.0 < dq
-                    lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
-                tau = np.where(cubic, hi if side == "left" else lo, tau)
-        stuck = (v == 0.0) & (a == 0.0) & ((self._j[k] == 0.0) if self.jerks is not None else True)
-        if side == "right":
-            tau = np.where(stuck, length, tau)
-        tau = np.minimum(tau, length)
-        return self._t[k] + tau
 
 
 class TrapezoidPlanner:

@@ -73,10 +73,12 @@ def delay(nominal: PiecewiseProfile, t: ArrayLike, progress: ArrayLike) -> Array
     from t to it: 0 inside, positive when late, negative when early. At the end of the path the
     nominal's time is its arrival there, so a late arrival keeps its delay.
     """
-    tt = np.asarray(t, dtype=float)
-    first, last = nominal.time_at(progress)
-    last = np.where(np.isinf(last), first, last)
-    return tt - np.clip(tt, first, last)
+    from .kernel import delays  # numba is loaded on first use, not on import
+
+    tt, q = np.broadcast_arrays(np.asarray(t, dtype=float), np.asarray(progress, dtype=float))
+    out = np.empty(tt.size)
+    delays(nominal.knots, nominal.rests_at_end, np.ascontiguousarray(tt.reshape(-1)), np.ascontiguousarray(q.reshape(-1)), out)
+    return out.reshape(tt.shape)
 
 
 def chain(pieces: list[PiecewiseProfile]) -> PiecewiseProfile:
@@ -248,7 +250,7 @@ def replan(
                 break
             leg = _to_goal(t, s, v, a, pm.s_end, limits)
         elif policy == "deadline":
-            available = pm.planned_end - t
+            available = max(pm.planned_end - t, 0.0)  # the clock can be a rounding past the end
             goal = max(pm.s_end, s)
             tmin = plan_min_time(s, v, a, goal, 0.0, 0.0, limits)
             if available >= tmin - _ROUND_TOL * max(abs(t), available, tmin) and (

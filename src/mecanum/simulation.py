@@ -80,25 +80,21 @@ def loop_params(scenario: Scenario) -> LoopParams:
 
 def profile_knots(profiles: Sequence[PiecewiseProfile]) -> Knots:
     """The knots of progress profiles, one row each, padded to the longest (see :class:`Knots`)."""
-    width = max(len(p.durations) + 1 for p in profiles)
-    shape = (len(profiles), width)
-    t, pos, vel = np.zeros(shape), np.zeros(shape), np.zeros(shape)
-    acc, jerk = np.zeros(shape), np.zeros(shape)
-    n = np.empty(len(profiles), dtype=np.int64)
-    for g, prof in enumerate(profiles):
-        m = len(prof.durations) + 1
-        n[g] = m
-        t[g, :m], pos[g, :m], vel[g, :m] = prof._kt, prof._kp, prof._kv
-        acc[g, : m - 1] = prof.accelerations
-        if prof.jerks is not None:
-            jerk[g, : m - 1] = prof.jerks
-    return Knots(t, pos, vel, acc, jerk, n)
+    if len(profiles) == 1:
+        return profiles[0].knots
+    rows = [p.knots for p in profiles]
+    width = max(int(k.n[0]) for k in rows)
+    out = [np.zeros((len(rows), width)) for _ in range(5)]
+    for g, k in enumerate(rows):
+        m = int(k.n[0])
+        for dst, src in zip(out, k[:5]):
+            dst[g, :m] = src[0]
+    return Knots(*out, np.array([int(k.n[0]) for k in rows], dtype=np.int64))
 
 
 def plan_arrays(nominal: NominalPlan) -> PlanArrays:
     """The path and nominal plan as the kernel's arrays (see :class:`PlanArrays`)."""
     path, prog = nominal.path, nominal.progress
-    speed = prog.peak_speed
     return PlanArrays(
         breaks=np.ascontiguousarray(path.breaks, dtype=float),
         px=np.ascontiguousarray(path.points[:, 0]),
@@ -108,8 +104,8 @@ def plan_arrays(nominal: NominalPlan) -> PlanArrays:
         h=np.ascontiguousarray(path.headings, dtype=float),
         dh=np.ascontiguousarray(path._dtheta_ds),
         s_end=np.array([pm.s_end for pm in nominal.missions]),
-        nominal=profile_knots([prog]),
-        rests=bool(abs(prog.v_end) <= 1e-12 * max(1.0, speed)),
+        nominal=prog.knots,
+        rests=prog.rests_at_end,
     )
 
 
