@@ -135,7 +135,7 @@ def test_reference_from_knots_equals_the_profile_and_path():
     """The kernel's reference (knots + segments) against PiecewiseProfile.sample and GlobalPath.pose."""
     sc = load_scenario("fab-bay")
     nominal = plan(sc.global_mission, sc.limits, sc.geometry)
-    pa = plan_arrays(nominal)
+    pa = plan_arrays(nominal, sc.controller.sample_time)
     kn = profile_knots([nominal.progress])
     t = np.concatenate(([-1.0], np.linspace(0.0, nominal.end_time + 5.0, 997), nominal.progress.knot_times))
     s, v, a = nominal.progress.sample(t)

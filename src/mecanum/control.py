@@ -121,8 +121,9 @@ class FeedbackLinearizingController:
         p, g = self.params, self.geometry
         k = p.gains
         wmax = math.inf if g.max_wheel_speed is None else float(g.max_wheel_speed)
-        law = ControlLaw(float(k[0]), float(k[1]), float(k[2]), float(p.sample_time), p.discretization == "exact",
-                         wmax, float(g.l), float(g.wheel_radius))
+        ts, rw = float(p.sample_time), float(g.wheel_radius)
+        law = ControlLaw(float(k[0]), float(k[1]), float(k[2]), ts, p.discretization == "exact",
+                         wmax, float(g.l), rw, 1.0 / ts, 1.0 / rw)
         object.__setattr__(self, "law", law)
 
     def command(self, measured: ArrayLike, ref_now: ArrayLike, ref_next: ArrayLike) -> Command:

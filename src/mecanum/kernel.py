@@ -55,7 +55,6 @@ __all__ = [
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
-_THREE_PI = 3.0 * math.pi
 
 #: Per-run accumulators (e = y_ref − X against the true state): Σ|e_i|, Σe_i², max|e_i| (m, m, rad);
 #: Σ‖u‖² Ts and the last sample's ‖u‖² Ts (rad²/s); max |u_i| (rad/s); the smallest wheel-limit
@@ -72,22 +71,28 @@ ACC_DTYPE = np.dtype([
     ("samples", np.int64),
 ])
 
-#: Per-lane (per-reference) figures, computed in the same pass: the sample index the lane's runs stop
-#: before; δ at the last sample and its maximum (s); the largest path speed (m/s); the next mission
-#: whose arrival is awaited; whether the global mission is done (δ frozen from then on).
+#: Per-lane (per-reference) figures, computed in the same call as its runs: the lane's next sample
+#: and the index its runs stop before; its first run (which carries the lane's δ in a trace); δ at the last sample and its maximum (s); the largest path speed (m/s); the next mission
+#: whose arrival is awaited; whether the global mission is done (δ frozen from then on); the phase
+#: cursors of the δ search.
 LANE_DTYPE = np.dtype([
+    ("k", np.int64),
     ("stop", np.int64),
+    ("leader", np.int64),
     ("delay", np.float64),
     ("max_delay", np.float64),
     ("peak_speed", np.float64),
     ("next_goal", np.int64),
     ("done", np.bool_),
+    ("kl", np.int64),
+    ("kr", np.int64),
 ])
 
 
 class ControlLaw(NamedTuple):
     """The controller's constants: gains K = −poles (1/s), Ts (s), SE(2)-exact discretisation or the
-    paper's ``B(Y_θ)⁺ v``, wheel-speed limit (rad/s; ``inf``: none), l = l_x + l_y and R_w (m)."""
+    paper's ``B(Y_θ)⁺ v``, wheel-speed limit (rad/s; ``inf``: none), l = l_x + l_y and R_w (m), and
+    1/Ts (1/s) and 1/R_w (1/m), so that the step multiplies instead of dividing."""
 
     kx: float
     ky: float
@@ -97,6 +102,8 @@ class ControlLaw(NamedTuple):
     wmax: float
     l: float  # noqa: E741 - the paper's name
     rw: float
+    inv_ts: float
+    inv_rw: float
 
 
 class LoopParams(NamedTuple):
@@ -104,12 +111,10 @@ class LoopParams(NamedTuple):
 
     ``factor`` is L with L Lᵀ = W (3×3, m/m/rad), ``cov`` is W for the filter; ``kalman`` switches the
     EKF on; ``q_xy``, ``q_t`` (m², rad²) and ``walk2`` are its process noise per sample;
-    ``efficiency`` = 1 − slip of the simulated wheels and ``wheel_std`` their speed noise (rad/s);
-    ``t0`` is the time of sample 0 (s).
+    ``efficiency`` = 1 − slip of the simulated wheels and ``wheel_std`` their speed noise (rad/s).
     """
 
     law: ControlLaw
-    t0: float
     factor: np.ndarray
     cov: np.ndarray
     kalman: bool
@@ -126,7 +131,8 @@ class PlanArrays(NamedTuple):
     ``breaks`` (S+1,) progress at the segment ends (m); ``px``, ``py`` (S+1,) their points (m);
     ``ux``, ``uy`` (S,) unit directions; ``h`` (S+1,) headings (rad, unwrapped); ``dh`` (S,) dθ/ds
     (rad/m); ``s_end`` (M,) progress at each mission's goal (m); ``nominal`` the nominal progress
-    profile; ``rests`` whether it ends at rest (then a late arrival keeps its delay).
+    profile; ``rests`` whether it ends at rest (then a late arrival keeps its delay); ``t0`` the time
+    of sample 0 and ``ts`` the sample time (s).
     """
 
     breaks: np.ndarray
@@ -139,6 +145,8 @@ class PlanArrays(NamedTuple):
     s_end: np.ndarray
     nominal: "Knots"
     rests: bool
+    t0: float
+    ts: float
 
 
 class Knots(NamedTuple):
@@ -157,8 +165,7 @@ class Knots(NamedTuple):
 class RunState(NamedTuple):
     """What each of R runs carries from sample to sample.
 
-    ``k`` (R,) next sample index; ``lane`` (R,) the reference each run tracks; ``leader`` (R,)
-    whether the run computes its lane's figures; ``pose`` (R, 3) true pose; ``xhat`` (R, 4) and
+    ``k`` (R,) next sample index; ``lane`` (R,) the reference each run tracks; ``pose`` (R, 3) true pose; ``xhat`` (R, 4) and
     ``pcov`` (R, 4, 4) the filter's estimate (x, y, θ, κ) and covariance; ``rng`` and ``wheel_rng``
     (R, 4) PCG64 states of the measurement noise and of the wheels' noise; ``acc`` (R,) of
     :data:`ACC_DTYPE`.
@@ -166,7 +173,6 @@ class RunState(NamedTuple):
 
     k: np.ndarray
     lane: np.ndarray
-    leader: np.ndarray
     pose: np.ndarray
     xhat: np.ndarray
     pcov: np.ndarray
@@ -186,8 +192,8 @@ class LaneStats(NamedTuple):
 class Trace(NamedTuple):
     """Stored samples of R runs (index [r, k]): true pose, measurement, the pose the controller used
     (m, m, rad), wheel speeds (rad/s), wheel-limit factor, reference progress (m) and speed (m/s),
-    reference pose and velocity, nominal pose, δ of the reference and of the robot (s), the robot's
-    projected progress (m) and segment cursor, and the robot's frozen δ once it is at the end (NaN
+    reference pose and velocity, nominal pose, δ of the reference and of the robot (s), each run's
+    search cursors (R, 5) between calls, and the robot's frozen δ once it is at the end (NaN
     before). ``delay`` is written for each lane's leader run only (the lane's runs share it)."""
 
     state: np.ndarray
@@ -202,7 +208,7 @@ class Trace(NamedTuple):
     nominal: np.ndarray
     delay: np.ndarray
     robot_delay: np.ndarray
-    robot_seg: np.ndarray
+    cursors: np.ndarray
     robot_frozen: np.ndarray
 
 
@@ -211,19 +217,10 @@ class Trace(NamedTuple):
 
 @njit(cache=True, inline="always")
 def _wrap(a: float) -> float:  # pragma: no cover - compiled
-    """a wrapped to (−π, π] (rad).
-
-    A loop, so that the compiler keeps the (rarely taken) reduction a branch instead of computing it
-    every time for a select; for π < |a| ≤ 3π one ±2π is exact (Sterbenz), beyond the modulo.
-    """
-    while a > _PI or a <= -_PI:
-        if a > _THREE_PI or a < -_THREE_PI:
-            a = _PI - (_PI - a) % _TWO_PI
-        elif a > 0.0:
-            a -= _TWO_PI
-        else:
-            a += _TWO_PI
-    return a
+    """a wrapped to (−π, π] (rad); the modulo only when it is out of range."""
+    if -_PI < a <= _PI:
+        return a
+    return _PI - (_PI - a) % _TWO_PI
 
 
 @njit(cache=True, inline="always")
@@ -237,9 +234,9 @@ def _twist(rw: float, l: float, u1: float, u2: float, u3: float, u4: float) -> t
 
 
 @njit(cache=True, inline="always")
-def _wheels(rw: float, l: float, bx: float, by: float, bt: float) -> tuple[float, float, float, float]:  # pragma: no cover
-    """Inverse kinematics: wheel speeds J⁺ ξ (rad/s) of a body twist."""
-    return (bx - by - l * bt) / rw, (bx + by + l * bt) / rw, (bx + by - l * bt) / rw, (bx - by + l * bt) / rw
+def _wheels(inv_rw: float, l: float, bx: float, by: float, bt: float) -> tuple[float, float, float, float]:  # pragma: no cover
+    """Inverse kinematics: wheel speeds J⁺ ξ (rad/s) of a body twist (``inv_rw`` = 1/R_w in 1/m)."""
+    return (bx - by - l * bt) * inv_rw, (bx + by + l * bt) * inv_rw, (bx + by - l * bt) * inv_rw, (bx - by + l * bt) * inv_rw
 
 
 @njit(cache=True, inline="always")
@@ -282,10 +279,10 @@ def control_law(
     wheel-speed limit, and the wheel speeds ``J⁺ ξ``.
     Returns (ω_FL, ω_FR, ω_RL, ω_RR) in rad/s, the scale factor, and v (m/s, m/s, rad/s).
     """
-    ts = law.ts
-    vx = law.kx * (r0x - yx) + (r1x - r0x) / ts
-    vy = law.ky * (r0y - yy) + (r1y - r0y) / ts
-    vt = law.kt * _wrap(r0t - yt) + _wrap(r1t - r0t) / ts
+    ts, its = law.ts, law.inv_ts
+    vx = law.kx * (r0x - yx) + (r1x - r0x) * its
+    vy = law.ky * (r0y - yy) + (r1y - r0y) * its
+    vt = law.kt * _wrap(r0t - yt) + _wrap(r1t - r0t) * its
     c, s = math.cos(yt), math.sin(yt)
     if law.exact:  # the SE(2) logarithm of the step to Y + v Ts
         dx, dy = vx * ts, vy * ts
@@ -298,9 +295,9 @@ def control_law(
             a = 1.0 - h2 * (1.0 / 3.0 + h2 * (1.0 / 45.0 + h2 * (2.0 / 945.0)))
         else:
             a = half * math.cos(half) / math.sin(half)
-        bx = (a * dxb + half * dyb) / ts
-        by = (-half * dxb + a * dyb) / ts
-        bt = phi / ts
+        bx = (a * dxb + half * dyb) * its
+        by = (-half * dxb + a * dyb) * its
+        bt = phi * its
     else:
         bx = c * vx + s * vy
         by = -s * vx + c * vy
@@ -310,13 +307,13 @@ def control_law(
         by /= efficiency
         bt /= efficiency
     scale = 1.0
-    peak = (abs(bx) + abs(by) + law.l * abs(bt)) / law.rw
+    peak = (abs(bx) + abs(by) + law.l * abs(bt)) * law.inv_rw
     if peak > law.wmax:
         scale = law.wmax / peak
         bx *= scale
         by *= scale
         bt *= scale
-    u1, u2, u3, u4 = _wheels(law.rw, law.l, bx, by, bt)
+    u1, u2, u3, u4 = _wheels(law.inv_rw, law.l, bx, by, bt)
     return u1, u2, u3, u4, scale, vx, vy, vt
 
 
@@ -334,31 +331,35 @@ def control_many(law: ControlLaw, y: np.ndarray, r0: np.ndarray, r1: np.ndarray,
 
 
 @njit(cache=True, inline="always")
-def _seek(times: np.ndarray, n: int, t: float, i: int) -> int:  # pragma: no cover
-    """Index of the last knot ≤ t (0 before the first), moving a cursor ``i`` either way."""
+def _seek(times: np.ndarray, g: int, n: int, t: float, i: int) -> int:  # pragma: no cover
+    """Index of the last knot ≤ t in row g (0 before the first), moving a cursor ``i`` either way.
+
+    The kernel indexes the 2-D knot arrays directly: taking a row view per call would cost two
+    reference-count updates per array, more than the arithmetic.
+    """
     if i >= n:
         i = n - 1
-    while i > 0 and times[i] > t:
+    while i > 0 and times[g, i] > t:
         i -= 1
-    while i + 1 < n and times[i + 1] <= t:
+    while i + 1 < n and times[g, i + 1] <= t:
         i += 1
     return i
 
 
 @njit(cache=True, inline="always")
-def _profile(tt: np.ndarray, pp: np.ndarray, vv: np.ndarray, aa: np.ndarray, jj: np.ndarray, n: int, t: float, i: int) -> tuple[float, float, float, int]:  # pragma: no cover
-    """State of one profile (its knot arrays) at t, from the knot cursor i (see :func:`profile_at`)."""
-    i = _seek(tt, n, t, i)
-    dt = t - tt[i]
-    if t < tt[0]:
+def _profile(kn: Knots, g: int, t: float, i: int) -> tuple[float, float, float, int]:  # pragma: no cover
+    """State of profile row g at t, from the knot cursor i (see :func:`profile_at`)."""
+    i = _seek(kn.t, g, kn.n[g], t, i)
+    dt = t - kn.t[g, i]
+    if t < kn.t[g, 0]:
         a = 0.0
         jk = 0.0
     else:
-        a = aa[i]
-        jk = jj[i]
-    v0 = vv[i]
+        a = kn.a[g, i]
+        jk = kn.j[g, i]
+    v0 = kn.v[g, i]
     return (
-        pp[i] + v0 * dt + 0.5 * a * dt * dt + jk * dt * dt * dt / 6.0,
+        kn.p[g, i] + v0 * dt + 0.5 * a * dt * dt + jk * dt * dt * dt / 6.0,
         v0 + a * dt + 0.5 * jk * dt * dt,
         a + jk * dt,
         i,
@@ -370,16 +371,15 @@ def profile_at(kn: Knots, g: int, t: float, i: int) -> tuple[float, float, float
     """Position (m), velocity (m/s) and acceleration (m/s²) of profile row ``g`` at time t (s),
     and the knot cursor (pass it back for the next, later time). Before the start: the start
     state; after the end: constant velocity (as ``PiecewiseProfile.sample``)."""
-    return _profile(kn.t[g], kn.p[g], kn.v[g], kn.a[g], kn.j[g], kn.n[g], t, i)
+    return _profile(kn, g, t, i)
 
 
 @njit(cache=True)
 def sample_profile(kn: Knots, t: np.ndarray, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray) -> None:  # pragma: no cover
     """:func:`profile_at` of profile row 0 at times t (s), into pos (m), vel (m/s), acc (m/s²)."""
-    tt, pp, vv, aa, jj, n = kn.t[0], kn.p[0], kn.v[0], kn.a[0], kn.j[0], kn.n[0]
     i = 0
     for m in range(t.size):
-        pos[m], vel[m], acc[m], i = _profile(tt, pp, vv, aa, jj, n, t[m], i)
+        pos[m], vel[m], acc[m], i = _profile(kn, 0, t[m], i)
 
 
 @njit(cache=True, inline="always")
@@ -395,12 +395,22 @@ def _segment(breaks: np.ndarray, s: float, i: int) -> int:  # pragma: no cover
     return i
 
 
-@njit(cache=True)
-def path_pose(pa: PlanArrays, s: float, i: int) -> tuple[float, float, float, int]:  # pragma: no cover
-    """Pose (m, m, rad; θ unwrapped) at progress s (m) and the segment cursor."""
+@njit(cache=True, inline="always")
+def _pose(pa: PlanArrays, s: float, i: int) -> tuple[float, float, float, int]:  # pragma: no cover
+    """Pose at progress s and the segment cursor (see :func:`path_pose`).
+
+    Inlined, as everything called per sample with array-bearing structures: a real call passes
+    each array by value with two reference-count updates, which costs more than the arithmetic.
+    """
     i = _segment(pa.breaks, s, i)
     ds = s - pa.breaks[i]
     return pa.px[i] + ds * pa.ux[i], pa.py[i] + ds * pa.uy[i], pa.h[i] + ds * pa.dh[i], i
+
+
+@njit(cache=True)
+def path_pose(pa: PlanArrays, s: float, i: int) -> tuple[float, float, float, int]:  # pragma: no cover
+    """Pose (m, m, rad; θ unwrapped) at progress s (m) and the segment cursor."""
+    return _pose(pa, s, i)
 
 
 @njit(cache=True)
@@ -434,9 +444,9 @@ def _phase_time(t0: float, length: float, v: float, a: float, j: float, dq: floa
 @njit(cache=True, inline="always")
 def _span(t: np.ndarray, p: np.ndarray, v: np.ndarray, a: np.ndarray, j: np.ndarray, n: int, q: float,
           kl: int, kr: int) -> tuple[float, float, int, int]:  # pragma: no cover
-    """First and last times (s) at which a non-decreasing profile is at q (m), and the two phase
-    cursors: kl the phase with p[k] < q ≤ p[k+1] (first arrival), kr with p[k] ≤ q < p[k+1] (last
-    departure); q is clipped to the profile's range."""
+    """First and last times (s) at which a non-decreasing profile (its knot rows) is at q (m), and
+    the two phase cursors: kl the phase with p[k] < q ≤ p[k+1] (first arrival), kr with
+    p[k] ≤ q < p[k+1] (last departure); q is clipped to the profile's range."""
     if n == 1:
         return t[0], t[0], 0, 0
     qc = min(max(q, p[0]), p[n - 1])
@@ -456,19 +466,10 @@ def _span(t: np.ndarray, p: np.ndarray, v: np.ndarray, a: np.ndarray, j: np.ndar
     return first, last, kl, kr
 
 
-@njit(cache=True)
-def profile_span(kn: Knots, q: np.ndarray, first: np.ndarray, last: np.ndarray) -> None:  # pragma: no cover
-    """First and last times (s) at which the non-decreasing profile row 0 is at each q (m)."""
-    tt, pp, vv, aa, jj, n = kn.t[0], kn.p[0], kn.v[0], kn.a[0], kn.j[0], kn.n[0]
-    kl, kr = 0, 0
-    for m in range(q.size):
-        first[m], last[m], kl, kr = _span(tt, pp, vv, aa, jj, n, q[m], kl, kr)
-
-
 @njit(cache=True, inline="always")
 def _delay(t_: np.ndarray, p_: np.ndarray, v_: np.ndarray, a_: np.ndarray, j_: np.ndarray, n: int, rests: bool,
            t: float, s: float, kl: int, kr: int) -> tuple[float, int, int]:  # pragma: no cover
-    """δ = t − s_nom⁻¹(s) (s) from the nominal's knot arrays, with the two phase cursors."""
+    """δ = t − s_nom⁻¹(s) (s) from the nominal's knot rows, with the two phase cursors."""
     first, last, kl, kr = _span(t_, p_, v_, a_, j_, n, s, kl, kr)
     p_end = p_[n - 1]
     if rests and s >= p_end - 1e-12 * max(1.0, abs(p_end)):
@@ -477,12 +478,20 @@ def _delay(t_: np.ndarray, p_: np.ndarray, v_: np.ndarray, a_: np.ndarray, j_: n
 
 
 @njit(cache=True)
+def profile_span(kn: Knots, q: np.ndarray, first: np.ndarray, last: np.ndarray) -> None:  # pragma: no cover
+    """First and last times (s) at which the non-decreasing profile row 0 is at each q (m)."""
+    t, p, v, a, j, n = kn.t[0], kn.p[0], kn.v[0], kn.a[0], kn.j[0], kn.n[0]  # row views, once
+    kl, kr = 0, 0
+    for m in range(q.size):
+        first[m], last[m], kl, kr = _span(t, p, v, a, j, n, q[m], kl, kr)
+
+
+@njit(cache=True)
 def delay_at(pa: PlanArrays, t: float, s: float) -> float:  # pragma: no cover
     """δ = t − s_nom⁻¹(s) (s) at time t (s) for progress s (m): the distance from t to the interval
     of times at which the nominal is at s (0 inside; a late arrival at the end keeps its delay)."""
     nom = pa.nominal
-    d, _, _ = _delay(nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0], pa.rests, t, s, 0, 0)
-    return d
+    return _delay(nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0], pa.rests, t, s, 0, 0)[0]
 
 
 @njit(cache=True)
@@ -589,52 +598,37 @@ def _ekf_predict(xh: np.ndarray, P: np.ndarray, wx: float, wy: float, wt: float,
 
 @njit(cache=True, inline="always")
 def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneStats, trace, r: int) -> None:  # pragma: no cover
-    """Advance run r from its next sample to its lane's stop index."""
+    """Advance run r from its next sample to its lane's stop index.
+
+    Written for the register allocator: each step makes four libm calls (sin/cos of the measured and
+    of the true heading), around which every value live in a register is spilled, so the
+    accumulators stay in memory (their record), the knot arrays are indexed in place rather than
+    viewed, and the reference's own figures are a separate pass (:func:`_lane_pass`).
+    """
     g = st.lane[r]
     lrec = lanes.rec[g]
-    k = st.k[r]
+    k0 = st.k[r]
     stop = lrec.stop
-    if k >= stop:
+    if k0 >= stop:
         return
     law = prm.law
-    ts, t0 = law.ts, prm.t0
+    ts, t0 = law.ts, pa.t0
     f = prm.factor
-    leader = st.leader[r]
     acc = st.acc[r]
     eff, wstd = prm.efficiency, prm.wheel_std
     L = pa.breaks[pa.breaks.size - 1]
-    nm = pa.s_end.size
     scratch_k = np.empty((4, 3))
     scratch_fp = np.empty((4, 4))
     px, py, pt = st.pose[r, 0], st.pose[r, 1], st.pose[r, 2]
-    # the accumulators live in registers during the call and are written back at its end
-    sax, say, sat = acc.sum_abs[0], acc.sum_abs[1], acc.sum_abs[2]
-    sqx, sqy, sqt = acc.sum_sq[0], acc.sum_sq[1], acc.sum_sq[2]
-    mx, my, mt = acc.max_abs[0], acc.max_abs[1], acc.max_abs[2]
-    effort, mwheel, minsat, nsat = acc.effort, acc.max_wheel, acc.min_saturation, acc.saturated
-    u2sum = acc.last_effort
-    ldelay, lmax, lpeak, lgoal, ldone = lrec.delay, lrec.max_delay, lrec.peak_speed, lrec.next_goal, lrec.done
-    # the knot arrays of this lane's reference and of the nominal, viewed once per call
-    rt, rp, rv, ra, rj, rn = ref.t[g], ref.p[g], ref.v[g], ref.a[g], ref.j[g], ref.n[g]
-    nom = pa.nominal
-    nom_t, nom_p, nom_v, nom_a, nom_j, nom_n = nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0]
-    rests = pa.rests
-    kl, kr, rkl, rkr = 0, 0, 0, 0  # phase cursors of the two delays
     ci = 0
-    t = t0 + ts * k
-    s0, v0, _, ci = _profile(rt, rp, rv, ra, rj, rn, t, ci)
+    s0, v0, _, ci = _profile(ref, g, t0 + ts * k0, ci)
     si = 0
-    r0x, r0y, r0t, si = path_pose(pa, s0, si)
-    ni, nsi = 0, 0
-    rseg = 0
-    if trace is not None:
-        rseg = trace.robot_seg[r]
-    for k in range(k, stop):
-        t = t0 + ts * k
-        t1 = t0 + ts * (k + 1)
-        s1, v1, _, ci = _profile(rt, rp, rv, ra, rj, rn, t1, ci)
+    r0x, r0y, r0t, si = _pose(pa, s0, si)
+    for k in range(k0, stop):
+        # the reference at t_{k+1}, from the knots and the path's segments
+        s1, v1, _, ci = _profile(ref, g, t0 + ts * (k + 1), ci)
         seg0 = si
-        r1x, r1y, r1t, si = path_pose(pa, s1, si)
+        r1x, r1y, r1t, si = _pose(pa, s1, si)
         # measure: Y = X + L z
         z0 = standard_normal(st.rng, r)
         z1 = standard_normal(st.rng, r)
@@ -658,60 +652,25 @@ def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneS
         # accumulate (errors against the true state)
         ex, ey, et = r0x - px, r0y - py, _wrap(r0t - pt)
         aex, aey, aet = abs(ex), abs(ey), abs(et)
-        sax += aex
-        say += aey
-        sat += aet
-        sqx += ex * ex
-        sqy += ey * ey
-        sqt += et * et
-        mx = max(mx, aex)
-        my = max(my, aey)
-        mt = max(mt, aet)
+        acc.sum_abs[0] += aex
+        acc.sum_abs[1] += aey
+        acc.sum_abs[2] += aet
+        acc.sum_sq[0] += ex * ex
+        acc.sum_sq[1] += ey * ey
+        acc.sum_sq[2] += et * et
+        acc.max_abs[0] = max(acc.max_abs[0], aex)
+        acc.max_abs[1] = max(acc.max_abs[1], aey)
+        acc.max_abs[2] = max(acc.max_abs[2], aet)
         u2sum = (u1 * u1 + u2 * u2 + u3 * u3 + u4 * u4) * ts
-        effort += u2sum
-        mwheel = max(mwheel, max(max(abs(u1), abs(u2)), max(abs(u3), abs(u4))))
+        acc.effort += u2sum
+        acc.last_effort = u2sum
+        acc.max_wheel = max(acc.max_wheel, max(max(abs(u1), abs(u2)), max(abs(u3), abs(u4))))
+        acc.min_saturation = min(acc.min_saturation, scale)
         if scale < 1.0:
-            minsat = min(minsat, scale)
-            nsat += 1
-        # the reference's own figures, once per lane
-        if leader:
-            if not ldone:
-                ldelay, kl, kr = _delay(nom_t, nom_p, nom_v, nom_a, nom_j, nom_n, rests, t, s0, kl, kr)
-                ldone = s0 >= L - 1e-9
-            lmax = max(lmax, ldelay)
-            lpeak = max(lpeak, abs(v0))
-            while lgoal < nm and s0 >= pa.s_end[lgoal] - 1e-9:
-                lanes.arrival[g, lgoal] = t
-                lgoal += 1
+            acc.saturated += 1
         if trace is not None:
-            trace.state[r, k, 0], trace.state[r, k, 1], trace.state[r, k, 2] = px, py, pt
-            trace.meas[r, k, 0], trace.meas[r, k, 1], trace.meas[r, k, 2] = yx, yy, yt
-            trace.est[r, k, 0], trace.est[r, k, 1], trace.est[r, k, 2] = cx, cy, ct
-            trace.wheels[r, k, 0], trace.wheels[r, k, 1] = u1, u2
-            trace.wheels[r, k, 2], trace.wheels[r, k, 3] = u3, u4
-            trace.sat[r, k] = scale
-            trace.progress[r, k] = s0
-            trace.speed[r, k] = v0
-            trace.ref[r, k, 0], trace.ref[r, k, 1], trace.ref[r, k, 2] = r0x, r0y, r0t
-            trace.ref_vel[r, k, 0] = pa.ux[seg0] * v0
-            trace.ref_vel[r, k, 1] = pa.uy[seg0] * v0
-            trace.ref_vel[r, k, 2] = pa.dh[seg0] * v0
-            sn, _, _, ni = _profile(nom_t, nom_p, nom_v, nom_a, nom_j, nom_n, t, ni)
-            nx, ny, nt, nsi = path_pose(pa, sn, nsi)
-            trace.nominal[r, k, 0], trace.nominal[r, k, 1], trace.nominal[r, k, 2] = nx, ny, nt
-            if leader:  # the lane's δ; its other runs share it (see the simulation layer)
-                trace.delay[r, k] = ldelay
-            if trace.robot_frozen[r] == trace.robot_frozen[r]:  # not NaN: the robot is at the end
-                trace.robot_delay[r, k] = trace.robot_frozen[r]
-            else:
-                hi = max(seg0, rseg) + 1
-                if hi > pa.ux.size - 1:
-                    hi = pa.ux.size - 1
-                sr, rseg = _project(pa, px, py, max(rseg - 1, 0), hi)
-                d, rkl, rkr = _delay(nom_t, nom_p, nom_v, nom_a, nom_j, nom_n, rests, t, sr, rkl, rkr)
-                trace.robot_delay[r, k] = d
-                if sr >= L - 1e-9:
-                    trace.robot_frozen[r] = d
+            _store(pa, trace, r, k, px, py, pt, yx, yy, yt, cx, cy, ct, u1, u2, u3, u4, scale, s0, v0,
+                   r0x, r0y, r0t, seg0)
         # the plant: the wheels turn at (1 − slip) u plus noise; body twist J u held over the
         # sample, integrated exactly on SE(2)
         a1, a2, a3, a4 = eff * u1, eff * u2, eff * u3, eff * u4
@@ -725,17 +684,91 @@ def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneS
         s0, v0 = s1, v1
         r0x, r0y, r0t = r1x, r1y, r1t
     st.pose[r, 0], st.pose[r, 1], st.pose[r, 2] = px, py, pt
-    acc.sum_abs[0], acc.sum_abs[1], acc.sum_abs[2] = sax, say, sat
-    acc.sum_sq[0], acc.sum_sq[1], acc.sum_sq[2] = sqx, sqy, sqt
-    acc.max_abs[0], acc.max_abs[1], acc.max_abs[2] = mx, my, mt
-    acc.effort, acc.last_effort, acc.max_wheel = effort, u2sum, mwheel
-    acc.min_saturation, acc.saturated = minsat, nsat
-    acc.samples += stop - st.k[r]
-    if leader:
-        lrec.delay, lrec.max_delay, lrec.peak_speed, lrec.next_goal, lrec.done = ldelay, lmax, lpeak, lgoal, ldone
+    acc.samples += stop - k0
     st.k[r] = stop
-    if trace is not None:
-        trace.robot_seg[r] = rseg
+
+
+@njit(cache=True)
+def _lane_pass(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int) -> None:  # pragma: no cover
+    """The reference's own figures of lane g over its samples ``rec.k … rec.stop − 1``: δ(t) (frozen
+    once the global mission is done), its maximum, the peak path speed and each mission's arrival;
+    with a trace, δ goes into the row of the lane's leader run (its other runs share it)."""
+    lrec = lanes.rec[g]
+    t0, ts = pa.t0, pa.ts
+    L = pa.breaks[pa.breaks.size - 1]
+    nm = pa.s_end.size
+    nom = pa.nominal
+    n_t, n_p, n_v, n_a, n_j, n_n = nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0]  # once
+    kl, kr = lrec.kl, lrec.kr
+    d, done, dmax, peak, goal = lrec.delay, lrec.done, lrec.max_delay, lrec.peak_speed, lrec.next_goal
+    ci = 0
+    for k in range(lrec.k, lrec.stop):
+        t = t0 + ts * k
+        s, v, _, ci = _profile(ref, g, t, ci)
+        if not done:
+            d, kl, kr = _delay(n_t, n_p, n_v, n_a, n_j, n_n, pa.rests, t, s, kl, kr)
+            done = s >= L - 1e-9
+        dmax = max(dmax, d)
+        peak = max(peak, abs(v))
+        while goal < nm and s >= pa.s_end[goal] - 1e-9:
+            lanes.arrival[g, goal] = t
+            goal += 1
+        if trace is not None:
+            trace.delay[lrec.leader, k] = d
+    lrec.delay, lrec.done, lrec.max_delay, lrec.peak_speed, lrec.next_goal = d, done, dmax, peak, goal
+    lrec.kl, lrec.kr = kl, kr
+    lrec.k = lrec.stop
+
+
+@njit(cache=True)
+def _trace_pass(pa: PlanArrays, trace: Trace, r: int, k0: int, k1: int) -> None:  # pragma: no cover
+    """For the stored samples k0 … k1 − 1 of run r: the nominal pose and the robot's own delay (its
+    position projected on the path, searched from its previous segment up to the reference's next
+    one; frozen once the robot is at the end)."""
+    t0, ts = pa.t0, pa.ts
+    L = pa.breaks[pa.breaks.size - 1]
+    nom = pa.nominal
+    n_t, n_p, n_v, n_a, n_j, n_n = nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0]  # once
+    cur = trace.cursors[r]  # [nominal knot, nominal segment, robot segment, reference segment, -]
+    ni, nsi, rseg, sseg = cur[0], cur[1], cur[2], cur[3]
+    kl, kr = 0, 0
+    frozen = trace.robot_frozen[r]
+    last = pa.ux.size - 1
+    for k in range(k0, k1):
+        t = t0 + ts * k
+        sn, _, _, ni = _profile(nom, 0, t, ni)
+        nx, ny, nt, nsi = _pose(pa, sn, nsi)
+        trace.nominal[r, k, 0], trace.nominal[r, k, 1], trace.nominal[r, k, 2] = nx, ny, nt
+        if frozen == frozen:  # not NaN: the robot is at the end
+            trace.robot_delay[r, k] = frozen
+            continue
+        sseg = _segment(pa.breaks, trace.progress[r, k], sseg)
+        sr, rseg = _project(pa, trace.state[r, k, 0], trace.state[r, k, 1], max(rseg - 1, 0), min(max(sseg, rseg) + 1, last))
+        d, kl, kr = _delay(n_t, n_p, n_v, n_a, n_j, n_n, pa.rests, t, sr, kl, kr)
+        trace.robot_delay[r, k] = d
+        if sr >= L - 1e-9:
+            frozen = d
+    cur[0], cur[1], cur[2], cur[3] = ni, nsi, rseg, sseg
+    trace.robot_frozen[r] = frozen
+
+
+@njit(cache=True, inline="always")
+def _store(pa: PlanArrays, trace: Trace, r: int, k: int, px: float, py: float, pt: float, yx: float, yy: float,
+           yt: float, cx: float, cy: float, ct: float, u1: float, u2: float, u3: float, u4: float, scale: float,
+           s0: float, v0: float, r0x: float, r0y: float, r0t: float, seg0: int) -> None:  # pragma: no cover
+    """Write sample k of run r into the trace (what the step knows; :func:`_trace_pass` adds the rest)."""
+    trace.state[r, k, 0], trace.state[r, k, 1], trace.state[r, k, 2] = px, py, pt
+    trace.meas[r, k, 0], trace.meas[r, k, 1], trace.meas[r, k, 2] = yx, yy, yt
+    trace.est[r, k, 0], trace.est[r, k, 1], trace.est[r, k, 2] = cx, cy, ct
+    trace.wheels[r, k, 0], trace.wheels[r, k, 1] = u1, u2
+    trace.wheels[r, k, 2], trace.wheels[r, k, 3] = u3, u4
+    trace.sat[r, k] = scale
+    trace.progress[r, k] = s0
+    trace.speed[r, k] = v0
+    trace.ref[r, k, 0], trace.ref[r, k, 1], trace.ref[r, k, 2] = r0x, r0y, r0t
+    trace.ref_vel[r, k, 0] = pa.ux[seg0] * v0
+    trace.ref_vel[r, k, 1] = pa.uy[seg0] * v0
+    trace.ref_vel[r, k, 2] = pa.dh[seg0] * v0
 
 
 @njit(cache=True, nogil=True)
@@ -744,8 +777,15 @@ def advance(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: La
     lane's stop index ``lanes.rec[st.lane[r]].stop``, in place. ``trace`` is a :class:`Trace` or
     None (accumulate only).
 
+    Then the same for the lanes' own figures (:func:`_lane_pass`), lanes ``first, first + step, …``.
     Compiled without the GIL: W Python threads calling it with ``first = 0 … W−1`` and ``step = W``
-    advance disjoint runs in parallel (a lane's figures are written by its leader run only).
+    advance disjoint runs and lanes in parallel.
     """
     for r in range(first, st.k.size, step):
+        k0 = st.k[r]
         _run(prm, pa, ref, st, lanes, trace, r)
+        if trace is not None and st.k[r] > k0:
+            _trace_pass(pa, trace, r, k0, st.k[r])
+    for g in range(first, lanes.rec.size, step):
+        if lanes.rec[g].k < lanes.rec[g].stop:
+            _lane_pass(pa, ref, lanes, trace, g)

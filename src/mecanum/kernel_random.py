@@ -38,7 +38,10 @@ from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
+from llvmlite import ir
 from numba import njit
+from numba.core import types as nbtypes
+from numba.extending import intrinsic
 
 __all__ = [
     "PCG64_MULTIPLIER",
@@ -83,7 +86,6 @@ _MASK64 = (1 << 64) - 1
 # stays in uint64 (a Python int literal mixed with uint64 would promote to float64 in numba).
 _MUL_HI = np.uint64(PCG64_MULTIPLIER >> 64)
 _MUL_LO = np.uint64(PCG64_MULTIPLIER & _MASK64)
-_M32 = np.uint64(0xFFFFFFFF)
 _M52 = np.uint64(0x000FFFFFFFFFFFFF)
 _MFF = np.uint64(0xFF)
 _ZERO = np.uint64(0)
@@ -91,7 +93,6 @@ _ONE = np.uint64(1)
 _S1 = np.uint64(1)
 _S8 = np.uint64(8)
 _S11 = np.uint64(11)
-_S32 = np.uint64(32)
 _S58 = np.uint64(58)
 _S63 = np.uint64(63)
 _S64 = np.uint64(64)
@@ -172,19 +173,18 @@ def set_pcg64_state(generator: np.random.Generator, row: np.ndarray) -> np.rando
 # Compiled side.
 
 
-@njit(cache=True, inline="always", nogil=True)
-def _mulhi64(a: np.uint64, b: np.uint64) -> np.uint64:  # pragma: no cover - compiled
-    """High 64 bits of the 128-bit product a·b, with 32-bit halves in 64-bit arithmetic."""
-    a_lo = a & _M32
-    a_hi = a >> _S32
-    b_lo = b & _M32
-    b_hi = b >> _S32
-    p0 = a_lo * b_lo
-    p1 = a_lo * b_hi
-    p2 = a_hi * b_lo
-    p3 = a_hi * b_hi
-    mid = (p0 >> _S32) + (p1 & _M32) + (p2 & _M32)  # < 3·2³², no overflow
-    return p3 + (p1 >> _S32) + (p2 >> _S32) + (mid >> _S32)
+@intrinsic
+def _mulhi64(typingctx, a, b):  # pragma: no cover - compiled
+    """High 64 bits of the 128-bit product a·b (uint64 operands): one 64×64→128 multiply in LLVM IR
+    (``mul`` on i128, which x86-64 and AArch64 compile to a single widening multiply)."""
+    sig = nbtypes.uint64(nbtypes.uint64, nbtypes.uint64)
+
+    def codegen(context, builder, signature, args):
+        i128 = ir.IntType(128)
+        product = builder.mul(builder.zext(args[0], i128), builder.zext(args[1], i128))
+        return builder.trunc(builder.lshr(product, ir.Constant(i128, 64)), ir.IntType(64))
+
+    return sig, codegen
 
 
 @njit(cache=True, inline="always", nogil=True)

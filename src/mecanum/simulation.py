@@ -66,7 +66,6 @@ def loop_params(scenario: Scenario) -> LoopParams:
     q_xy, q_t, walk2 = process_noise(est, geom, ts)
     return LoopParams(
         law=FeedbackLinearizingController(geom, scenario.controller).law,
-        t0=float(scenario.global_mission.start_time),
         factor=np.ascontiguousarray(scenario.sensor.factor),
         cov=np.ascontiguousarray(scenario.sensor.matrix),
         kalman=bool(est.enabled),
@@ -92,8 +91,9 @@ def profile_knots(profiles: Sequence[PiecewiseProfile]) -> Knots:
     return Knots(*out, np.array([int(k.n[0]) for k in rows], dtype=np.int64))
 
 
-def plan_arrays(nominal: NominalPlan) -> PlanArrays:
-    """The path and nominal plan as the kernel's arrays (see :class:`PlanArrays`)."""
+def plan_arrays(nominal: NominalPlan, sample_time: float) -> PlanArrays:
+    """The path and nominal plan as the kernel's arrays, sampled every ``sample_time`` (s) from the
+    global mission's start (see :class:`PlanArrays`)."""
     path, prog = nominal.path, nominal.progress
     return PlanArrays(
         breaks=np.ascontiguousarray(path.breaks, dtype=float),
@@ -106,6 +106,8 @@ def plan_arrays(nominal: NominalPlan) -> PlanArrays:
         s_end=np.array([pm.s_end for pm in nominal.missions]),
         nominal=prog.knots,
         rests=prog.rests_at_end,
+        t0=float(nominal.global_mission.start_time),
+        ts=float(sample_time),
     )
 
 
@@ -234,7 +236,7 @@ def _new_trace(runs: int, n: int) -> Trace:
     return Trace(
         state=f(3), meas=f(3), est=f(3), wheels=f(4), sat=f(), progress=f(), speed=f(), ref=f(3),
         ref_vel=f(3), nominal=f(3), delay=f(), robot_delay=f(),
-        robot_seg=np.zeros(runs, dtype=np.int64), robot_frozen=np.full(runs, np.nan),
+        cursors=np.zeros((runs, 5), dtype=np.int64), robot_frozen=np.full(runs, np.nan),
     )
 
 
@@ -242,7 +244,7 @@ def _grow(trace: Trace, n: int) -> Trace:
     """The trace with room for n samples, its samples kept."""
     out = []
     for name, arr in zip(Trace._fields, trace):
-        if name in ("robot_seg", "robot_frozen"):
+        if name in ("cursors", "robot_frozen"):
             out.append(arr)
             continue
         new = np.zeros((arr.shape[0], n) + arr.shape[2:])
@@ -259,13 +261,12 @@ def _engine(specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: 
     ts = scenario.controller.sample_time
     t0 = scenario.global_mission.start_time
     prm = loop_params(scenario)
-    pa = plan_arrays(nominal)
+    pa = plan_arrays(nominal, ts)
     runs = len(specs)
 
     lanes: list[_Lane] = []
     by_obstacles: dict[tuple[Obstacle, ...], _Lane] = {}
     lane_of = np.empty(runs, dtype=np.int64)
-    leader = np.zeros(runs, dtype=np.bool_)
     for r, spec in enumerate(specs):
         obs = spec.obstacles
         shared = not any(isinstance(o, CircleObstacle) for o in obs)
@@ -273,7 +274,6 @@ def _engine(specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: 
         if lane is None:
             lane = _Lane(len(lanes), obs, scenario, nominal)
             lanes.append(lane)
-            leader[r] = True
             if shared:
                 by_obstacles[obs] = lane
         lane.runs.append(r)
@@ -287,7 +287,6 @@ def _engine(specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: 
     state = RunState(
         k=np.zeros(runs, dtype=np.int64),
         lane=lane_of,
-        leader=leader,
         pose=np.repeat(start[None], runs, axis=0),
         xhat=np.repeat(xh0[None], runs, axis=0),
         pcov=np.repeat(p0[None], runs, axis=0),
@@ -297,6 +296,7 @@ def _engine(specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: 
     )
     rec = np.zeros(len(lanes), dtype=LANE_DTYPE)
     rec["max_delay"] = -np.inf
+    rec["leader"] = [lane.runs[0] for lane in lanes]
     stats = LaneStats(rec, np.full((len(lanes), len(nominal.missions)), np.nan))
     trace = _new_trace(runs, max(lane.n_end for lane in lanes) + 1) if store else None
     ref = profile_knots([lane.progress for lane in lanes])
