@@ -35,6 +35,7 @@ __all__ = [
     "LANE_DTYPE",
     "ControlLaw",
     "LoopParams",
+    "FilterParams",
     "PlanArrays",
     "Knots",
     "RunState",
@@ -106,21 +107,28 @@ class ControlLaw(NamedTuple):
     inv_rw: float
 
 
+class FilterParams(NamedTuple):
+    """The EKF's constants: W (3×3, m², rad²) for the update, and its process noise per sample:
+    ``q_xy`` (m²), ``q_t`` (rad²) and ``walk2`` (the efficiency's random walk², 1)."""
+
+    cov: np.ndarray
+    q_xy: float
+    q_t: float
+    walk2: float
+
+
 class LoopParams(NamedTuple):
     """Frozen parameters of the closed loop (built once per scenario by the simulation layer).
 
-    ``factor`` is L with L Lᵀ = W (3×3, m/m/rad), ``cov`` is W for the filter; ``kalman`` switches the
-    EKF on; ``q_xy``, ``q_t`` (m², rad²) and ``walk2`` are its process noise per sample;
-    ``efficiency`` = 1 − slip of the simulated wheels and ``wheel_std`` their speed noise (rad/s).
+    ``factor`` is L with L Lᵀ = W (3×3, m/m/rad); ``ekf`` the filter's constants, or None when the
+    controller uses the raw measurement — a typed switch: the loop is compiled once per kind, without
+    the other's code; ``efficiency`` = 1 − slip of the simulated wheels and ``wheel_std`` their speed
+    noise (rad/s; its draws come from ``RunState.wheel_rng``, None when it is 0).
     """
 
     law: ControlLaw
     factor: np.ndarray
-    cov: np.ndarray
-    kalman: bool
-    q_xy: float
-    q_t: float
-    walk2: float
+    ekf: FilterParams | None
     efficiency: float
     wheel_std: float
 
@@ -167,8 +175,8 @@ class RunState(NamedTuple):
 
     ``k`` (R,) next sample index; ``lane`` (R,) the reference each run tracks; ``pose`` (R, 3) true pose; ``xhat`` (R, 4) and
     ``pcov`` (R, 4, 4) the filter's estimate (x, y, θ, κ) and covariance; ``rng`` and ``wheel_rng``
-    (R, 4) PCG64 states of the measurement noise and of the wheels' noise; ``acc`` (R,) of
-    :data:`ACC_DTYPE`.
+    (R, 4) PCG64 states of the measurement noise and of the wheels' noise (None without wheel
+    noise); ``acc`` (R,) of :data:`ACC_DTYPE`.
     """
 
     k: np.ndarray
@@ -566,11 +574,10 @@ def _ekf_update(xh: np.ndarray, P: np.ndarray, yx: float, yy: float, yt: float, 
 
 
 @njit(cache=True, inline="always")
-def _ekf_predict(xh: np.ndarray, P: np.ndarray, wx: float, wy: float, wt: float, prm: LoopParams, FP: np.ndarray) -> None:  # pragma: no cover
+def _ekf_predict(xh: np.ndarray, P: np.ndarray, wx: float, wy: float, wt: float, ts: float, ekf: FilterParams, FP: np.ndarray) -> None:  # pragma: no cover
     """EKF propagation with the commanded body twist (wx, wy, wt) held over Ts, in place; ``FP``
     (4, 4) scratch. The pose moves by the exact SE(2) step of κ ξ; F = I except F[0,2], F[1,2]
     (rotation of the displacement) and F[0..2, 3] (efficiency); P ← F P Fᵀ + Q."""
-    ts = prm.law.ts
     kap = xh[3]
     c, s = math.cos(xh[2]), math.sin(xh[2])
     nx, ny, nt = se2_step(xh[0], xh[1], xh[2], kap * wx, kap * wy, kap * wt, ts)
@@ -587,18 +594,21 @@ def _ekf_predict(xh: np.ndarray, P: np.ndarray, wx: float, wy: float, wt: float,
         P[i, 1] = FP[i, 1] + FP[i, 2] * f12 + FP[i, 3] * f13
         P[i, 2] = FP[i, 2] + FP[i, 3] * f23
         P[i, 3] = FP[i, 3]
-    P[0, 0] += prm.q_xy
-    P[1, 1] += prm.q_xy
-    P[2, 2] += prm.q_t
-    P[3, 3] += prm.walk2
+    P[0, 0] += ekf.q_xy
+    P[1, 1] += ekf.q_xy
+    P[2, 2] += ekf.q_t
+    P[3, 3] += ekf.walk2
 
 
 # --- one run between two stops --------------------------------------------------------------------
 
 
-@njit(cache=True, inline="always")
-def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneStats, trace, r: int) -> None:  # pragma: no cover
+@njit(cache=True)
+def _run(prm: LoopParams, ekf, wheel_rng, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneStats, trace, r: int) -> None:  # pragma: no cover
     """Advance run r from its next sample to its lane's stop index.
+
+    ``ekf`` (``prm.ekf``), ``wheel_rng`` (``st.wheel_rng``) and ``trace`` are arguments so that, when
+    None, their code is pruned from the compiled loop.
 
     Written for the register allocator: each step makes four libm calls (sin/cos of the measured and
     of the true heading), around which every value live in a register is spilled, so the
@@ -637,18 +647,18 @@ def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneS
         yy = py + ((z0 * f[1, 0] + z1 * f[1, 1]) + z2 * f[1, 2])
         yt = pt + ((z0 * f[2, 0] + z1 * f[2, 1]) + z2 * f[2, 2])
         # estimate
-        if prm.kalman:
+        if ekf is not None:
             xh = st.xhat[r]
-            _ekf_update(xh, st.pcov[r], yx, yy, yt, prm.cov, scratch_k)
+            _ekf_update(xh, st.pcov[r], yx, yy, yt, ekf.cov, scratch_k)
             cx, cy, ct = xh[0], xh[1], xh[2]
             kap = min(max(xh[3], 0.5), 1.5)
         else:
             cx, cy, ct, kap = yx, yy, yt, 1.0
         # control law
         u1, u2, u3, u4, scale, _, _, _ = control_law(law, cx, cy, ct, r0x, r0y, r0t, r1x, r1y, r1t, kap)
-        if prm.kalman:
+        if ekf is not None:
             cwx, cwy, cwt = _twist(law.rw, law.l, u1, u2, u3, u4)
-            _ekf_predict(st.xhat[r], st.pcov[r], cwx, cwy, cwt, prm, scratch_fp)
+            _ekf_predict(st.xhat[r], st.pcov[r], cwx, cwy, cwt, ts, ekf, scratch_fp)
         # accumulate (errors against the true state)
         ex, ey, et = r0x - px, r0y - py, _wrap(r0t - pt)
         aex, aey, aet = abs(ex), abs(ey), abs(et)
@@ -674,11 +684,11 @@ def _run(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneS
         # the plant: the wheels turn at (1 − slip) u plus noise; body twist J u held over the
         # sample, integrated exactly on SE(2)
         a1, a2, a3, a4 = eff * u1, eff * u2, eff * u3, eff * u4
-        if wstd > 0.0:
-            a1 += wstd * standard_normal(st.wheel_rng, r)
-            a2 += wstd * standard_normal(st.wheel_rng, r)
-            a3 += wstd * standard_normal(st.wheel_rng, r)
-            a4 += wstd * standard_normal(st.wheel_rng, r)
+        if wheel_rng is not None:
+            a1 += wstd * standard_normal(wheel_rng, r)
+            a2 += wstd * standard_normal(wheel_rng, r)
+            a3 += wstd * standard_normal(wheel_rng, r)
+            a4 += wstd * standard_normal(wheel_rng, r)
         wx, wy, wt = _twist(law.rw, law.l, a1, a2, a3, a4)
         px, py, pt = se2_step(px, py, pt, wx, wy, wt, ts)
         s0, v0 = s1, v1
@@ -701,15 +711,25 @@ def _lane_pass(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int) -> N
     n_t, n_p, n_v, n_a, n_j, n_n = nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0]  # once
     kl, kr = lrec.kl, lrec.kr
     d, done, dmax, peak, goal = lrec.delay, lrec.done, lrec.max_delay, lrec.peak_speed, lrec.next_goal
+    # three straight loops: an inlined search inside a data-dependent branch compiles several
+    # times slower than the same search in a loop of its own
+    k0, k1 = lrec.k, lrec.stop
+    sbuf, dbuf = np.empty(k1 - k0), np.empty(k1 - k0)
     ci = 0
-    for k in range(lrec.k, lrec.stop):
+    for k in range(k0, k1):
+        s, v, _, ci = _profile(ref, g, t0 + ts * k, ci)
+        sbuf[k - k0] = s
+        peak = max(peak, abs(v))
+    rests = pa.rests
+    for k in range(k0, k1):
+        dbuf[k - k0], kl, kr = _delay(n_t, n_p, n_v, n_a, n_j, n_n, rests, t0 + ts * k, sbuf[k - k0], kl, kr)
+    for k in range(k0, k1):
         t = t0 + ts * k
-        s, v, _, ci = _profile(ref, g, t, ci)
-        if not done:
-            d, kl, kr = _delay(n_t, n_p, n_v, n_a, n_j, n_n, pa.rests, t, s, kl, kr)
+        s = sbuf[k - k0]
+        if not done:  # frozen once the global mission is done
+            d = dbuf[k - k0]
             done = s >= L - 1e-9
         dmax = max(dmax, d)
-        peak = max(peak, abs(v))
         while goal < nm and s >= pa.s_end[goal] - 1e-9:
             lanes.arrival[g, goal] = t
             goal += 1
@@ -734,20 +754,24 @@ def _trace_pass(pa: PlanArrays, trace: Trace, r: int, k0: int, k1: int) -> None:
     kl, kr = 0, 0
     frozen = trace.robot_frozen[r]
     last = pa.ux.size - 1
+    # straight loops (see _lane_pass): the nominal pose, the robot's progress, its delay, the freeze
     for k in range(k0, k1):
-        t = t0 + ts * k
-        sn, _, _, ni = _profile(nom, 0, t, ni)
+        sn, _, _, ni = _profile(nom, 0, t0 + ts * k, ni)
         nx, ny, nt, nsi = _pose(pa, sn, nsi)
         trace.nominal[r, k, 0], trace.nominal[r, k, 1], trace.nominal[r, k, 2] = nx, ny, nt
-        if frozen == frozen:  # not NaN: the robot is at the end
-            trace.robot_delay[r, k] = frozen
-            continue
+    sr = np.empty(k1 - k0)
+    for k in range(k0, k1):
         sseg = _segment(pa.breaks, trace.progress[r, k], sseg)
-        sr, rseg = _project(pa, trace.state[r, k, 0], trace.state[r, k, 1], max(rseg - 1, 0), min(max(sseg, rseg) + 1, last))
-        d, kl, kr = _delay(n_t, n_p, n_v, n_a, n_j, n_n, pa.rests, t, sr, kl, kr)
-        trace.robot_delay[r, k] = d
-        if sr >= L - 1e-9:
-            frozen = d
+        sr[k - k0], rseg = _project(pa, trace.state[r, k, 0], trace.state[r, k, 1], max(rseg - 1, 0),
+                                    min(max(sseg, rseg) + 1, last))
+    rests = pa.rests
+    for k in range(k0, k1):
+        trace.robot_delay[r, k], kl, kr = _delay(n_t, n_p, n_v, n_a, n_j, n_n, rests, t0 + ts * k, sr[k - k0], kl, kr)
+    for k in range(k0, k1):
+        if frozen == frozen:  # not NaN: the robot was at the end
+            trace.robot_delay[r, k] = frozen
+        elif sr[k - k0] >= L - 1e-9:
+            frozen = trace.robot_delay[r, k]
     cur[0], cur[1], cur[2], cur[3] = ni, nsi, rseg, sseg
     trace.robot_frozen[r] = frozen
 
@@ -783,7 +807,7 @@ def advance(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: La
     """
     for r in range(first, st.k.size, step):
         k0 = st.k[r]
-        _run(prm, pa, ref, st, lanes, trace, r)
+        _run(prm, prm.ekf, st.wheel_rng, pa, ref, st, lanes, trace, r)
         if trace is not None and st.k[r] > k0:
             _trace_pass(pa, trace, r, k0, st.k[r])
     for g in range(first, lanes.rec.size, step):

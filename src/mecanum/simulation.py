@@ -25,6 +25,7 @@ from .estimation import ekf_initial, process_noise
 from .kernel import (
     ACC_DTYPE,
     LANE_DTYPE,
+    FilterParams,
     Knots,
     LaneStats,
     LoopParams,
@@ -67,11 +68,7 @@ def loop_params(scenario: Scenario) -> LoopParams:
     return LoopParams(
         law=FeedbackLinearizingController(geom, scenario.controller).law,
         factor=np.ascontiguousarray(scenario.sensor.factor),
-        cov=np.ascontiguousarray(scenario.sensor.matrix),
-        kalman=bool(est.enabled),
-        q_xy=q_xy,
-        q_t=q_t,
-        walk2=walk2,
+        ekf=FilterParams(np.ascontiguousarray(scenario.sensor.matrix), q_xy, q_t, walk2) if est.enabled else None,
         efficiency=1.0 - float(act.slip),
         wheel_std=float(act.wheel_speed_noise),
     )
@@ -231,7 +228,7 @@ class _Output:
 
 def _new_trace(runs: int, n: int) -> Trace:
     def f(*shape: int) -> np.ndarray:
-        return np.zeros((runs, n) + shape)
+        return np.empty((runs, n) + shape)  # every sample a run reaches is written
 
     return Trace(
         state=f(3), meas=f(3), est=f(3), wheels=f(4), sat=f(), progress=f(), speed=f(), ref=f(3),
@@ -241,13 +238,14 @@ def _new_trace(runs: int, n: int) -> Trace:
 
 
 def _grow(trace: Trace, n: int) -> Trace:
-    """The trace with room for n samples, its samples kept."""
+    """The trace with room for at least n samples (grown by half at least), its samples kept."""
+    n = max(n, trace.state.shape[1] * 3 // 2)
     out = []
     for name, arr in zip(Trace._fields, trace):
         if name in ("cursors", "robot_frozen"):
             out.append(arr)
             continue
-        new = np.zeros((arr.shape[0], n) + arr.shape[2:])
+        new = np.empty((arr.shape[0], n) + arr.shape[2:])
         new[:, : arr.shape[1]] = arr
         out.append(new)
     return Trace(*out)
@@ -291,7 +289,7 @@ def _engine(specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: 
         xhat=np.repeat(xh0[None], runs, axis=0),
         pcov=np.repeat(p0[None], runs, axis=0),
         rng=pcg64_states_from([spec.seed for spec in specs]),
-        wheel_rng=pcg64_states_from([[spec.seed, 2] for spec in specs]),
+        wheel_rng=pcg64_states_from([[spec.seed, 2] for spec in specs]) if prm.wheel_std > 0 else None,
         acc=acc,
     )
     rec = np.zeros(len(lanes), dtype=LANE_DTYPE)
