@@ -226,3 +226,16 @@ def test_compiled_profile_evaluation_and_inversion_equal_the_numpy_oracle(jerk):
         np.testing.assert_allclose(first, oracles.invert(p, q, "left"), atol=1e-9)
         finite = np.isfinite(last)
         np.testing.assert_allclose(last[finite], oracles.invert(p, q[finite], "right"), atol=1e-9)
+
+
+def test_the_planners_scalar_evaluation_equals_the_kernels():
+    """PiecewiseProfile.state3 (Python floats, used by the planner) against the compiled evaluation."""
+    sc = load_scenario("paper")
+    nominal = plan(sc.global_mission, replace(sc.limits, j_max=0.7), sc.geometry)
+    prof = nominal.progress
+    t = np.random.default_rng(1).uniform(prof.t0 - 2, prof.t_end + 2, 500)
+    pos, vel, acc = prof.sample(t)
+    for i, ti in enumerate(t):
+        p, v, a = prof.state3(float(ti))
+        assert p == pytest.approx(pos[i], abs=1e-12) and v == pytest.approx(vel[i], abs=1e-12)
+        assert a == pytest.approx(acc[i], abs=1e-12)
