@@ -133,13 +133,15 @@ class FeedbackLinearizingController:
         (m, m, rad), each of shape (..., 3) (broadcast). The velocity command is
         ``v = K (Y_ref − Y) + (Y_ref(t+Ts) − Y_ref(t)) / Ts`` (angle differences wrapped).
         """
-        y, r0, r1 = np.broadcast_arrays(
-            np.asarray(measured, dtype=float), np.asarray(ref_now, dtype=float), np.asarray(ref_next, dtype=float)
-        )
+        from .kernel import control_law, control_many
+
+        y, r0, r1 = np.asarray(measured, dtype=float), np.asarray(ref_now, dtype=float), np.asarray(ref_next, dtype=float)
+        if y.shape == r0.shape == r1.shape == (3,):  # one pose: the compiled law, without reshaping
+            out = control_law(self.law, y[0], y[1], y[2], r0[0], r0[1], r0[2], r1[0], r1[1], r1[2], 1.0)
+            return Command(np.array(out[:4]), np.array(out[5:]), np.array(out[4]))
+        y, r0, r1 = np.broadcast_arrays(y, r0, r1)
         if y.shape[-1:] != (3,):
             raise ValueError(f"measured, ref_now, ref_next: need poses of shape (..., 3), got {y.shape}")
-        from .kernel import control_many
-
         lead = y.shape[:-1]
         out = np.empty((int(np.prod(lead, dtype=int)), 8))
         control_many(
