@@ -239,3 +239,37 @@ def test_the_planners_scalar_evaluation_equals_the_kernels():
         p, v, a = prof.state3(float(ti))
         assert p == pytest.approx(pos[i], abs=1e-12) and v == pytest.approx(vel[i], abs=1e-12)
         assert a == pytest.approx(acc[i], abs=1e-12)
+
+
+def test_montecarlo_cli_reports_failed_runs_and_goes_on(monkeypatch, tmp_path):
+    import mecanum.simulation as simulation
+
+    def broken(*args, **kwargs):
+        raise ProfileError("cannot go forward (injected)")
+
+    monkeypatch.setattr(simulation, "replan", broken)
+    out = tmp_path / "mc"
+    result = runner.invoke(app, ["montecarlo", "paper-random", "--runs", "12", "--no-plots", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    doc = json.loads((out / "montecarlo.json").read_text())
+    assert doc["failures"] and all("injected" in f["reason"] for f in doc["failures"])
+    assert doc["runs"] + len(doc["failures"]) == 12
+    out2 = tmp_path / "all"
+    result = runner.invoke(app, ["montecarlo", "paper", "--runs", "3", "--no-plots", "--out", str(out2)])
+    assert result.exit_code == 2 and "every run failed" in result.output
+    assert not out2.exists()
+
+
+@pytest.mark.parametrize("command", ["simulate", "compare", "animate"])
+def test_a_run_that_cannot_be_completed_is_an_error_not_a_traceback(monkeypatch, tmp_path, command):
+    import mecanum.simulation as simulation
+
+    def broken(*args, **kwargs):
+        raise ProfileError("cannot go forward (injected)")
+
+    monkeypatch.setattr(simulation, "replan", broken)
+    out = tmp_path / ("run.gif" if command == "animate" else "out")
+    result = runner.invoke(app, [command, "paper", "--out", str(out)] + ([] if command == "animate" else ["--no-plots"]))
+    assert result.exit_code == 2, result.output
+    assert "cannot be completed" in result.output and "injected" in result.output
+    assert not out.exists()

@@ -179,6 +179,16 @@ def _simulation() -> types.ModuleType:
     return simulation
 
 
+def _simulate_one(err: Console, sc: Scenario, **kwargs: object):
+    """``simulate(sc)``; a re-plan the limits cannot satisfy is reported (exit 2), not a traceback."""
+    from .profiles import ProfileError
+
+    try:
+        return _simulation().simulate(sc, **kwargs)
+    except ProfileError as exc:
+        _fail(err, f"the run cannot be completed: {exc}")
+
+
 @app.callback()
 def _root(verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log progress.")] = False) -> None:
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(message)s")
@@ -263,7 +273,7 @@ def simulate_cmd(
     console, err = _console(), _console(stderr=True)
     sc = _load(err, scenario, seed, policy, no_obstacles, estimator, jerk)
     with _output(err, out) as stage:
-        result = _simulation().simulate(sc)
+        result = _simulate_one(err, sc)
         from .report.files import write_summary, write_trajectory_csv
         from .report.markdown import write_report
         from .report.tables import mission_table, obstacle_table, table2
@@ -312,7 +322,9 @@ def compare_cmd(
         from .report.files import compare_row, write_json
         from .report.tables import compare_table
 
-        simulate = _simulation().simulate
+        def simulate(scenario: Scenario, **kwargs: object):
+            return _simulate_one(err, scenario, **kwargs)
+
         results = [simulate(sc, policy=p) for p in POLICIES]
         rows = [compare_row(r) for r in results]
         base = results[POLICIES.index(sc.policy)]
@@ -387,6 +399,10 @@ def montecarlo_cmd(
             batch = simulate_batch(
                 sc, seeds, workers=workers, block=64, progress=lambda done, total: bar.update(task, completed=done)
             )
+        for failure in batch.failures:
+            err.print(f"[yellow]run with seed {failure.seed} failed, left out:[/yellow] {failure.reason}", highlight=False)
+        if len(batch) == 0:
+            _fail(err, f"every run failed; the first: seed {batch.failures[0].seed}: {batch.failures[0].reason}")
         _header(console, sc)
         stats = batch.summary(tolerance)
         console.print(montecarlo_table(batch, stats))
@@ -418,7 +434,7 @@ def animate_cmd(
     if out.suffix.lower() != ".gif":
         _fail(err, f"--out: must name a .gif file, got {str(out)!r}")
     with _created_folders(err, out.parent):
-        result = _simulation().simulate(sc)
+        result = _simulate_one(err, sc)
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
         from .report.animation import animate, frame_times

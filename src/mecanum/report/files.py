@@ -244,6 +244,7 @@ def write_montecarlo(batch: BatchResult, folder: str | Path, tolerance: float) -
         "nominal_end": float(batch.nominal_ends[-1]),
         **batch.summary(tolerance),
         "missions": [m.name for m in sc.global_mission.missions],
+        "failures": [{"seed": f.seed, "reason": f.reason} for f in batch.failures],
     }
     js = write_json(folder / "montecarlo.json", doc)
     m = len(sc.global_mission.missions)
