@@ -637,7 +637,6 @@ def _run(prm: LoopParams, ekf, wheel_rng, pa: PlanArrays, ref: Knots, st: RunSta
     for k in range(k0, stop):
         # the reference at t_{k+1}, from the knots and the path's segments
         s1, v1, _, ci = _profile(ref, g, t0 + ts * (k + 1), ci)
-        seg0 = si
         r1x, r1y, r1t, si = _pose(pa, s1, si)
         # measure: Y = X + L z
         z0 = standard_normal(st.rng, r)
@@ -679,8 +678,13 @@ def _run(prm: LoopParams, ekf, wheel_rng, pa: PlanArrays, ref: Knots, st: RunSta
         if scale < 1.0:
             acc.saturated += 1
         if trace is not None:
-            _store(pa, trace, r, k, px, py, pt, yx, yy, yt, cx, cy, ct, u1, u2, u3, u4, scale, s0, v0,
-                   r0x, r0y, r0t, seg0)
+            trace.state[r, k, 0], trace.state[r, k, 1], trace.state[r, k, 2] = px, py, pt
+            trace.meas[r, k, 0], trace.meas[r, k, 1], trace.meas[r, k, 2] = yx, yy, yt
+            if ekf is not None:
+                trace.est[r, k, 0], trace.est[r, k, 1], trace.est[r, k, 2] = cx, cy, ct
+            trace.wheels[r, k, 0], trace.wheels[r, k, 1] = u1, u2
+            trace.wheels[r, k, 2], trace.wheels[r, k, 3] = u3, u4
+            trace.sat[r, k] = scale
         # the plant: the wheels turn at (1 − slip) u plus noise; body twist J u held over the
         # sample, integrated exactly on SE(2)
         a1, a2, a3, a4 = eff * u1, eff * u2, eff * u3, eff * u4
@@ -741,10 +745,12 @@ def _lane_pass(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int) -> N
 
 
 @njit(cache=True)
-def _trace_pass(pa: PlanArrays, trace: Trace, r: int, k0: int, k1: int) -> None:  # pragma: no cover
-    """For the stored samples k0 … k1 − 1 of run r: the nominal pose and the robot's own delay (its
+def _trace_pass(pa: PlanArrays, ref: Knots, g: int, trace: Trace, r: int, k0: int, k1: int) -> None:  # pragma: no cover
+    """For the stored samples k0 … k1 − 1 of run r (lane g): the reference (progress, speed, pose,
+    velocity: the same evaluation as the step's), the nominal pose and the robot's own delay (its
     position projected on the path, searched from its previous segment up to the reference's next
-    one; frozen once the robot is at the end)."""
+    one; frozen once the robot is at the end). Kept out of the step, which stores only its own
+    values."""
     t0, ts = pa.t0, pa.ts
     L = pa.breaks[pa.breaks.size - 1]
     nom = pa.nominal
@@ -754,7 +760,17 @@ def _trace_pass(pa: PlanArrays, trace: Trace, r: int, k0: int, k1: int) -> None:
     kl, kr = 0, 0
     frozen = trace.robot_frozen[r]
     last = pa.ux.size - 1
-    # straight loops (see _lane_pass): the nominal pose, the robot's progress, its delay, the freeze
+    # straight loops (see _lane_pass): the reference, the nominal pose, the robot's progress, its
+    # delay, the freeze
+    ci, si = 0, 0
+    for k in range(k0, k1):
+        s, v, _, ci = _profile(ref, g, t0 + ts * k, ci)
+        x, y, th, si = _pose(pa, s, si)
+        trace.progress[r, k], trace.speed[r, k] = s, v
+        trace.ref[r, k, 0], trace.ref[r, k, 1], trace.ref[r, k, 2] = x, y, th
+        trace.ref_vel[r, k, 0] = pa.ux[si] * v
+        trace.ref_vel[r, k, 1] = pa.uy[si] * v
+        trace.ref_vel[r, k, 2] = pa.dh[si] * v
     for k in range(k0, k1):
         sn, _, _, ni = _profile(nom, 0, t0 + ts * k, ni)
         nx, ny, nt, nsi = _pose(pa, sn, nsi)
@@ -776,25 +792,6 @@ def _trace_pass(pa: PlanArrays, trace: Trace, r: int, k0: int, k1: int) -> None:
     trace.robot_frozen[r] = frozen
 
 
-@njit(cache=True, inline="always")
-def _store(pa: PlanArrays, trace: Trace, r: int, k: int, px: float, py: float, pt: float, yx: float, yy: float,
-           yt: float, cx: float, cy: float, ct: float, u1: float, u2: float, u3: float, u4: float, scale: float,
-           s0: float, v0: float, r0x: float, r0y: float, r0t: float, seg0: int) -> None:  # pragma: no cover
-    """Write sample k of run r into the trace (what the step knows; :func:`_trace_pass` adds the rest)."""
-    trace.state[r, k, 0], trace.state[r, k, 1], trace.state[r, k, 2] = px, py, pt
-    trace.meas[r, k, 0], trace.meas[r, k, 1], trace.meas[r, k, 2] = yx, yy, yt
-    trace.est[r, k, 0], trace.est[r, k, 1], trace.est[r, k, 2] = cx, cy, ct
-    trace.wheels[r, k, 0], trace.wheels[r, k, 1] = u1, u2
-    trace.wheels[r, k, 2], trace.wheels[r, k, 3] = u3, u4
-    trace.sat[r, k] = scale
-    trace.progress[r, k] = s0
-    trace.speed[r, k] = v0
-    trace.ref[r, k, 0], trace.ref[r, k, 1], trace.ref[r, k, 2] = r0x, r0y, r0t
-    trace.ref_vel[r, k, 0] = pa.ux[seg0] * v0
-    trace.ref_vel[r, k, 1] = pa.uy[seg0] * v0
-    trace.ref_vel[r, k, 2] = pa.dh[seg0] * v0
-
-
 @njit(cache=True, nogil=True)
 def advance(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneStats, trace, first: int, step: int) -> None:  # pragma: no cover
     """Advance runs ``first, first + step, …`` of ``st`` from their next sample ``st.k[r]`` to their
@@ -809,7 +806,7 @@ def advance(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: La
         k0 = st.k[r]
         _run(prm, prm.ekf, st.wheel_rng, pa, ref, st, lanes, trace, r)
         if trace is not None and st.k[r] > k0:
-            _trace_pass(pa, trace, r, k0, st.k[r])
+            _trace_pass(pa, ref, st.lane[r], trace, r, k0, st.k[r])
     for g in range(first, lanes.rec.size, step):
         if lanes.rec[g].k < lanes.rec[g].stop:
             _lane_pass(pa, ref, lanes, trace, g)

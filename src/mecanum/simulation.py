@@ -410,7 +410,7 @@ def _result(out: _Output, r: int) -> SimulationResult:
         measurement=tr.meas[r, :n].copy(),
         wheel_speeds=tr.wheels[r, :n].copy(),
         saturation=tr.sat[r, :n].copy(),
-        estimate=tr.est[r, :n].copy() if spec.estimator.enabled else None,
+        estimate=tr.est[r, :n].copy() if spec.estimator.enabled else None,  # without a filter: Y
         delay=delays,
         robot_delay=tr.robot_delay[r, :n].copy(),
         clearance=lane.monitor.clearance(time, state[:, :2]),
