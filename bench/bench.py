@@ -29,6 +29,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import floor  # noqa: E402
+from floor import median_time  # noqa: E402
 import planner  # noqa: E402
 
 import mecanum.simulation as simulation  # noqa: E402
@@ -38,16 +39,6 @@ from mecanum.reconfig import replan, stop  # noqa: E402
 from mecanum.scenario import load_scenario  # noqa: E402
 
 Row = tuple[str, str, str, str]
-
-
-def median_time(fn: Callable[[], object], repeats: int) -> float:
-    """Median wall time of one call (s) over ``repeats`` calls."""
-    times = []
-    for _ in range(max(repeats, 1)):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
 
 
 def median_per_call(fn: Callable[[], object], calls: int, repeats: int) -> float:

@@ -45,7 +45,7 @@ from numba import njit, prange
 
 __all__ = [
     "OUT_FIELDS", "ZIG_R", "draw_normals", "floor_kernel", "floor_kernel_serial", "normals_kernel", "rows",
-    "run_seeds",
+    "run_seeds", "median_time",
 ]
 
 # --------------------------------------------------------------------------------------------------
@@ -385,7 +385,8 @@ def run_seeds(runs: int, base: int = 0) -> np.ndarray:
 # --------------------------------------------------------------------------------------------------
 
 
-def _median_time(fn, repeats: int) -> float:
+def median_time(fn, repeats: int) -> float:
+    """Median wall time (s) of ``repeats`` calls of ``fn`` (also used by bench/bench.py)."""
     times = []
     for _ in range(max(repeats, 1)):
         t = time.perf_counter()
@@ -408,11 +409,11 @@ def rows(repeats: int, runs: int = 1000, steps: int = 12401) -> list[tuple[str, 
     numba.set_num_threads(cores)
     try:
         floor_kernel(2, 10, seeds[:2], 0.0, 0.0)
-        t_all = _median_time(lambda: floor_kernel(runs, steps, seeds, 0.0, 0.0), repeats)
+        t_all = median_time(lambda: floor_kernel(runs, steps, seeds, 0.0, 0.0), repeats)
     finally:
         numba.set_num_threads(previous)
-    t_one = _median_time(lambda: floor_kernel_serial(runs, steps, seeds, 0.0, 0.0), repeats)
-    t_noise = _median_time(lambda: normals_kernel(runs, steps, seeds), repeats)
+    t_one = median_time(lambda: floor_kernel_serial(runs, steps, seeds, 0.0, 0.0), repeats)
+    t_noise = median_time(lambda: normals_kernel(runs, steps, seeds), repeats)
     label = f"compute floor, {runs:,} runs x {steps:,} steps"
     return [
         (f"{label} ({cores} threads)", f"{t_all:.3f} s", "",
