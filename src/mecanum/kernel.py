@@ -49,7 +49,6 @@ __all__ = [
     "sample_profile",
     "profile_span",
     "path_pose",
-    "delay_at",
     "delays",
     "advance",
 ]
@@ -492,14 +491,6 @@ def profile_span(kn: Knots, q: np.ndarray, first: np.ndarray, last: np.ndarray) 
     kl, kr = 0, 0
     for m in range(q.size):
         first[m], last[m], kl, kr = _span(t, p, v, a, j, n, q[m], kl, kr)
-
-
-@njit(cache=True)
-def delay_at(pa: PlanArrays, t: float, s: float) -> float:  # pragma: no cover
-    """δ = t − s_nom⁻¹(s) (s) at time t (s) for progress s (m): the distance from t to the interval
-    of times at which the nominal is at s (0 inside; a late arrival at the end keeps its delay)."""
-    nom = pa.nominal
-    return _delay(nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0], pa.rests, t, s, 0, 0)[0]
 
 
 @njit(cache=True)

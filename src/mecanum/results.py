@@ -22,7 +22,6 @@ from .metrics import (
     TrackingStatistics,
     obstacle_delays,
     on_time,
-    statistics_from_sums,
     summarize_runs,
     tracking_errors,
     tracking_statistics,
@@ -328,11 +327,3 @@ class BatchResult:
         """(R, M) whether each mission arrived at most ``tolerance`` (s) after its nominal end."""
         with np.errstate(invalid="ignore"):
             return self.delays_at_arrival <= tolerance
-
-
-def figures_from_sums(
-    samples: int, sum_abs: Array, sum_sq: Array, max_abs: Array, **rest: object
-) -> RunFigures:
-    """A :class:`RunFigures` whose Table 2 comes from the loop's sums (see
-    :func:`mecanum.metrics.statistics_from_sums`)."""
-    return RunFigures(tracking=statistics_from_sums(samples, sum_abs, sum_sq, max_abs), samples=samples, **rest)  # type: ignore[arg-type]

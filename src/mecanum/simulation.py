@@ -36,12 +36,12 @@ from .kernel import (
 )
 from .kernel_random import pcg64_states_from
 from .kinematics import wrap_angle
-from .metrics import moments_from_sums
+from .metrics import TrackingStatistics, moments_from_sums
 from .missions import NominalPlan, plan
 from .profiles import PiecewiseProfile, ProfileError
 from .reconfig import POLICIES, Policy, replan, stop
 from .reference import Reference
-from .results import BatchResult, Event, RunFailure, SimulationResult, figures_from_sums
+from .results import BatchResult, Event, RunFailure, RunFigures, SimulationResult
 from .scenario import Scenario
 from .sensors import Blockage, CircleObstacle, Obstacle, ObstacleMonitor
 
@@ -365,34 +365,35 @@ def _figures(out: _Output) -> dict[str, np.ndarray]:
     }
 
 
-def _result(out: _Output, r: int) -> SimulationResult:
+def _run_figures(out: _Output, figs: dict[str, np.ndarray], r: int) -> RunFigures:
+    """Row r of :func:`_figures` as one run's :class:`RunFigures`."""
+    acc = out.state.acc[r]
+    return RunFigures(
+        tracking=TrackingStatistics(
+            tuple(float(v) for v in figs["mean_abs"][r]), tuple(float(v) for v in figs["std_abs"][r]),
+            tuple(float(v) for v in figs["max_abs"][r]), int(figs["samples"][r]),
+        ),
+        arrival_times=tuple(float(a) for a in figs["arrival_times"][r]),
+        nominal_ends=tuple(pm.nominal_end for pm in out.nominal.missions),
+        lateness=float(figs["lateness"][r]),
+        final_delay=float(figs["final_delay"][r]),
+        max_delay=float(figs["max_delay"][r]),
+        peak_speed=float(figs["peak_speed"][r]),
+        effort=float(figs["effort"][r]),
+        max_wheel_speed=float(acc["max_wheel"]),
+        saturated_fraction=float(figs["saturated_fraction"][r]),
+        obstacles_met=int(figs["obstacles_met"][r]),
+        samples=int(figs["samples"][r]),
+    )
+
+
+def _result(out: _Output, figs: dict[str, np.ndarray], r: int) -> SimulationResult:
     spec, nominal = out.specs[r], out.nominal
     lane = out.lanes[int(out.lane_of[r])]
     tr = out.trace
     assert tr is not None
-    acc = out.state.acc[r]
-    n = int(acc["samples"])
+    n = int(out.state.acc[r]["samples"])
     time = spec.global_mission.start_time + spec.controller.sample_time * np.arange(n)
-    rec = out.stats.rec[lane.index]
-    arrival = out.stats.arrival[lane.index]
-    ends = tuple(pm.nominal_end for pm in nominal.missions)
-    if np.isfinite(arrival[-1]):
-        late = float(arrival[-1] - ends[-1])
-    else:  # cut by the horizon: a lower bound
-        late = max(float(time[-1]) - ends[-1], 0.0)
-    figures = figures_from_sums(
-        n, acc["sum_abs"], acc["sum_sq"], acc["max_abs"],
-        arrival_times=tuple(float(a) for a in arrival),
-        nominal_ends=ends,
-        lateness=late,
-        final_delay=float(rec["delay"]),
-        max_delay=float(rec["max_delay"]),
-        peak_speed=float(rec["peak_speed"]),
-        effort=float(acc["effort"] - acc["last_effort"]),
-        max_wheel_speed=float(acc["max_wheel"]),
-        saturated_fraction=float(acc["saturated"]) / max(n, 1),
-        obstacles_met=len({nm for _, kind, names in lane.events if kind == "blocked" for nm in names}),
-    )
     progress = tr.progress[r, :n].copy()
     delays = tr.delay[lane.runs[0], :n].copy()  # written by the lane's leader
     state = tr.state[r, :n].copy()
@@ -417,7 +418,7 @@ def _result(out: _Output, r: int) -> SimulationResult:
         events=tuple(
             Event(float(time[k]), kind, names, float(progress[k]), float(delays[k])) for k, kind, names in lane.events
         ),
-        figures=figures,
+        figures=_run_figures(out, figs, r),
     )
 
 
@@ -451,7 +452,7 @@ def simulate(scenario: Scenario, *, seed: int | None = None, policy: Policy | No
     out = _engine([spec], nominal, store=True, pool=None)
     if out.lanes[0].failure is not None:
         raise ProfileError(f"seed {spec.seed}: re-planning failed {out.lanes[0].failure}")
-    return _result(out, 0)
+    return _result(out, _figures(out), 0)
 
 
 def simulate_batch(
@@ -513,7 +514,7 @@ def simulate_batch(
             parts.append({key: value[good] for key, value in figs.items()})
             ok_seeds.extend(spec.seed for spec, g in zip(specs, good) if g)
             if keep_runs:
-                kept.extend(_result(out, r) for r in np.nonzero(good)[0])
+                kept.extend(_result(out, figs, r) for r in np.nonzero(good)[0])
             if progress is not None:
                 progress(min(b + block, len(seeds)), len(seeds))
     finally:
