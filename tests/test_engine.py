@@ -273,3 +273,83 @@ def test_a_run_that_cannot_be_completed_is_an_error_not_a_traceback(monkeypatch,
     assert result.exit_code == 2, result.output
     assert "cannot be completed" in result.output and "injected" in result.output
     assert not out.exists()
+
+
+def _disc_ahead(gap: float, radius: float = 0.3, at: float = 10.0):
+    """paper-clear with a disc appearing at ``at`` s, ``gap`` m (edge) ahead of the robot then."""
+    from mecanum.sensors import CircleObstacle
+
+    sc = load_scenario("paper-clear").with_changes(horizon=20.0)
+    free = simulate(sc)
+    k = int(round(at / sc.controller.sample_time))
+    x, y = free.state[k, :2]
+    disc = CircleObstacle((float(x + gap + radius), float(y)), radius, at, 15.0, "pillar")
+    return sc.with_changes(obstacles=(disc,))
+
+
+def test_contact_with_a_disc_is_found_and_equals_the_stored_clearance():
+    sc = _disc_ahead(0.05)  # appears under the robot's footprint: it cannot stop in time
+    res = simulate(sc)
+    foot = sc.geometry.footprint_radius
+    assert res.figures.min_clearance == pytest.approx(float(np.min(res.clearance)), abs=0.0)
+    inside = res.clearance < foot
+    assert inside.any() and res.figures.contacts
+    first = res.figures.contacts[0]
+    assert first.obstacle == "pillar"
+    assert first.time == pytest.approx(float(res.time[np.argmax(inside)]), abs=1e-9)
+    assert first.depth == pytest.approx(foot - float(np.min(res.clearance)), rel=1e-12)
+    batch = simulate_batch(sc, [sc.seed, sc.seed + 1])
+    assert batch.contact[0] and batch.min_clearance[0] == res.figures.min_clearance
+
+
+def test_no_contact_when_the_disc_is_seen_far_enough_ahead():
+    sc = _disc_ahead(4.0)
+    res = simulate(sc)
+    assert res.events, "the sonar must see the disc"
+    assert not res.figures.contacts and res.figures.min_clearance == float(np.min(res.clearance))
+    assert res.figures.min_clearance > sc.geometry.footprint_radius
+    assert not simulate_batch(sc, [sc.seed]).contact.any()
+    free = simulate_batch(load_scenario("paper-clear"), [0])
+    assert free.min_clearance[0] == math.inf and not free.contact[0]
+
+
+def _short_first_mission(jerk: bool = False):
+    """Two missions, the first shorter than its t_min (30 m in 15 s at 1.8 m/s, 0.5 m/s²)."""
+    from mecanum.missions import GlobalMission, Mission
+    from mecanum.sensors import PoseSensor
+
+    sc = load_scenario("paper-clear")
+    m1 = Mission.along((0.0, 0.0), 0.0, 30.0, 15.0, name="short")
+    m2 = Mission.along(m1.goal, math.pi / 2, 10.0, 30.0, name="next")
+    sc = sc.with_changes(global_mission=GlobalMission((m1, m2)), sensor=PoseSensor(np.zeros((3, 3))), obstacles=())
+    if jerk:
+        sc = sc.with_changes(limits=replace(sc.limits, j_max=1.0))
+    return sc
+
+
+@pytest.mark.parametrize("jerk", [False, True])
+def test_delay_shows_the_lateness_of_a_mission_shorter_than_its_t_min(jerk):
+    sc = _short_first_mission(jerk)
+    res = simulate(sc)
+    pm = res.plan.missions[0]
+    assert pm.t_min > pm.mission.duration  # the premise
+    k = int(np.argmax(res.progress >= pm.s_end - 1e-9))  # the reference reaches the first goal
+    ts = sc.controller.sample_time
+    assert res.delay[k] == pytest.approx(pm.planned_end - pm.nominal_end, abs=ts)
+    assert res.figures.max_delay == pytest.approx(pm.planned_end - pm.nominal_end, abs=ts)
+    assert res.delay[0] == pytest.approx(0.0, abs=1e-9)  # late only as time goes by
+    assert np.all(np.diff(res.delay[: k + 1]) >= -1e-9)  # the deficit grows through the mission
+    assert res.delays_at_arrival()[0] == pytest.approx(pm.planned_end - pm.nominal_end, abs=ts)
+
+
+def test_the_schedule_is_the_plan_where_the_plan_keeps_it():
+    from mecanum.simulation import schedule_profile
+
+    nominal = plan(load_scenario("paper").global_mission, load_scenario("paper").limits)
+    assert schedule_profile(nominal) is nominal.progress
+    late = plan(_short_first_mission().global_mission, _short_first_mission().limits)
+    sched = schedule_profile(late)
+    for pm in late.missions:  # at each nominal end the schedule is at the mission's goal, at rest
+        s, v, _ = sched.state3(pm.nominal_end)
+        assert s == pytest.approx(pm.s_end, abs=1e-9) and v == pytest.approx(0.0, abs=1e-9)
+    assert sched.peak_speed > late.progress.peak_speed  # the schedule asks for more than t_min allows

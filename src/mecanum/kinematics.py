@@ -75,6 +75,12 @@ class MecanumGeometry:
         """l = l_x + l_y (m)."""
         return self.lx + self.ly
 
+    @property
+    def footprint_radius(self) -> float:
+        """Radius (m) of the disc about the centre that holds the four wheel contact points,
+        √(l_x² + l_y²): the robot's footprint for contact with obstacles."""
+        return math.hypot(self.lx, self.ly)
+
 
 @dataclass(frozen=True, slots=True)
 class ActuationModel:

@@ -30,7 +30,7 @@ from .missions import NominalPlan
 from .reference import Reference
 from .scenario import Scenario
 
-__all__ = ["Event", "RunFigures", "SimulationResult", "BatchResult", "RunFailure"]
+__all__ = ["Event", "Contact", "RunFigures", "SimulationResult", "BatchResult", "RunFailure"]
 
 Array = NDArray[np.float64]
 
@@ -58,6 +58,27 @@ class Event:
     obstacles: tuple[str, ...]
     progress: float
     delay: float
+
+
+@dataclass(frozen=True, slots=True)
+class Contact:
+    """The robot touched a geometric obstacle: its footprint (a disc of radius
+    :attr:`mecanum.kinematics.MecanumGeometry.footprint_radius` about the centre) overlapped the
+    obstacle's disc.
+
+    Attributes
+    ----------
+    obstacle : str
+        The obstacle's name.
+    time : float
+        First sample time (s) of the contact.
+    depth : float
+        Deepest overlap during the run (m): footprint radius − clearance, > 0.
+    """
+
+    obstacle: str
+    time: float
+    depth: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,6 +117,11 @@ class RunFigures:
     obstacles_met : int
         How many obstacles blocked the way.
     samples : int
+    min_clearance : float
+        Smallest distance (m) from the robot centre to a present geometric obstacle's edge over the
+        run (negative: the centre was inside); ``inf`` when no geometric obstacle was present.
+    contacts : tuple of Contact
+        The geometric obstacles the robot's footprint touched, in order of first contact.
     """
 
     tracking: TrackingStatistics
@@ -110,6 +136,8 @@ class RunFigures:
     saturated_fraction: float
     obstacles_met: int
     samples: int
+    min_clearance: float = float("inf")
+    contacts: tuple[Contact, ...] = ()
 
     @property
     def completed(self) -> bool:
@@ -279,6 +307,11 @@ class BatchResult:
     obstacles_met : ndarray (R,) of int
         How many obstacles blocked the way.
     samples : ndarray (R,) of int
+    min_clearance : ndarray (R,)
+        Smallest distance (m) from the robot centre to a present geometric obstacle's edge; ``inf``
+        when none was present.
+    contact : ndarray (R,) of bool
+        Whether the robot's footprint touched a geometric obstacle (see :class:`Contact`).
     runs : tuple of SimulationResult or None
         The full results, when asked for.
     failures : tuple of RunFailure
@@ -302,6 +335,8 @@ class BatchResult:
     saturated_fraction: Array
     obstacles_met: NDArray[np.int64]
     samples: NDArray[np.int64]
+    min_clearance: Array
+    contact: NDArray[np.bool_]
     runs: tuple[SimulationResult, ...] | None = None
     failures: tuple[RunFailure, ...] = ()
 

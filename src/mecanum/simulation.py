@@ -38,10 +38,10 @@ from .kernel_random import pcg64_states_from
 from .kinematics import wrap_angle
 from .metrics import TrackingStatistics, moments_from_sums
 from .missions import NominalPlan, plan
-from .profiles import PiecewiseProfile, ProfileError
+from .profiles import PiecewiseProfile, ProfileError, plan_rest_to_rest
 from .reconfig import POLICIES, Policy, replan, stop
 from .reference import Reference
-from .results import BatchResult, Event, RunFailure, RunFigures, SimulationResult
+from .results import BatchResult, Contact, Event, RunFailure, RunFigures, SimulationResult
 from .scenario import Scenario
 from .sensors import Blockage, CircleObstacle, Obstacle, ObstacleMonitor
 
@@ -57,6 +57,7 @@ __all__ = [
     "loop_params",
     "plan_arrays",
     "profile_knots",
+    "schedule_profile",
 ]
 
 
@@ -88,10 +89,43 @@ def profile_knots(profiles: Sequence[PiecewiseProfile]) -> Knots:
     return Knots(*out, np.array([int(k.n[0]) for k in rows], dtype=np.int64))
 
 
+def schedule_profile(nominal: NominalPlan) -> PiecewiseProfile:
+    """The progress (m) the schedule asks for, against which δ(t) is measured: each mission's planned
+    profile stretched in time onto its nominal window [nominal start, nominal end] (s).
+
+    Where the plan keeps the schedule (every feasible mission started on time) this is the plan's own
+    progress profile. A mission shorter than its t_min, or one that starts late and is fitted to end on
+    time, is planned outside its window; stretched onto it, its lateness shows in δ: at its goal δ is
+    the planned end − the nominal end (docs/assumptions.md, "Infeasible durations").
+    """
+    missions = nominal.missions
+    if all(pm.planned_start == pm.nominal_start and pm.planned_end == pm.nominal_end for pm in missions):
+        return nominal.progress
+    start = float(nominal.global_mission.start_time)
+    durations: list[float] = []
+    accels: list[float] = []
+    jerks: list[float] = []
+    clock = start
+    for pm in missions:
+        if pm.nominal_start > clock:  # the schedule waits at the station
+            durations.append(pm.nominal_start - clock)
+            accels.append(0.0)
+            jerks.append(0.0)
+        run = pm.planned_end - pm.planned_start
+        prof = plan_rest_to_rest(pm.mission.distance, pm.limits, run)
+        c = (pm.nominal_end - pm.nominal_start) / run  # time stretch: t' = c t, a' = a / c², j' = j / c³
+        durations.extend(d * c for d in prof.durations)
+        accels.extend(a / (c * c) for a in prof.accelerations)
+        jerks.extend(j / (c * c * c) for j in (prof.jerks or (0.0,) * len(prof.durations)))
+        clock = pm.nominal_end
+    jerk_limited = nominal.progress.jerks is not None
+    return PiecewiseProfile(start, 0.0, 0.0, tuple(durations), tuple(accels), tuple(jerks) if jerk_limited else None)
+
+
 def plan_arrays(nominal: NominalPlan, sample_time: float) -> PlanArrays:
     """The path and nominal plan as the kernel's arrays, sampled every ``sample_time`` (s) from the
-    global mission's start (see :class:`PlanArrays`)."""
-    path, prog = nominal.path, nominal.progress
+    global mission's start (see :class:`PlanArrays`); δ is measured against :func:`schedule_profile`."""
+    path, prog = nominal.path, schedule_profile(nominal)
     return PlanArrays(
         breaks=np.ascontiguousarray(path.breaks, dtype=float),
         px=np.ascontiguousarray(path.points[:, 0]),
@@ -158,6 +192,9 @@ class _Lane:
         self.active: set[str] = set()
         self.events: list[tuple[int, str, tuple[str, ...]]] = []
         self.failure: str | None = None
+        self.footprint = scenario.geometry.footprint_radius
+        self.min_clearance = math.inf
+        self.contacts: dict[str, list[float]] = {}  # name -> [first contact time (s), deepest overlap (m)]
         if scenario.horizon is not None:
             cap_time, self.open_ended = scenario.horizon, False
         else:
@@ -183,6 +220,8 @@ class _Lane:
         """Act on the way ahead at sample ``self.k`` (time t, s) seen from ``probe`` (the true
         position of the lane's first run, m); returns whether the reference changed."""
         s_ref = self.progress.state(t)[0]
+        if self.windows:
+            self._touch(t, probe)
         names = self.monitor.blocking(t, probe, s_ref)
         changed = False
         k = self.k
@@ -201,6 +240,18 @@ class _Lane:
             ts, t0 = scenario.controller.sample_time, scenario.global_mission.start_time
             self.n_end = self._last_index(nominal, t0, ts)
         return changed
+
+    def _touch(self, t: float, xy: np.ndarray) -> None:
+        """Clearance to the geometric obstacles present at ``t`` (s) from the position ``xy`` (m)."""
+        x, y = float(xy[0]), float(xy[1])
+        for c in self.monitor.circles:
+            if not (c.appear <= t < c.disappear):
+                continue
+            d = math.hypot(x - c.center[0], y - c.center[1]) - c.radius
+            self.min_clearance = min(self.min_clearance, d)
+            if d < self.footprint:
+                hit = self.contacts.setdefault(c.name, [t, 0.0])
+                hit[1] = max(hit[1], self.footprint - d)
 
     def schedule(self) -> None:
         """The next sample at which this lane must look at the way ahead again."""
@@ -348,6 +399,7 @@ def _figures(out: _Output) -> dict[str, np.ndarray]:
     mean, std = moments_from_sums(n, acc["sum_abs"], acc["sum_sq"])
     met = np.array([len({nm for _, kind, names in lane.events if kind == "blocked" for nm in names})
                     for lane in out.lanes], dtype=np.int64)
+    clear = np.array([lane.min_clearance for lane in out.lanes])
     return {
         "mean_abs": mean,
         "std_abs": std,
@@ -362,12 +414,15 @@ def _figures(out: _Output) -> dict[str, np.ndarray]:
         "saturated_fraction": acc["saturated"] / np.maximum(n, 1),
         "obstacles_met": met[out.lane_of],
         "samples": n.astype(np.int64),
+        "min_clearance": clear[out.lane_of],
+        "contact": np.array([bool(lane.contacts) for lane in out.lanes], dtype=bool)[out.lane_of],
     }
 
 
 def _run_figures(out: _Output, figs: dict[str, np.ndarray], r: int) -> RunFigures:
     """Row r of :func:`_figures` as one run's :class:`RunFigures`."""
     acc = out.state.acc[r]
+    lane = out.lanes[int(out.lane_of[r])]
     return RunFigures(
         tracking=TrackingStatistics(
             tuple(float(v) for v in figs["mean_abs"][r]), tuple(float(v) for v in figs["std_abs"][r]),
@@ -384,6 +439,8 @@ def _run_figures(out: _Output, figs: dict[str, np.ndarray], r: int) -> RunFigure
         saturated_fraction=float(figs["saturated_fraction"][r]),
         obstacles_met=int(figs["obstacles_met"][r]),
         samples=int(figs["samples"][r]),
+        min_clearance=float(figs["min_clearance"][r]),
+        contacts=tuple(Contact(name, t, depth) for name, (t, depth) in lane.contacts.items()),
     )
 
 
@@ -526,6 +583,7 @@ def simulate_batch(
         "arrival_times": np.zeros((0, m)), "delays_at_arrival": np.zeros((0, m)),
         **{k: np.zeros(0) for k in ("lateness", "final_delay", "max_delay", "peak_speed", "effort", "saturated_fraction")},
         "obstacles_met": np.zeros(0, dtype=np.int64), "samples": np.zeros(0, dtype=np.int64),
+        "min_clearance": np.zeros(0), "contact": np.zeros(0, dtype=bool),
     }
     cat = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]} if parts else empty
     return BatchResult(
