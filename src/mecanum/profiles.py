@@ -21,6 +21,7 @@ target; one that misses it by more (~1e-10 of the positions or durations involve
 from __future__ import annotations
 
 import math
+import re
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
 from functools import cached_property
@@ -808,59 +809,212 @@ def fit_between(
 # --- jerk-limited profiles through Ruckig, and the planning functions that serve both kinds -------
 
 
-def _ruckig_input(p0: float, v0: float, a0: float, p1: float, v1: float, a1: float, limits: MotionLimits):
-    inp = InputParameter(1)
-    inp.current_position, inp.current_velocity, inp.current_acceleration = [p0], [v0], [a0]
-    inp.target_position, inp.target_velocity, inp.target_acceleration = [p1], [v1], [a1]
-    inp.max_velocity, inp.min_velocity = [limits.v_max], [0.0]
-    inp.max_acceleration, inp.min_acceleration = [limits.a_max], [-limits.d_max]
-    inp.max_jerk = [limits.j_max]
-    return inp
+#: Ruckig's result codes (0.19), by value: the Python binding's enum lacks some of them, and an
+#: unknown code comes back as a ValueError from the binding's enum conversion.
+_RUCKIG_CODES = {
+    -1: "Error (no solution)",
+    -100: "ErrorInvalidInput",
+    -101: "ErrorTrajectoryDuration (the duration exceeds Ruckig's numerical limits)",
+    -102: "ErrorPositionalLimits",
+    -104: "ErrorZeroLimits",
+    -110: "ErrorExecutionTimeCalculation",
+    -111: "ErrorSynchronizationCalculation",
+}
+#: Codes that mean "no such motion" (the request is infeasible); any other failure is a ProfileError.
+_RUCKIG_INFEASIBLE = (-1, -100, -102, -110, -111)
+#: Ruckig refuses trajectories longer than ~7.6e3 of its time units; problems are solved in a time
+#: unit in which they last about 1 (see :func:`_solve_jerk`), and re-solved in a longer unit on -101.
+_RUCKIG_RETRIES = 4
 
 
-def _from_ruckig(traj: Trajectory, t0: float, p0: float, v0: float) -> PiecewiseProfile:
+def _ruckig_call(inp: InputParameter, traj: Trajectory) -> int:
+    """Ruckig's result code (0: a trajectory was computed)."""
+    try:
+        res = Ruckig(1).calculate(inp, traj)
+    except RuckigError:
+        return -1
+    except ValueError as exc:  # "-101 is not a valid Result": a code the binding's enum does not know
+        m = re.match(r"\s*(-?\d+)", str(exc))
+        return int(m.group(1)) if m else -1
+    code = int(res.value)
+    return 0 if code in (0, 1) else code
+
+
+def _time_estimate(v0: float, a0: float, dp: float, v1: float, a1: float, limits: MotionLimits) -> float:
+    """A rough duration (s) of a jerk-limited forward motion, to choose the unit of time Ruckig works
+    in: the larger of the trapezoid's minimum time and the time of a motion at the jerk limit alone
+    (over ``dp`` m: ``4 (dp / 2j)^(1/3)``; for the speed change: ``2 sqrt(Δv / j)``), plus the time
+    to bring the accelerations to zero. Only its order of magnitude matters."""
+    a, d, vmax, j = limits.a_max, limits.d_max, limits.v_max, limits.j_max
+    t = _min_time_raw(0.0, min(v0, vmax), dp, min(v1, vmax), a, d, vmax) if dp >= 0.0 else _INF
+    if not t < _INF:
+        t = v0 / d + v1 / a
+    tj = 4.0 * (abs(dp) / (2.0 * j)) ** (1.0 / 3.0) + 2.0 * _sqrt(abs(v1 - v0) / j)
+    return (t if t > tj else tj) + (abs(a0) + abs(a1)) / j
+
+
+def _solve_jerk(
+    v0: float, a0: float, dp: float, v1: float, a1: float, limits: MotionLimits,
+    duration: float | None = None, *, velocity_only: bool = False,
+) -> tuple[int, list[float], list[float], list[float], float]:
+    """Solve a jerk-limited forward motion with Ruckig in scaled units.
+
+    The problem "go ``dp`` (m) from (v0, a0) to (v1, a1) within (v_max, a_max, d_max, j_max), lasting
+    at least ``duration`` (s)" is, in the time unit λ (s) and the length unit μ (m), the problem
+    "go dp/μ from (v0 λ/μ, a0 λ²/μ) to (v1 λ/μ, a1 λ²/μ) within (v_max λ/μ, a_max λ²/μ, d_max λ²/μ,
+    j_max λ³/μ), lasting at least duration/λ": λ is the motion's (estimated) duration and μ its
+    length, so Ruckig, whose tolerances are absolute and whose durations are bounded (~7.6e3), sees
+    a motion of about unit length and duration. ``velocity_only``: reach (v1, a1) anywhere (the
+    velocity interface), ``dp`` ignored.
+
+    Returns ``(code, durations (s), accelerations (m/s²), jerks (m/s³), total duration (s))``; code 0
+    on success, else Ruckig's result code (:data:`_RUCKIG_CODES`).
+    """
+    est = _time_estimate(v0, a0, 0.0 if velocity_only else dp, v1, a1, limits)
+    lam = est if duration is None or duration < est else duration
+    if not lam > 0.0:
+        lam = 1.0
+    code, rescaled = -101, False
+    for _ in range(_RUCKIG_RETRIES):
+        mu = (v0 + v1) * lam + (abs(a0) + abs(a1)) * lam * lam
+        if not velocity_only:
+            mu = max(mu, abs(dp))
+        if not mu > 0.0:
+            mu = 1.0
+        sv, sa = lam / mu, lam * lam / mu
+        sj = sa * lam
+        inp = InputParameter(1)
+        if velocity_only:
+            inp.control_interface = ControlInterface.Velocity
+        inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [v0 * sv], [a0 * sa]
+        inp.target_position = [0.0 if velocity_only else dp / mu]
+        inp.target_velocity, inp.target_acceleration = [v1 * sv], [a1 * sa]
+        inp.max_velocity = [max(limits.v_max, v0) * sv if velocity_only else limits.v_max * sv]
+        inp.min_velocity = [0.0] if not velocity_only else [-max(limits.v_max, v0) * sv]
+        inp.max_acceleration, inp.min_acceleration = [limits.a_max * sa], [-limits.d_max * sa]
+        inp.max_jerk = [limits.j_max * sj]
+        if duration is not None:
+            inp.minimum_duration = duration / lam
+        traj = Trajectory(1)
+        code = _ruckig_call(inp, traj)
+        if code == -101:  # too long in this unit: a longer one
+            lam *= 1e3
+            continue
+        if code != 0:
+            return code, [], [], [], _INF
+        scaled = traj.duration
+        if rescaled or (duration is not None and scaled < 1e2) or 1e-2 <= scaled <= 1e2 or scaled <= 0.0:
+            break
+        lam *= scaled  # the estimate was far off: once more in the motion's own time unit
+        rescaled = True
+    else:
+        return code, [], [], [], _INF
     prof = traj.profiles[0][0]
     durations: list[float] = []
     accels: list[float] = []
     jerks: list[float] = []
-    for part in (prof.brake, prof.accel):
-        if part is prof.accel:
-            break
-        if part.duration > 0:
-            for i, d in enumerate(part.t):
-                if d > 0:
-                    durations.append(d)
-                    accels.append(part.a[i])
-                    jerks.append(part.j[i])
-    for i, d in enumerate(prof.t):
-        if d > 0:
-            durations.append(d)
-            accels.append(prof.a[i])
-            jerks.append(prof.j[i])
-    return PiecewiseProfile(t0, p0, v0, tuple(durations), tuple(accels), tuple(jerks))
+    ia, ij = mu / (lam * lam), mu / (lam * lam * lam)
+    parts = [(prof.brake.t, prof.brake.a, prof.brake.j)] if prof.brake.duration > 0 else []
+    parts.append((prof.t, prof.a, prof.j))
+    for ts, accs, js in parts:
+        for i, dt in enumerate(ts):
+            if dt > 0:
+                durations.append(dt * lam)
+                accels.append(accs[i] * ia)
+                jerks.append(js[i] * ij)
+    return 0, durations, accels, jerks, traj.duration * lam
+
+
+def _ruckig_failure(code: int, what: str) -> ProfileError:
+    name = _RUCKIG_CODES.get(code, "unknown result")
+    if code in _RUCKIG_INFEASIBLE:
+        return InfeasibleProfileError(f"no jerk-limited forward motion {what} (Ruckig {code}: {name})")
+    return ProfileError(f"jerk-limited motion {what}: Ruckig failed with code {code} ({name})")
 
 
 def _ruckig(
     t0: float, p0: float, v0: float, a0: float, p1: float, v1: float, a1: float, limits: MotionLimits,
     duration: float | None = None,
 ) -> PiecewiseProfile:
-    inp = _ruckig_input(p0, v0, a0, p1, v1, a1, limits)
-    if duration is not None:
-        inp.minimum_duration = duration
-    traj = Trajectory(1)
-    try:
-        ok = Ruckig(1).calculate(inp, traj) == Result.Working
-    except RuckigError:
-        ok = False
-    if not ok:
+    dp = p1 - p0
+    what = f"from (p={p0:.6g}, v={v0:.6g}, a={a0:.6g}) to (p={p1:.6g}, v={v1:.6g}, a={a1:.6g})"
+    if duration is not None and dp == 0.0 and v0 == 0.0 and v1 == 0.0 and a0 == 0.0 and a1 == 0.0:
+        # at rest, already there: wait (Ruckig would return an empty motion)
+        return PiecewiseProfile._from_knots((duration,), (0.0,), [t0, t0 + duration], [p0, p1], [0.0, 0.0], (0.0,))
+    code, durations, accels, jerks, total = _solve_jerk(v0, a0, dp, v1, a1, limits, duration)
+    if code != 0:
+        raise _ruckig_failure(code, what)
+    if duration is not None and abs(total - duration) > 1e-9 * max(duration, total):
         raise InfeasibleProfileError(
-            f"no jerk-limited forward motion from (p={p0:g}, v={v0:g}, a={a0:g}) to (p={p1:g}, v={v1:g}, a={a1:g})"
+            f"duration: no jerk-limited forward motion lasts exactly {duration:.9g} s (shortest {total:.9g} s)"
         )
-    if duration is not None and abs(traj.duration - duration) > 1e-9 * max(1.0, duration):
-        raise InfeasibleProfileError(
-            f"duration: no jerk-limited forward motion lasts exactly {duration:.9g} s (shortest {traj.duration:.9g} s)"
-        )
-    return _from_ruckig(traj, t0, p0, v0)
+    prof = PiecewiseProfile(t0, p0, v0, tuple(durations), tuple(accels), tuple(jerks))
+    # the end state is the target to Ruckig's precision; the rounding is left at the last knot
+    kp, kv = prof._kp, prof._kv
+    scale = max(abs(dp), abs(p0), abs(p1))
+    if abs(kp[-1] - p1) <= 1e-6 * scale and abs(kv[-1] - v1) <= 1e-6 * max(v0, v1, prof.peak_speed):
+        kp[-1], kv[-1] = p1, v1
+    return prof
+
+
+def _ramp(v: float, A: float, j: float) -> tuple[float, float, float]:
+    """The jerk-limited speed change 0 → v (m/s) with acceleration limit A (m/s²) and jerk j (m/s³):
+    (peak acceleration (m/s²), jerk-phase length (s), constant-acceleration length (s)). Its
+    duration is 2 × jerk phase + constant phase, its distance v × duration / 2 (the speed curve is
+    symmetric about its middle)."""
+    if v * j >= A * A:
+        return A, A / j, v / A - A / j
+    tj = _sqrt(v / j)
+    return v / tj if tj > 0.0 else 0.0, tj, 0.0
+
+
+def _rest_to_rest_jerk(D: float, limits: MotionLimits, T: float | None) -> tuple[float, tuple, tuple, tuple]:
+    """The jerk-limited rest-to-rest motion over ``D`` (m) in closed form: a jerk-limited speed
+    change to v_c at (a_max, j_max), a cruise, a change to rest at (d_max, j_max). Its length
+    ``T(v_c) = t_a + t_c + t_d`` and distance ``v_c (T − (t_a + t_d)/2)`` are monotone in v_c, so
+    v_c follows by bisection: the largest v_c ≤ v_max without a negative cruise (``T=None``: minimum
+    time), or the one whose cruise makes the motion last ``T`` (s). The robust twin of Ruckig, used
+    where its precision or duration range gives out. Returns (duration, durations, accels, jerks)."""
+    a, d, vmax, j = limits.a_max, limits.d_max, limits.v_max, limits.j_max
+
+    def ramps(v: float) -> tuple[float, float]:
+        _, ja, ca = _ramp(v, a, j)
+        _, jd, cd = _ramp(v, d, j)
+        return 2.0 * ja + ca, 2.0 * jd + cd
+
+    def too_fast(v: float) -> bool:
+        ta, td = ramps(v)
+        if T is None:  # minimum time: the ramps alone cover more than D
+            return v * (ta + td) * 0.5 > D
+        return ta + td > T or v * (T - 0.5 * (ta + td)) > D
+
+    lo, hi = 0.0, vmax
+    if too_fast(hi):
+        for _ in range(2100):  # bisection to the last bit (subnormal speeds included)
+            mid = 0.5 * (lo + hi)
+            if mid <= lo or mid >= hi:
+                break
+            if too_fast(mid):
+                hi = mid
+            else:
+                lo = mid
+        vc = lo
+    else:
+        vc = hi
+    ta, td = ramps(vc)
+    if T is None:
+        tc = (D - vc * (ta + td) * 0.5) / vc if vc > 0.0 else 0.0
+        T = ta + td + (tc if tc > 0.0 else 0.0)
+    tc = T - ta - td
+    if tc < 0.0:
+        tc = 0.0
+    pa, ja, ca = _ramp(vc, a, j)
+    pd, jd, cd = _ramp(vc, d, j)
+    phases = [
+        (ja, 0.0, j), (ca, pa, 0.0), (ja, pa, -j), (tc, 0.0, 0.0), (jd, 0.0, -j), (cd, -pd, 0.0), (jd, -pd, j),
+    ]
+    phases = [p for p in phases if p[0] > 0.0] or [(T, 0.0, 0.0)]
+    return T, tuple(p[0] for p in phases), tuple(p[1] for p in phases), tuple(p[2] for p in phases)
 
 
 def plan_rest_to_rest(
@@ -868,25 +1022,47 @@ def plan_rest_to_rest(
 ) -> PiecewiseProfile:
     """Rest-to-rest profile over ``distance`` (m), time-optimal or lasting ``duration`` (s): the
     trapezoid of :func:`rest_to_rest`, or with ``limits.j_max`` the jerk-limited profile of Ruckig
-    (``minimum_duration``)."""
+    (``minimum_duration``), or where Ruckig cannot compute it (a motion whose speed changes are below
+    its precision next to its cruise) the same motion in closed form."""
     if not limits.jerk_limited:
         return rest_to_rest(distance, limits, duration, t0=t0, p0=p0)
     D = _check("distance", distance, nonnegative=True)
+    t0 = _check("t0", t0)
+    p0 = _check("p0", p0)
     if duration is not None:
         T = _check("duration", duration, positive=True)
         tm = plan_t_min(D, limits)
         if T < tm - _FEAS_TOL * tm:
             raise InfeasibleProfileError(f"duration: {T:.6g} s is below t_min = {tm:.6g} s for {D:.6g} m")
         duration = max(T, tm)
-    return _ruckig(t0, p0, 0.0, 0.0, p0 + D, 0.0, 0.0, limits, duration)
+    if D == 0.0:
+        T = 0.0 if duration is None else duration
+        return PiecewiseProfile._from_knots((T,), (0.0,), [t0, t0 + T], [p0, p0], [0.0, 0.0], (0.0,))
+    try:
+        return _ruckig(t0, p0, 0.0, 0.0, p0 + D, 0.0, 0.0, limits, duration)
+    except ProfileError:
+        pass
+    _, durations, accels, jerks = _rest_to_rest_jerk(D, limits, duration)
+    prof = PiecewiseProfile(t0, p0, 0.0, durations, accels, jerks)
+    kp, kv = prof._kp, prof._kv
+    if abs(kp[-1] - (p0 + D)) > 1e-9 * max(D, abs(p0)) or abs(kv[-1]) > 1e-9 * prof.peak_speed:
+        raise ProfileError(  # pragma: no cover - a bug, not an input problem
+            f"distance: the jerk-limited motion over {D:.6g} m ends at {kp[-1] - p0:.12g} m, speed {kv[-1]:.3g} m/s"
+        )
+    kp[-1], kv[-1] = p0 + D, 0.0  # the rounding of the phases is left at the last knot
+    return prof
 
 
 def plan_t_min(distance: float, limits: MotionLimits) -> float:
-    """Shortest rest-to-rest time (s) over ``distance`` (m): :func:`t_min`, or Ruckig's with j_max."""
+    """Shortest rest-to-rest time (s) over ``distance`` (m): :func:`t_min`, or with j_max Ruckig's
+    (in closed form where Ruckig cannot compute it)."""
     if not limits.jerk_limited:
         return t_min(distance, limits)
     D = _check("distance", distance, nonnegative=True)
-    return _ruckig(0.0, 0.0, 0.0, 0.0, D, 0.0, 0.0, limits).duration
+    if D == 0.0:
+        return 0.0
+    code, _, _, _, total = _solve_jerk(0.0, 0.0, D, 0.0, 0.0, limits)
+    return total if code == 0 else _rest_to_rest_jerk(D, limits, None)[0]
 
 
 def plan_between(
@@ -906,12 +1082,8 @@ def plan_min_time(p0: float, v0: float, a0: float, p1: float, v1: float, a1: flo
     """Duration (s) of :func:`plan_between` in minimum time; ``inf`` when there is no forward motion."""
     if not limits.jerk_limited:
         return _min_time_raw(p0, min(v0, limits.v_max), p1, min(v1, limits.v_max), limits.a_max, limits.d_max, limits.v_max)
-    inp = _ruckig_input(p0, v0, a0, p1, v1, a1, limits)
-    traj = Trajectory(1)
-    try:
-        return traj.duration if Ruckig(1).calculate(inp, traj) == Result.Working else math.inf
-    except RuckigError:
-        return math.inf
+    code, _, _, _, total = _solve_jerk(v0, a0, p1 - p0, v1, a1, limits)
+    return total if code == 0 else _INF
 
 
 def exact_feasible(
@@ -924,28 +1096,22 @@ def exact_feasible(
             return False
         slack = _FEAS_TOL * max(duration, tmin)
         return tmin - slack <= duration <= _max_time_raw(p0, v0, p1, v1, limits.a_max, limits.d_max) + slack
-    inp = _ruckig_input(p0, v0, a0, p1, v1, a1, limits)
-    inp.minimum_duration = max(duration, 0.0)
-    traj = Trajectory(1)
-    try:
-        ok = Ruckig(1).calculate(inp, traj) == Result.Working
-    except RuckigError:
-        return False
-    return ok and abs(traj.duration - duration) <= 1e-9 * max(1.0, duration)
+    duration = max(duration, 0.0)
+    if p1 == p0 and v0 == 0.0 and v1 == 0.0 and a0 == 0.0 and a1 == 0.0:
+        return True  # at rest, already there: a wait of any length
+    code, _, _, _, total = _solve_jerk(v0, a0, p1 - p0, v1, a1, limits, duration)
+    return code == 0 and abs(total - duration) <= 1e-9 * max(duration, total)
 
 
 def plan_stop(t0: float, p0: float, v0: float, a0: float, limits: MotionLimits) -> PiecewiseProfile:
-    """Brake to rest from (p0, v0, a0) at ``t0``: at d_max (trapezoid), or jerk-limited (Ruckig's
-    velocity interface) — then hold."""
+    """Brake to rest from (p0, v0, a0) (m, m/s, m/s²) at ``t0`` (s): at d_max (trapezoid), or
+    jerk-limited (Ruckig's velocity interface) — then hold."""
     v0 = max(v0, 0.0)
     if not limits.jerk_limited:
         return PiecewiseProfile(t0, p0, v0, (v0 / limits.d_max,), (-limits.d_max,))
-    inp = InputParameter(1)
-    inp.control_interface = ControlInterface.Velocity
-    inp.current_position, inp.current_velocity, inp.current_acceleration = [p0], [v0], [a0]
-    inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
-    inp.max_velocity, inp.max_acceleration, inp.min_acceleration = [max(limits.v_max, v0)], [limits.a_max], [-limits.d_max]
-    inp.max_jerk = [limits.j_max]
-    traj = Trajectory(1)
-    Ruckig(1).calculate(inp, traj)
-    return _from_ruckig(traj, t0, p0, v0)
+    if v0 == 0.0 and a0 == 0.0:
+        return PiecewiseProfile(t0, p0, 0.0, (), (), ())
+    code, durations, accels, jerks, _ = _solve_jerk(v0, a0, 0.0, 0.0, 0.0, limits, velocity_only=True)
+    if code != 0:
+        raise _ruckig_failure(code, f"to rest from (v={v0:.6g}, a={a0:.6g})")
+    return PiecewiseProfile(t0, p0, v0, tuple(durations), tuple(accels), tuple(jerks))
