@@ -450,10 +450,13 @@ def _result(out: _Output, figs: dict[str, np.ndarray], r: int) -> SimulationResu
     tr = out.trace
     assert tr is not None
     n = int(out.state.acc[r]["samples"])
+    # one run: the result holds views of the trace (no second copy of every sample); many: copies,
+    # so that a kept run does not hold the whole block's trace alive
+    own: Callable[[np.ndarray], np.ndarray] = (lambda a: a) if tr.state.shape[0] == 1 else np.copy
     time = spec.global_mission.start_time + spec.controller.sample_time * np.arange(n)
-    progress = tr.progress[r, :n].copy()
-    delays = tr.delay[lane.runs[0], :n].copy()  # written by the lane's leader
-    state = tr.state[r, :n].copy()
+    progress = own(tr.progress[r, :n])
+    delays = own(tr.delay[lane.runs[0], :n])  # written by the lane's leader
+    state = own(tr.state[r, :n])
     return SimulationResult(
         scenario=spec,
         plan=nominal,
@@ -461,16 +464,16 @@ def _result(out: _Output, figs: dict[str, np.ndarray], r: int) -> SimulationResu
         reference=Reference(nominal.path, lane.progress),
         time=time,
         progress=progress,
-        reference_pose=tr.ref[r, :n].copy(),
-        reference_velocity=tr.ref_vel[r, :n].copy(),
-        nominal_pose=tr.nominal[r, :n].copy(),
+        reference_pose=own(tr.ref[r, :n]),
+        reference_velocity=own(tr.ref_vel[r, :n]),
+        nominal_pose=own(tr.nominal[r, :n]),
         state=state,
-        measurement=tr.meas[r, :n].copy(),
-        wheel_speeds=tr.wheels[r, :n].copy(),
-        saturation=tr.sat[r, :n].copy(),
-        estimate=tr.est[r, :n].copy() if spec.estimator.enabled else None,  # without a filter: Y
+        measurement=own(tr.meas[r, :n]),
+        wheel_speeds=own(tr.wheels[r, :n]),
+        saturation=own(tr.sat[r, :n]),
+        estimate=own(tr.est[r, :n]) if spec.estimator.enabled else None,  # without a filter: Y
         delay=delays,
-        robot_delay=tr.robot_delay[r, :n].copy(),
+        robot_delay=own(tr.robot_delay[r, :n]),
         clearance=lane.monitor.clearance(time, state[:, :2]),
         events=tuple(
             Event(float(time[k]), kind, names, float(progress[k]), float(delays[k])) for k, kind, names in lane.events
