@@ -88,19 +88,40 @@ class ControllerParams:
 class Command:
     """One control step's output (leading batch dimensions ``...``).
 
+    A pose whose inputs are not all finite (NaN or ±inf in the measurement or the reference — a
+    sensor dropout, an uninitialised reference) gets no command: zero wheel speeds, zero velocity,
+    saturation 0 and ``valid`` False, so a live loop stops the wheels instead of sending NaN
+    (ros2_control's convention of a flagged, safe command). The same holds for a command that
+    overflows (inputs far outside the agreed ranges).
+
     Attributes
     ----------
     wheel_speeds : ndarray, shape (..., 4)
-        Wheel speeds to hold over the sample (rad/s), after the wheel-speed limit.
+        Wheel speeds to hold over the sample (rad/s), after the wheel-speed limit; 0 where not ``valid``.
     velocity : ndarray, shape (..., 3)
-        World velocity command v of eq. (5) (m/s, m/s, rad/s), before the limit.
+        World velocity command v of eq. (5) (m/s, m/s, rad/s), before the limit; 0 where not ``valid``.
     saturation : ndarray, shape (...)
-        Factor in (0, 1] applied to the whole twist by the wheel-speed limit (1: not saturated).
+        Factor in (0, 1] applied to the whole twist by the wheel-speed limit (1: not saturated); 0
+        where not ``valid`` (the twist is cut to nothing).
+    valid : ndarray of bool, shape (...)
+        Whether the command was computed from finite inputs (and is finite).
+    fault : str
+        ``""`` when every pose is valid; else what was wrong (which inputs, how many poses).
     """
 
     wheel_speeds: Array
     velocity: Array
     saturation: Array
+    valid: NDArray[np.bool_] = field(default_factory=lambda: np.array(True))
+    fault: str = ""
+
+
+_ZERO_WHEELS = (0.0, 0.0, 0.0, 0.0)
+
+
+def _bad_inputs(**poses: Array) -> str:
+    """Names of the inputs with a non-finite value (``measured``, ``ref_now``, ``ref_next``)."""
+    return ", ".join(name for name, a in poses.items() if not np.all(np.isfinite(a)))
 
 
 @dataclass(frozen=True, slots=True)
@@ -137,8 +158,19 @@ class FeedbackLinearizingController:
 
         y, r0, r1 = np.asarray(measured, dtype=float), np.asarray(ref_now, dtype=float), np.asarray(ref_next, dtype=float)
         if y.shape == r0.shape == r1.shape == (3,):  # one pose: the compiled law, without reshaping
-            out = control_law(self.law, y[0], y[1], y[2], r0[0], r0[1], r0[2], r1[0], r1[1], r1[2], 1.0)
-            return Command(np.array(out[:4]), np.array(out[5:]), np.array(out[4]))
+            yx, yy, yt = y.tolist()
+            ax, ay, at = r0.tolist()
+            bx, by, bt = r1.tolist()
+            s = yx + yy + yt + ax + ay + at + bx + by + bt
+            if s - s == 0.0:  # all finite (a NaN or ±inf makes the sum NaN or ±inf)
+                out = control_law(self.law, yx, yy, yt, ax, ay, at, bx, by, bt, 1.0)
+                w = out[0] + out[1] + out[2] + out[3] + out[5] + out[6] + out[7]
+                if w - w == 0.0:
+                    return Command(np.array(out[:4]), np.array(out[5:]), np.array(out[4]), np.array(True))
+                fault = "non-finite command (overflow)"
+            else:
+                fault = f"non-finite input: {_bad_inputs(measured=y, ref_now=r0, ref_next=r1) or 'overflow'}"
+            return Command(np.zeros(4), np.zeros(3), np.array(0.0), np.array(False), fault)
         y, r0, r1 = np.broadcast_arrays(y, r0, r1)
         if y.shape[-1:] != (3,):
             raise ValueError(f"measured, ref_now, ref_next: need poses of shape (..., 3), got {y.shape}")
@@ -148,5 +180,20 @@ class FeedbackLinearizingController:
             self.law, np.ascontiguousarray(y.reshape(-1, 3)), np.ascontiguousarray(r0.reshape(-1, 3)),
             np.ascontiguousarray(r1.reshape(-1, 3)), out,
         )
+        fault = ""
+        if np.isfinite(out).all() and np.isfinite(y).all() and np.isfinite(r0).all() and np.isfinite(r1).all():
+            valid = np.ones(out.shape[0], dtype=bool)
+        else:
+            finite_in = np.isfinite(y).all(axis=-1) & np.isfinite(r0).all(axis=-1) & np.isfinite(r1).all(axis=-1)
+            valid = finite_in.reshape(-1) & np.isfinite(out).all(axis=-1)
+            out[~valid] = 0.0
+            n_bad_in = int(np.count_nonzero(~finite_in))
+            parts = []
+            if n_bad_in:
+                parts.append(f"non-finite input ({_bad_inputs(measured=y, ref_now=r0, ref_next=r1)}) in {n_bad_in} of {valid.size} poses")
+            n_over = int(np.count_nonzero(~valid)) - n_bad_in
+            if n_over:
+                parts.append(f"non-finite command (overflow) in {n_over} of {valid.size} poses")
+            fault = "; ".join(parts)
         out = out.reshape(lead + (8,))
-        return Command(out[..., :4].copy(), out[..., 5:].copy(), out[..., 4].copy())
+        return Command(out[..., :4].copy(), out[..., 5:].copy(), out[..., 4].copy(), valid.reshape(lead), fault)
