@@ -92,19 +92,37 @@ class EstimatorParams:
 
 
 def ekf_initial(pose: ArrayLike, params: EstimatorParams) -> tuple[Array, Array]:
-    """Initial estimate (x, y, θ, κ = 1) at the start pose (m, m, rad) and its diagonal covariance."""
+    """Initial estimate (x, y, θ, κ = 1) at the start pose (m, m, rad) and its diagonal covariance
+    (m², m², rad², 1). Raises :class:`EstimatorError` when a variance overflows (a standard deviation
+    far beyond the agreed range, ≤ 1e3) while the filter is on."""
     xh = np.append(np.asarray(pose, dtype=float), 1.0)
-    p, h = params.initial_position_std, params.initial_heading_std
-    return xh, np.diag([p * p, p * p, h * h, params.slip_std**2])
+    p, h, k = params.initial_position_std, params.initial_heading_std, params.slip_std
+    var = (p * p, p * p, h * h, k * k)  # products, not **: an overflow is inf, never OverflowError
+    if params.enabled:
+        for name, v in (("initial_position_std", var[0]), ("initial_heading_std", var[2]), ("slip_std", var[3])):
+            if not math.isfinite(v):
+                raise EstimatorError(f"{name}: {getattr(params, name):.3g} squared overflows (the range is [0, 1e3])")
+    return xh, np.diag(var)
 
 
 def process_noise(params: EstimatorParams, geometry: MecanumGeometry, ts: float) -> tuple[float, float, float]:
     """The filter's process noise per sample of ``ts`` (s): (q_xy in m², q_θ in rad², κ walk² in 1).
 
     Wheel-speed noise σ (rad/s per wheel) gives body-twist noise ``(σ R_w / 2)²`` on x and y and
-    ``(σ R_w / (2 l))²`` on θ, over Ts; κ walks by ``slip_walk`` per sample.
+    ``(σ R_w / (2 l))²`` on θ, over Ts; κ walks by ``slip_walk`` per sample. Computed as products (an
+    overflow gives ``inf``, never OverflowError: the values matter only with the filter on); with the
+    filter on, a non-finite value raises :class:`EstimatorError` naming the quantity.
     """
-    sigma, r = params.wheel_speed_std, geometry.wheel_radius
-    q_xy = (sigma * r / 2 * ts) ** 2
-    q_t = (sigma * r / (2 * geometry.l) * ts) ** 2
-    return float(q_xy), float(q_t), float(params.slip_walk**2)
+    sigma, r = float(params.wheel_speed_std), float(geometry.wheel_radius)
+    sx = sigma * r * 0.5 * ts
+    st = sx / geometry.l
+    walk = float(params.slip_walk)
+    q_xy, q_t, walk2 = sx * sx, st * st, walk * walk
+    if params.enabled:
+        for name, v in (("wheel_speed_std", q_xy), ("wheel_speed_std", q_t), ("slip_walk", walk2)):
+            if not math.isfinite(v):
+                raise EstimatorError(
+                    f"{name}: the process noise it gives overflows (wheel_speed_std={sigma:.3g} rad/s, "
+                    f"wheel_radius={r:.3g} m, slip_walk={walk:.3g}; the ranges are [0, 1e3])"
+                )
+    return q_xy, q_t, walk2
