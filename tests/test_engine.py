@@ -353,3 +353,35 @@ def test_the_schedule_is_the_plan_where_the_plan_keeps_it():
         s, v, _ = sched.state3(pm.nominal_end)
         assert s == pytest.approx(pm.s_end, abs=1e-9) and v == pytest.approx(0.0, abs=1e-9)
     assert sched.peak_speed > late.progress.peak_speed  # the schedule asks for more than t_min allows
+
+
+def test_the_robots_own_arrival_equals_the_stored_trajectory():
+    """The loop's robot arrival: the first sample within the tolerance of each goal, in order."""
+    from mecanum.simulation import GOAL_TOLERANCE
+
+    for name in ("paper", "fab-bay"):
+        res = simulate(load_scenario(name))
+        after = -1
+        for i, m in enumerate(res.plan.global_mission.missions):
+            d = np.hypot(res.state[:, 0] - m.goal[0], res.state[:, 1] - m.goal[1])
+            inside = np.nonzero((d <= GOAL_TOLERANCE) & (np.arange(d.size) > after))[0]
+            want = float(res.time[inside[0]]) if inside.size else math.nan
+            got = res.figures.robot_arrival_times[i]
+            assert (math.isnan(want) and math.isnan(got)) or got == want, (name, i, got, want)
+            after = inside[0] if inside.size else d.size
+        batch = simulate_batch(load_scenario(name), [load_scenario(name).seed])
+        np.testing.assert_array_equal(batch.robot_arrival_times[0], res.figures.robot_arrival_times)
+
+
+def test_a_robot_that_lags_arrives_after_its_reference():
+    """A wheel limit far below what the plan asks: the reference arrives, the robot does not keep up."""
+    sc = load_scenario("paper-clear")
+    slow = sc.with_changes(geometry=replace(sc.geometry, max_wheel_speed=10.0))
+    res = simulate(slow, policy="none")
+    ref, robot = res.figures.arrival_times[0], res.figures.robot_arrival_times[0]
+    assert math.isnan(robot) or robot > ref + 0.1
+    k = int(np.argmax(res.time >= ref))
+    goal = res.plan.global_mission.missions[0].goal
+    assert math.hypot(res.state[k, 0] - goal[0], res.state[k, 1] - goal[1]) > 1.0  # metres behind
+    ok = simulate(sc)
+    assert abs(ok.figures.robot_arrival_times[0] - ok.figures.arrival_times[0]) < 1.0  # keeps up: close

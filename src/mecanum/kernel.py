@@ -69,6 +69,7 @@ ACC_DTYPE = np.dtype([
     ("min_saturation", np.float64),
     ("saturated", np.int64),
     ("samples", np.int64),
+    ("robot_goal", np.int64),
 ])
 
 #: Per-lane (per-reference) figures, computed in the same call as its runs: the lane's next sample
@@ -137,9 +138,10 @@ class PlanArrays(NamedTuple):
 
     ``breaks`` (S+1,) progress at the segment ends (m); ``px``, ``py`` (S+1,) their points (m);
     ``ux``, ``uy`` (S,) unit directions; ``h`` (S+1,) headings (rad, unwrapped); ``dh`` (S,) dθ/ds
-    (rad/m); ``s_end`` (M,) progress at each mission's goal (m); ``nominal`` the nominal progress
-    profile; ``rests`` whether it ends at rest (then a late arrival keeps its delay); ``t0`` the time
-    of sample 0 and ``ts`` the sample time (s).
+    (rad/m); ``s_end`` (M,) progress at each mission's goal (m); ``gx``, ``gy`` (M,) the goals (m);
+    ``goal_tol2`` the square of the distance (m²) within which the robot has arrived at a goal;
+    ``nominal`` the nominal progress profile; ``rests`` whether it ends at rest (then a late arrival
+    keeps its delay); ``t0`` the time of sample 0 and ``ts`` the sample time (s).
     """
 
     breaks: np.ndarray
@@ -150,6 +152,9 @@ class PlanArrays(NamedTuple):
     h: np.ndarray
     dh: np.ndarray
     s_end: np.ndarray
+    gx: np.ndarray
+    gy: np.ndarray
+    goal_tol2: float
     nominal: "Knots"
     rests: bool
     t0: float
@@ -175,7 +180,8 @@ class RunState(NamedTuple):
     ``k`` (R,) next sample index; ``lane`` (R,) the reference each run tracks; ``pose`` (R, 3) true pose; ``xhat`` (R, 4) and
     ``pcov`` (R, 4, 4) the filter's estimate (x, y, θ, κ) and covariance; ``rng`` and ``wheel_rng``
     (R, 4) PCG64 states of the measurement noise and of the wheels' noise (None without wheel
-    noise); ``acc`` (R,) of :data:`ACC_DTYPE`.
+    noise); ``acc`` (R,) of :data:`ACC_DTYPE`; ``arrival`` (R, M) the first sample time (s) at which
+    the robot itself was within the goal tolerance of each goal, in mission order (NaN until then).
     """
 
     k: np.ndarray
@@ -186,6 +192,7 @@ class RunState(NamedTuple):
     rng: np.ndarray
     wheel_rng: np.ndarray
     acc: np.ndarray
+    arrival: np.ndarray
 
 
 class LaneStats(NamedTuple):
@@ -617,7 +624,7 @@ def _run(prm: LoopParams, ekf, wheel_rng, pa: PlanArrays, ref: Knots, st: RunSta
     f = prm.factor
     acc = st.acc[r]
     eff, wstd = prm.efficiency, prm.wheel_std
-    L = pa.breaks[pa.breaks.size - 1]
+    nm = pa.s_end.size
     scratch_k = np.empty((4, 3))
     scratch_fp = np.empty((4, 4))
     px, py, pt = st.pose[r, 0], st.pose[r, 1], st.pose[r, 2]
@@ -668,6 +675,12 @@ def _run(prm: LoopParams, ekf, wheel_rng, pa: PlanArrays, ref: Knots, st: RunSta
         acc.min_saturation = min(acc.min_saturation, scale)
         if scale < 1.0:
             acc.saturated += 1
+        gi = acc.robot_goal
+        if gi < nm:  # the robot's own arrival at its next goal
+            dx, dy = px - pa.gx[gi], py - pa.gy[gi]
+            if dx * dx + dy * dy <= pa.goal_tol2:
+                st.arrival[r, gi] = t0 + ts * k
+                acc.robot_goal = gi + 1
         if trace is not None:
             trace.state[r, k, 0], trace.state[r, k, 1], trace.state[r, k, 2] = px, py, pt
             trace.meas[r, k, 0], trace.meas[r, k, 1], trace.meas[r, k, 2] = yx, yy, yt

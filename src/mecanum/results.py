@@ -101,6 +101,10 @@ class RunFigures:
         Per mission, the first sample time (s) at which the reference reached its goal; NaN if never.
     nominal_ends : tuple of float
         Per mission, its nominal end (s).
+    robot_arrival_times : tuple of float
+        Per mission, the first sample time (s) at which the robot itself (its true position) was
+        within the goal tolerance of the goal (``simulation.GOAL_TOLERANCE``, 5 cm), after it had
+        arrived at the previous goals; NaN if never.
     lateness : float
         Global-mission end − nominal end (s); for a run cut by its horizon a lower bound,
         ``max(t_end − nominal end, 0)``.
@@ -127,6 +131,7 @@ class RunFigures:
     tracking: TrackingStatistics
     arrival_times: tuple[float, ...]
     nominal_ends: tuple[float, ...]
+    robot_arrival_times: tuple[float, ...]
     lateness: float
     final_delay: float
     max_delay: float
@@ -232,6 +237,11 @@ class SimulationResult:
         """Per mission, the first sample time (s) at which the reference has reached its goal, or None."""
         return [None if not np.isfinite(a) else float(a) for a in self.figures.arrival_times]
 
+    def robot_arrival_times(self) -> list[float | None]:
+        """Per mission, the first sample time (s) at which the robot itself was within the goal
+        tolerance of its goal (see :class:`RunFigures`), or None."""
+        return [None if not np.isfinite(a) else float(a) for a in self.figures.robot_arrival_times]
+
     @property
     def completed(self) -> bool:
         """Whether the reference reached the last goal within the horizon."""
@@ -293,6 +303,9 @@ class BatchResult:
         First sample at which the reference reached each goal (s); NaN if it did not.
     delays_at_arrival : ndarray (R, M)
         arrival − nominal end (s); NaN if it did not arrive.
+    robot_arrival_times : ndarray (R, M)
+        First sample at which the robot itself was within the goal tolerance of each goal (s), in
+        mission order; NaN if it was not.
     nominal_ends : ndarray (M,)
         Nominal end times (s).
     lateness, final_delay, max_delay : ndarray (R,)
@@ -326,6 +339,7 @@ class BatchResult:
     max_abs: Array
     arrival_times: Array
     delays_at_arrival: Array
+    robot_arrival_times: Array
     nominal_ends: Array
     lateness: Array
     final_delay: Array

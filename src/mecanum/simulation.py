@@ -122,10 +122,16 @@ def schedule_profile(nominal: NominalPlan) -> PiecewiseProfile:
     return PiecewiseProfile(start, 0.0, 0.0, tuple(durations), tuple(accels), tuple(jerks) if jerk_limited else None)
 
 
-def plan_arrays(nominal: NominalPlan, sample_time: float) -> PlanArrays:
+#: Distance (m) from a goal within which the robot itself has arrived there (default).
+GOAL_TOLERANCE = 0.05
+
+
+def plan_arrays(nominal: NominalPlan, sample_time: float, goal_tolerance: float = GOAL_TOLERANCE) -> PlanArrays:
     """The path and nominal plan as the kernel's arrays, sampled every ``sample_time`` (s) from the
-    global mission's start (see :class:`PlanArrays`); δ is measured against :func:`schedule_profile`."""
+    global mission's start (see :class:`PlanArrays`); δ is measured against :func:`schedule_profile`;
+    the robot has arrived at a goal within ``goal_tolerance`` (m) of it."""
     path, prog = nominal.path, schedule_profile(nominal)
+    goals = np.array([m.goal for m in nominal.global_mission.missions], dtype=float).reshape(-1, 2)
     return PlanArrays(
         breaks=np.ascontiguousarray(path.breaks, dtype=float),
         px=np.ascontiguousarray(path.points[:, 0]),
@@ -135,6 +141,9 @@ def plan_arrays(nominal: NominalPlan, sample_time: float) -> PlanArrays:
         h=np.ascontiguousarray(path.headings, dtype=float),
         dh=np.ascontiguousarray(path._dtheta_ds),
         s_end=np.array([pm.s_end for pm in nominal.missions]),
+        gx=np.ascontiguousarray(goals[:, 0]),
+        gy=np.ascontiguousarray(goals[:, 1]),
+        goal_tol2=float(goal_tolerance) ** 2,
         nominal=prog.knots,
         rests=prog.rests_at_end,
         t0=float(nominal.global_mission.start_time),
@@ -342,6 +351,7 @@ def _engine(specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: 
         rng=pcg64_states_from([spec.seed for spec in specs]),
         wheel_rng=pcg64_states_from([[spec.seed, 2] for spec in specs]) if prm.wheel_std > 0 else None,
         acc=acc,
+        arrival=np.full((runs, len(nominal.missions)), np.nan),
     )
     rec = np.zeros(len(lanes), dtype=LANE_DTYPE)
     rec["max_delay"] = -np.inf
@@ -406,6 +416,7 @@ def _figures(out: _Output) -> dict[str, np.ndarray]:
         "max_abs": acc["max_abs"].copy(),
         "arrival_times": arrival,
         "delays_at_arrival": arrival - nominal_ends,
+        "robot_arrival_times": out.state.arrival.copy(),
         "lateness": late,
         "final_delay": rec["delay"].copy(),
         "max_delay": rec["max_delay"].copy(),
@@ -429,6 +440,7 @@ def _run_figures(out: _Output, figs: dict[str, np.ndarray], r: int) -> RunFigure
             tuple(float(v) for v in figs["max_abs"][r]), int(figs["samples"][r]),
         ),
         arrival_times=tuple(float(a) for a in figs["arrival_times"][r]),
+        robot_arrival_times=tuple(float(a) for a in figs["robot_arrival_times"][r]),
         nominal_ends=tuple(pm.nominal_end for pm in out.nominal.missions),
         lateness=float(figs["lateness"][r]),
         final_delay=float(figs["final_delay"][r]),
@@ -584,6 +596,7 @@ def simulate_batch(
     empty = {
         "mean_abs": np.zeros((0, 3)), "std_abs": np.zeros((0, 3)), "max_abs": np.zeros((0, 3)),
         "arrival_times": np.zeros((0, m)), "delays_at_arrival": np.zeros((0, m)),
+        "robot_arrival_times": np.zeros((0, m)),
         **{k: np.zeros(0) for k in ("lateness", "final_delay", "max_delay", "peak_speed", "effort", "saturated_fraction")},
         "obstacles_met": np.zeros(0, dtype=np.int64), "samples": np.zeros(0, dtype=np.int64),
         "min_clearance": np.zeros(0), "contact": np.zeros(0, dtype=bool),
