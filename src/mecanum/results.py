@@ -376,3 +376,82 @@ class BatchResult:
         """(R, M) whether each mission arrived at most ``tolerance`` (s) after its nominal end."""
         with np.errstate(invalid="ignore"):
             return self.delays_at_arrival <= tolerance
+
+    def to_xarray(self, tolerance: float = ON_TIME_TOLERANCE):
+        """The batch as an ``xarray.Dataset`` with dimensions ``run`` (coordinate ``seed``), ``mission``
+        and ``axis`` (x, y, theta); every per-run array of this object is a variable, plus
+        ``completed`` and ``on_time`` (at most ``tolerance`` s late). Units in each variable's
+        ``units`` attribute (s, m, m/s, rad, rad/s, rad²/s). Needs xarray (the ``sweep`` extra).
+        """
+        import xarray as xr
+
+        names = [m.name for m in self.scenario.global_mission.missions]
+        run, mission, axis = ("run",), ("run", "mission"), ("run", "axis")
+        table = {
+            "mean_abs": (axis, self.mean_abs, "m, m, rad", "Table 2: mean |e_i| of each run (x, y, theta)"),
+            "std_abs": (axis, self.std_abs, "m, m, rad", "Table 2: standard deviation of |e_i| of each run"),
+            "max_abs": (axis, self.max_abs, "m, m, rad", "largest |e_i| of each run"),
+            "arrival_times": (mission, self.arrival_times, "s", "first sample at which the reference reached each goal (NaN: never)"),
+            "delays_at_arrival": (mission, self.delays_at_arrival, "s", "arrival - nominal end (NaN: never arrived)"),
+            "lateness": (run, self.lateness, "s", "global-mission end - nominal end (a lower bound when not completed)"),
+            "final_delay": (run, self.final_delay, "s", "delay at the last sample"),
+            "max_delay": (run, self.max_delay, "s", "largest delay"),
+            "peak_speed": (run, self.peak_speed, "m/s", "largest reference path speed"),
+            "effort": (run, self.effort, "rad²/s", "integral of |u|² dt"),
+            "saturated_fraction": (run, self.saturated_fraction, "1", "fraction of samples scaled by the wheel-speed limit"),
+            "obstacles_met": (run, self.obstacles_met, "obstacles", "obstacles that blocked the way"),
+            "samples": (run, self.samples, "samples", "samples simulated"),
+            "min_clearance": (run, self.min_clearance, "m", "smallest distance to a present geometric obstacle's edge (inf: none)"),
+            "contact": (run, self.contact, "1", "whether the footprint touched a geometric obstacle"),
+            "completed": (run, self.completed, "1", "whether the global mission was completed within the horizon"),
+            "on_time": (run, self.on_time(tolerance), "1", f"completed at most {tolerance:g} s late"),
+        }
+        data = {
+            name: xr.Variable(dims, np.asarray(values), {"units": units, "long_name": text})
+            for name, (dims, values, units, text) in table.items()
+        }
+        coords = {
+            "seed": (run, np.asarray(self.seeds, dtype=np.int64)),
+            "mission": ("mission", np.arange(len(names))),
+            "mission_name": ("mission", np.array(names, dtype=object)),
+            "nominal_end": ("mission", np.asarray(self.nominal_ends, dtype=float), {"units": "s"}),
+            "axis": ("axis", np.array(["x", "y", "theta"], dtype=object)),
+        }
+        attrs = {
+            "scenario": self.scenario.name,
+            "policy": self.policy,
+            "tolerance": float(tolerance),
+            "failed_seeds": [int(f.seed) for f in self.failures],
+        }
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    def to_dataframe(self, tolerance: float = ON_TIME_TOLERANCE):
+        """The batch as a ``pandas.DataFrame``, one row per run indexed by ``seed``: the columns of
+        ``montecarlo_runs.csv`` (s, m, m/s, rad²/s) and more — ``delay_at_arrival_<i>`` and
+        ``arrival_time_<i>`` per mission (i from 1), ``m_x … s_theta`` and ``max_x … max_theta``
+        (m, m, rad), ``completed`` and ``on_time`` (at most ``tolerance`` s late). Needs pandas.
+        """
+        import pandas as pd
+
+        m = int(self.nominal_ends.size)
+        cols: dict[str, np.ndarray] = {
+            "lateness": self.lateness,
+            "final_delay": self.final_delay,
+            "max_delay": self.max_delay,
+        }
+        cols.update({f"delay_at_arrival_{i + 1}": self.delays_at_arrival.reshape(len(self), m)[:, i] for i in range(m)})
+        cols.update({f"arrival_time_{i + 1}": self.arrival_times.reshape(len(self), m)[:, i] for i in range(m)})
+        for prefix, arr in (("m", self.mean_abs), ("s", self.std_abs), ("max", self.max_abs)):
+            cols.update({f"{prefix}_{a}": arr.reshape(len(self), 3)[:, j] for j, a in enumerate(("x", "y", "theta"))})
+        cols.update(
+            peak_speed=self.peak_speed,
+            effort=self.effort,
+            saturated_fraction=self.saturated_fraction,
+            obstacles_met=self.obstacles_met,
+            samples=self.samples,
+            min_clearance=self.min_clearance,
+            contact=self.contact,
+            completed=self.completed,
+            on_time=self.on_time(tolerance),
+        )
+        return pd.DataFrame(cols, index=pd.Index(np.asarray(self.seeds, dtype=np.int64), name="seed"))
