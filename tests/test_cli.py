@@ -186,14 +186,16 @@ def test_out_folder_without_write_permission_exits_2(tmp_path, monkeypatch):
     """As root the permission test above cannot run; the same path, with the OS refusing the write."""
     from pathlib import Path
 
-    real = Path.write_bytes
+    from mecanum.report.outputs import STAGE_PREFIX
 
-    def refuse(self, data):
-        if self.name == ".mecanum-write-test":
+    real = Path.mkdir
+
+    def refuse(self, *args, **kwargs):
+        if self.name.startswith(STAGE_PREFIX):  # the staging folder is the first thing written
             raise PermissionError(13, "Permission denied")
-        return real(self, data)
+        return real(self, *args, **kwargs)
 
-    monkeypatch.setattr(Path, "write_bytes", refuse)
+    monkeypatch.setattr(Path, "mkdir", refuse)
     result = runner.invoke(app, ["simulate", "paper-clear", "--out", str(tmp_path / "ro")])
     assert result.exit_code == 2 and "--out" in result.output and "not writable" in result.output
     assert not (tmp_path / "ro" / "summary.json").exists()
@@ -222,7 +224,7 @@ def test_wheel_speed_limit_scenario_writes_json_booleans(tmp_path):
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["missions"] and all(type(m["feasible"]) is bool for m in summary["missions"])
-    assert sorted(p.name for p in out.iterdir()) == ["report.md", "summary.json", "trajectory.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["report.md", "simulate.manifest.json", "summary.json", "trajectory.csv"]
 
 
 def test_json_writer_converts_numpy_values():

@@ -221,4 +221,4 @@ def test_cli_montecarlo_with_a_cutting_horizon_says_zero_on_time(tmp_path):
     assert doc["on_time"] == 0.0 and doc["completed"] == 0.0
     assert "global mission on time" in result.output and "0.0 %" in result.output
     assert Image.open(out / "montecarlo.png").size[0] > 0
-    assert sorted(p.name for p in out.iterdir()) == ["montecarlo.json", "montecarlo.png", "montecarlo_runs.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["montecarlo.json", "montecarlo.manifest.json", "montecarlo.png", "montecarlo_runs.csv"]

@@ -1,6 +1,12 @@
 """Command line: ``mecanum simulate | compare | montecarlo | animate | plan | validate | scenarios``.
 
-Exit codes: 0 success, 2 bad input (scenario, options, unwritable output folder).
+Exit codes: 0 success, 2 bad input (scenario, options, unwritable output folder), 130 interrupted
+(Ctrl-C), 143 terminated (SIGTERM), 129 hang-up: an interrupted command removes what it was writing
+and leaves the files of an earlier run as they were.
+
+Every option is checked before any work; every piece of user text printed (names, descriptions,
+paths, values echoed in errors) is printed literally, never as console markup. The files of one run
+appear in ``--out`` together (see :mod:`mecanum.report.outputs`).
 """
 
 from __future__ import annotations
@@ -8,11 +14,10 @@ from __future__ import annotations
 import logging
 import math
 import os
-import shutil
+import signal
 import sys
-import tempfile
 import types
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
@@ -42,6 +47,23 @@ EXIT_BAD_INPUT = 2
 #: Shown as the default of ``montecarlo --tolerance`` (s); a test holds it equal to
 #: ``mecanum.metrics.ON_TIME_TOLERANCE``, which is imported only when the command runs.
 TOLERANCE_DEFAULT_TEXT = "0.1"
+#: Seeds are drawn as int64: a seed, and every seed of a batch (seed … seed + runs − 1), is in
+#: [0, SEED_MAX].
+SEED_MAX = 2**63 - 1
+#: Most runs of one ``montecarlo`` (each keeps ~200 bytes of figures for the statistics).
+RUNS_MAX = 1_000_000
+#: Most threads of one ``montecarlo``.
+WORKERS_MAX = 1024
+#: ``--jerk`` range (m/s³), the scenario's own for j_max.
+JERK_RANGE = (1e-3, 1e5)
+#: ``--tolerance`` at most this (s), the scenario's horizon range.
+TOLERANCE_MAX = 1e7
+#: ``animate --speed`` range (seconds of the run per second of GIF).
+SPEED_RANGE = (0.01, 1e6)
+#: Default of ``animate --max-frames`` when the scenario sets no ``[budget] max_frames``.
+MAX_FRAMES_DEFAULT = 3000
+#: Longest echo of a user value in an error message (characters).
+ECHO_LIMIT = 60
 
 
 def _console(stderr: bool = False) -> Console:
@@ -52,8 +74,24 @@ def _console(stderr: bool = False) -> Console:
     return console if console.is_terminal else Console(stderr=stderr, width=140)
 
 
+def _echo(value: object, limit: int = ECHO_LIMIT) -> str:
+    """``repr(value)`` for an error message, shortened to ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def _plain(console: Console, text: str, style: str | None = None, *, end: str = "\n") -> None:
+    """Print ``text`` literally: no markup, no highlighting (user text may hold ``[/]``)."""
+    from rich.text import Text
+
+    console.print(Text(text, style=style or ""), highlight=False, soft_wrap=True, end=end)
+
+
 def _fail(console: Console, message: str) -> None:
-    console.print(f"[bold red]error:[/bold red] {message}", highlight=False, soft_wrap=True)
+    """Print ``error: <message>`` (the message literally) and exit 2."""
+    from rich.text import Text
+
+    console.print(Text.assemble(("error:", "bold red"), " ", message), highlight=False, soft_wrap=True)
     raise typer.Exit(EXIT_BAD_INPUT)
 
 
@@ -61,7 +99,7 @@ def _missing_parents(folder: Path) -> list[Path]:
     """``folder`` and those of its parents that do not exist yet, outermost first."""
     missing = []
     for p in (folder, *folder.parents):
-        if p.exists():
+        if p.exists() or p.is_symlink():
             break
         missing.append(p)
     return missing[::-1]
@@ -76,61 +114,63 @@ def _remove_empty(folders: list[Path]) -> None:
             break
 
 
-def _prepare_out(err: Console, out: Path) -> list[Path]:
-    """Create the output folder (exit 2 when that fails or it is not writable); returns the folders
-    created, for :func:`_remove_empty` should the command fail later."""
+def _check_names(err: Console, out: Path, names: Iterable[str], option: str = "--out") -> None:
+    """Exit 2 when an output this command writes into ``out`` is a folder (or another non-file)."""
+    for name in names:
+        p = out / name
+        if p.is_dir() or (p.exists() and not p.is_file()):
+            _fail(err, f"{option}: {str(p)!r} is a folder (or not a regular file), where this command writes the file {name!r}; remove it or choose another {option}")
+
+
+def _prepare_out(err: Console, out: Path, option: str = "--out") -> list[Path]:
+    """Create the output folder (exit 2 when that fails); returns the folders created, for
+    :func:`_remove_empty` should the command fail later."""
     created = _missing_parents(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         _remove_empty(created)
-        _fail(err, f"--out: cannot create folder {str(out)!r}: {exc.strerror}")
-    probe = out / ".mecanum-write-test"
-    try:
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        _remove_empty(created)
-        _fail(err, f"--out: folder {str(out)!r} is not writable: {exc.strerror}")
+        _fail(err, f"{option}: cannot create folder {str(out)!r}: {exc.strerror}")
+    if not out.is_dir():  # pragma: no cover - mkdir(exist_ok) raises for a file
+        _fail(err, f"{option}: {str(out)!r} is not a folder")
     return created
 
 
 @contextmanager
-def _output(err: Console, out: Path) -> Iterator[Path]:
-    """The folder a command writes its files into: a hidden staging folder inside ``out``.
+def _output(
+    err: Console, out: Path, command: str | None, outputs: Iterable[str], option: str = "--out"
+) -> Iterator[types.SimpleNamespace]:
+    """The staging folder a command writes its files into (``.stage``), inside ``out``.
 
-    When the command's body completes, the files are moved into ``out`` (each ``os.replace``, same
-    file system); when it fails — an exception or an exit — the staging folder is removed, and so is
-    ``out`` (and any parent) if this command created it, so a failed run leaves no half-written or
-    empty output behind and the files of an earlier run untouched.
+    Before: stale staging folders and temporaries of killed runs are cleaned (and their committed
+    outputs finished), an output name that is a folder is an error (exit 2). When the body
+    completes, the files appear in ``out`` together, with ``<command>.manifest.json`` (see
+    :class:`mecanum.report.outputs.OutputFolder`); ``.written`` then lists them. When the body fails
+    — an exception, an exit, Ctrl-C, SIGTERM — the staging folder is removed, and so is ``out`` (and
+    any parent) if this command created it: the files of an earlier run are left untouched.
     """
-    created = _prepare_out(err, out)
+    from .report.outputs import OutputFolder
+
+    outputs = tuple(outputs)
+    created = _prepare_out(err, out, option)
+    _check_names(err, out, outputs + ((f"{command}.manifest.json",) if command else ()), option)
+    folder = OutputFolder(out, command, outputs)
     try:
-        stage = Path(tempfile.mkdtemp(prefix=".mecanum-", dir=out))
+        folder.__enter__()
     except OSError as exc:
         _remove_empty(created)
-        _fail(err, f"--out: folder {str(out)!r} is not writable: {exc.strerror}")
+        _fail(err, f"{option}: folder {str(out)!r} is not writable: {exc.strerror}")
+    for line in folder.recovered:
+        _plain(err, f"note: {line} in {out}", "yellow")
+    state = types.SimpleNamespace(stage=folder.stage, written=[])
     try:
-        yield stage
-        for entry in sorted(stage.iterdir()):
-            os.replace(entry, out / entry.name)
-        stage.rmdir()
+        yield state
+        state.written = folder.commit()
     except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
+        folder.__exit__(None, None, None)
         _remove_empty(created)
         raise
-
-
-@contextmanager
-def _created_folders(err: Console, folder: Path) -> Iterator[None]:
-    """Create ``folder`` for a command writing one file atomically; remove it again (if this command
-    created it and it is still empty) when the command fails."""
-    created = _prepare_out(err, folder)
-    try:
-        yield
-    except BaseException:
-        _remove_empty(created)
-        raise
+    folder.__exit__(None, None, None)
 
 
 def _load_numba_registries() -> None:
@@ -189,6 +229,24 @@ def _simulate_one(err: Console, sc: Scenario, **kwargs: object):
         _fail(err, f"the run cannot be completed: {exc}")
 
 
+def _check_finite(err: Console, option: str, value: float | None, low: float, high: float, unit: str = "") -> None:
+    """Exit 2 unless ``value`` (when given) is a finite number in [low, high]."""
+    if value is None:
+        return
+    if not (math.isfinite(value) and low <= value <= high):
+        _fail(err, f"{option}: must be a finite number in [{low:g}, {high:g}]{unit}, got {_echo(value)}")
+
+
+def _check_seed(err: Console, seed: int | None, runs: int = 1, option: str = "--seed") -> None:
+    """Exit 2 unless every seed ``seed`` … ``seed + runs − 1`` is in [0, SEED_MAX] (int64)."""
+    if seed is None:
+        return
+    if not 0 <= seed <= SEED_MAX:
+        _fail(err, f"{option}: must be an integer in [0, 2**63 - 1], got {_echo(seed)}")
+    if seed + runs - 1 > SEED_MAX:
+        _fail(err, f"{option}: the batch's seeds {seed} … {seed} + {runs} - 1 pass 2**63 - 1; lower the seed or --runs")
+
+
 @app.callback()
 def _root(verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log progress.")] = False) -> None:
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(message)s")
@@ -198,7 +256,9 @@ PolicyOption = Annotated[
     Optional[str],
     typer.Option("--policy", help="Reconfiguration policy: catch-up, deadline or none (default: the scenario's)."),
 ]
-SeedOption = Annotated[Optional[int], typer.Option("--seed", help="Noise seed (default: the scenario's).", min=0)]
+SeedOption = Annotated[
+    Optional[int], typer.Option("--seed", help="Noise seed in [0, 2**63 - 1] (default: the scenario's).", min=0)
+]
 OutOption = Annotated[Path, typer.Option("--out", help="Output folder.")]
 ScenarioArg = Annotated[str, typer.Argument(help="Scenario file (TOML) or built-in name.", show_default=True)]
 NoObstaclesOption = Annotated[bool, typer.Option("--no-obstacles", help="Ignore the scenario's obstacles.")]
@@ -207,8 +267,23 @@ EstimatorOption = Annotated[
     Optional[str], typer.Option("--estimator", help="What the controller uses: none (raw measurements) or kalman.")
 ]
 JerkOption = Annotated[
-    Optional[float], typer.Option("--jerk", help="Jerk-limited profiles with this j_max (m/s³).")
+    Optional[float], typer.Option("--jerk", help="Jerk-limited profiles with this j_max (m/s³, 1e-3 … 1e5).")
 ]
+
+
+def _check_common(
+    err: Console, seed: int | None, policy: str | None, estimator: str | None, jerk: float | None
+) -> None:
+    """The options every command shares, checked before the scenario is loaded."""
+    _check_seed(err, seed)
+    if estimator is not None and estimator not in ("none", "kalman"):
+        _fail(err, f"--estimator: must be none or kalman, got {_echo(estimator)}")
+    _check_finite(err, "--jerk", jerk, *JERK_RANGE, " m/s³")
+    if policy is not None:
+        from .reconfig import POLICIES
+
+        if policy not in POLICIES:
+            _fail(err, f"--policy: must be one of {', '.join(POLICIES)}, got {_echo(policy)}")
 
 
 def _load(
@@ -220,24 +295,19 @@ def _load(
     estimator: str | None = None,
     jerk: float | None = None,
 ) -> Scenario:
-    from .reconfig import POLICIES
+    """Check the options, load the scenario (exit 2 listing its problems) and apply the options."""
+    _check_common(err, seed, policy, estimator, jerk)
     from .scenario import ScenarioError, load_scenario
 
     try:
         sc = load_scenario(scenario)
     except ScenarioError as exc:
-        _fail(err, "\n  ".join([f"scenario {exc.source or scenario!r} is invalid:"] + exc.problems))
+        _fail(err, "\n  ".join([f"scenario {exc.source or scenario!r} is invalid:"] + list(exc.problems)))
     if estimator is not None:
-        if estimator not in ("none", "kalman"):
-            _fail(err, f"--estimator: must be none or kalman, got {estimator!r}")
         sc = sc.with_changes(estimator=replace(sc.estimator, kind=estimator))
     if jerk is not None:
-        if not (math.isfinite(jerk) and jerk > 0):
-            _fail(err, f"--jerk: must be a finite number > 0 (m/s³), got {jerk!r}")
         sc = sc.with_changes(limits=replace(sc.limits, j_max=jerk))
     if policy is not None:
-        if policy not in POLICIES:
-            _fail(err, f"--policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
         sc = sc.with_changes(policy=policy)
     if seed is not None:
         sc = sc.with_changes(seed=seed)
@@ -247,14 +317,29 @@ def _load(
 
 
 def _header(console: Console, sc: Scenario) -> None:
-    console.print(f"scenario [bold]{sc.name}[/bold] — {sc.description}", highlight=False)
-    console.print(
+    _plain(console, f"scenario {sc.name} — {sc.description}")
+    _plain(
+        console,
         f"seed {sc.seed}, Ts = {sc.controller.sample_time:g} s, poles {sc.controller.poles} rad/s, "
         f"policy {sc.policy}, {len(sc.obstacles)} obstacle(s)"
         + (f", jerk-limited (j_max {sc.limits.j_max:g} m/s³)" if sc.limits.jerk_limited else "")
         + (", Kalman estimator" if sc.estimator.enabled else ""),
-        highlight=False,
     )
+
+
+def _wrote(console: Console, out: Path, written: list[str]) -> None:
+    _plain(console, f"wrote into {out}/: {', '.join(written)}")
+
+
+def _contacts(console: Console, result) -> None:
+    """Say every contact with an obstacle, in bold red: a collision is never silent."""
+    from .report.files import contact_lines
+
+    for line in contact_lines(result):
+        _plain(console, line, "bold red")
+
+
+SIMULATE_FILES = ("summary.json", "trajectory.csv", "report.md")
 
 
 @app.command("simulate")
@@ -272,7 +357,11 @@ def simulate_cmd(
     trajectory.csv, report.md and the figures."""
     console, err = _console(), _console(stderr=True)
     sc = _load(err, scenario, seed, policy, no_obstacles, estimator, jerk)
-    with _output(err, out) as stage:
+    from .report.files import FIGURE_NAMES
+
+    outputs = SIMULATE_FILES + tuple(f"{name}.png" for name in FIGURE_NAMES)
+    with _output(err, out, "simulate", outputs) as o:
+        stage = o.stage
         result = _simulate_one(err, sc)
         from .report.files import write_summary, write_trajectory_csv
         from .report.markdown import write_report
@@ -283,23 +372,31 @@ def simulate_cmd(
         if sc.obstacles:
             console.print(obstacle_table(result))
         console.print(table2(result))
-        console.print(
+        _plain(
+            console,
             f"global mission: nominal end {result.plan.missions[-1].nominal_end:.2f} s, "
             f"lateness {result.lateness:+.3f} s, max delay {result.delay.max():.3f} s",
-            highlight=False,
         )
+        _contacts(console, result)
         write_summary(result, stage / "summary.json")
         write_trajectory_csv(result, stage / "trajectory.csv")
-        written = ["summary.json", "trajectory.csv"]
         figures: dict[str, Path] = {}
         if not no_plots:
             from .report.figures import save_all
 
             figures = {name: path.relative_to(stage) for name, path in save_all(result, stage).items()}
-            written += [f"{name}.png" for name in figures]
         write_report(result, stage / "report.md", figures)
-        written.append("report.md")
-    console.print(f"wrote into {out}/: {', '.join(written)}", highlight=False)
+    _wrote(console, out, o.written)
+
+
+def _wheel_limit(peak: float) -> float | None:
+    """80 % of the peak wheel speed ``peak`` (rad/s) the reference needs, to two significant digits
+    and within the scenario's range [1e-3, 1e5] rad/s; None when the reference needs none (or an
+    unusable amount)."""
+    if not (math.isfinite(peak) and peak > 0):
+        return None
+    limit = float(f"{0.8 * peak:.2g}")
+    return min(max(limit, 1e-3), 1e5)
 
 
 @app.command("compare")
@@ -314,7 +411,8 @@ def compare_cmd(
     table, write compare.json and compare.png."""
     console, err = _console(), _console(stderr=True)
     sc = _load(err, scenario, seed, None, False)
-    with _output(err, out) as stage:
+    with _output(err, out, "compare", ("compare.json", "compare.png")) as o:
+        stage = o.stage
         import numpy as np
 
         from .kinematics import inverse_kinematics
@@ -333,22 +431,27 @@ def compare_cmd(
         g = sc.geometry
         if g.max_wheel_speed is None:
             planned = inverse_kinematics(g, base.reference_pose[:, 2], base.reference_velocity)
-            limit = round(0.8 * float(np.max(np.abs(planned))), 1)  # 80 % of what the reference needs
-            variants.append((f"{sc.policy}, wheel limit {limit:g} rad/s", sc.with_changes(geometry=replace(g, max_wheel_speed=limit))))
+            limit = _wheel_limit(float(np.max(np.abs(planned))))  # 80 % of what the reference needs
+            if limit is not None:
+                variants.append((f"{sc.policy}, wheel limit {limit:g} rad/s", sc.with_changes(geometry=replace(g, max_wheel_speed=limit))))
         else:
             variants.append((f"{sc.policy}, no wheel limit", sc.with_changes(geometry=replace(g, max_wheel_speed=None))))
         if sc.limits.jerk_limited:
             variants.append((f"{sc.policy}, trapezoid", sc.with_changes(limits=replace(sc.limits, j_max=None))))
         else:
-            jerk = sc.limits.a_max  # full acceleration in one second
+            jerk = min(max(sc.limits.a_max, JERK_RANGE[0]), JERK_RANGE[1])  # full acceleration in one second
             variants.append((f"{sc.policy}, jerk-limited {jerk:g} m/s³", sc.with_changes(limits=replace(sc.limits, j_max=jerk))))
         extra = [(label, simulate(v)) for label, v in variants]
         extra_rows = [compare_row(r, label) for label, r in extra]
         _header(console, sc)
         console.print(compare_table(rows + extra_rows))
+        for label, r in [(p, r) for p, r in zip(POLICIES, results)] + extra:
+            from .report.files import contact_lines
+
+            for line in contact_lines(r):
+                _plain(console, f"{label}: {line}", "bold red")
         doc = {"scenario": sc.name, "seed": sc.seed, "policies": rows, "variants": extra_rows}
         write_json(stage / "compare.json", doc)
-        written = ["compare.json"]
         if not no_plots:
             from .report.figures import compare_figure, save_figure
 
@@ -356,14 +459,15 @@ def compare_cmd(
                 compare_figure(results + [r for _, r in extra], list(POLICIES) + [label for label, _ in extra]),
                 stage / "compare.png",
             )
-            written.append("compare.png")
-    console.print(f"wrote into {out}/: {', '.join(written)}", highlight=False)
+    _wrote(console, out, o.written)
 
 
 @app.command("montecarlo")
 def montecarlo_cmd(
     scenario: ScenarioArg = "paper",
-    runs: Annotated[int, typer.Option("--runs", help="Number of runs (seeds seed … seed+runs−1).", min=1)] = 1000,
+    runs: Annotated[
+        int, typer.Option("--runs", help=f"Number of runs (seeds seed … seed+runs−1), 1 … {RUNS_MAX:,}.", min=1)
+    ] = 1000,
     policy: PolicyOption = None,
     workers: Annotated[int, typer.Option("--workers", help="Threads (0: every core).", min=0)] = 1,
     seed: SeedOption = None,
@@ -377,14 +481,23 @@ def montecarlo_cmd(
     jerk: JerkOption = None,
 ) -> None:
     """Many noisy runs (with the scenario's random obstacles): on-time probabilities, delay
-    percentiles, Table 2 across runs; write montecarlo.json, montecarlo_runs.csv, montecarlo.png."""
+    percentiles, Table 2 across runs, runs with contact; write montecarlo.json, montecarlo_runs.csv,
+    montecarlo.png."""
     console, err = _console(), _console(stderr=True)
+    if not 1 <= runs <= RUNS_MAX:
+        _fail(err, f"--runs: must be an integer in [1, {RUNS_MAX}], got {_echo(runs)}")
+    if not 0 <= workers <= WORKERS_MAX:
+        _fail(err, f"--workers: must be an integer in [0, {WORKERS_MAX}] (0: every core), got {_echo(workers)}")
+    _check_finite(err, "--tolerance", tolerance, 0.0, TOLERANCE_MAX, " s")
+    _check_seed(err, seed, runs)
     sc = _load(err, scenario, seed, policy, False, estimator, jerk)
+    _check_seed(err, sc.seed, runs, "--seed" if seed is not None else "seed (the scenario's)")
     if tolerance is None:
         from .metrics import ON_TIME_TOLERANCE
 
         tolerance = ON_TIME_TOLERANCE
-    with _output(err, out) as stage:
+    with _output(err, out, "montecarlo", ("montecarlo.json", "montecarlo_runs.csv", "montecarlo.png")) as o:
+        stage = o.stage
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
         from .report.files import write_montecarlo
@@ -400,55 +513,94 @@ def montecarlo_cmd(
                 sc, seeds, workers=workers, block=64, progress=lambda done, total: bar.update(task, completed=done)
             )
         for failure in batch.failures:
-            err.print(f"[yellow]run with seed {failure.seed} failed, left out:[/yellow] {failure.reason}", highlight=False)
+            _plain(err, f"run with seed {failure.seed} failed, left out: {failure.reason}", "yellow")
         if len(batch) == 0:
             _fail(err, f"every run failed; the first: seed {batch.failures[0].seed}: {batch.failures[0].reason}")
         _header(console, sc)
         stats = batch.summary(tolerance)
         console.print(montecarlo_table(batch, stats))
+        from .report.files import contact_count
+
+        hit = contact_count(batch)
+        if hit:
+            _plain(console, f"{hit} of {len(batch)} runs had contact with an obstacle", "bold red")
         write_montecarlo(batch, stage, tolerance)
-        written = ["montecarlo.json", "montecarlo_runs.csv"]
         if not no_plots:
             from .report.figures import montecarlo_figure, save_figure
 
             save_figure(montecarlo_figure(batch, tolerance), stage / "montecarlo.png")
-            written.append("montecarlo.png")
-    console.print(f"wrote into {out}/: {', '.join(written)}", highlight=False)
+    _wrote(console, out, o.written)
 
 
 @app.command("animate")
 def animate_cmd(
     scenario: ScenarioArg = "paper",
     out: Annotated[Path, typer.Option("--out", help="GIF file to write.")] = Path("mecanum-out/run.gif"),
-    fps: Annotated[float, typer.Option("--fps", help="Frames per second of the GIF.", min=0.1, max=60)] = 10.0,
-    speed: Annotated[float, typer.Option("--speed", help="Speed-up: seconds of the run per second of GIF.", min=0.01)] = 10.0,
+    fps: Annotated[float, typer.Option("--fps", help="Frames per second of the GIF (0.1 … 60).", min=0.1, max=60)] = 10.0,
+    speed: Annotated[
+        float, typer.Option("--speed", help="Speed-up: seconds of the run per second of GIF (0.01 … 1e6).", min=0.01)
+    ] = 10.0,
     width: Annotated[int, typer.Option("--width", help="Width in pixels.", min=100, max=4000)] = 960,
     height: Annotated[int, typer.Option("--height", help="Height in pixels.", min=100, max=4000)] = 540,
+    max_frames: Annotated[
+        Optional[int],
+        typer.Option(
+            "--max-frames",
+            help=f"Most frames of the GIF (default: the scenario's [budget] max_frames, else {MAX_FRAMES_DEFAULT}).",
+            min=1,
+        ),
+    ] = None,
     seed: SeedOption = None,
     policy: PolicyOption = None,
     no_obstacles: NoObstaclesOption = False,
 ) -> None:
     """Animate a run as a GIF: the chassis and wheels, the reference as a ghost, obstacles, a clock and the delay."""
     console, err = _console(), _console(stderr=True)
-    sc = _load(err, scenario, seed, policy, no_obstacles)
+    _check_finite(err, "--fps", fps, 0.1, 60.0)
+    _check_finite(err, "--speed", speed, *SPEED_RANGE)
+    if max_frames is not None and max_frames < 1:
+        _fail(err, f"--max-frames: must be an integer >= 1, got {_echo(max_frames)}")
     if out.suffix.lower() != ".gif":
         _fail(err, f"--out: must name a .gif file, got {str(out)!r}")
-    with _created_folders(err, out.parent):
+    sc = _load(err, scenario, seed, policy, no_obstacles)
+    if max_frames is None:
+        max_frames = int(getattr(getattr(sc, "budget", None), "max_frames", None) or MAX_FRAMES_DEFAULT)
+
+    from .missions import plan
+    from .report.animation import frame_count
+
+    def over_budget(n: int, span: float, what: str) -> None:
+        _fail(
+            err,
+            f"--max-frames: the GIF needs {what}{n:,} frames ({span:g} s of the run at --fps {fps:g} and "
+            f"--speed {speed:g}), more than --max-frames {max_frames:,}; raise --speed, lower --fps or raise --max-frames",
+        )
+
+    nominal = plan(sc.global_mission, sc.limits, sc.geometry)  # the run lasts at least this long
+    t0 = sc.global_mission.start_time
+    shortest = nominal.end_time - t0 if sc.horizon is None else min(sc.horizon, nominal.end_time - t0)
+    if frame_count(shortest, fps, speed) > max_frames:
+        over_budget(frame_count(shortest, fps, speed), shortest, "at least ")
+    with _output(err, out.parent, None, (out.name,)) as o:
         result = _simulate_one(err, sc)
+        span = float(result.time[-1] - result.time[0])
+        n = frame_count(span, fps, speed)
+        if n > max_frames:
+            over_budget(n, span, "")
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-        from .report.animation import animate, frame_times
+        from .report.animation import animate
 
-        n = len(frame_times(result, fps, speed))
+        _contacts(console, result)
         with Progress(
             TextColumn("rendering"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=err, transient=True
         ) as bar:
             task = bar.add_task("frames", total=n)
             animate(
-                result, out, fps=fps, speed=speed, width=width, height=height,
+                result, o.stage / out.name, fps=fps, speed=speed, width=width, height=height, max_frames=max_frames,
                 progress=lambda i, total: bar.update(task, completed=i + 1),
             )
-    console.print(f"wrote {out}: {n} frames, {width}x{height} px, {fps:g} fps, {speed:g}x", highlight=False)
+    _plain(console, f"wrote {out}: {n} frames, {width}x{height} px, {fps:g} fps, {speed:g}x")
 
 
 @app.command("validate")
@@ -484,11 +636,11 @@ def plan_cmd(
     _header(console, sc)
     console.print(plan_table(nominal))
     late = [pm for pm in nominal.missions if not pm.feasible]
-    console.print(
+    _plain(
+        console,
         f"global mission: nominal end {nominal.missions[-1].nominal_end:.2f} s, "
         f"planned end {nominal.end_time:.2f} s"
         + (f"; {len(late)} mission(s) shorter than t_min" if late else "; every mission feasible"),
-        highlight=False,
     )
     if strict and late:
         raise typer.Exit(1)
@@ -509,17 +661,51 @@ def scenarios_cmd(
     names = builtin_scenarios()
     if show is not None:
         if show not in names:
-            _fail(err, f"--show: no built-in scenario {show!r} (built-ins: {', '.join(names)})")
+            _fail(err, f"--show: no built-in scenario {_echo(show)} (built-ins: {', '.join(names)})")
         text = resources.files("mecanum").joinpath("scenarios").joinpath(f"{show}.toml").read_text("utf-8")
         sys.stdout.write(text)
         return
+    from rich.text import Text
+
     for name, description in names.items():
-        console.print(f"[bold]{name}[/bold]  {description}", highlight=False)
+        console.print(Text.assemble((name, "bold"), "  ", description), highlight=False)
+
+
+class _Terminated(SystemExit):
+    """SIGTERM, SIGHUP or SIGINT turned into an exception, so the command's cleanup runs (exit 128 +
+    the signal's number: 143, 129, 130)."""
+
+
+def _on_signal(signum: int, frame: object) -> None:
+    signal.signal(signum, signal.SIG_DFL)  # a second signal ends the process at once
+    raise _Terminated(128 + signum)
+
+
+@contextmanager
+def _signals() -> Iterator[None]:
+    """While the command runs, SIGTERM, SIGHUP and Ctrl-C (SIGINT) raise :class:`_Terminated`: the
+    command's cleanup runs, then it exits 143, 129 or 130; the previous handlers are restored after."""
+    wanted = [getattr(signal, name) for name in ("SIGTERM", "SIGHUP", "SIGINT") if hasattr(signal, name)]
+    try:
+        previous = {s: signal.signal(s, _on_signal) for s in wanted}
+    except ValueError:  # pragma: no cover - not the main thread
+        previous = {}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def main() -> None:
     """Entry point of the ``mecanum`` console script."""
-    app(prog_name="mecanum")
+    with _signals():
+        try:
+            app(prog_name="mecanum", standalone_mode=True)
+        except _Terminated as exc:
+            name = {130: "interrupted (SIGINT)", 143: "terminated (SIGTERM)", 129: "hung up (SIGHUP)"}.get(int(exc.code), "terminated")
+            print(f"mecanum: {name}", file=sys.stderr)
+            raise SystemExit(exc.code) from None
 
 
 if __name__ == "__main__":  # pragma: no cover

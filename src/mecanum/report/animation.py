@@ -1,37 +1,79 @@
 """Animated GIF of a run: the chassis with its four wheels and heading, the reference as a ghost,
-obstacles appearing and vanishing, a clock and the current delay."""
+obstacles appearing and vanishing, a clock and the current delay.
+
+Frames are streamed: each is drawn, quantised to its own 256-colour palette and written to the file
+at once (Pillow's GIF encoder, frame by frame), so memory does not grow with the number of frames;
+the frame count is bounded (``max_frames``) before anything is drawn.
+"""
 
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
-from matplotlib.animation import FuncAnimation, PillowWriter
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.patches import Circle, Polygon
 
 from ..sensors import CircleObstacle
-from .figures import NOMINAL, REF, ROBOT, blocked_intervals
+from .outputs import atomic_file
 
 if TYPE_CHECKING:
     from ..simulation import SimulationResult
 
-__all__ = ["frame_times", "animate"]
+__all__ = ["MAX_FRAMES", "FrameBudgetError", "frame_count", "frame_times", "animate"]
+
+#: Default cap on the number of frames of a GIF (a frame is ~2 MB while drawn, ~50 kB in the file).
+MAX_FRAMES = 3000
+
+
+class FrameBudgetError(ValueError):
+    """The GIF would need more frames than allowed."""
+
+
+def _check_rate(fps: float, speed: float) -> None:
+    if not (fps > 0 and speed > 0 and math.isfinite(fps) and math.isfinite(speed)):
+        raise ValueError(f"fps and speed: must be finite and > 0, got fps={fps!r}, speed={speed!r}")
+
+
+def frame_count(span: float, fps: float, speed: float) -> int:
+    """Frames that show ``span`` seconds of a run at ``fps`` frames per second of GIF and ``speed``
+    seconds of the run per second of GIF: one every ``speed / fps`` s, from the start."""
+    _check_rate(fps, speed)
+    if not (math.isfinite(span) and span >= 0):
+        raise ValueError(f"span: must be a finite number >= 0 (s), got {span!r}")
+    return int(math.floor(span * fps / speed + 1e-9)) + 1
 
 
 def frame_times(result: SimulationResult, fps: float, speed: float) -> np.ndarray:
     """Times (s) shown by the frames: every ``speed / fps`` seconds of the run, from its start."""
-    if not (fps > 0 and speed > 0 and math.isfinite(fps) and math.isfinite(speed)):
-        raise ValueError(f"fps and speed: must be finite and > 0, got fps={fps!r}, speed={speed!r}")
-    span = float(result.time[-1] - result.time[0])
-    n = int(math.floor(span * fps / speed + 1e-9)) + 1
+    n = frame_count(float(result.time[-1] - result.time[0]), fps, speed)
     return result.time[0] + np.arange(n) * (speed / fps)
+
+
+class _GifStream:
+    """Writes a GIF one frame at a time: the header with the first frame, then each frame with its
+    own palette (local colour table), the trailer at :meth:`close`. Holds one frame at a time."""
+
+    def __init__(self, fh: IO[bytes], fps: float) -> None:
+        self.fh = fh
+        self.duration = max(int(round(1000.0 / fps)), 10)  # ms; GIF stores centiseconds
+        self.frames = 0
+
+    def add(self, rgba: np.ndarray) -> None:
+        from PIL import GifImagePlugin, Image
+
+        frame = Image.fromarray(np.ascontiguousarray(rgba[..., :3])).quantize(256, method=Image.Quantize.MEDIANCUT)
+        if self.frames == 0:
+            header, _ = GifImagePlugin.getheader(frame, info={"loop": 0, "duration": self.duration})
+            for chunk in header:
+                self.fh.write(chunk)
+        for chunk in GifImagePlugin.getdata(frame, duration=self.duration, include_color_table=True):
+            self.fh.write(chunk)
+        self.frames += 1
+
+    def close(self) -> None:
+        self.fh.write(b";")
 
 
 def _body(pose: np.ndarray, half_length: float, half_width: float, cx: float = 0.0, cy: float = 0.0) -> np.ndarray:
@@ -52,6 +94,7 @@ def animate(
     height: int = 540,
     view: float = 3.0,
     progress: Callable[[int, int], None] | None = None,
+    max_frames: int = MAX_FRAMES,
 ) -> Path:
     """Render the run to a GIF.
 
@@ -70,9 +113,22 @@ def animate(
         Half-width (m) of the close-up view that follows the robot.
     progress : callable, optional
         Called as ``progress(frame_index, frame_count)`` while rendering.
+    max_frames : int
+        Most frames allowed; more raise :class:`FrameBudgetError` before anything is drawn.
+
+    Scenario, mission and obstacle names are drawn literally (never as mathtext) and shortened.
     """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle, Polygon
+
+    from .figures import NOMINAL, REF, ROBOT, _names, blocked_intervals, user_text
+
     if width < 100 or height < 100:
         raise ValueError(f"width, height: must be at least 100 px, got {width}x{height}")
+    n_frames = frame_count(float(result.time[-1] - result.time[0]), fps, speed)
+    if n_frames > max_frames:
+        raise FrameBudgetError(f"max_frames: the GIF needs {n_frames} frames, more than {max_frames}")
     times = frame_times(result, fps, speed)
     geom = result.scenario.geometry
     half_len, half_wid = geom.ly + geom.wheel_radius, geom.lx + 0.6 * geom.wheel_radius
@@ -84,7 +140,7 @@ def animate(
     state = result.state.copy()
     state[:, 2] = np.unwrap(state[:, 2])
     fig = Figure(figsize=(width / 100, height / 100), dpi=100)
-    FigureCanvasAgg(fig)
+    canvas = FigureCanvasAgg(fig)
     ax_map = fig.add_axes((0.05, 0.1, 0.42, 0.8))
     ax_zoom = fig.add_axes((0.55, 0.1, 0.42, 0.8))
     pts = result.plan.path.points
@@ -114,7 +170,7 @@ def animate(
     margin = 0.05 * max(np.ptp(pts[:, 0]), np.ptp(pts[:, 1]), 1.0)
     ax_map.set_xlim(pts[:, 0].min() - margin, pts[:, 0].max() + margin)
     ax_map.set_ylim(pts[:, 1].min() - margin, pts[:, 1].max() + margin)
-    ax_map.set_title(result.scenario.name, fontsize=10)
+    ax_map.set_title(user_text(result.scenario.name), fontsize=10)
     ax_zoom.set_title("close-up: robot, reference ghost", fontsize=10)
 
     def draw(i: int) -> None:
@@ -139,17 +195,17 @@ def animate(
         ax_zoom.set_ylim(x[1] - view, x[1] + view)
         delay = float(np.interp(t, result.time, result.delay))
         clock.set_text(f"t = {t:7.2f} s   delay = {delay:6.2f} s")
-        names = [", ".join(n) for a, b, n in blocked if a <= t < b]
+        names = [_names(n) for a, b, n in blocked if a <= t < b]
         status.set_text(f"blocked: {names[0]}" if names else "")
 
-    anim = FuncAnimation(fig, draw, frames=len(times), interval=1000.0 / fps, repeat=False, cache_frame_data=False)
     target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".gif", dir=target.parent)
-    os.close(fd)
-    try:
-        anim.save(tmp, writer=PillowWriter(fps=fps), dpi=100, progress_callback=progress)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_file(target) as fh:
+        gif = _GifStream(fh, fps)
+        for i in range(len(times)):
+            draw(i)
+            canvas.draw()
+            gif.add(np.asarray(canvas.buffer_rgba()))
+            if progress is not None:
+                progress(i, len(times))
+        gif.close()
     return target

@@ -7,8 +7,6 @@ Every plotted line carries a ``label`` (shown in the legend) and the data of the
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -21,6 +19,7 @@ from matplotlib.patches import Circle
 from ..metrics import PAPER_TABLE2
 from ..profiles import plan_rest_to_rest
 from ..sensors import CircleObstacle
+from .outputs import atomic_file
 
 if TYPE_CHECKING:
     from ..simulation import BatchResult, SimulationResult
@@ -40,12 +39,34 @@ __all__ = [
     "compare_figure",
     "montecarlo_figure",
     "blocked_intervals",
+    "user_text",
     "save_figure",
     "save_all",
 ]
 
 REF, ROBOT, NOMINAL = "tab:blue", "tab:red", "0.45"
 WHEEL_NAMES = ("FL", "FR", "RL", "RR")
+#: Longest user text (scenario, mission, obstacle names) drawn in a figure, in characters.
+TEXT_LIMIT = 40
+
+
+def _shorten(text: str, limit: int) -> str:
+    text = " ".join(str(text).split())  # no newlines or tabs in a title
+    return text if len(text) <= limit else text[: max(limit - 1, 1)].rstrip() + "…"
+
+
+def user_text(text: str, limit: int = TEXT_LIMIT, *, legend: bool = False) -> str:
+    """``text`` from the user (a name) as matplotlib draws it literally: on one line, shortened to
+    ``limit`` characters (the end replaced by "…"), every ``$`` escaped so it is never parsed as
+    mathtext, and, for a legend label (``legend=True``), a leading "_" kept visible (matplotlib
+    hides such labels)."""
+    text = _shorten(text, limit).replace("$", "\\$")
+    return " " + text if legend and text.startswith("_") else text
+
+
+def _names(names: Sequence[str], limit: int = TEXT_LIMIT) -> str:
+    """Obstacle names joined for one label, each and the whole shortened (see :func:`user_text`)."""
+    return user_text(", ".join(_shorten(n, limit) for n in names), 2 * limit)
 
 
 def _figure(rows: int = 1, size: tuple[float, float] = (10.0, 6.0), sharex: bool = True) -> tuple[Figure, list[Axes]]:
@@ -82,7 +103,7 @@ def _context(ax: Axes, result: SimulationResult, *, legend: bool = True, blocked
     for i, (a, b, names) in enumerate(blocked_intervals(result) if blocked else []):
         ax.axvspan(a, b, color="tab:orange", alpha=0.18, lw=0, label="way blocked" if i == 0 else None)
         ax.annotate(
-            ", ".join(names), xy=(a, 1.0), xycoords=("data", "axes fraction"), xytext=(2, -12),
+            _names(names), xy=(a, 1.0), xycoords=("data", "axes fraction"), xytext=(2, -12),
             textcoords="offset points", fontsize=8, color="tab:orange",
         )
     if legend:
@@ -111,7 +132,7 @@ def profile_figure(result: SimulationResult, mission: int = 0) -> Figure:
     ax_p.set_xlabel("time since the mission's start (s)")
     ax_p.legend(loc="lower right", fontsize=8)
     fig.suptitle(
-        f"{pm.mission.name}: {pm.mission.distance:g} m in {pm.mission.duration:g} s — "
+        f"{user_text(pm.mission.name)}: {pm.mission.distance:g} m in {pm.mission.duration:g} s — "
         f"cruise {pm.cruise_speed:.4f} m/s, a_max {lim.a_max:g}, d_max {lim.d_max:g} m/s²"
         + (f", j_max {lim.j_max:g} m/s³" if lim.jerk_limited else "")
     )
@@ -133,7 +154,7 @@ def path_figure(result: SimulationResult) -> Figure:
         ax.annotate("/".join(names), (x, y), xytext=(5, 5), textcoords="offset points", fontsize=9)
     for k, ob in enumerate(o for o in result.scenario.obstacles if isinstance(o, CircleObstacle)):
         ax.add_patch(Circle(ob.center, ob.radius, color="tab:orange", alpha=0.5, label="obstacle" if k == 0 else None))
-        ax.annotate(f"{ob.name} ({ob.appear:g}–{ob.disappear:g} s)", ob.center, xytext=(6, -12),
+        ax.annotate(f"{user_text(ob.name)} ({ob.appear:g}–{ob.disappear:g} s)", ob.center, xytext=(6, -12),
                     textcoords="offset points", fontsize=8, color="tab:orange")
     stops = [e for e in result.events if e.kind == "clear"]
     if stops:
@@ -144,7 +165,7 @@ def path_figure(result: SimulationResult) -> Figure:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(f"Global mission — {result.scenario.name}")
+    ax.set_title(f"Global mission — {user_text(result.scenario.name)}")
     return fig
 
 
@@ -275,7 +296,7 @@ def compare_figure(results: Sequence[SimulationResult], labels: Sequence[str] | 
     """δ(t) (s) of several runs (e.g. one per policy) on one axis, and their reference speeds (m/s)."""
     fig, (ax_d, ax_v) = _figure(2)
     for i, r in enumerate(results):
-        label = r.policy if labels is None else labels[i]
+        label = user_text(r.policy if labels is None else labels[i], 2 * TEXT_LIMIT, legend=True)
         line = ax_d.plot(r.time, r.delay, lw=2, label=label)[0]
         ax_v.plot(r.time, r.reference.speed(r.time), lw=1.2, color=line.get_color(), label=label)
     if results:
@@ -317,12 +338,12 @@ def montecarlo_figure(batch: BatchResult, tolerance: float) -> Figure:
     missions_on_time = np.mean(batch.missions_on_time(tolerance), axis=0)
     for i, name in enumerate(names):
         col = d[:, i][np.isfinite(d[:, i])]
-        ax_m.hist(col, bins=edges, histtype="step", lw=1.5, label=f"{name}: on time {100 * missions_on_time[i]:.1f} %")
+        ax_m.hist(col, bins=edges, histtype="step", lw=1.5, label=f"{user_text(name, legend=True)}: on time {100 * missions_on_time[i]:.1f} %")
     ax_m.axvline(tolerance, color="k", ls="--", lw=1)
     ax_m.set_xlabel("delay at arrival (s)")
     ax_m.set_ylabel("runs (count)")
     ax_m.legend(loc="upper right", fontsize=8)
-    fig.suptitle(f"Monte Carlo — {batch.scenario.name}, policy {batch.policy}")
+    fig.suptitle(f"Monte Carlo — {user_text(batch.scenario.name)}, policy {batch.policy}")
     return fig
 
 
@@ -342,16 +363,11 @@ FIGURES: dict[str, Callable[[SimulationResult], Figure]] = {
 
 
 def save_figure(fig: Figure, path: str | Path) -> Path:
-    """Save ``fig`` as PNG through a temporary file in the same folder, then rename."""
+    """Save ``fig`` as PNG as a whole (a temporary file beside ``path``, with the umask's
+    permissions, ``fsync``'d, then renamed: :func:`mecanum.report.outputs.atomic_file`)."""
     target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".png", dir=target.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png")
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_file(target) as fh:
+        fig.savefig(fh, format="png")
     return target
 
 

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
+import os  # noqa: F401 - tests patch report.files.os to interrupt a write
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -19,11 +18,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..metrics import PAPER_TABLE2
+from .outputs import atomic_file
 
 if TYPE_CHECKING:
     from ..simulation import BatchResult, SimulationResult
 
 __all__ = [
+    "FIGURE_NAMES",
+    "contacts",
+    "contact_lines",
+    "contact_count",
     "summary",
     "compare_row",
     "dumps_json",
@@ -45,6 +49,70 @@ TRAJECTORY_COLUMNS = (
     "w_fl", "w_fr", "w_rl", "w_rr",
     "progress", "delay", "robot_delay",
 )
+
+
+#: Stems of the figures ``mecanum simulate`` writes (``<stem>.png``), in order; equal to the keys of
+#: :data:`mecanum.report.figures.FIGURES` (here, so the command line knows them without matplotlib).
+FIGURE_NAMES = (
+    "fig04_profile",
+    "fig05_path",
+    "fig06_velocity_reference",
+    "fig07_tracking",
+    "fig08_updated_positions",
+    "fig09_updated_velocity",
+    "fig10_updated_tracking",
+    "fig11_delay",
+    "wheels",
+    "errors",
+)
+
+
+def contacts(result: SimulationResult) -> list[dict[str, Any]]:
+    """The geometric obstacles the robot touched, in order of first contact: ``obstacle`` (name),
+    ``time`` (s, first sample of the contact) and ``depth`` (m, the deepest overlap).
+
+    The engine's own record (``result.figures.contacts``: the robot's footprint overlapping the
+    disc) when the result has it; otherwise from the clearance of the result: the robot's centre
+    inside a disc, ``depth`` = −clearance.
+    """
+    engine = getattr(result.figures, "contacts", None)
+    if engine is not None:
+        return [{"obstacle": c.obstacle, "time": float(c.time), "depth": float(c.depth)} for c in engine]
+    from ..sensors import CircleObstacle
+
+    t = np.asarray(result.time, dtype=float)
+    xy = np.asarray(result.state, dtype=float)[:, :2]
+    found = []
+    for ob in result.scenario.obstacles:
+        if not isinstance(ob, CircleObstacle):
+            continue
+        d = np.hypot(xy[:, 0] - ob.center[0], xy[:, 1] - ob.center[1]) - ob.radius
+        inside = (d < 0.0) & (t >= ob.appear) & (t < ob.disappear)
+        if inside.any():
+            k = int(np.argmax(inside))
+            found.append({"obstacle": ob.name, "time": float(t[k]), "depth": float(-d[inside].min())})
+    return sorted(found, key=lambda c: c["time"])
+
+
+def contact_lines(result: SimulationResult) -> list[str]:
+    """One plain line per obstacle the robot touched: ``contact with <name> at t = … s,
+    penetration … m`` (see :func:`contacts`)."""
+    return [
+        f"contact with {c['obstacle']} at t = {c['time']:.2f} s, penetration {c['depth']:.3f} m"
+        for c in contacts(result)
+    ]
+
+
+def contact_count(batch: BatchResult) -> int | None:
+    """How many runs of ``batch`` touched a geometric obstacle (the engine's ``batch.contact``, else
+    ``batch.min_clearance < 0``: the centre inside a disc); None when the batch records neither."""
+    hit = getattr(batch, "contact", None)
+    if hit is None:
+        clearance = getattr(batch, "min_clearance", None)
+        if clearance is None:
+            return None
+        hit = np.asarray(clearance, dtype=float) < 0.0
+    return int(np.count_nonzero(np.asarray(hit, dtype=bool)))
 
 
 def _num(x: float | None) -> float | None:
@@ -131,6 +199,7 @@ def summary(result: SimulationResult) -> dict[str, Any]:
             for e in result.events
         ],
         "min_clearance": _num(float(np.min(result.clearance))),
+        "contacts": contacts(result),
         "peak_speed": result.peak_speed,
         "effort": result.effort,
         "peak_wheel_speed": float(np.max(np.abs(result.wheel_speeds))),
@@ -158,16 +227,12 @@ def compare_row(result: SimulationResult, label: str | None = None) -> dict[str,
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` through a temporary file in the same folder, then rename."""
+    """Write ``text`` (UTF-8) to ``path`` as a whole: through a temporary file in the same folder,
+    created with the umask's permissions and ``fsync``'d, then renamed
+    (:func:`mecanum.report.outputs.atomic_file`)."""
     target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_file(target) as fh:
+        fh.write(text.encode("utf-8"))
     return target
 
 
@@ -245,6 +310,7 @@ def write_montecarlo(batch: BatchResult, folder: str | Path, tolerance: float) -
         **batch.summary(tolerance),
         "missions": [m.name for m in sc.global_mission.missions],
         "failures": [{"seed": f.seed, "reason": f.reason} for f in batch.failures],
+        "runs_with_contact": contact_count(batch),
     }
     js = write_json(folder / "montecarlo.json", doc)
     m = len(sc.global_mission.missions)

@@ -6,13 +6,25 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import re
+
 from ..metrics import PAPER_TABLE2
-from .files import write_text_atomic
+from .files import contacts, write_text_atomic
 
 if TYPE_CHECKING:
     from ..simulation import SimulationResult
 
-__all__ = ["report_markdown", "write_report"]
+__all__ = ["md_text", "report_markdown", "write_report"]
+
+_MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#|~>$])")
+
+
+def md_text(text: str) -> str:
+    """User text (a name, a description) for Markdown, shown literally: on one line, the Markdown
+    punctuation that could act inline backslash-escaped (``|`` cannot end a table cell, ``[x](y)``
+    is no link, ``$x$`` no math, ``# x`` no heading), ``<`` and ``&`` as entities (no HTML)."""
+    text = " ".join(str(text).split())
+    return _MD_SPECIAL.sub(r"\\\1", text.replace("&", "&amp;").replace("<", "&lt;"))
 
 _CAPTIONS = {
     "fig04_profile": "Fig. 4 — velocity and position profile of the first elementary mission",
@@ -36,9 +48,9 @@ def report_markdown(result: SimulationResult, figures: Mapping[str, str | Path] 
     """The report as Markdown; ``figures`` maps figure names to paths relative to the report."""
     sc = result.scenario
     lines = [
-        f"# mecanum run — {sc.name}",
+        f"# mecanum run — {md_text(sc.name)}",
         "",
-        sc.description,
+        md_text(sc.description),
         "",
         "| setting | value |",
         "|---|---|",
@@ -61,7 +73,7 @@ def report_markdown(result: SimulationResult, figures: Mapping[str, str | Path] 
     ]
     for pm, arr, late in zip(result.plan.missions, result.arrival_times(), result.delays_at_arrival()):
         lines.append(
-            f"| {pm.mission.name} | {pm.mission.distance:.3f} | {pm.mission.duration:.3f} | {pm.t_min:.3f} | "
+            f"| {md_text(pm.mission.name)} | {pm.mission.distance:.3f} | {pm.mission.duration:.3f} | {pm.t_min:.3f} | "
             f"{pm.cruise_speed:.4f} | {pm.nominal_start:.2f} | {pm.nominal_end:.2f} | {_f(arr, '.2f')} | {_f(late, '.3f')} |"
         )
     st = result.tracking_statistics()
@@ -88,12 +100,20 @@ def report_markdown(result: SimulationResult, figures: Mapping[str, str | Path] 
         lines += ["| obstacle | met (s) | peak delay (s) | at (s) | compensated (s) |", "|---|---|---|---|---|"]
         for o in obstacles:
             lines.append(
-                f"| {o.name} | {_f(o.met_at, '.2f')} | {o.peak_delay:.3f} | {_f(o.peak_at, '.2f')} | "
+                f"| {md_text(o.name)} | {_f(o.met_at, '.2f')} | {o.peak_delay:.3f} | {_f(o.peak_at, '.2f')} | "
                 f"{'not compensated' if o.compensated_at is None else format(o.compensated_at, '.2f')} |"
             )
     else:
         lines.append("No obstacles.")
     lines += ["", f"Maximum delay {result.delay.max():.3f} s, final delay {result.final_delay:.3f} s.", ""]
+    touched = contacts(result)
+    if touched:
+        lines += ["## Contacts", "", "**The robot touched obstacles:**", ""]
+        for c in touched:
+            lines.append(
+                f"- **contact with {md_text(c['obstacle'])} at t = {c['time']:.2f} s, penetration {c['depth']:.3f} m**"
+            )
+        lines.append("")
     if figures:
         lines += ["## Figures", ""]
         for name, path in figures.items():

@@ -6,6 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 from rich import box
 from rich.table import Table
+from rich.text import Text
 
 from ..metrics import PAPER_TABLE2
 
@@ -13,7 +14,12 @@ if TYPE_CHECKING:
     from ..missions import NominalPlan
     from ..simulation import BatchResult, SimulationResult
 
-__all__ = ["mission_table", "plan_table", "obstacle_table", "compare_table", "table2", "montecarlo_table"]
+__all__ = ["user_cell", "mission_table", "plan_table", "obstacle_table", "compare_table", "table2", "montecarlo_table"]
+
+
+def user_cell(text: str) -> Text:
+    """A table cell holding user text (a name) literally: never read as console markup."""
+    return Text(str(text))
 
 
 def mission_table(result: SimulationResult) -> Table:
@@ -24,7 +30,7 @@ def mission_table(result: SimulationResult) -> Table:
     for pm, arrival, late in zip(result.plan.missions, result.arrival_times(), result.delays_at_arrival()):
         flag = "" if pm.feasible else " [red](< t_min)[/red]"
         table.add_row(
-            pm.mission.name,
+            user_cell(pm.mission.name),
             f"{pm.mission.distance:.3f}",
             f"{pm.mission.duration:.3f}{flag}",
             f"{pm.t_min:.3f}",
@@ -50,7 +56,7 @@ def plan_table(nominal: NominalPlan) -> Table:
         if pm.feasible and pm.planned_delay > 1e-9:
             mark = f"[yellow]starts late: +{pm.planned_delay:.2f} s[/yellow]"
         table.add_row(
-            pm.mission.name,
+            user_cell(pm.mission.name),
             f"{pm.mission.distance:.3f}",
             f"{pm.mission.duration:.3f}",
             f"{pm.limits.v_max:.4f}" + ("*" if pm.limits.v_max < nominal.limits.v_max else ""),
@@ -72,7 +78,7 @@ def obstacle_table(result: SimulationResult) -> Table:
         table.add_column(col, justify="left" if col == "obstacle" else "right", no_wrap=True)
     for o in result.obstacle_delays():
         table.add_row(
-            o.name,
+            user_cell(o.name),
             "not met" if o.met_at is None else f"{o.met_at:.2f}",
             f"{o.peak_delay:.3f}",
             "—" if o.peak_at is None else f"{o.peak_at:.2f}",
@@ -93,7 +99,7 @@ def compare_table(rows: list[dict[str, Any]]) -> Table:
         table.add_column(col, justify="left" if col == "run" else "right", no_wrap=True)
     for r in rows:
         table.add_row(
-            r["label"],
+            user_cell(r["label"]),
             f"{r['final_delay']:.3f}",
             f"{r['max_delay']:.3f}",
             "—" if r["end"] is None else f"{r['end']:.2f}",
@@ -140,13 +146,18 @@ def montecarlo_table(batch: BatchResult, stats: dict[str, Any]) -> Table:
     if stats["completed"] < 1.0:
         table.add_row("  finished within the horizon", f"{100 * stats['completed']:.1f} %")
     for m, p in zip(batch.scenario.global_mission.missions, stats["missions_on_time"]):
-        table.add_row(f"  {m.name} on time", f"{100 * p:.1f} %")
+        table.add_row(user_cell(f"  {m.name} on time"), f"{100 * p:.1f} %")
     for key, label in (("lateness", "lateness"), ("final_delay", "final delay")):
         q = stats[key]
         table.add_row(
             f"{label} p50 / p90 / p99 / max",
             f"{q['p50']:.3f} / {q['p90']:.3f} / {q['p99']:.3f} / {q['max']:.3f} s",
         )
+    from .files import contact_count
+
+    hit = contact_count(batch)
+    if hit is not None:
+        table.add_row("runs with contact (an obstacle touched)", f"{hit} of {len(batch)}")
     t2 = stats["table2"]
     for i, name in enumerate(("e_x", "e_y", "e_θ")):
         table.add_row(
