@@ -426,21 +426,33 @@ def compare_cmd(
         results = [simulate(sc, policy=p) for p in POLICIES]
         rows = [compare_row(r) for r in results]
         base = results[POLICIES.index(sc.policy)]
+        from .scenario import ScenarioError
+
+        variants: list[tuple[str, Scenario]] = []
+
+        def variant(label: str, **changes: object) -> None:
+            """A variant of the scenario; one its own checks refuse is left out, saying why."""
+            try:
+                variants.append((label, sc.with_changes(**changes)))
+            except (ScenarioError, ValueError) as exc:
+                reason = "; ".join(getattr(exc, "problems", None) or [str(exc)])
+                _plain(err, f"variant {label!r} left out: {reason}", "yellow")
+
         other = "none" if sc.estimator.enabled else "kalman"
-        variants = [(f"{sc.policy}, estimator {other}", sc.with_changes(estimator=replace(sc.estimator, kind=other)))]
+        variant(f"{sc.policy}, estimator {other}", estimator=replace(sc.estimator, kind=other))
         g = sc.geometry
         if g.max_wheel_speed is None:
             planned = inverse_kinematics(g, base.reference_pose[:, 2], base.reference_velocity)
             limit = _wheel_limit(float(np.max(np.abs(planned))))  # 80 % of what the reference needs
             if limit is not None:
-                variants.append((f"{sc.policy}, wheel limit {limit:g} rad/s", sc.with_changes(geometry=replace(g, max_wheel_speed=limit))))
+                variant(f"{sc.policy}, wheel limit {limit:g} rad/s", geometry=replace(g, max_wheel_speed=limit))
         else:
-            variants.append((f"{sc.policy}, no wheel limit", sc.with_changes(geometry=replace(g, max_wheel_speed=None))))
+            variant(f"{sc.policy}, no wheel limit", geometry=replace(g, max_wheel_speed=None))
         if sc.limits.jerk_limited:
-            variants.append((f"{sc.policy}, trapezoid", sc.with_changes(limits=replace(sc.limits, j_max=None))))
+            variant(f"{sc.policy}, trapezoid", limits=replace(sc.limits, j_max=None))
         else:
             jerk = min(max(sc.limits.a_max, JERK_RANGE[0]), JERK_RANGE[1])  # full acceleration in one second
-            variants.append((f"{sc.policy}, jerk-limited {jerk:g} m/s³", sc.with_changes(limits=replace(sc.limits, j_max=jerk))))
+            variant(f"{sc.policy}, jerk-limited {jerk:g} m/s³", limits=replace(sc.limits, j_max=jerk))
         extra = [(label, simulate(v)) for label, v in variants]
         extra_rows = [compare_row(r, label) for label, r in extra]
         _header(console, sc)
@@ -695,6 +707,12 @@ def _signals() -> Iterator[None]:
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+
+
+# ``mecanum sweep`` lives in its own module (stdlib + typer at import, the rest inside the command).
+from .sweep_cli import sweep_cmd as _sweep_cmd  # noqa: E402
+
+app.command("sweep")(_sweep_cmd)
 
 
 def main() -> None:

@@ -30,7 +30,6 @@ import json
 import math
 import os
 import re
-import tempfile
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
@@ -68,6 +67,7 @@ __all__ = [
     "save_point",
     "load_point",
     "summarize_point",
+    "pending",
     "run_sweep",
     "wilson_interval",
     "sweep_dataset",
@@ -369,12 +369,6 @@ def warm_worker(scenarios: Sequence[Scenario]) -> int:
     each scenario; returns how many warmed. Errors are left to the real tasks to report."""
     from .simulation import simulate_batch
 
-    try:
-        from .cli import _load_numba_registries
-
-        _load_numba_registries()
-    except ImportError:  # pragma: no cover - the CLI's dependencies are the library's
-        pass
     done = 0
     for sc in scenarios:
         short = sc.with_changes(horizon=20 * sc.controller.sample_time)
@@ -425,7 +419,8 @@ def save_point(path: str | Path, batch: BatchResult, digest: str) -> Path:
     target = Path(path)
     doc = {"digest": digest, "format": _CACHE_FORMAT, "failures": [[f.seed, f.reason] for f in batch.failures]}
     arrays = {name: getattr(batch, name) for name in _ARRAYS}
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    tmp = target.parent / f".{target.name}.{os.urandom(6).hex()}.tmp"
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # the umask applies, as for open()
     try:
         with os.fdopen(fd, "wb") as fh:
             np.savez(fh, nominal_ends=batch.nominal_ends, meta=np.array(json.dumps(doc)), **arrays)
@@ -502,9 +497,20 @@ def summarize_point(point: int, batch: BatchResult, requested: int, tolerance: f
     return PointOutcome(point, summary, len(batch), len(batch.failures), reason, resumed)
 
 
+def pending(points: Sequence[SweepPoint], cache: str | Path | None) -> list[int]:
+    """Indices of the points whose file is not (validly) in the ``cache`` folder."""
+    if cache is None:
+        return list(range(len(points)))
+    folder = Path(cache)
+    return [
+        p for p, point in enumerate(points)
+        if load_point(folder / f"{point.digest}.npz", point.scenario, point.digest) is None
+    ]
+
+
 def run_sweep(
     points: Sequence[SweepPoint],
-    client: Client,
+    client: Client | None,
     *,
     block: int = DEFAULT_BLOCK,
     tolerance: float = ON_TIME_TOLERANCE,
@@ -512,6 +518,7 @@ def run_sweep(
     progress: Callable[[int, int], None] | None = None,
     on_point: Callable[[PointOutcome], None] | None = None,
     keep: bool = False,
+    warm: Callable[[Sequence[Scenario]], object] | None = warm_worker,
 ) -> tuple[list[PointOutcome], dict[int, BatchResult]]:
     """Run every point's blocks on the Dask ``client``; returns one outcome per point (in order) and,
     with ``keep``, each successful point's :class:`BatchResult`.
@@ -520,7 +527,9 @@ def run_sweep(
     the blocks of the points still running. With ``cache`` (a folder), a point whose file
     ``<digest>.npz`` is there is read back instead of simulated, and each finished point is written
     there (also a point whose every run failed; not one whose task raised, which a rerun retries).
-    ``progress(done, total)`` counts tasks; ``on_point`` is called as each point finishes.
+    ``progress(done, total)`` counts tasks; ``on_point`` is called as each point finishes. ``warm``
+    runs once on every worker before the tasks (``client.run``) with one scenario per kind of
+    compiled loop the points need (default :func:`warm_worker`; None: no warm-up).
     """
     from distributed import as_completed
 
@@ -551,8 +560,11 @@ def run_sweep(
     if progress is not None:
         progress(done, len(tasks))
     if todo:
+        if client is None:
+            raise ValueError("client: needed, some points are not in the cache")
         todo_set = set(todo)
-        client.run(warm_worker, _kinds([points[p] for p in todo]))
+        if warm is not None:
+            client.run(warm, _kinds([points[p] for p in todo]))
         submitted = []
         for t in tasks:
             if t.point in todo_set:
