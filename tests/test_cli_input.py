@@ -55,13 +55,13 @@ CASES = {
     "wrong type": (_mut(("robot", "a_max"), "fast"), "robot.a_max: must be a number"),
     "nan": (_mut(("robot", "v_max"), float("nan")), "robot.v_max: must be a finite number"),
     "inf": (_mut(("missions", 0, "duration"), float("inf")), "missions[0].duration: must be a finite number"),
-    "zero duration": (_mut(("missions", 1, "duration"), 0.0), "missions[1].duration: must be > 0"),
-    "negative duration": (_mut(("missions", 2, "duration"), -3.0), "missions[2].duration: must be > 0, got -3"),
-    "zero distance": (_mut(("missions", 1, "distance"), 0.0), "missions[1].distance: must be > 0"),
-    "negative limit": (_mut(("robot", "d_max"), -0.5), "robot.d_max: must be > 0"),
+    "zero duration": (_mut(("missions", 1, "duration"), 0.0), "missions[1].duration: must be >= 0.001, got 0"),
+    "negative duration": (_mut(("missions", 2, "duration"), -3.0), "missions[2].duration: must be >= 0.001, got -3: below the minimum of [0.001, 1e+07] s"),
+    "zero distance": (_mut(("missions", 1, "distance"), 0.0), "missions[1].distance: must be >= 1e-06, got 0"),
+    "negative limit": (_mut(("robot", "d_max"), -0.5), "robot.d_max: must be >= 0.0001, got -0.5"),
     "zero radius": (
         lambda d: d["obstacles"].append({"kind": "circle", "center": [5.0, 0.0], "radius": 0.0, "disappear": 9.0}) or d,
-        "obstacles[2].radius: must be > 0",
+        "obstacles[2].radius: must be >= 0.001, got 0",
     ),
     "zero-length mission": (
         lambda d: d["missions"].__setitem__(0, {"start": [0.0, 0.0], "goal": [0.0, 0.0], "duration": 35.0}) or d,
@@ -69,9 +69,9 @@ CASES = {
     ),
     "W not symmetric": (_mut(("noise", "covariance"), [[1.0, 2.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), "noise.covariance: must be symmetric"),
     "W not PSD": (_mut(("noise", "covariance"), [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]]), "noise.covariance: must be positive semi-definite"),
-    "pole >= 0": (_mut(("controller", "poles"), [0.0, -2.5, -2.5]), "controller.poles.x: must be a finite number < 0"),
-    "pole unstable for Ts": (_mut(("controller", "poles"), [-2.5, -250.0, -2.5]), "controller.poles.y: -250 rad/s is unstable"),
-    "Ts <= 0": (_mut(("controller", "sample_time"), 0.0), "controller.sample_time: must be > 0"),
+    "pole >= 0": (_mut(("controller", "poles"), [0.0, -2.5, -2.5]), "controller.poles[0]: must be <= -0.0001, got 0: above the maximum of [-10000, -0.0001] rad/s"),
+    "pole unstable for Ts": (_mut(("controller", "poles"), [-2.5, -250.0, -2.5]), "controller.poles[1]: -250 rad/s is unstable"),
+    "Ts <= 0": (_mut(("controller", "sample_time"), 0.0), "controller.sample_time: must be >= 0.0001, got 0: below the minimum"),
     "Ts > horizon": (_mut(("horizon",), 0.005), "controller.sample_time: must not exceed horizon"),
     "obstacle outside horizon": (_mut(("horizon",), 60.0), "obstacles[1].start: 66 s is outside horizon 60 s"),
     "unknown key": (_mut(("robot", "wheel_radus"), 0.1), "robot.wheel_radus: unknown key, did you mean 'wheel_radius'?"),
@@ -126,8 +126,8 @@ def test_validate_lists_every_problem_one_per_line(tmp_path):
     result = runner.invoke(app, ["validate", _write(tmp_path, doc)])
     assert result.exit_code == 2
     lines = result.output.strip().splitlines()
-    assert "robot.a_max: must be > 0, got -1.0" in lines
-    assert "missions[2].duration: must be > 0, got -3.0" in lines
+    assert "robot.a_max: must be >= 0.0001, got -1: below the minimum of [0.0001, 1000] m/s²" in lines
+    assert "missions[2].duration: must be >= 0.001, got -3: below the minimum of [0.001, 1e+07] s" in lines
     assert "sonar.rang: unknown key, did you mean 'range'?" in lines
     assert lines[-1].startswith("3 problem(s)")
 

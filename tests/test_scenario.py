@@ -88,28 +88,28 @@ def _zero_length(mission: dict) -> None:
 
 
 BAD = [
-    (lambda d: d["missions"][2].update(duration=-3), r"^missions\[2\]\.duration: must be > 0, got -3$"),
-    (lambda d: d["missions"][0].update(duration=0), r"^missions\[0\]\.duration: must be > 0"),
+    (lambda d: d["missions"][2].update(duration=-3), r"^missions\[2\]\.duration: must be >= 0\.001, got -3: below the minimum of \[0\.001, 1e\+07\] s$"),
+    (lambda d: d["missions"][0].update(duration=0), r"^missions\[0\]\.duration: must be >= 0\.001, got 0:"),
     (lambda d: d["missions"][1].update(duration=float("inf")), r"^missions\[1\]\.duration: must be a finite number"),
-    (lambda d: d["missions"][1].update(distance=0.0), r"^missions\[1\]\.distance: must be > 0"),
+    (lambda d: d["missions"][1].update(distance=0.0), r"^missions\[1\]\.distance: must be >= 1e-06, got 0: below the minimum of \[1e-06, 1e\+06\] m$"),
     (lambda d: _zero_length(d["missions"][0]), r"^missions\[0\]\.goal: must differ from start"),
     (lambda d: d["robot"].update(v_max=float("nan")), r"^robot\.v_max: must be a finite number"),
-    (lambda d: d["robot"].update(d_max=-0.5), r"^robot\.d_max: must be > 0"),
+    (lambda d: d["robot"].update(d_max=-0.5), r"^robot\.d_max: must be >= 0\.0001, got -0\.5:"),
     (lambda d: d["robot"].update(a_max="fast"), r"^robot\.a_max: must be a number"),
     (lambda d: d["robot"].update(wheel_radus=0.1), r"^robot\.wheel_radus: unknown key, did you mean 'wheel_radius'\?"),
     (lambda d: d["robot"].pop("a_max"), r"^robot\.a_max: required key is missing"),
-    (lambda d: d["controller"].update(poles=[-2.5, -2.5, 1.0]), r"^controller\.poles\.theta: must be a finite number < 0"),
-    (lambda d: d["controller"].update(poles=[-300.0, -2.5, -2.5]), r"^controller\.poles\.x: .* is unstable"),
-    (lambda d: d["controller"].update(sample_time=0.0), r"^controller\.sample_time: must be > 0"),
-    (lambda d: d["controller"].update(sample_time=-0.01), r"^controller\.sample_time: must be > 0"),
+    (lambda d: d["controller"].update(poles=[-2.5, -2.5, 1.0]), r"^controller\.poles\[2\]: must be <= -0\.0001, got 1: above the maximum of \[-10000, -0\.0001\] rad/s$"),
+    (lambda d: d["controller"].update(poles=[-300.0, -2.5, -2.5]), r"^controller\.poles\[0\]: -300 rad/s is unstable with sample_time 0\.01 s"),
+    (lambda d: d["controller"].update(sample_time=0.0), r"^controller\.sample_time: must be >= 0\.0001, got 0: below the minimum"),
+    (lambda d: d["controller"].update(sample_time=-0.01), r"^controller\.sample_time: must be >= 0\.0001, got -0\.01:"),
     (lambda d: d.update(horizon=0.001), r"^controller\.sample_time: must not exceed horizon"),
     (lambda d: d["noise"].update(covariance=[[1, 2, 0], [0, 1, 0], [0, 0, 1]]), r"^noise\.covariance: must be symmetric"),
     (lambda d: d["noise"].update(covariance=[[1, 0, 0], [0, -1, 0], [0, 0, 1]]), r"^noise\.covariance: must be positive semi-definite"),
     (lambda d: d["noise"].update(covariance=[[1, 0], [0, 1]]), r"^noise\.covariance"),
     (lambda d: d["missions"][0].pop("start"), r"^missions\[0\]\.start: required"),
     (lambda d: d["missions"][1].update(goal=[1.0, 2.0]), r"^missions\[1\]\.goal: give either goal or direction_deg"),
-    (lambda d: d["obstacles"][0].update(kind="wall"), r"^obstacles\[0\]: kind must be one of"),
-    (lambda d: d["obstacles"].append({"kind": "circle", "center": [5, 0], "radius": 0.0, "disappear": 3.0}), r"^obstacles\[2\]\.radius: must be > 0"),
+    (lambda d: d["obstacles"][0].update(kind="wall"), r"^obstacles\[0\]\.kind: must be one of 'blockage', 'circle', got 'wall'$"),
+    (lambda d: d["obstacles"].append({"kind": "circle", "center": [5, 0], "radius": 0.0, "disappear": 3.0}), r"^obstacles\[2\]\.radius: must be >= 0\.001, got 0:"),
     (lambda d: d["obstacles"].append({"kind": "circle", "center": [5, 0], "radius": 1.0, "appear": 5.0, "disappear": 3.0}), r"^obstacles\[2\]\.disappear: must be > appear"),
     (lambda d: d["obstacles"][1].update(start=500.0), r"^obstacles\[1\]\.start: 500 s is outside the run"),
     (lambda d: d.update(horizon=50.0), r"^obstacles\[1\]\.start: 66 s is outside horizon 50 s"),
@@ -139,7 +139,7 @@ def test_every_problem_is_reported_at_once():
     with pytest.raises(ScenarioError) as info:
         parse_scenario(doc)
     assert len(info.value.problems) == 5, info.value.problems
-    for field in ("robot.a_max", "missions[0].duration", "noise.covariance", "controller.poles.x", "bogus"):
+    for field in ("robot.a_max", "missions[0].duration", "noise.covariance", "controller.poles[0]", "bogus"):
         assert any(p.startswith(field) for p in info.value.problems), field
 
 
