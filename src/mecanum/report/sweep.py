@@ -27,7 +27,16 @@ NETCDF_ENGINE = "h5netcdf"
 
 def write_sweep_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
     """``ds`` as netCDF-4 (h5netcdf engine), atomically (:func:`mecanum.report.outputs.atomic_file`)."""
-    data = ds.to_netcdf(engine=NETCDF_ENGINE)
+    try:  # a Dask client alive in this process would make xarray take a distributed write lock
+        import dask
+
+        local = dask.config.set(scheduler="synchronous")
+    except ImportError:  # pragma: no cover - xarray without dask
+        from contextlib import nullcontext
+
+        local = nullcontext()
+    with local:
+        data = ds.to_netcdf(engine=NETCDF_ENGINE)
     target = Path(path)
     with atomic_file(target) as fh:
         fh.write(bytes(data))
