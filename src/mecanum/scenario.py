@@ -16,6 +16,7 @@ import difflib
 import json
 import math
 import numbers
+import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from importlib import resources
@@ -538,9 +539,9 @@ class RunEstimate:
     Attributes
     ----------
     span : float
-        Longest simulated time (s): the horizon, or the plan (each mission at least its t_min) plus
-        the obstacles' blocking time (scripted, and the random ones' bound times their mean duration)
-        plus the engine's margin max(60 s, half the plan).
+        Simulated time (s): the horizon, or the plan (each mission its duration, or its t_min
+        when longer) plus the time obstacles may block the way (the blockages' durations, the
+        circles' presence, the random ones' bound times their mean duration).
     samples : float
         ``span / sample_time``.
     obstacles : int
@@ -594,7 +595,6 @@ def _estimate(p: _Parts) -> RunEstimate:
         for i, m in enumerate(gm.missions):
             t_min = _t_min(m.distance, limits, geometry)
             parts.append((f"missions[{i}].duration" if m.duration >= t_min else f"missions[{i}].goal", max(m.duration, t_min)))
-        planned = sum(t for _, t in parts)
         for i, o in p.obstacles:
             if isinstance(o, Blockage):
                 parts.append((f"obstacles[{i}].duration", o.duration))
@@ -602,7 +602,7 @@ def _estimate(p: _Parts) -> RunEstimate:
                 parts.append((f"obstacles[{i}].disappear", o.disappear - o.appear))
         if bound:
             parts.append(("random_obstacles.mean", bound * mean))
-        span = sum(t for _, t in parts) + max(60.0, 0.5 * planned)
+        span = sum(t for _, t in parts)
     samples = span / controller.sample_time
     budget = p.budget or Budget()
     if span / _TYPICAL_TS <= budget.max_samples:
@@ -675,7 +675,7 @@ def _cross(p: _Parts) -> list[str]:
         est = _estimate(p)
         b = p.budget
         if est.samples > b.max_samples:
-            how = "the horizon" if horizon is not None else "the plan + obstacles + the engine's margin"
+            how = "the horizon" if horizon is not None else "the missions + the time obstacles may block"
             out.append(
                 f"{est.samples_driver}: a run may take {est.samples:.4g} samples ({est.span:.4g} s, {how}, at "
                 f"sample_time {controller.sample_time:g} s), over the budget of {b.max_samples} samples per run; "
@@ -722,9 +722,10 @@ def seed_problems(seed: object, runs: object = 1, names: tuple[str, str] = ("see
     if isinstance(runs, bool) or not isinstance(runs, numbers.Integral) or runs < 1:
         out.append(f"{names[1]}: must be an integer >= 1, got {_echo(runs)}")
     elif msg is None and int(seed) + int(runs) - 1 > SEED_MAX:  # type: ignore[call-overload]
+        n = int(runs)  # type: ignore[call-overload]
         out.append(
-            f"{names[0]}: the batch's last seed {names[0]} + {names[1]} - 1 = {int(seed) + int(runs) - 1} "  # type: ignore[call-overload]
-            f"exceeds the largest seed 2**63 - 1 = {SEED_MAX}; use {names[0]} <= {SEED_MAX - int(runs) + 1}"
+            f"{names[0]}: with {names[1]} = {n} the last seed would be {int(seed) + n - 1}, over the largest "  # type: ignore[call-overload]
+            f"seed 2**63 - 1 = {SEED_MAX}; use {names[0]} <= {SEED_MAX - n + 1}"
         )
     return out
 
@@ -1534,6 +1535,10 @@ def dump_scenario(scenario: Scenario) -> str:
     return "\n".join(out)
 
 
+#: A bare dotted key (or table header) of more than MAX_DEPTH parts at the start of a line.
+_DOTTED = re.compile(r"^[ \t]*\[*[ \t]*(?:[A-Za-z0-9_-]+[ \t]*\.[ \t]*){%d,}" % MAX_DEPTH, re.MULTILINE)
+
+
 def builtin_scenarios() -> dict[str, str]:
     """Built-in scenario names mapped to their descriptions."""
     out = {}
@@ -1574,6 +1579,13 @@ def load_scenario(source: str | Path = "paper") -> Scenario:
             raise ScenarioError([f"no such file, and not a built-in scenario (built-ins: {names})"], label)
     if text.startswith("\ufeff"):  # a UTF-8 byte order mark, as some editors write
         text = text[1:]
+    deep = _DOTTED.search(text)
+    if deep is not None:  # tomllib takes time quadratic in the parts of a dotted key
+        line = text.count("\n", 0, deep.start()) + 1
+        raise ScenarioError(
+            [f"(document): a dotted key at line {line} has more than {MAX_DEPTH} parts; a scenario needs at most 4"],
+            label,
+        )
     try:
         document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
