@@ -217,8 +217,6 @@ class DependencyGraph:
             raise GraphError("lag: must be finite and ≥ 0 (s)")
         if len(self.labels) != n or robot.shape != (n,):
             raise GraphError("labels, robot: one per node")
-        if np.any(src == dst):
-            raise GraphError(f"cycle: {self.labels[int(src[src == dst][0])]} → itself")
         order = check_acyclic(n, src, dst, self.labels)
         pp, pi, pl = _csr(n, dst, src, lag)
         sp, si, sl = _csr(n, src, dst, lag)
@@ -563,7 +561,15 @@ def build_graph(routes: Sequence[Route], zones: Sequence[Zone] = (), handoffs: S
     dst += zone_dst
     lag += [0.0] * len(zone_src)
     kind += [2] * len(zone_src)
+    s_a, d_a, l_a = np.array(src, dtype=np.intp), np.array(dst, dtype=np.intp), np.array(lag, dtype=float)
+    # own lags rounded down so that nominal[u] + lag ≤ nominal[v] in floating point: the nominal
+    # schedule is then a fixed point of the propagation, exactly
+    while True:
+        over = (np.array(kind) == 0) & (nom[s_a] + l_a > nom[d_a])
+        if not np.any(over):
+            break
+        l_a[over] = np.maximum(0.0, np.nextafter(l_a[over], 0.0))
     return DependencyGraph(
-        nom, np.array(src, dtype=np.intp), np.array(dst, dtype=np.intp), np.array(lag, dtype=float),
+        nom, s_a, d_a, l_a,
         np.array(kind, dtype=np.int8), tuple(e.label for e in events), robot, names, tuple(events),
     )
