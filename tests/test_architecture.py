@@ -11,9 +11,11 @@ PACKAGE = Path(mecanum.__file__).parent
 #: Layers in import order: a module may import only modules of earlier layers (or its own package).
 LAYERS = [
     "kernel_random", "kernel", "kinematics", "profiles", "missions", "reference", "control", "estimation", "sensors",
-    "reconfig", "metrics",
-    "scenario", "results", "simulation", "report", "cli",
+    "reconfig", "metrics", "fleet",
+    "scenario", "executor", "results", "simulation", "sweep", "report", "cli", "__main__",
 ]
+#: Modules that belong to another's layer (the CLI's commands in modules of their own).
+ALIASES = {"sweep_cli": "cli"}
 
 
 def _imports(path: Path) -> set[str]:
@@ -34,7 +36,8 @@ def _imports(path: Path) -> set[str]:
 
 def _layer(path: Path) -> str:
     rel = path.relative_to(PACKAGE)
-    return rel.parts[0] if len(rel.parts) > 1 else rel.stem
+    name = rel.parts[0] if len(rel.parts) > 1 else rel.stem
+    return ALIASES.get(name, name)
 
 
 def test_every_module_has_a_layer():
@@ -49,7 +52,7 @@ def test_imports_flow_one_way():
             continue
         layer = _layer(path)
         own = LAYERS.index(layer)
-        for name in _imports(path) & set(LAYERS):
+        for name in {ALIASES.get(n, n) for n in _imports(path)} & set(LAYERS):
             if name == layer:
                 continue
             assert LAYERS.index(name) < own, f"{path.relative_to(PACKAGE)} imports {name}"

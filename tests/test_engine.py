@@ -99,7 +99,7 @@ def test_wheel_limited_scenario_through_the_cli(wheel_limited, tmp_path):
 
 def test_a_failed_replan_is_reported_per_run_and_the_batch_goes_on(monkeypatch):
     """A run whose re-plan fails is listed with its seed and reason; the other runs are unchanged."""
-    import mecanum.simulation as simulation
+    import mecanum.executor as executor
 
     sc = load_scenario("paper-random")
     seeds = list(range(12))
@@ -110,7 +110,7 @@ def test_a_failed_replan_is_reported_per_run_and_the_batch_goes_on(monkeypatch):
     def broken(*args, **kwargs):
         raise ProfileError("cannot go forward (injected)")
 
-    monkeypatch.setattr(simulation, "replan", broken)
+    monkeypatch.setattr(executor, "replan", broken)
     batch = simulate_batch(sc, seeds)
     assert {f.seed for f in batch.failures} == met
     assert all("injected" in f.reason and "t =" in f.reason for f in batch.failures)
@@ -242,12 +242,12 @@ def test_the_planners_scalar_evaluation_equals_the_kernels():
 
 
 def test_montecarlo_cli_reports_failed_runs_and_goes_on(monkeypatch, tmp_path):
-    import mecanum.simulation as simulation
+    import mecanum.executor as executor
 
     def broken(*args, **kwargs):
         raise ProfileError("cannot go forward (injected)")
 
-    monkeypatch.setattr(simulation, "replan", broken)
+    monkeypatch.setattr(executor, "replan", broken)
     out = tmp_path / "mc"
     result = runner.invoke(app, ["montecarlo", "paper-random", "--runs", "12", "--no-plots", "--out", str(out)])
     assert result.exit_code == 0, result.output
@@ -262,12 +262,12 @@ def test_montecarlo_cli_reports_failed_runs_and_goes_on(monkeypatch, tmp_path):
 
 @pytest.mark.parametrize("command", ["simulate", "compare", "animate"])
 def test_a_run_that_cannot_be_completed_is_an_error_not_a_traceback(monkeypatch, tmp_path, command):
-    import mecanum.simulation as simulation
+    import mecanum.executor as executor
 
     def broken(*args, **kwargs):
         raise ProfileError("cannot go forward (injected)")
 
-    monkeypatch.setattr(simulation, "replan", broken)
+    monkeypatch.setattr(executor, "replan", broken)
     out = tmp_path / ("run.gif" if command == "animate" else "out")
     result = runner.invoke(app, [command, "paper", "--out", str(out)] + ([] if command == "animate" else ["--no-plots"]))
     assert result.exit_code == 2, result.output
@@ -357,7 +357,7 @@ def test_the_schedule_is_the_plan_where_the_plan_keeps_it():
 
 def test_the_robots_own_arrival_equals_the_stored_trajectory():
     """The loop's robot arrival: the first sample within the tolerance of each goal, in order."""
-    from mecanum.simulation import GOAL_TOLERANCE
+    from mecanum.executor import GOAL_TOLERANCE
 
     for name in ("paper", "fab-bay"):
         res = simulate(load_scenario(name))

@@ -43,6 +43,7 @@ __all__ = [
     "Trace",
     "control_law",
     "control_many",
+    "controller_step",
     "se2_step",
     "se2_steps",
     "profile_at",
@@ -601,6 +602,39 @@ def _ekf_predict(xh: np.ndarray, P: np.ndarray, wx: float, wy: float, wt: float,
 # --- one run between two stops --------------------------------------------------------------------
 
 
+@njit(cache=True, inline="always")
+def _command(
+    law: ControlLaw, ekf, xh: np.ndarray, P: np.ndarray, yx: float, yy: float, yt: float,
+    r0x: float, r0y: float, r0t: float, r1x: float, r1y: float, r1t: float, K: np.ndarray, FP: np.ndarray,
+) -> tuple[float, float, float, float, float, float, float, float]:  # pragma: no cover - compiled
+    """The controller side of one sample (Fig. 3 without the robot): with a filter (``ekf`` not
+    None), correct the estimate ``xh``/``P`` with the measurement Y, command from the estimate and
+    its efficiency κ, and propagate the estimate with the commanded twist; without, command from Y.
+    ``K`` (4, 3) and ``FP`` (4, 4) are scratch. Returns the wheel speeds (rad/s), the wheel-limit
+    scale factor and the pose the law used (m, m, rad)."""
+    if ekf is not None:
+        _ekf_update(xh, P, yx, yy, yt, ekf.cov, K)
+        cx, cy, ct = xh[0], xh[1], xh[2]
+        kap = min(max(xh[3], 0.5), 1.5)
+    else:
+        cx, cy, ct, kap = yx, yy, yt, 1.0
+    u1, u2, u3, u4, scale, _, _, _ = control_law(law, cx, cy, ct, r0x, r0y, r0t, r1x, r1y, r1t, kap)
+    if ekf is not None:
+        cwx, cwy, cwt = _twist(law.rw, law.l, u1, u2, u3, u4)
+        _ekf_predict(xh, P, cwx, cwy, cwt, law.ts, ekf, FP)
+    return u1, u2, u3, u4, scale, cx, cy, ct
+
+
+@njit(cache=True)
+def controller_step(
+    law: ControlLaw, ekf, xh: np.ndarray, P: np.ndarray, y: np.ndarray, r0: np.ndarray, r1: np.ndarray
+) -> tuple[float, float, float, float, float, float, float, float]:  # pragma: no cover - compiled
+    """:func:`_command` for one measured pose ``y`` (3,) and the reference at t and t + Ts (3,) each
+    (m, m, rad), for a live loop: the closed loop of :func:`advance` runs the same function."""
+    return _command(law, ekf, xh, P, y[0], y[1], y[2], r0[0], r0[1], r0[2], r1[0], r1[1], r1[2],
+                    np.empty((4, 3)), np.empty((4, 4)))
+
+
 @njit(cache=True)
 def _run(prm: LoopParams, ekf, wheel_rng, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneStats, trace, r: int) -> None:  # pragma: no cover
     """Advance run r from its next sample to its lane's stop index.
@@ -627,6 +661,7 @@ def _run(prm: LoopParams, ekf, wheel_rng, pa: PlanArrays, ref: Knots, st: RunSta
     nm = pa.s_end.size
     scratch_k = np.empty((4, 3))
     scratch_fp = np.empty((4, 4))
+    xh, P = st.xhat[r], st.pcov[r]
     px, py, pt = st.pose[r, 0], st.pose[r, 1], st.pose[r, 2]
     ci = 0
     s0, v0, _, ci = _profile(ref, g, t0 + ts * k0, ci)
@@ -643,19 +678,10 @@ def _run(prm: LoopParams, ekf, wheel_rng, pa: PlanArrays, ref: Knots, st: RunSta
         yx = px + ((z0 * f[0, 0] + z1 * f[0, 1]) + z2 * f[0, 2])
         yy = py + ((z0 * f[1, 0] + z1 * f[1, 1]) + z2 * f[1, 2])
         yt = pt + ((z0 * f[2, 0] + z1 * f[2, 1]) + z2 * f[2, 2])
-        # estimate
-        if ekf is not None:
-            xh = st.xhat[r]
-            _ekf_update(xh, st.pcov[r], yx, yy, yt, ekf.cov, scratch_k)
-            cx, cy, ct = xh[0], xh[1], xh[2]
-            kap = min(max(xh[3], 0.5), 1.5)
-        else:
-            cx, cy, ct, kap = yx, yy, yt, 1.0
-        # control law
-        u1, u2, u3, u4, scale, _, _, _ = control_law(law, cx, cy, ct, r0x, r0y, r0t, r1x, r1y, r1t, kap)
-        if ekf is not None:
-            cwx, cwy, cwt = _twist(law.rw, law.l, u1, u2, u3, u4)
-            _ekf_predict(st.xhat[r], st.pcov[r], cwx, cwy, cwt, ts, ekf, scratch_fp)
+        # estimate, control law, filter prediction
+        u1, u2, u3, u4, scale, cx, cy, ct = _command(
+            law, ekf, xh, P, yx, yy, yt, r0x, r0y, r0t, r1x, r1y, r1t, scratch_k, scratch_fp
+        )
         # accumulate (errors against the true state)
         ex, ey, et = r0x - px, r0y - py, _wrap(r0t - pt)
         aex, aey, aet = abs(ex), abs(ey), abs(et)

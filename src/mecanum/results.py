@@ -103,7 +103,7 @@ class RunFigures:
         Per mission, its nominal end (s).
     robot_arrival_times : tuple of float
         Per mission, the first sample time (s) at which the robot itself (its true position) was
-        within the goal tolerance of the goal (``simulation.GOAL_TOLERANCE``, 5 cm), after it had
+        within the goal tolerance of the goal (``executor.GOAL_TOLERANCE``, 5 cm), after it had
         arrived at the previous goals; NaN if never.
     lateness : float
         Global-mission end − nominal end (s); for a run cut by its horizon a lower bound,

@@ -22,6 +22,7 @@ import numpy as np
 
 from .control import FeedbackLinearizingController
 from .estimation import ekf_initial, process_noise
+from .executor import Supervisor, plan_arrays, schedule_profile
 from .kernel import (
     ACC_DTYPE,
     LANE_DTYPE,
@@ -29,7 +30,6 @@ from .kernel import (
     Knots,
     LaneStats,
     LoopParams,
-    PlanArrays,
     RunState,
     Trace,
     advance,
@@ -38,8 +38,8 @@ from .kernel_random import pcg64_states_from
 from .kinematics import wrap_angle
 from .metrics import TrackingStatistics, moments_from_sums
 from .missions import NominalPlan, plan
-from .profiles import PiecewiseProfile, ProfileError, plan_rest_to_rest
-from .reconfig import POLICIES, Policy, replan, stop
+from .profiles import PiecewiseProfile, ProfileError
+from .reconfig import POLICIES, Policy
 from .reference import Reference
 from .results import BatchResult, Contact, Event, RunFailure, RunFigures, SimulationResult
 from .scenario import Scenario
@@ -89,68 +89,6 @@ def profile_knots(profiles: Sequence[PiecewiseProfile]) -> Knots:
     return Knots(*out, np.array([int(k.n[0]) for k in rows], dtype=np.int64))
 
 
-def schedule_profile(nominal: NominalPlan) -> PiecewiseProfile:
-    """The progress (m) the schedule asks for, against which δ(t) is measured: each mission's planned
-    profile stretched in time onto its nominal window [nominal start, nominal end] (s).
-
-    Where the plan keeps the schedule (every feasible mission started on time) this is the plan's own
-    progress profile. A mission shorter than its t_min, or one that starts late and is fitted to end on
-    time, is planned outside its window; stretched onto it, its lateness shows in δ: at its goal δ is
-    the planned end − the nominal end (docs/assumptions.md, "Infeasible durations").
-    """
-    missions = nominal.missions
-    if all(pm.planned_start == pm.nominal_start and pm.planned_end == pm.nominal_end for pm in missions):
-        return nominal.progress
-    start = float(nominal.global_mission.start_time)
-    durations: list[float] = []
-    accels: list[float] = []
-    jerks: list[float] = []
-    clock = start
-    for pm in missions:
-        if pm.nominal_start > clock:  # the schedule waits at the station
-            durations.append(pm.nominal_start - clock)
-            accels.append(0.0)
-            jerks.append(0.0)
-        run = pm.planned_end - pm.planned_start
-        prof = plan_rest_to_rest(pm.mission.distance, pm.limits, run)
-        c = (pm.nominal_end - pm.nominal_start) / run  # time stretch: t' = c t, a' = a / c², j' = j / c³
-        durations.extend(d * c for d in prof.durations)
-        accels.extend(a / (c * c) for a in prof.accelerations)
-        jerks.extend(j / (c * c * c) for j in (prof.jerks or (0.0,) * len(prof.durations)))
-        clock = pm.nominal_end
-    jerk_limited = nominal.progress.jerks is not None
-    return PiecewiseProfile(start, 0.0, 0.0, tuple(durations), tuple(accels), tuple(jerks) if jerk_limited else None)
-
-
-#: Distance (m) from a goal within which the robot itself has arrived there (default).
-GOAL_TOLERANCE = 0.05
-
-
-def plan_arrays(nominal: NominalPlan, sample_time: float, goal_tolerance: float = GOAL_TOLERANCE) -> PlanArrays:
-    """The path and nominal plan as the kernel's arrays, sampled every ``sample_time`` (s) from the
-    global mission's start (see :class:`PlanArrays`); δ is measured against :func:`schedule_profile`;
-    the robot has arrived at a goal within ``goal_tolerance`` (m) of it."""
-    path, prog = nominal.path, schedule_profile(nominal)
-    goals = np.array([m.goal for m in nominal.global_mission.missions], dtype=float).reshape(-1, 2)
-    return PlanArrays(
-        breaks=np.ascontiguousarray(path.breaks, dtype=float),
-        px=np.ascontiguousarray(path.points[:, 0]),
-        py=np.ascontiguousarray(path.points[:, 1]),
-        ux=np.ascontiguousarray(path._dirs[:, 0]),
-        uy=np.ascontiguousarray(path._dirs[:, 1]),
-        h=np.ascontiguousarray(path.headings, dtype=float),
-        dh=np.ascontiguousarray(path._dtheta_ds),
-        s_end=np.array([pm.s_end for pm in nominal.missions]),
-        gx=np.ascontiguousarray(goals[:, 0]),
-        gy=np.ascontiguousarray(goals[:, 1]),
-        goal_tol2=float(goal_tolerance) ** 2,
-        nominal=prog.knots,
-        rests=prog.rests_at_end,
-        t0=float(nominal.global_mission.start_time),
-        ts=float(sample_time),
-    )
-
-
 def _index(t: float, t0: float, ts: float) -> int:
     """First sample index k with t0 + k Ts ≥ t."""
     return max(int(math.ceil((t - t0) / ts - 1e-9)), 0)
@@ -194,12 +132,9 @@ class _Lane:
         self.index = index
         self.runs: list[int] = []
         self.monitor = ObstacleMonitor(obstacles, scenario.sonar, nominal.path)
+        self.supervisor = Supervisor(nominal, self.monitor, scenario.policy, scenario)
         self.transitions = sorted({_index(t, t0, ts) for b in self.monitor.blockages for t in (b.start, b.end)})
         self.windows = [(_index(c.appear, t0, ts), _index(c.disappear, t0, ts)) for c in self.monitor.circles]
-        self.progress = nominal.progress
-        self.stopped = False
-        self.active: set[str] = set()
-        self.events: list[tuple[int, str, tuple[str, ...]]] = []
         self.failure: str | None = None
         self.footprint = scenario.geometry.footprint_radius
         self.min_clearance = math.inf
@@ -225,26 +160,22 @@ class _Lane:
     def live(self) -> bool:
         return self.failure is None and self.k <= self.n_end
 
-    def look(self, t: float, probe: np.ndarray, policy: Policy, nominal: NominalPlan, scenario: Scenario) -> bool:
+    @property
+    def progress(self) -> PiecewiseProfile:
+        """The lane's reference progress profile (m along the path)."""
+        return self.supervisor.progress
+
+    @property
+    def events(self) -> list[tuple[int, str, tuple[str, ...]]]:
+        """(sample index, "blocked" | "clear", obstacle names), in order."""
+        return self.supervisor.events
+
+    def look(self, t: float, probe: np.ndarray, nominal: NominalPlan, scenario: Scenario) -> bool:
         """Act on the way ahead at sample ``self.k`` (time t, s) seen from ``probe`` (the true
         position of the lane's first run, m); returns whether the reference changed."""
-        s_ref = self.progress.state(t)[0]
         if self.windows:
             self._touch(t, probe)
-        names = self.monitor.blocking(t, probe, s_ref)
-        changed = False
-        k = self.k
-        if names and not self.stopped:
-            self.progress = stop(self.progress, t, scenario.limits)
-            self.stopped = changed = True
-            self.events.append((k, "blocked", names))
-        elif names and not set(names) <= self.active:
-            self.events.append((k, "blocked", names))
-        elif not names and self.stopped:
-            self.progress = replan(policy, self.progress, t, nominal)  # each mission's own limits
-            self.stopped, changed = False, True
-            self.events.append((k, "clear", names))
-        self.active = set(names)
+        changed = self.supervisor.look(self.k, t, probe)
         if changed:
             ts, t0 = scenario.controller.sample_time, scenario.global_mission.start_time
             self.n_end = self._last_index(nominal, t0, ts)
@@ -315,7 +246,6 @@ def _engine(specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: 
     """Simulate resolved runs (all of one scenario, differing in seed and obstacles); with a
     ``pool`` of W threads, each kernel call is W calls on interleaved runs, in parallel."""
     scenario = specs[0]
-    policy: Policy = scenario.policy
     ts = scenario.controller.sample_time
     t0 = scenario.global_mission.start_time
     prm = loop_params(scenario)
@@ -370,7 +300,7 @@ def _engine(specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: 
             if lane.k == lane.next_check:
                 t = t0 + ts * lane.k
                 try:
-                    changed |= lane.look(t, state.pose[lane.runs[0], :2], policy, nominal, scenario)
+                    changed |= lane.look(t, state.pose[lane.runs[0], :2], nominal, scenario)
                 except ProfileError as exc:  # a re-plan the limits cannot satisfy: this run fails, others go on
                     lane.failure = f"at t = {t:.6g} s: {exc}"
                     rec[lane.index]["stop"] = lane.k

@@ -1,0 +1,399 @@
+"""The paper's Fig. 3 loop one sample at a time, for a robot that is not simulated: the live executor.
+
+:class:`MissionExecutor` is built from a scenario (its robot, controller, missions, known obstacles
+and policy). A live loop calls :meth:`MissionExecutor.step` once per sample time Ts with the robot's
+measured pose; it returns the wheel speeds and body twist to hold over the sample, and exposes the
+current reference, delay δ and plan::
+
+    ex = MissionExecutor(load_scenario("paper"))
+    while not ex.done:
+        out = ex.step(read_pose())            # (x, y, θ) in m, m, rad
+        send_wheel_speeds(out.wheel_speeds)   # rad/s, FL FR RL RR
+
+Each step: look at the way ahead (the scenario's scripted blockages and discs, obstacles the caller
+reports, a measurement fault, a robot that does not move) — stop the reference when it is blocked,
+re-plan it with the policy when it is clear (:class:`Supervisor`, the same object the simulator's
+lanes use) — then evaluate the reference at t and t + Ts from its knots and command through the
+compiled controller step :func:`mecanum.kernel.controller_step`, which the simulator's closed loop
+runs too. So fed the simulator's measurements, the executor gives the simulator's commands (tested
+to 1e-9).
+
+A measurement that is not finite, or older than ``max_age``, gets a zero command and a flagged
+step (``valid`` False, ``fault`` says why; ros2_control's convention) and stops the reference like
+an obstacle named ``"measurement"``; when measurements are good again the policy re-plans.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .control import FeedbackLinearizingController
+from .estimation import ekf_initial, process_noise
+from .kinematics import body_twist, wrap_angle
+from .missions import NominalPlan, plan
+from .profiles import PiecewiseProfile, plan_rest_to_rest
+from .reconfig import POLICIES, Policy, delay, replan, stop
+from .scenario import Scenario
+from .sensors import ObstacleMonitor
+
+__all__ = [
+    "GOAL_TOLERANCE",
+    "MEASUREMENT_FAULT",
+    "STALL",
+    "Supervisor",
+    "MissionExecutor",
+    "ExecutorStep",
+    "schedule_profile",
+    "plan_arrays",
+]
+
+Array = NDArray[np.float64]
+
+#: Distance (m) from a goal within which the robot itself has arrived there (default).
+GOAL_TOLERANCE = 0.05
+#: The name under which a bad or stale measurement blocks the way.
+MEASUREMENT_FAULT = "measurement"
+#: The name under which a robot that does not move blocks the way.
+STALL = "stall"
+
+
+def schedule_profile(nominal: NominalPlan) -> PiecewiseProfile:
+    """The progress (m) the schedule asks for, against which δ(t) is measured: each mission's planned
+    profile stretched in time onto its nominal window [nominal start, nominal end] (s).
+
+    Where the plan keeps the schedule (every feasible mission started on time) this is the plan's own
+    progress profile. A mission shorter than its t_min, or one that starts late and is fitted to end on
+    time, is planned outside its window; stretched onto it, its lateness shows in δ: at its goal δ is
+    the planned end − the nominal end (docs/assumptions.md, "δ is measured against the schedule").
+    """
+    missions = nominal.missions
+    if all(pm.planned_start == pm.nominal_start and pm.planned_end == pm.nominal_end for pm in missions):
+        return nominal.progress
+    start = float(nominal.global_mission.start_time)
+    durations: list[float] = []
+    accels: list[float] = []
+    jerks: list[float] = []
+    clock = start
+    for pm in missions:
+        if pm.nominal_start > clock:  # the schedule waits at the station
+            durations.append(pm.nominal_start - clock)
+            accels.append(0.0)
+            jerks.append(0.0)
+        run = pm.planned_end - pm.planned_start
+        prof = plan_rest_to_rest(pm.mission.distance, pm.limits, run)
+        c = (pm.nominal_end - pm.nominal_start) / run  # time stretch: t' = c t, a' = a / c², j' = j / c³
+        durations.extend(d * c for d in prof.durations)
+        accels.extend(a / (c * c) for a in prof.accelerations)
+        jerks.extend(j / (c * c * c) for j in (prof.jerks or (0.0,) * len(prof.durations)))
+        clock = pm.nominal_end
+    jerk_limited = nominal.progress.jerks is not None
+    return PiecewiseProfile(start, 0.0, 0.0, tuple(durations), tuple(accels), tuple(jerks) if jerk_limited else None)
+
+
+def plan_arrays(nominal: NominalPlan, sample_time: float, goal_tolerance: float = GOAL_TOLERANCE):
+    """The path and nominal plan as the kernel's :class:`~mecanum.kernel.PlanArrays`, sampled every
+    ``sample_time`` (s) from the global mission's start; δ is measured against
+    :func:`schedule_profile`; the robot has arrived at a goal within ``goal_tolerance`` (m) of it."""
+    from .kernel import PlanArrays  # numba is loaded on first use, not on import
+
+    path, prog = nominal.path, schedule_profile(nominal)
+    goals = np.array([m.goal for m in nominal.global_mission.missions], dtype=float).reshape(-1, 2)
+    return PlanArrays(
+        breaks=np.ascontiguousarray(path.breaks, dtype=float),
+        px=np.ascontiguousarray(path.points[:, 0]),
+        py=np.ascontiguousarray(path.points[:, 1]),
+        ux=np.ascontiguousarray(path._dirs[:, 0]),
+        uy=np.ascontiguousarray(path._dirs[:, 1]),
+        h=np.ascontiguousarray(path.headings, dtype=float),
+        dh=np.ascontiguousarray(path._dtheta_ds),
+        s_end=np.array([pm.s_end for pm in nominal.missions]),
+        gx=np.ascontiguousarray(goals[:, 0]),
+        gy=np.ascontiguousarray(goals[:, 1]),
+        goal_tol2=float(goal_tolerance) ** 2,
+        nominal=prog.knots,
+        rests=prog.rests_at_end,
+        t0=float(nominal.global_mission.start_time),
+        ts=float(sample_time),
+    )
+
+
+class Supervisor:
+    """Acts on the way ahead (the reconfiguration block of Fig. 3): stops the reference when the way
+    is blocked, re-plans it with the policy when it is clear again.
+
+    Holds the reference's current progress profile ``progress`` (m along the path), whether it is
+    ``stopped``, the obstacles blocking now (``active``) and the ``events`` so far, each
+    ``(sample index, "blocked" | "clear", names)``. The simulator's lanes and the live executor are
+    both built on it.
+    """
+
+    def __init__(self, nominal: NominalPlan, monitor: ObstacleMonitor, policy: Policy, scenario: Scenario) -> None:
+        self.nominal = nominal
+        self.monitor = monitor
+        self.policy: Policy = policy
+        self.limits = scenario.limits
+        self.progress: PiecewiseProfile = nominal.progress
+        self.stopped = False
+        self.active: set[str] = set()
+        self.events: list[tuple[int, str, tuple[str, ...]]] = []
+
+    def look(self, k: int, t: float, probe: ArrayLike, reported: Sequence[str] = ()) -> bool:
+        """Act on the way ahead at sample ``k`` (time ``t``, s), seen from ``probe`` (the position
+        the sonar sees from, m), with the obstacles ``reported`` by the caller; returns whether the
+        reference changed. Raises :class:`~mecanum.profiles.ProfileError` when a re-plan is
+        impossible within the limits."""
+        s_ref = self.progress.state(t)[0]
+        names = self.monitor.blocking(t, probe, s_ref)
+        if reported:
+            names = names + tuple(n for n in reported if n not in names)
+        changed = False
+        if names and not self.stopped:
+            self.progress = stop(self.progress, t, self.limits)
+            self.stopped = changed = True
+            self.events.append((k, "blocked", names))
+        elif names and not set(names) <= self.active:
+            self.events.append((k, "blocked", names))
+        elif not names and self.stopped:
+            self.progress = replan(self.policy, self.progress, t, self.nominal)  # each mission's own limits
+            self.stopped, changed = False, True
+            self.events.append((k, "clear", names))
+        self.active = set(names)
+        return changed
+
+
+@dataclass(frozen=True, slots=True)
+class ExecutorStep:
+    """What one :meth:`MissionExecutor.step` decided.
+
+    Attributes
+    ----------
+    k : int
+        Sample index; ``time`` = t0 + k Ts (s).
+    time : float
+    wheel_speeds : ndarray (4,)
+        Wheel speeds to hold over the sample (rad/s, FL, FR, RL, RR); zero when not ``valid``.
+    twist : ndarray (3,)
+        The body twist they give, J u (m/s, m/s, rad/s).
+    saturation : float
+        Factor the wheel-speed limit applied (1: none; 0 when not ``valid``).
+    reference : ndarray (3,)
+        Reference pose at ``time`` (m, m, rad).
+    progress, speed : float
+        Reference progress (m) and path speed (m/s) at ``time``.
+    delay : float
+        δ at ``time`` (s): how far the reference is behind the schedule.
+    pose_used : ndarray (3,)
+        The pose the controller used: the measurement, or the filter's estimate (m, m, rad).
+    blocked : tuple of str
+        Obstacles blocking the way now (including ``"measurement"`` or ``"stall"``).
+    replanned : bool
+        Whether the reference changed at this step (a stop or a re-plan).
+    valid : bool
+        Whether the measurement was usable; ``fault`` says why not.
+    fault : str
+    done : bool
+        Whether the reference has completed the global mission.
+    """
+
+    k: int
+    time: float
+    wheel_speeds: Array
+    twist: Array
+    saturation: float
+    reference: Array
+    progress: float
+    speed: float
+    delay: float
+    pose_used: Array
+    blocked: tuple[str, ...]
+    replanned: bool
+    valid: bool
+    fault: str
+    done: bool
+
+
+class MissionExecutor:
+    """The loop of Fig. 3 for one real robot, one sample per :meth:`step`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Robot, controller, estimator, missions, policy; its scripted blockages and discs are obeyed
+        (random obstacles are a simulation device and are not used).
+    policy : {"catch-up", "deadline", "none"}, optional
+        Overrides the scenario's.
+    max_age : float, optional
+        Oldest measurement (s, by ``stamp``) still used; default 3 Ts.
+    stall_time : float, optional
+        If given (s), a robot whose measured position stays within ``stall_distance`` (m) over this
+        long while its reference moves farther than that is treated as blocked (``"stall"``).
+    stall_distance : float
+        See ``stall_time`` (m).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        policy: Policy | None = None,
+        max_age: float | None = None,
+        stall_time: float | None = None,
+        stall_distance: float = 0.5,
+    ) -> None:
+        policy = scenario.policy if policy is None else policy
+        if policy not in POLICIES:
+            raise ValueError(f"policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
+        ts = float(scenario.controller.sample_time)
+        for name, value in (("max_age", max_age), ("stall_time", stall_time)):
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: must be a finite number > 0 (s), got {value!r}")
+        if not (math.isfinite(stall_distance) and stall_distance > 0):
+            raise ValueError(f"stall_distance: must be a finite number > 0 (m), got {stall_distance!r}")
+        from .kernel import FilterParams  # numba is loaded on first use, not on import
+
+        self.scenario = scenario
+        self.policy: Policy = policy
+        self.nominal = plan(scenario.global_mission, scenario.limits, scenario.geometry)
+        self.schedule = schedule_profile(self.nominal)
+        self._pa = plan_arrays(self.nominal, ts)
+        self._law = FeedbackLinearizingController(scenario.geometry, scenario.controller).law
+        est = scenario.estimator
+        if est.enabled:
+            q_xy, q_t, walk2 = process_noise(est, scenario.geometry, ts)
+            self._ekf = FilterParams(np.ascontiguousarray(scenario.sensor.matrix), q_xy, q_t, walk2)
+        else:
+            self._ekf = None
+        start = self.nominal.path.pose(0.0)
+        start[2] = wrap_angle(start[2])
+        self._xh, self._P = ekf_initial(start, est)
+        self.supervisor = Supervisor(self.nominal, ObstacleMonitor(scenario.obstacles, scenario.sonar, self.nominal.path),
+                                     policy, scenario)
+        self.ts, self.t0 = ts, float(scenario.global_mission.start_time)
+        self.max_age = 3.0 * ts if max_age is None else float(max_age)
+        self.stall_time, self.stall_distance = stall_time, float(stall_distance)
+        self._history: deque[tuple[float, float, float, float]] = deque()
+        self._stall_at: tuple[float, float] | None = None
+        self.k = 0
+        self._delay = 0.0
+        self._done = False
+        self._knots = self.supervisor.progress.knots
+
+    @property
+    def reference_profile(self) -> PiecewiseProfile:
+        """The reference's current progress profile s(t) (m along the path)."""
+        return self.supervisor.progress
+
+    @property
+    def events(self) -> list[tuple[float, str, tuple[str, ...]]]:
+        """Events so far: (time in s, "blocked" | "clear", obstacle names)."""
+        return [(self.t0 + self.ts * k, kind, names) for k, kind, names in self.supervisor.events]
+
+    @property
+    def delay(self) -> float:
+        """δ at the last step (s)."""
+        return self._delay
+
+    @property
+    def done(self) -> bool:
+        """Whether the reference has completed the global mission and the plan's end time has come."""
+        t = self.t0 + self.ts * self.k
+        return self._done and t >= self.nominal.end_time and not self.supervisor.stopped
+
+    def _reference(self, t: float) -> tuple[Array, float, float]:
+        from .kernel import path_pose, profile_at
+
+        s, v, _, _ = profile_at(self._knots, 0, t, 0)
+        x, y, th, _ = path_pose(self._pa, s, 0)
+        return np.array([x, y, th]), s, v
+
+    def _stalled(self, t: float, y: Array, s_ref: float) -> bool:
+        """Whether the robot does not move: within ``stall_distance`` of where it was ``stall_time``
+        ago while its reference moved farther; once stalled, until it has moved that far."""
+        if self.stall_time is None:
+            return False
+        x, yy = float(y[0]), float(y[1])
+        if self._stall_at is not None:
+            if math.hypot(x - self._stall_at[0], yy - self._stall_at[1]) < self.stall_distance:
+                return True
+            self._stall_at = None
+            self._history.clear()
+        hist = self._history
+        hist.append((t, x, yy, s_ref))
+        while len(hist) > 1 and hist[1][0] <= t - self.stall_time:
+            hist.popleft()
+        t_old, x_old, y_old, s_old = hist[0]
+        if t - t_old < self.stall_time - 1e-9:
+            return False
+        if math.hypot(x - x_old, yy - y_old) < self.stall_distance and (s_ref - s_old) > self.stall_distance:
+            self._stall_at = (x, yy)
+            return True
+        return False
+
+    def step(
+        self,
+        measured_pose: ArrayLike,
+        *,
+        stamp: float | None = None,
+        blocked: Sequence[str] = (),
+        sonar_position: ArrayLike | None = None,
+    ) -> ExecutorStep:
+        """One sample: decide, then command (see the module notes).
+
+        Parameters
+        ----------
+        measured_pose : array_like (3,)
+            The robot's measured pose (x, y, θ) in m, m, rad.
+        stamp : float, optional
+            When it was measured (s); older than ``max_age`` before this sample's time → a fault.
+        blocked : sequence of str
+            Obstacles the caller's own sensors report blocking the way now.
+        sonar_position : array_like (2,), optional
+            Where the scenario's discs are seen from (m); default the measured position.
+        """
+        from .kernel import controller_step
+
+        k = self.k
+        t = self.t0 + self.ts * k
+        y = np.asarray(measured_pose, dtype=float).reshape(-1)
+        fault = ""
+        if y.shape != (3,):
+            fault = f"measured_pose: need (x, y, θ), got {y.size} values"
+        elif not np.all(np.isfinite(y)):
+            fault = "measured_pose: not finite"
+        elif stamp is not None and not (t - float(stamp) <= self.max_age):
+            fault = f"measured_pose: stale ({t - float(stamp):.3g} s old, max_age {self.max_age:.3g} s)"
+        reported = tuple(blocked) + ((MEASUREMENT_FAULT,) if fault else ())
+        s_now = self.supervisor.progress.state(t)[0]
+        if not fault and self._stalled(t, y, s_now):
+            reported += (STALL,)
+        probe = y[:2] if sonar_position is None and not fault else (
+            np.asarray(sonar_position, dtype=float) if sonar_position is not None else self._xh[:2])
+        changed = self.supervisor.look(k, t, probe, reported)
+        if changed:
+            self._knots = self.supervisor.progress.knots
+        r0, s0, v0 = self._reference(t)
+        r1, _, _ = self._reference(t + self.ts)
+        if not self._done:
+            self._delay = float(delay(self.schedule, t, s0))
+            self._done = s0 >= self.nominal.path.length - 1e-9
+        if fault:
+            u = np.zeros(4)
+            scale, used = 0.0, np.full(3, np.nan)
+        else:
+            res = controller_step(self._law, self._ekf, self._xh, self._P, y, r0, r1)
+            u = np.array(res[:4])
+            scale, used = float(res[4]), np.array(res[5:8])
+        twist = body_twist(self.scenario.geometry, u)
+        self.k = k + 1
+        return ExecutorStep(
+            k=k, time=t, wheel_speeds=u, twist=twist, saturation=scale, reference=r0, progress=float(s0),
+            speed=float(v0), delay=self._delay, pose_used=used, blocked=tuple(sorted(self.supervisor.active)),
+            replanned=changed, valid=not fault, fault=fault, done=self._done,
+        )
+
