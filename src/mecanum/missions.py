@@ -355,6 +355,7 @@ def plan(
     accels: list[float] = []
     jerks: list[float] = []
     planned: list[PlannedMission] = []
+    knots: list[tuple[int, int]] = []  # per mission, the knots of its start and end in the progress
     clock = global_mission.start_time
     for i, m in enumerate(global_mission.missions):
         lim = limits
@@ -369,6 +370,7 @@ def plan(
             durations.append(start - clock)
             accels.append(0.0)
             jerks.append(0.0)
+        first_knot = len(durations)
         prof = plan_rest_to_rest(m.distance, lim, run_time)
         vc = prof.peak_speed if lim.jerk_limited else cruise_speed(m.distance, run_time, lim)
         durations.extend(prof.durations)
@@ -390,7 +392,16 @@ def plan(
                 limits=lim,
             )
         )
+        knots.append((first_knot, len(durations)))
     progress = PiecewiseProfile(
         global_mission.start_time, 0.0, 0.0, tuple(durations), tuple(accels), tuple(jerks) if limits.jerk_limited else None
     )
+    # The progress's knot times at the missions' ends are the planned times (the profile sums its
+    # phases from the global start, the schedule from each mission's start: at a clock of 1e7 s the
+    # two round differently), so that the nominal at a mission's planned end is at its goal, at rest.
+    kt = progress._kt
+    for pm, (i0, i1) in zip(planned, knots):
+        kt[i0], kt[i1] = pm.planned_start, pm.planned_end
+        for k in range(i0 + 1, i1):  # no knot inside the mission passes its end (rounding)
+            kt[k] = min(max(kt[k], kt[k - 1]), pm.planned_end)
     return NominalPlan(global_mission, limits, path, tuple(planned), progress)

@@ -853,6 +853,16 @@ def _time_estimate(v0: float, a0: float, dp: float, v1: float, a1: float, limits
     return (t if t > tj else tj) + (abs(a0) + abs(a1)) / j
 
 
+def _rounding_to_rest(v: float, acc: float, limits: MotionLimits) -> tuple[float, float]:
+    """(v, a) with a speed or acceleration that is rounding (≤ 1e-12 of its limit) made exactly 0:
+    a reference braked to rest carries ~1e-23 m/s, which Ruckig would treat as motion to undo."""
+    if abs(v) <= 1e-12 * limits.v_max:
+        v = 0.0
+    if abs(acc) <= 1e-12 * min(limits.a_max, limits.d_max):
+        acc = 0.0
+    return v, acc
+
+
 def _solve_jerk(
     v0: float, a0: float, dp: float, v1: float, a1: float, limits: MotionLimits,
     duration: float | None = None, *, velocity_only: bool = False,
@@ -870,6 +880,10 @@ def _solve_jerk(
     Returns ``(code, durations (s), accelerations (m/s²), jerks (m/s³), total duration (s))``; code 0
     on success, else Ruckig's result code (:data:`_RUCKIG_CODES`).
     """
+    v0, a0 = _rounding_to_rest(v0, a0, limits)
+    v1, a1 = _rounding_to_rest(v1, a1, limits)
+    if v0 == 0.0 and a0 == 0.0 and v1 == 0.0 and a1 == 0.0 and (velocity_only or dp == 0.0):
+        return 0, [], [], [], 0.0  # at rest, already there
     est = _time_estimate(v0, a0, 0.0 if velocity_only else dp, v1, a1, limits)
     lam = est if duration is None or duration < est else duration
     if not lam > 0.0:
@@ -938,7 +952,7 @@ def _ruckig(
 ) -> PiecewiseProfile:
     dp = p1 - p0
     what = f"from (p={p0:.6g}, v={v0:.6g}, a={a0:.6g}) to (p={p1:.6g}, v={v1:.6g}, a={a1:.6g})"
-    if duration is not None and dp == 0.0 and v0 == 0.0 and v1 == 0.0 and a0 == 0.0 and a1 == 0.0:
+    if duration is not None and dp == 0.0 and _rounding_to_rest(v0, a0, limits) == _rounding_to_rest(v1, a1, limits) == (0.0, 0.0):
         # at rest, already there: wait (Ruckig would return an empty motion)
         return PiecewiseProfile._from_knots((duration,), (0.0,), [t0, t0 + duration], [p0, p1], [0.0, 0.0], (0.0,))
     code, durations, accels, jerks, total = _solve_jerk(v0, a0, dp, v1, a1, limits, duration)
@@ -1097,7 +1111,7 @@ def exact_feasible(
         slack = _FEAS_TOL * max(duration, tmin)
         return tmin - slack <= duration <= _max_time_raw(p0, v0, p1, v1, limits.a_max, limits.d_max) + slack
     duration = max(duration, 0.0)
-    if p1 == p0 and v0 == 0.0 and v1 == 0.0 and a0 == 0.0 and a1 == 0.0:
+    if p1 == p0 and _rounding_to_rest(v0, a0, limits) == _rounding_to_rest(v1, a1, limits) == (0.0, 0.0):
         return True  # at rest, already there: a wait of any length
     code, _, _, _, total = _solve_jerk(v0, a0, p1 - p0, v1, a1, limits, duration)
     return code == 0 and abs(total - duration) <= 1e-9 * max(duration, total)

@@ -187,6 +187,8 @@ def _rendezvous_by_bisection(
     lo, hi = t_lo, t_hi
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:  # the clock's resolution (at t ~ 1e7 s, ~2e-9 s > tol): done
+            break
         lo, hi = (lo, mid) if ok(mid) else (mid, hi)
     return hi
 
@@ -253,7 +255,8 @@ def replan(
             available = max(pm.planned_end - t, 0.0)  # the clock can be a rounding past the end
             goal = max(pm.s_end, s)
             tmin = plan_min_time(s, v, a, goal, 0.0, 0.0, limits)
-            if available >= tmin - _ROUND_TOL * max(abs(t), available, tmin) and (
+            on_time = t <= pm.planned_end + _ROUND_TOL * max(abs(t), 1.0)  # else the deadline is past
+            if on_time and available >= tmin - _ROUND_TOL * max(abs(t), available, tmin) and (
                 not limits.jerk_limited or exact_feasible(s, v, a, goal, 0.0, 0.0, available, limits)
             ):
                 pieces.append(plan_between(t, s, v, a, goal, 0.0, 0.0, limits, available))
