@@ -15,6 +15,7 @@ from mecanum.fleet import (
     GraphError,
     Handoff,
     LinearTiming,
+    PolygonZone,
     Route,
     build_graph,
     check_acyclic,
@@ -344,3 +345,30 @@ def test_messages_and_delays_are_checked():
         propagate(g, np.zeros(3))
     with pytest.raises(GraphError, match="delays: must be finite"):
         propagate(g, np.full(4, np.nan))
+
+
+def test_own_lags_keep_the_nominal_schedule_an_exact_fixed_point():
+    # 4.954350870919409 + (50.45419583098643 − 4.954350870919409) rounds above 50.45419583098643
+    t0, t1 = 4.954350870919409, 50.45419583098643
+    assert t0 + (t1 - t0) > t1
+    r = Route("A", [[0, 0], [10, 0]], LinearTiming(np.array([0.0, 0.0, 10.0]), np.array([0.0, t0, t1])))
+    g = build_graph([r])
+    assert g.nominal.tolist() == [t0, t1]
+    np.testing.assert_array_equal(propagate(g).times, g.nominal)
+
+
+def test_events_at_one_station_are_ordered_reach_before_leave():
+    """A zone whose entry is exactly at a station: the robot enters it on reaching the station, so
+    the entry comes before the arrival there (and the next start before the exit)."""
+    r, m = 0.4, 0.1
+    timing = LinearTiming(np.array([0.0, 10.0, 10.0, 20.0]), np.array([0.0, 10.0, 15.0, 25.0]))
+    a = Route("A", [[0, 0], [10, 0], [20, 0]], timing)
+    port = PolygonZone("port", ((10.5, -1), (12, -1), (12, 1), (10.5, 1)))  # inflated edge at x = 10 exactly
+    zones = conflict_zones([a], r, m, [port])
+    assert zones[0].visits[0].s_enter == 10.0
+    g = build_graph([a], zones)
+    assert [g.labels[k] for k in g.robot_events(0)] == [
+        "A.mission 1 start", "port enter (A)", "A.mission 1 arrive", "A.mission 2 start", "port exit (A)",
+        "A.mission 2 arrive"]
+    own = [(g.labels[u], g.labels[v]) for u, v, k in zip(g.src, g.dst, g.edge_kind) if k == 0]
+    assert ("port enter (A)", "A.mission 1 arrive") in own
