@@ -367,18 +367,46 @@ def _shape_intervals(shape: DiscZone | PolygonZone, p0: Array, p1: Array, inflat
 
 
 def _candidate_pairs(lo: Array, hi: Array, owner: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Pairs (i, j) of boxes (lo, hi: (n, 2)) that overlap, of different owners: sweep and prune on x."""
-    order = np.argsort(lo[:, 0], kind="stable")
-    xs = lo[order, 0]
-    # boxes j after i in x order whose x-start is ≤ i's x-end
-    end = np.searchsorted(xs, hi[order, 0], side="right")
-    start = np.arange(order.size) + 1
-    count = np.maximum(end - start, 0)
-    i_sorted = np.repeat(np.arange(order.size), count)
-    offsets = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-    j_sorted = np.repeat(start, count) + offsets
-    i, j = order[i_sorted], order[j_sorted]
-    keep = (owner[i] != owner[j]) & (lo[i, 1] <= hi[j, 1]) & (lo[j, 1] <= hi[i, 1])
+    """Pairs (i, j) of boxes (lo, hi: (n, 2), m) that overlap, of different owners (owner[i] < owner[j]).
+
+    A uniform grid of cells twice the median box size: each box is listed in the cells it covers,
+    pairs are formed within a cell, and a pair is kept only in the cell of the low corner of the
+    two boxes' intersection (so once). All vectorised.
+    """
+    n = lo.shape[0]
+    empty = np.empty(0, dtype=np.intp)
+    if n < 2:
+        return empty, empty
+    ext = np.max(hi - lo, axis=1)
+    cell = max(2.0 * float(np.median(ext)), 1e-9)
+    origin = lo.min(axis=0)
+    while True:
+        c_lo = np.floor((lo - origin) / cell).astype(np.int64)
+        c_hi = np.floor((hi - origin) / cell).astype(np.int64)
+        nx = c_hi[:, 0] - c_lo[:, 0] + 1
+        ny = c_hi[:, 1] - c_lo[:, 1] + 1
+        cnt = nx * ny
+        if cnt.sum() <= 64 * n:
+            break
+        cell *= 2.0  # a few very long boxes: coarser cells
+    box = np.repeat(np.arange(n), cnt)
+    k = np.arange(box.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    cx = c_lo[box, 0] + k % nx[box]
+    cy = c_lo[box, 1] + k // nx[box]
+    key = cx * (int(c_hi[:, 1].max()) + 1) + cy
+    order = np.argsort(key, kind="stable")
+    key, box, cx, cy = key[order], box[order], cx[order], cy[order]
+    count = np.searchsorted(key, key, side="right") - np.arange(key.size) - 1
+    first = np.repeat(np.arange(key.size), count)
+    second = first + 1 + (np.arange(first.size) - np.repeat(np.cumsum(count) - count, count))
+    i, j = box[first], box[second]
+    keep = (
+        (owner[i] != owner[j])
+        & (lo[i, 0] <= hi[j, 0]) & (lo[j, 0] <= hi[i, 0])
+        & (lo[i, 1] <= hi[j, 1]) & (lo[j, 1] <= hi[i, 1])
+        & (cx[first] == np.maximum(c_lo[i, 0], c_lo[j, 0]))
+        & (cy[first] == np.maximum(c_lo[i, 1], c_lo[j, 1]))
+    )
     i, j = i[keep], j[keep]
     swap = owner[i] > owner[j]
     return np.where(swap, j, i), np.where(swap, i, j)
@@ -503,45 +531,44 @@ def conflict_zones(
     # on each route, pieces that overlap or touch are one run; a run joins the hits it holds
     order = np.lexsort((lo, robot))
     robot, lo, hi, hid = robot[order], lo[order], hi[order], hid[order]
-    reach = np.empty_like(hi)
+    # one running maximum over all routes: each route's progress shifted past the previous ones'
+    offset = np.concatenate(([0.0], np.cumsum([r.length + 1.0 for r in routes])))[robot]
+    reach = np.maximum.accumulate(hi + offset)
     new_run = np.ones(robot.size, dtype=bool)
-    for r_i in np.unique(robot):
-        m = np.flatnonzero(robot == r_i)
-        reach[m] = np.maximum.accumulate(hi[m])
-        new_run[m[1:]] = lo[m[1:]] > reach[m[:-1]] + TOUCH
+    new_run[1:] = (lo[1:] + offset[1:] > reach[:-1] + TOUCH) | (robot[1:] != robot[:-1])
     run = np.cumsum(new_run) - 1
+    run_start = np.flatnonzero(new_run)
 
-    parent = list(range(n_hits))
+    # zones = connected components of hits and runs: min-label propagation with pointer jumping
+    label = np.arange(n_hits, dtype=np.intp)
+    while True:
+        run_label = np.minimum.reduceat(label[hid], run_start)
+        nxt = label.copy()
+        np.minimum.at(nxt, hid, run_label[run])
+        nxt = nxt[nxt]
+        if np.array_equal(nxt, label):
+            break
+        label = nxt
 
-    def find(x: int) -> int:
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    first_hit_of_run: dict[int, int] = {}
-    for h, rn in zip(hid.tolist(), run.tolist()):
-        f = first_hit_of_run.setdefault(rn, h)
-        a, b = find(h), find(f)
-        if a != b:
-            parent[max(a, b)] = min(a, b)
-
-    comp = np.array([find(h) for h in hid.tolist()], dtype=np.intp)
-    # a visit: one run of one robot (its hull); runs belong to exactly one component
-    run_ids = np.unique(run)
-    r_lo = np.minimum.reduceat(lo, np.searchsorted(run, run_ids))
-    r_hi = np.maximum.reduceat(hi, np.searchsorted(run, run_ids))
-    r_robot = robot[np.searchsorted(run, run_ids)]
-    r_comp = comp[np.searchsorted(run, run_ids)]
-
+    # a visit: one run of one robot (its hull); each run lies in exactly one component
+    r_lo = np.minimum.reduceat(lo, run_start)
+    r_hi = np.maximum.reduceat(hi, run_start)
+    r_robot = robot[run_start]
+    r_comp = label[hid[run_start]]
+    t_in = np.empty(run_start.size)
+    t_out = np.empty(run_start.size)
+    for rr in np.unique(r_robot).tolist():
+        m = r_robot == rr
+        t_in[m] = routes[rr].timing.time_at(r_lo[m])[0]
+        t_out[m] = routes[rr].timing.time_at(r_hi[m])[1]
     visits_by_comp: dict[int, list[Visit]] = {}
-    for rl, rh, rr, rc in zip(r_lo.tolist(), r_hi.tolist(), r_robot.tolist(), r_comp.tolist()):
-        first, last = routes[rr].timing.time_at(np.array([rl, rh]))
-        visits_by_comp.setdefault(rc, []).append(Visit(rr, rl, rh, float(first[0]), float(last[1])))
+    for rl, rh, rr, rc, ti, to in zip(r_lo.tolist(), r_hi.tolist(), r_robot.tolist(), r_comp.tolist(),
+                                      t_in.tolist(), t_out.tolist()):
+        visits_by_comp.setdefault(rc, []).append(Visit(rr, rl, rh, ti, to))
 
     sources_of: dict[int, set[str]] = {}
     for h, name in user_of_hit.items():
-        sources_of.setdefault(find(h), set()).add(name)
+        sources_of.setdefault(int(label[h]), set()).add(name)
     pieces = []
     for c, vs in visits_by_comp.items():
         sources = tuple(sorted(sources_of.get(c, ())))
