@@ -399,9 +399,15 @@ def plan(
     # The progress's knot times at the missions' ends are the planned times (the profile sums its
     # phases from the global start, the schedule from each mission's start: at a clock of 1e7 s the
     # two round differently), so that the nominal at a mission's planned end is at its goal, at rest.
-    kt = progress._kt
+    # Likewise its positions and speeds there are the stations, at rest: summing the phases of a
+    # jerk-limited profile ends within Ruckig's precision (~1e-8 of the distance) of its goal.
+    kt, kp, kv = progress._kt, progress._kp, progress._kv
     for pm, (i0, i1) in zip(planned, knots):
         kt[i0], kt[i1] = pm.planned_start, pm.planned_end
+        tol = 1e-7 * max(abs(pm.s_end), pm.mission.distance)
+        for k, s_at in ((i0, pm.s_start), (i1, pm.s_end)):
+            if abs(kp[k] - s_at) <= tol:
+                kp[k], kv[k] = s_at, 0.0
         for k in range(i0 + 1, i1):  # no knot inside the mission passes its end (rounding)
             kt[k] = min(max(kt[k], kt[k - 1]), pm.planned_end)
     return NominalPlan(global_mission, limits, path, tuple(planned), progress)

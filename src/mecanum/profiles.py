@@ -724,8 +724,8 @@ def time_optimal(
     t0 = _check("t0", t0)
     p0, v0, p1, v1 = _validated(p0, v0, p1, v1, limits)
     vc, t1, tc, t3 = _forward_or_raise(p0, v0, p1, v1, limits)
-    if vc == 0.0:
-        return PiecewiseProfile._from_knots((), (), [t0], [p0], [0.0])
+    if vc == 0.0:  # at rest, there to rounding (p1 − p0 subnormal): the end is p1 all the same
+        return PiecewiseProfile._from_knots((0.0,), (0.0,), [t0, t0], [p0, p1], [0.0, 0.0])
     return _assemble(t0, p0, v0, vc, v1, (t1, tc, t3), t0 + (t1 + tc + t3), p1, limits)
 
 
@@ -758,7 +758,7 @@ def fit_between(
     t_end = t0 + T
     if vpk == 0.0:  # at rest, already there (to rounding): wait
         if T == 0.0:
-            return PiecewiseProfile._from_knots((), (), [t0], [p0], [0.0])
+            return PiecewiseProfile._from_knots((0.0,), (0.0,), [t0, t0], [p0, p1], [0.0, 0.0])
         return PiecewiseProfile._from_knots((T,), (0.0,), [t0, t_end], [p0, p1], [0.0, 0.0])
     if T <= tmin:  # time-optimal, squeezed into T if T is short of tmin by rounding
         return _assemble(t0, p0, v0, vpk, v1, (t1, T - t1 - t3, t3), t_end, p1, limits)
