@@ -372,3 +372,17 @@ def test_events_at_one_station_are_ordered_reach_before_leave():
         "A.mission 2 arrive"]
     own = [(g.labels[u], g.labels[v]) for u, v, k in zip(g.src, g.dst, g.edge_kind) if k == 0]
     assert ("port enter (A)", "A.mission 1 arrive") in own
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 8))
+def test_zones_ordered_by_entry_time_never_make_a_cycle_without_handoffs(seed, n):
+    """Each robot holds at most one zone at a time (zones overlapping on a route are merged) and
+    every zone's visits are ordered by (entry time, robot): a cycle would need an entry before itself."""
+    routes = random_fleet(np.random.default_rng(seed), n, speed=(0.3, 3.0))
+    zones = conflict_zones(routes, 0.5, 0.3)
+    g = build_graph(routes, zones)  # raises if there were a cycle
+    for r in range(n):
+        held = sorted((v.s_enter, v.s_exit) for z in zones for v in z.visits if v.robot == r)
+        assert all(b[0] > a[1] for a, b in zip(held[:-1], held[1:]))
+    assert g.size == sum(2 * len(z.visits) for z in zones) + 2 * sum(r.stops.size for r in routes)

@@ -338,3 +338,34 @@ def test_route_from_a_nominal_plan_uses_its_path_profile_and_missions():
 def test_bad_inputs_are_named(make, message):
     with pytest.raises(ZoneError, match=message):
         make()
+
+
+@SETTINGS
+@given(st.integers(0, 2**32 - 1), st.integers(2, 300), st.floats(0.01, 30.0))
+def test_the_broad_phase_finds_every_overlapping_pair_once(seed, n, size):
+    from mecanum.fleet.zones import _candidate_pairs, _segment_candidates
+
+    rng = np.random.default_rng(seed)
+    lo = rng.uniform(-50, 50, (n, 2))
+    hi = lo + rng.exponential(size, (n, 2)) * (rng.random((n, 1)) < 0.9)
+    owner = rng.integers(0, 6, n)
+    i, j = _candidate_pairs(lo, hi, owner)
+    a, b = np.triu_indices(n, 1)
+    ok = (owner[a] != owner[b]) & (lo[a, 0] <= hi[b, 0]) & (lo[b, 0] <= hi[a, 0]) \
+        & (lo[a, 1] <= hi[b, 1]) & (lo[b, 1] <= hi[a, 1])
+    sw = owner[a[ok]] > owner[b[ok]]
+    want = set(zip(np.where(sw, b[ok], a[ok]).tolist(), np.where(sw, a[ok], b[ok]).tolist()))
+    got = list(zip(i.tolist(), j.tolist()))
+    assert len(got) == len(set(got)) and set(got) == want
+    # segments cut into pieces for their boxes: every pair within the pad is still a candidate
+    p0, p1 = lo, hi * np.where(rng.random((n, 1)) < 0.5, 1.0, -1.0)
+    keep = np.hypot(*(p1 - p0).T) > 1e-9
+    p0, p1, owner = p0[keep], p1[keep], owner[keep]
+    pad = np.full(p0.shape[0], 0.3)
+    si, sj = _segment_candidates(p0, p1, owner, pad)
+    cand = set(zip(si.tolist(), sj.tolist()))
+    a, b = np.triu_indices(p0.shape[0], 1)
+    ua_lo, ua_hi, _, _ = segment_intervals(p0[a], p1[a], p0[b], p1[b], 0.6)
+    close = (ua_hi > ua_lo) & (owner[a] != owner[b])
+    for x, y in zip(a[close].tolist(), b[close].tolist()):
+        assert (x, y) in cand or (y, x) in cand

@@ -504,7 +504,10 @@ def build_graph(routes: Sequence[Route], zones: Sequence[Zone] = (), handoffs: S
     zone_dst: list[int] = []
     for z in zones:
         count: dict[int, int] = {}
-        multi = {rb for rb in (v.robot for v in z.visits) if sum(1 for w in z.visits if w.robot == rb) > 1}
+        visits_of: dict[int, int] = {}
+        for v in z.visits:
+            visits_of[v.robot] = visits_of.get(v.robot, 0) + 1
+        multi = {rb for rb, c in visits_of.items() if c > 1}
         prev_exit: int | None = None
         for k, v in enumerate(z.visits):
             if not (0 <= v.robot < len(routes)):
@@ -532,8 +535,10 @@ def build_graph(routes: Sequence[Route], zones: Sequence[Zone] = (), handoffs: S
     kind: list[int] = []
     robot = np.array([e.robot for e in events], dtype=np.intp)
     nom = np.array(nominal, dtype=float)
-    for r in range(len(routes)):
-        mine = [k for k in range(len(events)) if events[k].robot == r]
+    by_robot: list[list[int]] = [[] for _ in routes]
+    for k, ev in enumerate(events):
+        by_robot[ev.robot].append(k)
+    for mine in by_robot:
         mine.sort(key=lambda k: (events[k].s, _RANK[events[k].kind], nominal[k]))
         for u, v in zip(mine[:-1], mine[1:]):
             src.append(u)

@@ -412,6 +412,38 @@ def _candidate_pairs(lo: Array, hi: Array, owner: NDArray[np.intp]) -> tuple[NDA
     return np.where(swap, j, i), np.where(swap, i, j)
 
 
+def _segment_candidates(
+    p0: Array, p1: Array, owner: NDArray[np.intp], pad: Array
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Pairs of segments (of different owners) whose boxes, inflated by their ``pad`` (m), overlap.
+
+    Long segments are cut into pieces of about twice the median segment length for the boxes only,
+    so that a long diagonal leg does not make a box that meets everything; piece pairs are mapped
+    back to segment pairs, each once.
+    """
+    n = p0.shape[0]
+    length = np.hypot(*(p1 - p0).T)
+    piece = 2.0 * float(np.median(length))
+    while True:
+        parts = np.maximum(np.ceil(length / piece).astype(np.int64), 1)
+        if parts.sum() <= 8 * n:
+            break
+        piece *= 2.0
+    seg = np.repeat(np.arange(n), parts)
+    k = np.arange(seg.size) - np.repeat(np.cumsum(parts) - parts, parts)
+    w0 = (k / parts[seg])[:, None]
+    w1 = ((k + 1) / parts[seg])[:, None]
+    a = p0[seg] + w0 * (p1[seg] - p0[seg])
+    b = p0[seg] + w1 * (p1[seg] - p0[seg])
+    lo = np.minimum(a, b) - pad[seg, None]
+    hi = np.maximum(a, b) + pad[seg, None]
+    i, j = _candidate_pairs(lo, hi, owner[seg])
+    if seg.size == n:
+        return i, j
+    code = np.unique(seg[i].astype(np.int64) * n + seg[j])
+    return (code // n).astype(np.intp), (code % n).astype(np.intp)
+
+
 # ----------------------------------------------------------------------------------------------
 # assembling zones
 
@@ -483,10 +515,7 @@ def conflict_zones(
     n_hits = 0
 
     if p0.shape[0]:
-        pad = (rad[owner] + 0.5 * margin)[:, None]
-        lo_box = np.minimum(p0, p1) - pad
-        hi_box = np.maximum(p0, p1) + pad
-        i, j = _candidate_pairs(lo_box, hi_box, owner)
+        i, j = _segment_candidates(p0, p1, owner, rad[owner] + 0.5 * margin)
         if i.size:
             thr = rad[owner[i]] + rad[owner[j]] + margin
             ua_lo, ua_hi, ub_lo, ub_hi = segment_intervals(p0[i], p1[i], p0[j], p1[j], thr)
@@ -539,16 +568,23 @@ def conflict_zones(
     run = np.cumsum(new_run) - 1
     run_start = np.flatnonzero(new_run)
 
-    # zones = connected components of hits and runs: min-label propagation with pointer jumping
+    # zones = connected components of the hits, joined by the runs they share: every piece is an
+    # edge (its hit, the first hit of its run); roots hooked to the smaller root, then full pointer
+    # jumping (Shiloach–Vishkin style), vectorised; O(log n) rounds
+    ea = hid
+    eb = hid[run_start][run]
     label = np.arange(n_hits, dtype=np.intp)
     while True:
-        run_label = np.minimum.reduceat(label[hid], run_start)
-        nxt = label.copy()
-        np.minimum.at(nxt, hid, run_label[run])
-        nxt = nxt[nxt]
-        if np.array_equal(nxt, label):
+        la, lb = label[ea], label[eb]
+        differ = la != lb
+        if not np.any(differ):
             break
-        label = nxt
+        np.minimum.at(label, np.maximum(la[differ], lb[differ]), np.minimum(la[differ], lb[differ]))
+        while True:
+            nxt = label[label]
+            if np.array_equal(nxt, label):
+                break
+            label = nxt
 
     # a visit: one run of one robot (its hull); each run lies in exactly one component
     r_lo = np.minimum.reduceat(lo, run_start)
