@@ -1,0 +1,205 @@
+"""What `validate` accepts, `simulate` runs — in bounded memory, to exit 0; what it refuses, it names.
+
+Documents are the paper scenario with hypothesis-chosen fields replaced by hostile values (extremes,
+non-finite numbers, wrong types, hostile text, deletions, unknown keys). Each is written as TOML and
+given to the CLI: a refusal is exit 2 with one line per problem naming a field, and leaves no --out;
+an accepted document runs through ``mecanum simulate --no-plots`` in a subprocess under a 4 GiB
+address-space limit and exits 0 with exactly the run's files in --out.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import resource
+import subprocess
+import sys
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from mecanum.cli import app
+
+ADDRESS_SPACE = 4 << 30  # bytes
+RUN_FILES = {"summary.json", "trajectory.csv", "report.md", "simulate.manifest.json"}
+
+#: a problem line: a field path (``robot.v_max``, ``missions[1].duration``, an unknown key as the user
+#: wrote it…) then ":" — never a Python exception's name
+PROBLEM = re.compile(r"^\s*(?:error: )?[^\s:][^:]*:\s")
+EXCEPTION = re.compile(r"\b[A-Z]\w*(Error|Exception)\b")
+
+
+def _paper() -> dict:
+    text = resources.files("mecanum").joinpath("scenarios/paper.toml").read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def _leaves(doc: object, path: tuple = ()) -> list[tuple]:
+    """Paths of every value in a TOML document (tables and arrays of tables entered)."""
+    out = [path] if path else []
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            out += _leaves(v, path + (k,))
+    elif isinstance(doc, list) and doc and all(isinstance(v, dict) for v in doc):
+        for i, v in enumerate(doc):
+            out += _leaves(v, path + (i,))
+    return out
+
+
+def _toml_key(k: str) -> str:
+    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else '"' + k.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _toml_value(v: object) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + "".join(c if c.isprintable() and c not in '"\\' else f"\\u{ord(c):04x}" for c in v) + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(type(v))
+
+
+def _dump(doc: dict) -> str:
+    """A TOML document for ``doc`` (plain keys first, then tables, then arrays of tables)."""
+    lines: list[str] = []
+
+    def emit(table: dict, prefix: str) -> None:
+        subtables = []
+        for k, v in table.items():
+            if isinstance(v, dict) and v:
+                subtables.append(("table", k, v))
+            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+                subtables.append(("array", k, v))
+            else:
+                lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
+        for kind, k, v in subtables:
+            name = f"{prefix}.{_toml_key(k)}" if prefix else _toml_key(k)
+            if kind == "table":
+                lines.append(f"[{name}]")
+                emit(v, name)
+            else:
+                for item in v:
+                    lines.append(f"[[{name}]]")
+                    emit(item, name)
+
+    emit(doc, "")
+    return "\n".join(lines) + "\n"
+
+
+HOSTILE = st.sampled_from(
+    [
+        0, -1, 0.0, -0.0, 5e-324, 1e-300, -1e-300, 1e-9, 1e9, 1e300, -1e300, math.inf, -math.inf, math.nan,
+        2**63 - 1, 2**63, -(2**63), 2**64, True, False, "", "0.1", "[/]", "$\\undefinedcmd{$", "x" * 300,
+        [], [0.0], [1e300, 1e300], [math.nan, 0.0, 0.0], [[0.0]], {}, {"a": 1},
+    ]
+)
+
+
+def _set(doc: dict, path: tuple, value: object) -> None:
+    node = doc
+    for p in path[:-1]:
+        node = node[p]
+    node[path[-1]] = value
+
+
+def _delete(doc: dict, path: tuple) -> None:
+    node = doc
+    for p in path[:-1]:
+        node = node[p]
+    del node[path[-1]]
+
+
+@st.composite
+def documents(draw: st.DrawFn) -> dict:
+    doc = _paper()
+    for _ in range(draw(st.integers(1, 3))):
+        paths = _leaves(doc)
+        path = draw(st.sampled_from(paths))
+        action = draw(st.sampled_from(["set", "set", "set", "delete", "unknown"]))
+        try:
+            if action == "set":
+                _set(doc, path, draw(HOSTILE))
+            elif action == "delete" and len(path) > 1:
+                _delete(doc, path)
+            elif action == "unknown":
+                parent = path[:-1]
+                node = doc
+                for p in parent:
+                    node = node[p]
+                if isinstance(node, dict):
+                    node[draw(st.sampled_from(["v_maxx", "[/x]", "seed"]))] = 1
+        except (KeyError, IndexError, TypeError):
+            continue
+    return doc
+
+
+def _limit_memory() -> None:  # pragma: no cover - runs in the child
+    resource.setrlimit(resource.RLIMIT_AS, (ADDRESS_SPACE, ADDRESS_SPACE))
+
+
+def _problem_lines(text: str) -> list[str]:
+    return [ln for ln in text.splitlines() if ln.strip() and not re.match(r"^\s*(\d+ problem\(s\) in|error: scenario)", ln)]
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(doc=documents())
+def test_what_validate_accepts_simulate_runs_and_what_it_refuses_it_names(doc, tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("doc")
+    path = tmp / "scenario.toml"
+    path.write_text(_dump(doc), encoding="utf-8")
+    runner = CliRunner()
+    checked = runner.invoke(app, ["validate", str(path)])
+    out = tmp / "out"
+    assert checked.exit_code in (0, 2), checked.output
+    assert "Traceback" not in checked.output
+    if checked.exit_code == 2:
+        lines = _problem_lines(checked.output)
+        assert lines, checked.output
+        for line in lines:
+            assert PROBLEM.match(line) and not EXCEPTION.search(line), f"not naming a field: {line!r}"
+            assert len(line) < 400
+        refused = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(out)])
+        assert refused.exit_code == 2 and "Traceback" not in refused.output
+        assert not out.exists()
+        return
+    env = dict(os.environ, COLUMNS="140")
+    proc = subprocess.run(
+        [sys.executable, "-m", "mecanum", "simulate", str(path), "--no-plots", "--out", str(out)],
+        preexec_fn=_limit_memory, capture_output=True, text=True, timeout=600, env=env,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
+    assert {p.name for p in out.iterdir()} == RUN_FILES
+
+
+@pytest.mark.parametrize("value", [1e300, 1e9, 1e6])
+def test_a_huge_mission_is_refused_up_front_naming_the_field_and_the_budget(value, tmp_path):
+    doc = _paper()
+    doc["missions"][0]["duration"] = value
+    path = tmp_path / "huge.toml"
+    path.write_text(_dump(doc), encoding="utf-8")
+    res = CliRunner().invoke(app, ["simulate", str(path), "--no-plots", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2, res.output
+    assert "missions[0].duration" in res.output or "max_samples" in res.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_dumper_round_trips_the_paper_scenario():
+    assert tomllib.loads(_dump(_paper())) == _paper()
