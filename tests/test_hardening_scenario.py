@@ -36,7 +36,7 @@ from mecanum.scenario import (
 
 runner = CliRunner()
 #: A problem line starts with a field path: ``robot.v_max``, ``missions[0].goal[1]``, ``(document)``.
-FIELD = re.compile(r"^(\(document\)|\(file\)|[A-Za-z_][\w]*(\[\d+\])*(\.[^\s:.\[]+(\[\d+\])*)*)(…[^:]*)?: ")
+FIELD = re.compile(r'^(\(document\)|\(file\)|[A-Za-z_][\w]*(\[\d+\])*(\.([\w-]+|"[^"]*")(\[\d+\])*)*): ')
 
 
 def _doc(name: str = "paper") -> dict:
@@ -451,6 +451,7 @@ def test_text_lengths_and_echoes_are_bounded(tmp_path):
     assert "missions[0].name: must be at most 200 characters long, got 201 characters" in problems
     assert all(len(p) < 400 for p in problems), [len(p) for p in problems]
     assert all("k" * 61 not in p and "p" * 61 not in p for p in problems)
+    assert 'robot."kkkkkkkkkk' in next(p for p in problems if "unknown key" in p)
     doc["name"] = "n" * 200
     doc["description"] = "d" * 2001
     assert any(p.startswith("description: must be at most 2000 characters") for p in _problems(doc))
@@ -513,7 +514,7 @@ def test_user_text_is_repeated_verbatim():
     with pytest.raises(ScenarioError) as info:  # keys are user text too: no field-path pattern here
         parse_scenario(doc)
     problems = info.value.problems
-    assert "robot.[bold]x[/bold]: unknown key" in problems
+    assert 'robot."[bold]x[/bold]": unknown key' in problems
     assert any("'[red]hurry'" in p for p in problems)
 
 

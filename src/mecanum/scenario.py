@@ -1076,8 +1076,14 @@ _KEYS: dict[str, tuple[str, ...]] = {
 
 
 def _key(part: object) -> str:
+    """A key of the user's document in a field path: bare when TOML allows it, else quoted (verbatim)."""
     text = str(part)
-    return text if len(text) <= ECHO_CHARS else text[:ECHO_CHARS] + f"… ({len(text)} characters)"
+    if len(text) > ECHO_CHARS:
+        text = text[:ECHO_CHARS] + f"… ({len(str(part))} characters)"
+    return text if _BARE.fullmatch(text) else f'"{text}"'
+
+
+_BARE = re.compile(r"[A-Za-z0-9_-]+")
 
 
 def _loc(loc: tuple[object, ...]) -> str:
