@@ -346,21 +346,21 @@ def _decimals(x: float) -> int | None:
     return d if d <= 12 else None
 
 
-def sample_times_text(t0: float, ts: float, n: int) -> list[str] | None:
-    """t_k = t0 + k·ts for k = 0..n−1 printed as exact decimals (``123.99``, not the float sum's
-    ``123.99000000000001``): the shortest repr of the double nearest to the decimal t0 + k·ts, built
-    from integers. ``None`` when t0 or ts is not a decimal of at most 12 places, or t_k would need
-    more than 15 significant digits."""
+def sample_times_text(t0: float, ts: float, n: int, first: int = 0) -> list[str] | None:
+    """t_k = t0 + k·ts for k = first..first+n−1 printed as exact decimals (``123.99``, not the float
+    sum's ``123.99000000000001``): the shortest repr of the double nearest to the decimal t0 + k·ts,
+    built from integers. ``None`` when t0 or ts is not a decimal of at most 12 places, or t_k would
+    need more than 15 significant digits."""
     d0, d1 = _decimals(t0), _decimals(ts)
     if d0 is None or d1 is None or n <= 0:
         return None
     d = max(d0, d1)
     scale = 10**d
     a, b = round(Decimal(repr(t0)) * scale), round(Decimal(repr(ts)) * scale)
-    last = a + b * (n - 1)
-    if max(abs(a), abs(last)) >= 10**15:  # beyond 15 significant digits the text may not be the float's repr
+    lo, last = a + b * first, a + b * (first + n - 1)
+    if max(abs(lo), abs(last)) >= 10**15:  # beyond 15 significant digits the text may not be the float's repr
         return None
-    ticks = a + b * np.arange(n, dtype=np.int64)
+    ticks = a + b * np.arange(first, first + n, dtype=np.int64)
     if numba.config.DISABLE_JIT:
         return [repr(float(v)) for v in (ticks / scale).tolist()]
     return _format_decimals(ticks, d).tobytes().decode("ascii")[:-1].split("\n")
@@ -377,10 +377,17 @@ def csv_text(header: Sequence[str], columns: Sequence[Column]) -> str:
     """
     if len(header) != len(columns):
         raise ValueError(f"header: {len(header)} names for {len(columns)} columns")
+    return ",".join(header) + "\n" + csv_rows(columns)
+
+
+def csv_rows(columns: Sequence[Column]) -> str:
+    """The rows of :func:`csv_text` without its header (each ends with a newline; "" for none)."""
     sizes = {len(c) for c in columns}
     if len(sizes) > 1:
         raise ValueError(f"columns: must have the same length, got {sorted(sizes)}")
     rows = sizes.pop() if sizes else 0
+    if not rows:
+        return ""
     parts: list[Sequence[str]] = []
     floats: list[np.ndarray] = []
 
@@ -403,7 +410,5 @@ def csv_text(header: Sequence[str], columns: Sequence[Column]) -> str:
         else:
             parts.append(list(col))
     flush()
-    lines = [",".join(header)]
-    if rows:
-        lines += parts[0] if len(parts) == 1 else map(",".join, zip(*parts))
+    lines = parts[0] if len(parts) == 1 else list(map(",".join, zip(*parts)))
     return "\n".join(lines) + "\n"

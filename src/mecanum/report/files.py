@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os  # noqa: F401 - tests patch report.files.os to interrupt a write
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -261,8 +261,14 @@ def write_summary(result: SimulationResult, path: str | Path) -> Path:
     return write_json(path, summary(result))
 
 
+#: Rows formatted at a time when a CSV file is written: the text held in memory is bounded by it
+#: (≈ 11 MB at the peak for trajectory.csv), whatever the number of samples.
+CSV_BLOCK_ROWS = 8192
+
+
 def write_trajectory_csv(result: SimulationResult, path: str | Path) -> Path:
-    """Write one row per sample with the columns :data:`TRAJECTORY_COLUMNS`.
+    """Write one row per sample with the columns :data:`TRAJECTORY_COLUMNS`, in blocks of
+    :data:`CSV_BLOCK_ROWS` rows (memory does not grow with the run's length).
 
     Times are printed as t0 + k·Ts exactly (``123.99``, not the float sum ``123.99000000000001``);
     every other number is the shortest decimal that parses back to the float64 of the result.
@@ -270,30 +276,53 @@ def write_trajectory_csv(result: SimulationResult, path: str | Path) -> Path:
     from .csvtext import sample_times_text
 
     time = np.asarray(result.time, dtype=float)
-    times: Sequence[str] | np.ndarray = time  # fallback: the floats themselves, exactly
+    n = time.size
     ts = float(result.scenario.controller.sample_time)
-    if time.size and np.allclose(time, time[0] + ts * np.arange(time.size), rtol=1e-12, atol=1e-9):
-        times = sample_times_text(float(time[0]), ts, time.size) or time
-    columns: list[Sequence[str] | np.ndarray] = [times]
-    for block in (
-        result.reference_pose,
-        result.state,
-        result.measurement,
-        result.wheel_speeds,
-        result.progress,
-        result.delay,
-        result.robot_delay,
-    ):
-        block = np.asarray(block, dtype=float)
-        columns += [block] if block.ndim == 1 else list(block.T)
-    return _write_csv(path, TRAJECTORY_COLUMNS, columns)
+    t0 = float(time[0]) if n else 0.0
+    exact = bool(
+        n
+        and np.allclose(time, t0 + ts * np.arange(n), rtol=1e-12, atol=1e-9)
+        and sample_times_text(t0, ts, 1, first=n - 1) is not None
+    )
+    blocks = [
+        np.asarray(b, dtype=float)
+        for b in (result.reference_pose, result.state, result.measurement, result.wheel_speeds,
+                  result.progress, result.delay, result.robot_delay)
+    ]
+
+    def columns(a: int, b: int) -> list[Sequence[str] | np.ndarray]:
+        times = sample_times_text(t0, ts, b - a, first=a) if exact else None
+        cols: list[Sequence[str] | np.ndarray] = [time[a:b] if times is None else times]
+        for block in blocks:
+            part = block[a:b]
+            cols += [part] if part.ndim == 1 else list(part.T)
+        return cols
+
+    return _write_csv_blocks(path, TRAJECTORY_COLUMNS, n, columns)
+
+
+def _write_csv_blocks(
+    path: str | Path, header: Sequence[str], rows: int, columns: Callable[[int, int], Sequence[Sequence[str] | np.ndarray]]
+) -> Path:
+    """A CSV of ``rows`` rows under ``header``, written atomically block by block: ``columns(a, b)``
+    gives the columns of rows a … b−1."""
+    from .csvtext import csv_rows
+
+    target = Path(path)
+    with atomic_file(target) as fh:
+        fh.write((",".join(header) + "\n").encode("utf-8"))
+        for a in range(0, rows, CSV_BLOCK_ROWS):
+            cols = columns(a, min(a + CSV_BLOCK_ROWS, rows))
+            if len(cols) != len(header):
+                raise ValueError(f"header: {len(header)} names for {len(cols)} columns")
+            fh.write(csv_rows(cols).encode("utf-8"))
+    return target
 
 
 def _write_csv(path: str | Path, header: Sequence[str], columns: Sequence[Sequence[str] | np.ndarray]) -> Path:
     """``columns`` under ``header``, numbers that round-trip exactly, written atomically."""
-    from .csvtext import csv_text
-
-    return write_text_atomic(path, csv_text(header, columns))
+    rows = len(columns[0]) if columns else 0
+    return _write_csv_blocks(path, header, rows, lambda a, b: [c[a:b] for c in columns])
 
 
 def write_montecarlo(batch: BatchResult, folder: str | Path, tolerance: float) -> tuple[Path, Path]:
