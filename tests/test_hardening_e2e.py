@@ -203,3 +203,30 @@ def test_a_huge_mission_is_refused_up_front_naming_the_field_and_the_budget(valu
 
 def test_the_dumper_round_trips_the_paper_scenario():
     assert tomllib.loads(_dump(_paper())) == _paper()
+
+
+def _disc_on_start() -> dict:
+    doc = _paper()
+    doc["obstacles"] = [{"kind": "circle", "name": "pillar", "center": [0.2, 0.0], "radius": 0.5,
+                         "appear": 0.0, "disappear": 3.0}]
+    doc["sonar"]["range"] = 6.0
+    return doc
+
+
+def test_a_disc_on_the_start_is_said_by_validate_and_simulate(tmp_path):
+    path = tmp_path / "disc.toml"
+    path.write_text(_dump(_disc_on_start()), encoding="utf-8")
+    runner = CliRunner()
+    checked = runner.invoke(app, ["validate", str(path)])
+    assert checked.exit_code == 0 and "warning: obstacles[0]" in checked.output and "start of Mission 1" in checked.output
+    ran = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(tmp_path / "o")])
+    assert ran.exit_code == 0, ran.output
+    assert "warning: obstacles[0]" in ran.output and "contact with pillar" in ran.output
+
+
+def test_options_that_break_the_scenarios_own_rules_are_refused_naming_the_field(tmp_path):
+    path = tmp_path / "disc.toml"
+    path.write_text(_dump(_disc_on_start()), encoding="utf-8")
+    res = CliRunner().invoke(app, ["simulate", str(path), "--jerk", "0.001", "--no-plots", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "with these options is invalid" in res.output and "sonar.range" in res.output
+    assert "Traceback" not in res.output and not (tmp_path / "o").exists()

@@ -46,3 +46,27 @@ def test_writing_a_long_trajectory_holds_a_block_not_the_file(tmp_path):
     size = (tmp_path / "t.csv").stat().st_size
     assert size > 60e6
     assert peak < size / 3, f"peak {peak / 1e6:.1f} MB for a {size / 1e6:.1f} MB file"
+
+
+def test_a_run_whose_draws_exceed_the_sample_budget_is_reported_and_the_batch_goes_on():
+    """The budget is checked up front on the expected run and again on each run's drawn obstacles:
+    a run whose random blockages would take it over max_samples is refused with the reason (naming
+    the budget), the other runs are exactly those of an unlimited batch, none over the budget."""
+    from dataclasses import replace as dc_replace
+
+    from mecanum.scenario import estimate_run
+    from mecanum.simulation import simulate_batch
+
+    sc = load_scenario("paper-random")
+    sc = sc.with_changes(random_obstacles=dc_replace(sc.random_obstacles, distribution="lognormal", sigma=3.0))
+    cap = int(estimate_run(sc).samples)  # from the mean duration: the lognormal's tail goes far beyond
+    tight = sc.with_changes(budget=dc_replace(sc.budget, max_samples=cap))
+    free = simulate_batch(sc, range(200))
+    capped = simulate_batch(tight, range(200))
+    over = set(free.seeds[free.samples > cap].tolist())
+    assert over, "premise: some runs are longer than the estimate"
+    assert {f.seed for f in capped.failures} == over
+    assert all("max_samples" in f.reason for f in capped.failures)
+    assert capped.samples.max() <= cap
+    kept = np.isin(free.seeds, capped.seeds)
+    np.testing.assert_array_equal(capped.lateness, free.lateness[kept])

@@ -47,21 +47,14 @@ EXIT_BAD_INPUT = 2
 #: Shown as the default of ``montecarlo --tolerance`` (s); a test holds it equal to
 #: ``mecanum.metrics.ON_TIME_TOLERANCE``, which is imported only when the command runs.
 TOLERANCE_DEFAULT_TEXT = "0.1"
-#: Seeds are drawn as int64: a seed, and every seed of a batch (seed … seed + runs − 1), is in
-#: [0, SEED_MAX].
-SEED_MAX = 2**63 - 1
 #: Most runs of one ``montecarlo`` (each keeps ~200 bytes of figures for the statistics).
 RUNS_MAX = 1_000_000
 #: Most threads of one ``montecarlo``.
 WORKERS_MAX = 1024
-#: ``--jerk`` range (m/s³), the scenario's own for j_max.
-JERK_RANGE = (1e-3, 1e5)
 #: ``--tolerance`` at most this (s), the scenario's horizon range.
 TOLERANCE_MAX = 1e7
 #: ``animate --speed`` range (seconds of the run per second of GIF).
 SPEED_RANGE = (0.01, 1e6)
-#: Default of ``animate --max-frames`` when the scenario sets no ``[budget] max_frames``.
-MAX_FRAMES_DEFAULT = 3000
 #: Longest echo of a user value in an error message (characters).
 ECHO_LIMIT = 60
 
@@ -238,13 +231,15 @@ def _check_finite(err: Console, option: str, value: float | None, low: float, hi
 
 
 def _check_seed(err: Console, seed: int | None, runs: int = 1, option: str = "--seed") -> None:
-    """Exit 2 unless every seed ``seed`` … ``seed + runs − 1`` is in [0, SEED_MAX] (int64)."""
+    """Exit 2 unless every seed ``seed`` … ``seed + runs − 1`` is in the scenario's seed range
+    ([0, 2**63 − 1], :func:`mecanum.scenario.seed_problems`)."""
     if seed is None:
         return
-    if not 0 <= seed <= SEED_MAX:
-        _fail(err, f"{option}: must be an integer in [0, 2**63 - 1], got {_echo(seed)}")
-    if seed + runs - 1 > SEED_MAX:
-        _fail(err, f"{option}: the batch's seeds {seed} … {seed} + {runs} - 1 pass 2**63 - 1; lower the seed or --runs")
+    from .scenario import seed_problems
+
+    problems = seed_problems(seed, runs, (option, "--runs"))
+    if problems:
+        _fail(err, "\n  ".join(problems))
 
 
 @app.callback()
@@ -278,7 +273,12 @@ def _check_common(
     _check_seed(err, seed)
     if estimator is not None and estimator not in ("none", "kalman"):
         _fail(err, f"--estimator: must be none or kalman, got {_echo(estimator)}")
-    _check_finite(err, "--jerk", jerk, *JERK_RANGE, " m/s³")
+    if jerk is not None:
+        from .scenario import RANGES
+
+        problem = RANGES["jerk"].problem(jerk)
+        if problem is not None:
+            _fail(err, f"--jerk: {problem}")
     if policy is not None:
         from .reconfig import POLICIES
 
@@ -303,17 +303,29 @@ def _load(
         sc = load_scenario(scenario)
     except ScenarioError as exc:
         _fail(err, "\n  ".join([f"scenario {exc.source or scenario!r} is invalid:"] + list(exc.problems)))
-    if estimator is not None:
-        sc = sc.with_changes(estimator=replace(sc.estimator, kind=estimator))
-    if jerk is not None:
-        sc = sc.with_changes(limits=replace(sc.limits, j_max=jerk))
-    if policy is not None:
-        sc = sc.with_changes(policy=policy)
-    if seed is not None:
-        sc = sc.with_changes(seed=seed)
-    if no_obstacles:
-        sc = sc.with_changes(obstacles=())
+    try:  # the options go through the scenario's own checks (ranges, budget, sonar range)
+        if estimator is not None:
+            sc = sc.with_changes(estimator=replace(sc.estimator, kind=estimator))
+        if jerk is not None:
+            sc = sc.with_changes(limits=replace(sc.limits, j_max=jerk))
+        if policy is not None:
+            sc = sc.with_changes(policy=policy)
+        if seed is not None:
+            sc = sc.with_changes(seed=seed)
+        if no_obstacles:
+            sc = sc.with_changes(obstacles=())
+    except ScenarioError as exc:
+        _fail(err, "\n  ".join([f"scenario {scenario!r} with these options is invalid:"] + list(exc.problems)))
+    _warn(err, sc)
     return sc
+
+
+def _warn(err: Console, sc: Scenario) -> None:
+    """Print the scenario's warnings (legal but suspicious settings), one line each, on stderr."""
+    from .scenario import scenario_warnings
+
+    for line in scenario_warnings(sc):
+        _plain(err, f"warning: {line}", "yellow")
 
 
 def _header(console: Console, sc: Scenario) -> None:
@@ -451,7 +463,9 @@ def compare_cmd(
         if sc.limits.jerk_limited:
             variant(f"{sc.policy}, trapezoid", limits=replace(sc.limits, j_max=None))
         else:
-            jerk = min(max(sc.limits.a_max, JERK_RANGE[0]), JERK_RANGE[1])  # full acceleration in one second
+            from .scenario import RANGES
+
+            jerk = min(max(sc.limits.a_max, RANGES["jerk"].lo), RANGES["jerk"].hi)  # full acceleration in one second
             variant(f"{sc.policy}, jerk-limited {jerk:g} m/s³", limits=replace(sc.limits, j_max=jerk))
         extra = [(label, simulate(v)) for label, v in variants]
         extra_rows = [compare_row(r, label) for label, r in extra]
@@ -558,7 +572,7 @@ def animate_cmd(
         Optional[int],
         typer.Option(
             "--max-frames",
-            help=f"Most frames of the GIF (default: the scenario's [budget] max_frames, else {MAX_FRAMES_DEFAULT}).",
+            help="Most frames of the GIF (default: the scenario's [budget] max_frames, 3,000 unless set).",
             min=1,
         ),
     ] = None,
@@ -576,7 +590,7 @@ def animate_cmd(
         _fail(err, f"--out: must name a .gif file, got {str(out)!r}")
     sc = _load(err, scenario, seed, policy, no_obstacles)
     if max_frames is None:
-        max_frames = int(getattr(getattr(sc, "budget", None), "max_frames", None) or MAX_FRAMES_DEFAULT)
+        max_frames = sc.budget.max_frames
 
     from .missions import plan
     from .report.animation import frame_count
@@ -628,6 +642,10 @@ def validate_cmd(scenario: Annotated[str, typer.Argument(help="Scenario file (TO
             typer.echo(problem, err=True)
         typer.echo(f"{len(exc.problems)} problem(s) in {exc.source or scenario}", err=True)
         raise typer.Exit(EXIT_BAD_INPUT) from None
+    from .scenario import scenario_warnings
+
+    for line in scenario_warnings(sc):
+        typer.echo(f"warning: {line}", err=True)
     n = len(sc.global_mission.missions)
     typer.echo(f"ok: {sc.name} ({n} mission(s), {len(sc.obstacles)} obstacle(s))")
 

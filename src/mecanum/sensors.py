@@ -49,6 +49,9 @@ def _finite(name: str, value: float, *, positive: bool = False, nonnegative: boo
     return float(value)
 
 
+#: Longest blockage (s): the scenario's range for a blockage's duration; random draws are cut to it.
+MAX_BLOCKAGE_DURATION = 1e7
+
 @dataclass(frozen=True, slots=True)
 class PoseSensor:
     """Noisy pose measurement ``Y = X + e`` with ``e ~ N(0, W)``.
@@ -210,7 +213,8 @@ class RandomBlockages:
 
     def draw(self, rng: np.random.Generator, windows: list[tuple[float, float]]) -> tuple[Blockage, ...]:
         """Blockages for one run: for mission i, Poisson(rate_i · length) arrival times uniform in its
-        window ``(start, end)`` (s), each with a duration from the law (s)."""
+        window ``(start, end)`` (s), each with a duration from the law (s), kept within
+        [1e-3, :data:`MAX_BLOCKAGE_DURATION`] s (a lognormal's tail is unbounded)."""
         if len(windows) != len(self.rates):
             raise SensorError(f"rates: need one rate per mission ({len(windows)}), got {len(self.rates)}")
         out: list[Blockage] = []
@@ -230,7 +234,7 @@ class RandomBlockages:
             d = rng.lognormal(math.log(self.mean) - 0.5 * self.sigma**2, self.sigma)
         else:
             d = self.mean
-        return max(float(d), 1e-3)
+        return min(max(float(d), 1e-3), MAX_BLOCKAGE_DURATION)
 
 
 @dataclass(frozen=True, slots=True)

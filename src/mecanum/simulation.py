@@ -42,7 +42,7 @@ from .profiles import PiecewiseProfile, ProfileError
 from .reconfig import POLICIES, Policy
 from .reference import Reference
 from .results import BatchResult, Contact, Event, RunFailure, RunFigures, SimulationResult
-from .scenario import Scenario
+from .scenario import Scenario, ScenarioError
 from .sensors import Blockage, CircleObstacle, Obstacle, ObstacleMonitor
 
 __all__ = [
@@ -145,7 +145,8 @@ class _Lane:
             span = nominal.end_time - t0
             blocked = sum(o.duration if isinstance(o, Blockage) else o.disappear - o.appear for o in obstacles)
             cap_time, self.open_ended = span + blocked + max(60.0, 0.5 * span), True
-        self.n_cap = max(_index(t0 + cap_time, t0, ts), 1)
+        # the sample budget bounds every run (memory, time): a run that would be longer is cut there
+        self.n_cap = min(max(_index(t0 + cap_time, t0, ts), 1), scenario.budget.max_samples - 1)
         self.k = 0
         self.next_check = 0
         self.n_end = self._last_index(nominal, t0, ts)
@@ -507,16 +508,22 @@ def simulate_batch(
     failures: list[RunFailure] = []
     try:
         for b in range(0, len(seeds), block):
-            specs = [resolve(scenario, s, policy) for s in seeds[b : b + block]]
-            out = _engine(specs, nominal, keep_runs, pool)
-            good = np.array([out.lanes[g].failure is None for g in out.lane_of], dtype=bool)
-            for r in np.nonzero(~good)[0]:
-                failures.append(RunFailure(specs[r].seed, str(out.lanes[out.lane_of[r]].failure)))
-            figs = _figures(out)
-            parts.append({key: value[good] for key, value in figs.items()})
-            ok_seeds.extend(spec.seed for spec, g in zip(specs, good) if g)
-            if keep_runs:
-                kept.extend(_result(out, figs, r) for r in np.nonzero(good)[0])
+            specs = []
+            for s in seeds[b : b + block]:
+                try:
+                    specs.append(resolve(scenario, s, policy))
+                except ScenarioError as exc:  # e.g. random obstacles drawn beyond the budget
+                    failures.append(RunFailure(s, "the run's obstacles are invalid: " + "; ".join(exc.problems)))
+            if specs:
+                out = _engine(specs, nominal, keep_runs, pool)
+                good = np.array([out.lanes[g].failure is None for g in out.lane_of], dtype=bool)
+                for r in np.nonzero(~good)[0]:
+                    failures.append(RunFailure(specs[r].seed, str(out.lanes[out.lane_of[r]].failure)))
+                figs = _figures(out)
+                parts.append({key: value[good] for key, value in figs.items()})
+                ok_seeds.extend(spec.seed for spec, g in zip(specs, good) if g)
+                if keep_runs:
+                    kept.extend(_result(out, figs, r) for r in np.nonzero(good)[0])
             if progress is not None:
                 progress(min(b + block, len(seeds)), len(seeds))
     finally:
