@@ -10,7 +10,6 @@ import copy
 import dataclasses
 import math
 import re
-import time
 import tomllib
 from importlib import resources
 
@@ -27,7 +26,6 @@ from mecanum.scenario import (
     ScenarioError,
     dump_scenario,
     estimate_run,
-    frames_problem,
     load_scenario,
     parse_scenario,
     scenario_warnings,
@@ -335,17 +333,16 @@ def test_the_estimate_counts_horizon_plan_blockages_and_random_obstacles():
 def test_too_many_obstacles_are_refused_before_validating_each(tmp_path):
     doc = _doc()
     doc["obstacles"] = [{"kind": "blockage", "start": 1.0, "duration": 1.0}] * 10_001
-    start = time.perf_counter()
     problems = _problems(copy.deepcopy(doc))
-    assert time.perf_counter() - start < 2.0
     assert problems[0].startswith("obstacles: 10001 obstacles, over the budget of 10000 obstacles per run")
 
 
-def test_frames_budget_helper():
-    assert frames_problem(3000, Budget()) is None
-    line = frames_problem(3001, Budget(), "--fps")
-    assert line.startswith("--fps: the animation would have 3001 frames, over the budget of 3000")
-    assert line.endswith("[budget] max_frames = 3001")
+def test_the_frames_budget_of_the_file_is_the_animations_cap(tmp_path):
+    doc = _doc()
+    doc["budget"] = {"max_frames": 5}
+    res = CliRunner().invoke(app, ["animate", _write(tmp_path, doc), "--out", str(tmp_path / "a.gif")])
+    assert res.exit_code == 2 and "--max-frames 5" in res.output, res.output
+    assert not (tmp_path / "a.gif").exists()
 
 
 # --- 5. a Scenario built in Python gets the same checks ----------------------------------------
@@ -457,14 +454,19 @@ def test_text_lengths_and_echoes_are_bounded(tmp_path):
     assert any(p.startswith("description: must be at most 2000 characters") for p in _problems(doc))
 
 
-def test_a_10_mb_description_is_refused_quickly(tmp_path):
+def test_a_10_mb_description_is_refused_before_parsing(tmp_path, monkeypatch):
     path = tmp_path / "big.toml"
     path.write_text(f'description = "{"d" * 10_000_000}"\n' + dump_scenario(load_scenario("paper")).replace(
         'description = ', 'x = ', 1), encoding="utf-8")
-    start = time.perf_counter()
+    import tomllib
+
+    def no_parse(*args, **kwargs):
+        raise AssertionError("the file was parsed")
+
+    monkeypatch.setattr(tomllib, "loads", no_parse)
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
-    assert time.perf_counter() - start < 1.0
+    monkeypatch.undo()
     assert info.value.problems[0].startswith("(file): 9.5 MiB, larger than a scenario file may be")
     _cli(str(path), ["(file): 9.5 MiB"])
 

@@ -58,7 +58,6 @@ __all__ = [
     "MAX_FILE_BYTES",
     "builtin_scenarios",
     "estimate_run",
-    "frames_problem",
     "load_scenario",
     "parse_scenario",
     "dump_scenario",
@@ -218,7 +217,7 @@ class Budget:
     max_obstacles : int
         Obstacles per run: scripted ones plus a bound on the random ones (mean + 6 sigma).
     max_frames : int
-        Frames of an animation (GIF); see :func:`frames_problem`.
+        Frames of an animation (GIF); ``mecanum animate`` refuses more (its ``--max-frames`` overrides it).
     """
 
     max_samples: int = 2_000_000
@@ -728,17 +727,6 @@ def seed_problems(seed: object, runs: object = 1, names: tuple[str, str] = ("see
             f"seed 2**63 - 1 = {SEED_MAX}; use {names[0]} <= {SEED_MAX - n + 1}"
         )
     return out
-
-
-def frames_problem(frames: int, budget: Budget, name: str = "frames") -> str | None:
-    """Why an animation of ``frames`` frames exceeds ``budget.max_frames`` (a message naming ``name``
-    and how to raise the limit), or None."""
-    if frames <= budget.max_frames:
-        return None
-    return (
-        f"{name}: the animation would have {frames} frames, over the budget of {budget.max_frames} frames; "
-        f"lower --fps or raise --speed, or " + _raise_to("max_frames", frames)
-    )
 
 
 def scenario_warnings(scenario: Scenario) -> list[str]:
