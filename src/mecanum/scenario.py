@@ -18,7 +18,7 @@ import math
 import numbers
 import re
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from collections.abc import Iterable
@@ -1586,6 +1586,6 @@ def load_scenario(source: str | Path = "paper") -> Scenario:
         raise ScenarioError([f"malformed TOML: {exc}"], label) from None
     except RecursionError:
         raise ScenarioError(
-            [f"(document): nested too deeply (arrays or inline tables); a scenario needs at most 4 levels"], label
+            ["(document): nested too deeply (arrays or inline tables); a scenario needs at most 4 levels"], label
         ) from None
     return parse_scenario(document, label)
