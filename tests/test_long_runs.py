@@ -70,3 +70,32 @@ def test_a_run_whose_draws_exceed_the_sample_budget_is_reported_and_the_batch_go
     assert capped.samples.max() <= cap
     kept = np.isin(free.seeds, capped.seeds)
     np.testing.assert_array_equal(capped.lateness, free.lateness[kept])
+
+
+def _shuttle(missions: int, samples: int):
+    """A back-and-forth shuttle of ``missions`` 1 m legs lasting ``samples`` samples in all."""
+    sc = load_scenario("paper-clear")
+    ts = sc.controller.sample_time
+    legs, at = [], (0.0, 0.0)
+    for i in range(missions):
+        m = Mission.along(at, 0.0 if i % 2 == 0 else np.pi, 1.0, samples * ts / missions, name=f"leg {i + 1}")
+        legs.append(m)
+        at = m.goal
+    return sc.with_changes(global_mission=GlobalMission(tuple(legs)))
+
+
+def test_memory_per_sample_does_not_grow_with_the_number_of_missions():
+    from mecanum.simulation import simulate as run
+
+    peaks = {}
+    for missions in (2, 1000):
+        sc = _shuttle(missions, 300_000)
+        run(_shuttle(missions, 2000))  # compiled and warm
+        tracemalloc.start()
+        try:
+            res = run(sc)
+            _, peak = tracemalloc.get_traced_memory()
+        finally:
+            tracemalloc.stop()
+        peaks[missions] = peak / res.time.size
+    assert peaks[1000] < 1.5 * peaks[2], peaks
