@@ -119,3 +119,19 @@ def test_bad_options_are_named():
                           ({"stall_time": math.nan}, "stall_time"), ({"stall_distance": -1.0}, "stall_distance")):
         with pytest.raises(ValueError, match=field):
             MissionExecutor(sc, **kwargs)
+
+
+@pytest.mark.parametrize("name", ["paper", "fab-bay"])
+def test_a_robot_that_follows_is_never_stalled_at_stations_or_corners(name):
+    """Closed loop with a stand-in robot (exact SE(2) step of the commanded twist): stall detection
+    on, the mission completes with the scenario's own events only."""
+    from mecanum.kinematics import se2_exp_step
+
+    sc = load_scenario(name)
+    ex = MissionExecutor(sc, stall_time=1.0, stall_distance=0.3)
+    pose = ex.nominal.path.pose(0.0)
+    while not ex.done and ex.k < 100_000:
+        out = ex.step(pose)
+        assert STALL not in out.blocked, (out.time, out.reference, pose)
+        pose = se2_exp_step(pose, out.twist, ex.ts)
+    assert ex.done

@@ -232,7 +232,8 @@ class MissionExecutor:
         Oldest measurement (s, by ``stamp``) still used; default 3 Ts.
     stall_time : float, optional
         If given (s), a robot whose measured position stays within ``stall_distance`` (m) over this
-        long while its reference moves farther than that is treated as blocked (``"stall"``).
+        long while its reference is farther than that from it is treated as blocked (``"stall"``)
+        until it has moved ``stall_distance``.
     stall_distance : float
         See ``stall_time`` (m).
     """
@@ -277,7 +278,7 @@ class MissionExecutor:
         self.ts, self.t0 = ts, float(scenario.global_mission.start_time)
         self.max_age = 3.0 * ts if max_age is None else float(max_age)
         self.stall_time, self.stall_distance = stall_time, float(stall_distance)
-        self._history: deque[tuple[float, float, float, float]] = deque()
+        self._history: deque[tuple[float, float, float]] = deque()
         self._stall_at: tuple[float, float] | None = None
         self.k = 0
         self._delay = 0.0
@@ -312,9 +313,11 @@ class MissionExecutor:
         x, y, th, _ = path_pose(self._pa, s, 0)
         return np.array([x, y, th]), s, v
 
-    def _stalled(self, t: float, y: Array, s_ref: float) -> bool:
-        """Whether the robot does not move: within ``stall_distance`` of where it was ``stall_time``
-        ago while its reference moved farther; once stalled, until it has moved that far."""
+    def _stalled(self, t: float, y: Array, ref: Array) -> bool:
+        """Whether the robot does not move: it stayed within ``stall_distance`` of where it was
+        ``stall_time`` ago while its reference is farther than that from it (a robot on its
+        reference is never stalled, at a station or turning a corner); once stalled, until it has
+        moved that far."""
         if self.stall_time is None:
             return False
         x, yy = float(y[0]), float(y[1])
@@ -324,13 +327,14 @@ class MissionExecutor:
             self._stall_at = None
             self._history.clear()
         hist = self._history
-        hist.append((t, x, yy, s_ref))
+        hist.append((t, x, yy))
         while len(hist) > 1 and hist[1][0] <= t - self.stall_time:
             hist.popleft()
-        t_old, x_old, y_old, s_old = hist[0]
+        t_old, x_old, y_old = hist[0]
         if t - t_old < self.stall_time - 1e-9:
             return False
-        if math.hypot(x - x_old, yy - y_old) < self.stall_distance and (s_ref - s_old) > self.stall_distance:
+        still = math.hypot(x - x_old, yy - y_old) < self.stall_distance
+        if still and math.hypot(float(ref[0]) - x, float(ref[1]) - yy) > self.stall_distance:
             self._stall_at = (x, yy)
             return True
         return False
@@ -369,8 +373,7 @@ class MissionExecutor:
         elif stamp is not None and not (t - float(stamp) <= self.max_age):
             fault = f"measured_pose: stale ({t - float(stamp):.3g} s old, max_age {self.max_age:.3g} s)"
         reported = tuple(blocked) + ((MEASUREMENT_FAULT,) if fault else ())
-        s_now = self.supervisor.progress.state(t)[0]
-        if not fault and self._stalled(t, y, s_now):
+        if not fault and self._stalled(t, y, self._reference(t)[0]):
             reported += (STALL,)
         probe = y[:2] if sonar_position is None and not fault else (
             np.asarray(sonar_position, dtype=float) if sonar_position is not None else self._xh[:2])
