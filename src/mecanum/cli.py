@@ -364,10 +364,23 @@ def simulate_cmd(
     no_plots: NoPlotsOption = False,
     estimator: EstimatorOption = None,
     jerk: JerkOption = None,
+    bag: Annotated[
+        bool, typer.Option("--bag", help="Also write the run as a rosbag2 folder (MCAP) --out/bag (needs mecanum[ros]).")
+    ] = False,
 ) -> None:
     """Simulate a scenario: print the missions, the obstacles' delays and Table 2; write summary.json,
-    trajectory.csv, report.md and the figures."""
+    trajectory.csv, report.md and the figures (and with --bag the rosbag2 folder bag/)."""
     console, err = _console(), _console(stderr=True)
+    if bag:  # checked before any work: rosbags is there, and --out/bag is not someone else's folder
+        import importlib.util
+
+        from .report.outputs import read_manifest
+
+        if importlib.util.find_spec("rosbags") is None:
+            _fail(err, "--bag: needs the rosbags package: pip install 'mecanum[ros]'")
+        ours = {f.get("name") for f in (read_manifest(out, "simulate") or {"files": []})["files"] if isinstance(f, dict)}
+        if ((out / "bag").exists() or (out / "bag").is_symlink()) and "bag" not in ours:
+            _fail(err, f"--bag: {str(out / 'bag')!r} exists and is not the bag of an earlier simulate run; remove it or choose another --out")
     sc = _load(err, scenario, seed, policy, no_obstacles, estimator, jerk)
     from .report.files import FIGURE_NAMES
 
@@ -392,6 +405,10 @@ def simulate_cmd(
         _contacts(console, result)
         write_summary(result, stage / "summary.json")
         write_trajectory_csv(result, stage / "trajectory.csv")
+        if bag:
+            from .report.bag import BAG_DIR, write_bag
+
+            write_bag(result, stage / BAG_DIR)
         figures: dict[str, Path] = {}
         if not no_plots:
             from .report.figures import save_all

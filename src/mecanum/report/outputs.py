@@ -9,6 +9,10 @@ truncated one, and a temporary never carries a final name.
 A run's files — :class:`OutputFolder`: POSIX cannot rename several files at once, so a run's files
 are made to appear together by a commit protocol inside the output folder ``out``:
 
+An output may be a folder (a rosbag2 bag): it is renamed in as a whole, the previous run's folder
+of that name set aside into the commit folder first (a folder cannot be renamed over a non-empty
+one); the manifest gives its bytes as the sum of its files'.
+
 1. every file is written into a hidden staging folder ``out/.mecanum-stage-<id>/`` that holds a
    lock (``flock``) for as long as its process lives; with the files, the staging folder gets the
    run's manifest ``<command>.manifest.json`` (names and sizes in bytes) and ``.remove`` (the files
@@ -178,6 +182,26 @@ def _manifest_files(doc: dict | None) -> list[str]:
     return [n for n in names if isinstance(n, str) and n and "/" not in n and n not in (".", "..")]
 
 
+def _set_aside(path: Path, commit: Path) -> None:
+    """Move an output folder of ``out`` (the previous run's) into the commit folder as
+    ``.old-<name>``, where it is removed with the commit folder (one rename: a kill leaves it
+    whole in one place or the other)."""
+    if not path.is_dir() or path.is_symlink():
+        if path.is_symlink():
+            path.unlink(missing_ok=True)
+        return
+    old = commit / f".old-{path.name}"
+    shutil.rmtree(old, ignore_errors=True)
+    os.replace(path, old)
+
+
+def _size(path: Path) -> int:
+    """Bytes of a file, or of the files in a folder (recursively)."""
+    if path.is_dir() and not path.is_symlink():
+        return sum(p.stat().st_size for p in path.rglob("*") if p.is_file() and not p.is_symlink())
+    return path.stat().st_size
+
+
 def _roll_forward(out: Path, commit: Path) -> None:
     """Finish a commit (step 3 of the module's protocol); idempotent, so a kill during it is
     finished by the next call."""
@@ -192,10 +216,14 @@ def _roll_forward(out: Path, commit: Path) -> None:
         if isinstance(name, str) and "/" not in name:
             try:
                 (out / name).unlink()
-            except (FileNotFoundError, IsADirectoryError, PermissionError):
+            except (IsADirectoryError, PermissionError):  # an output folder (a bag): set aside, removed
+                _set_aside(out / name, commit)  # with the commit folder (nothing for anything else)
+            except FileNotFoundError:
                 pass
     for entry in sorted(commit.iterdir()):
-        if entry.name not in (_LOCK, _REMOVE) and entry.name not in manifests:
+        if not entry.name.startswith(".") and entry.name not in manifests:  # not .lock, .remove, .old-*
+            if entry.is_dir() and not entry.is_symlink():
+                _set_aside(out / entry.name, commit)  # a folder cannot be renamed over a folder
             os.replace(entry, out / entry.name)
     fsync_dir(out)
     for name in manifests:  # the manifest last: the folder is complete again
@@ -307,7 +335,7 @@ class OutputFolder:
                     fh.write(json.dumps(stale).encode())
                 doc = {
                     "command": self.command,
-                    "files": [{"name": n, "bytes": (stage / n).stat().st_size} for n in files],
+                    "files": [{"name": n, "bytes": _size(stage / n)} for n in files],
                 }
                 with atomic_file(stage / manifest_name(self.command)) as fh:
                     fh.write((json.dumps(doc, indent=2) + "\n").encode())
