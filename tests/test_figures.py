@@ -98,8 +98,10 @@ def test_path_wheels_errors_and_velocity_figures(run):
     stop = _line(fig, "stopped (way blocked)").get_xydata()
     assert stop.shape == (1, 2) and stop[0, 1] == pytest.approx(0.0, abs=0.1) and 30 < stop[0, 0] < 40
     fig = F.wheels_figure(run)
+    assert len(fig.axes) == 4  # one panel per wheel
     for i, name in enumerate(F.WHEEL_NAMES):
-        np.testing.assert_array_equal(_line(fig, name).get_ydata(), run.wheel_speeds[:, i])
+        np.testing.assert_array_equal(_line(fig, name, i).get_ydata(), run.wheel_speeds[:, i])
+        assert [ln.get_label() for ln in fig.axes[i].get_lines()].count(name) == 1
     fig = F.errors_figure(run)
     err = run.errors()
     st = run.tracking_statistics()
@@ -108,14 +110,23 @@ def test_path_wheels_errors_and_velocity_figures(run):
         assert f"m = {st.mean_abs[i]:.2e}" in fig.axes[i].get_title()
     fig = F.velocity_reference_figure(run)
     s, v, _ = run.plan.progress.sample(run.time)
-    np.testing.assert_allclose(_line(fig, "v_x reference").get_ydata(), (run.plan.path.tangent(s) * v[:, None])[:, 0])
+    nominal = run.plan.path.tangent(s) * v[:, None]
+    np.testing.assert_allclose(_line(fig, "v_x reference").get_ydata(), nominal[:, 0])
+    np.testing.assert_allclose(_line(fig, "v_y reference", 1).get_ydata(), nominal[:, 1])  # its own panel
+    assert fig.axes[0].get_ylim() == fig.axes[1].get_ylim()  # one scale
 
 
 def test_wheel_limit_line_is_drawn_when_set(run):
     from mecanum.kinematics import MecanumGeometry
 
     limited = simulate(run.scenario.with_changes(geometry=MecanumGeometry(0.1, 0.25, 0.3, 15.0), horizon=5.0))
-    assert "limit ±15 rad/s" in _legend(F.wheels_figure(limited))
+    fig = F.wheels_figure(limited)
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "limit ±15 rad/s" in legend
+    for ax in fig.axes:  # the limit on every wheel's panel, both signs
+        limits = sorted(ln.get_ydata()[0] for ln in ax.get_lines() if ln.get_linestyle() == "--")
+        assert limits == [-15.0, 15.0]
+    assert f"{100 * np.mean(limited.saturation < 1):.1f} %" in fig.get_suptitle()
 
 
 def test_compare_figure_has_one_delay_and_one_speed_line_per_policy(run):
@@ -192,9 +203,9 @@ def test_montecarlo_legend_uses_the_batch_on_time_rule():
     legend = " | ".join(_legend(fig, 0))
     assert f"on time ≤ {tolerance:g} s: {100 * stats['on_time']:.1f} %" in legend, legend
     assert "100.0 % unfinished within the horizon" in legend
-    missions = _legend(fig, 1)
-    for text, share in zip(missions, stats["missions_on_time"]):
-        assert text.endswith(f"on time {100 * share:.1f} %"), (text, share)
+    bars = [p.get_height() for p in fig.axes[2].patches]  # one bar per mission: its on-time share (%)
+    assert bars == pytest.approx([100 * share for share in stats["missions_on_time"]])
+    assert len(bars) == len(batch.scenario.global_mission.missions)
 
 
 def test_montecarlo_legend_matches_the_summary_when_runs_finish():

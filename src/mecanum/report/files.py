@@ -64,6 +64,7 @@ FIGURE_NAMES = (
     "fig11_delay",
     "wheels",
     "errors",
+    "heading",
 )
 
 
