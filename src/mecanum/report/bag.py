@@ -125,6 +125,9 @@ class BagOptions:
         The wheels' joint names in ros2_controllers' order (FL, FR, RR, RL).
     plan_period : float
         Time between the poses of a ``/plan`` message (s), > 0; rounded to a whole number of samples.
+    compress : bool
+        zstd-compress the MCAP chunks (about 9× smaller for the paper run, ~0.15 s more); every
+        MCAP reader and ros2 bag's mcap plugin read them.
     """
 
     namespace: str = ""
@@ -132,6 +135,7 @@ class BagOptions:
     base_frame: str = "base_link"
     joint_names: tuple[str, str, str, str] = ROS_JOINT_NAMES
     plan_period: float = 0.1
+    compress: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "namespace", _ros_name(self.namespace, "namespace", True))
@@ -542,6 +546,7 @@ def write_bag(
     writer, much faster). Needs ``rosbags`` (``pip install 'mecanum[ros]'``).
     """
     from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
     from rosbags.typesys import Stores, get_typestore
 
     typestore = get_typestore(Stores.ROS2_JAZZY)
@@ -554,7 +559,10 @@ def write_bag(
     n = time.size
     writer_class = (_block_writer_class() if bulk else None) or Writer
     counts: dict[str, int] = {}
-    with writer_class(Path(path), version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+    writer = writer_class(Path(path), version=9, storage_plugin=StoragePlugin.MCAP)
+    if options.compress:
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    with writer:
         conns = {
             topic: writer.add_connection(topic_name(topic, options.namespace), msgtype, typestore=typestore)
             for topic, msgtype in TOPICS
