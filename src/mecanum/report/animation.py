@@ -105,8 +105,8 @@ def _scene(result: SimulationResult, width: int, height: int, view: float) -> tu
     state[:, 2] = np.unwrap(state[:, 2])
     fig = Figure(figsize=(width / 100, height / 100), dpi=100)
     FigureCanvasAgg(fig)
-    ax_map = fig.add_axes((0.06, 0.19, 0.41, 0.68))
-    ax_zoom = fig.add_axes((0.56, 0.19, 0.41, 0.68))
+    ax_map = fig.add_axes((0.09, 0.19, 0.38, 0.68))  # room for the tick labels and y label
+    ax_zoom = fig.add_axes((0.59, 0.19, 0.38, 0.68))
     pts = result.plan.path.points
     for ax in (ax_map, ax_zoom):
         ax.plot(pts[:, 0], pts[:, 1], color=NOMINAL, ls="--", lw=1)

@@ -131,6 +131,12 @@ def thin_labels(fig: Figure, texts: Sequence[Text], *, within_axes: bool = True,
     return kept
 
 
+def _legend_beside(ax: Axes) -> None:
+    """The axes' legend to the right of the plot, outside it: it never covers a curve (and needs
+    no search for the "best" place, slow on runs of many samples)."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8)
+
+
 def _context(ax: Axes, result: SimulationResult, *, legend: bool = True, blocked: bool = True) -> list[Text]:
     """Nominal mission ends as dotted lines, blocked intervals shaded and named; returns the name
     labels (thin them with :func:`thin_labels` once the figure is complete)."""
@@ -146,7 +152,7 @@ def _context(ax: Axes, result: SimulationResult, *, legend: bool = True, blocked
             textcoords="offset points", fontsize=8, color="tab:orange", annotation_clip=False, in_layout=False,
         ))
     if legend:
-        ax.legend(loc="best", fontsize=8)
+        _legend_beside(ax)
     return labels
 
 
@@ -273,7 +279,7 @@ def velocity_reference_figure(result: SimulationResult) -> Figure:
         ax.plot(result.time, vel[:, i], color=color, lw=1.5, label=f"{name} reference")
         _context(ax, result, legend=False, blocked=False)
         ax.set_ylabel(f"{name} (m/s)")
-        ax.legend(loc="best", fontsize=8)
+        _legend_beside(ax)
     axes[-1].set_xlabel("time (s)")
     fig.suptitle("Reference velocity without delay (nominal plan)")
     return fig
@@ -303,7 +309,7 @@ def heading_figure(result: SimulationResult) -> Figure:
     ax_e.plot(result.time, e, color=ROBOT, lw=0.6, label="e_θ")
     ax_e.axhline(0.0, color="k", lw=0.8)
     labels += _context(ax_e, result, legend=False)
-    ax_e.legend(loc="upper right", fontsize=8)
+    _legend_beside(ax_e)
     ax_e.set_ylabel("e_θ (°)")
     ax_e.set_xlabel("time (s)")
     fig.suptitle(f"Heading — |e_θ| mean {np.mean(np.abs(e)):.2f}°, max {np.max(np.abs(e)):.2f}°")
@@ -456,10 +462,10 @@ def compare_figure(results: Sequence[SimulationResult], labels: Sequence[str] | 
         names = _context(ax_d, results[0], legend=False)
         ax_v.axhline(results[0].plan.limits.v_max, color="k", ls=":", lw=1, label="v_max")
     ax_d.set_ylabel("delay (s)")
-    ax_d.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8)
+    _legend_beside(ax_d)
     ax_v.set_ylabel("reference speed (m/s)")
     ax_v.set_xlabel("time (s)")
-    ax_v.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8)
+    _legend_beside(ax_v)
     fig.suptitle("Reconfiguration policies compared")
     return _thin_context(fig, names)
 
@@ -513,7 +519,7 @@ def montecarlo_figure(batch: BatchResult, tolerance: float) -> Figure:
     ax_m.plot(idx, stats[3], "v", color=ROBOT, ms=4 if n <= 30 else 2, label="largest")
     ax_m.axhline(tolerance, color="k", ls="--", lw=1, label=f"tolerance {tolerance:g} s")
     ax_m.set_ylabel("delay at arrival (s)")
-    ax_m.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8)
+    _legend_beside(ax_m)
     missions_on_time = 100.0 * np.mean(batch.missions_on_time(tolerance), axis=0)
     ax_s.bar(idx, missions_on_time, width=0.8, color=REF, alpha=0.8, label="on time")
     ax_s.set_ylim(0.0, 105.0)
