@@ -342,13 +342,13 @@ def test_path_cdr_equals_rosbags_serialiser(paper_result):
         assert got == want, frame
 
 
-@pytest.mark.parametrize("compress", [True, False])
-def test_block_writer_writes_the_bytes_of_rosbags_one_message_at_a_time(paper_result, tmp_path, compress):
+@pytest.mark.parametrize("compress, block", [(True, 4096), (False, 4096), (False, 777)])
+def test_block_writer_writes_the_bytes_of_rosbags_one_message_at_a_time(paper_result, tmp_path, compress, block):
     opts = BagOptions(compress=compress)
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
-    ca = write_bag(paper_result, tmp_path / "a" / "bag", opts, bulk=True)
-    cb = write_bag(paper_result, tmp_path / "b" / "bag", opts, bulk=False)
+    ca = write_bag(paper_result, tmp_path / "a" / "bag", opts, bulk=True, block_samples=block)
+    cb = write_bag(paper_result, tmp_path / "b" / "bag", opts, bulk=False, block_samples=10**6)
     assert ca == cb
     for name in ("bag.mcap", "metadata.yaml"):
         assert (tmp_path / "a" / "bag" / name).read_bytes() == (tmp_path / "b" / "bag" / name).read_bytes(), name
@@ -380,6 +380,15 @@ def test_namespace_prefixes_every_topic(paper_result, tmp_path):
 def test_bag_options_refuse_bad_values_naming_the_field(kwargs, field):
     with pytest.raises(ValueError, match=f"^{field}:"):
         BagOptions(**kwargs)
+
+
+def test_messages_of_a_slice_are_the_rows_of_the_whole(paper_result):
+    whole = bag_messages(paper_result)
+    part = bag_messages(paper_result, BagOptions(), 100, 357)
+    for topic in whole:
+        assert part[topic].tobytes() == whole[topic][100:357].tobytes(), topic
+    with pytest.raises(ValueError, match="^block_samples:"):
+        write_bag(paper_result, "/nonexistent/never", block_samples=0)
 
 
 def test_write_bag_refuses_an_existing_path(paper_result, tmp_path):

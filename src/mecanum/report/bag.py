@@ -334,9 +334,9 @@ def _plan_indices(result: SimulationResult, period: float) -> tuple[int, list[in
     return stride, sorted(at)
 
 
-def bag_messages(result: SimulationResult, options: BagOptions = BagOptions()) -> dict[str, NDArray[np.uint8]]:
-    """The CDR bytes of every fixed-size topic's messages, one row per sample: topic (without
-    namespace) → array (N+1, bytes). ``/plan`` is not among them (its size varies)."""
+def _columns(result: SimulationResult, options: BagOptions) -> dict[str, tuple[CdrLayout, dict[str, np.ndarray]]]:
+    """Per fixed-size topic, its layout and its fields as arrays with one row per sample (N+1):
+    computed once for the whole run, so the bytes do not depend on how the run is cut in blocks."""
     time = np.asarray(result.time, dtype=float)
     n = time.size
     ns = _stamps(time)
@@ -348,30 +348,43 @@ def bag_messages(result: SimulationResult, options: BagOptions = BagOptions()) -
     Y = np.asarray(result.measurement, dtype=float)
     R = np.asarray(result.reference_pose, dtype=float)
     true_twist = _se2_log_rate(X, time, cmd * (1.0 - result.scenario.actuation.slip))
-    w_cov = _pose_covariance(np.asarray(result.scenario.sensor.covariance, dtype=float))
+    w_cov = np.broadcast_to(_pose_covariance(np.asarray(result.scenario.sensor.covariance, dtype=float)), (n, 36))
 
-    def pose_fields(p: Array, prefix: str = "") -> dict[str, object]:
+    def pose_fields(p: Array) -> dict[str, np.ndarray]:
         qz, qw = _quaternion_z(p[:, 2])
-        return {prefix + "x": p[:, 0], prefix + "y": p[:, 1], prefix + "qz": qz, prefix + "qw": qw}
+        return {"x": p[:, 0], "y": p[:, 1], "qz": qz, "qw": qw}
 
-    def twist_fields(xi: Array) -> dict[str, object]:
+    def twist_fields(xi: Array) -> dict[str, np.ndarray]:
         return {"vx": xi[:, 0], "vy": xi[:, 1], "wz": xi[:, 2]}
 
     ros = wheels[:, list(ROS_WHEEL_ORDER)]
-    dt = np.diff(time, prepend=time[:1]) if n else time
-    angle = np.cumsum(np.vstack([np.zeros((1, 4)), ros[:-1] * dt[1:, None]]), axis=0) if n else ros
+    angle = np.zeros_like(ros)
+    if n > 1:
+        angle[1:] = np.cumsum(ros[:-1] * np.diff(time)[:, None], axis=0)
     layout = {msgtype: cdr_layout(msgtype, options) for _, msgtype in TOPICS if msgtype != "nav_msgs/msg/Path"}
+    odom = layout["nav_msgs/msg/Odometry"]
     return {
-        "cmd_vel": layout["geometry_msgs/msg/Twist"].fill(n, twist_fields(cmd)),
-        "odom": layout["nav_msgs/msg/Odometry"].fill(n, {**stamp, **pose_fields(X), **twist_fields(true_twist)}),
-        "odom_measured": layout["nav_msgs/msg/Odometry"].fill(
-            n, {**stamp, **pose_fields(Y), "pose_cov": w_cov, **twist_fields(cmd)}
-        ),
-        "joint_states": layout["sensor_msgs/msg/JointState"].fill(n, {**stamp, "position": angle, "velocity": ros}),
-        "tf": layout["tf2_msgs/msg/TFMessage"].fill(n, {**stamp, **pose_fields(X)}),
-        "reference": layout["geometry_msgs/msg/PoseStamped"].fill(n, {**stamp, **pose_fields(R)}),
-        "delay": layout["std_msgs/msg/Float64"].fill(n, {"data": np.asarray(result.delay, dtype=float)}),
+        "cmd_vel": (layout["geometry_msgs/msg/Twist"], twist_fields(cmd)),
+        "odom": (odom, {**stamp, **pose_fields(X), **twist_fields(true_twist)}),
+        "odom_measured": (odom, {**stamp, **pose_fields(Y), "pose_cov": w_cov, **twist_fields(cmd)}),
+        "joint_states": (layout["sensor_msgs/msg/JointState"], {**stamp, "position": angle, "velocity": ros}),
+        "tf": (layout["tf2_msgs/msg/TFMessage"], {**stamp, **pose_fields(X)}),
+        "reference": (layout["geometry_msgs/msg/PoseStamped"], {**stamp, **pose_fields(R)}),
+        "delay": (layout["std_msgs/msg/Float64"], {"data": np.asarray(result.delay, dtype=float)}),
     }
+
+
+def bag_messages(
+    result: SimulationResult, options: BagOptions = BagOptions(), start: int = 0, stop: int | None = None, *, columns=None
+) -> dict[str, NDArray[np.uint8]]:
+    """The CDR bytes of every fixed-size topic's messages for samples ``start … stop−1`` (default:
+    all), one row per sample: topic (without namespace) → array (samples, bytes). ``/plan`` is not
+    among them (its size varies). ``columns``: :func:`_columns` of the run, when already computed."""
+    cols = _columns(result, options) if columns is None else columns
+    n = len(result.time)
+    a, b, _ = slice(start, stop).indices(n)
+    m = max(b - a, 0)
+    return {topic: layout.fill(m, {k: v[a:b] for k, v in fields.items()}) for topic, (layout, fields) in cols.items()}
 
 
 def _path_message(typestore, poses: Array, times: NDArray[np.int64], stamp: int, frame: str) -> bytes:
@@ -536,14 +549,20 @@ def _block_writer_class():
 
 
 def write_bag(
-    result: SimulationResult, path: str | Path, options: BagOptions = BagOptions(), *, bulk: bool = True
+    result: SimulationResult,
+    path: str | Path,
+    options: BagOptions = BagOptions(),
+    *,
+    bulk: bool = True,
+    block_samples: int = 4096,
 ) -> dict[str, int]:
     """Write ``result`` as a rosbag2 directory ``path`` (MCAP storage, ``metadata.yaml``).
 
     ``path`` must not exist (rosbags creates it). Messages are written in time order, sample by
     sample (a ``/plan`` first at its sample). Returns the number of messages per topic (full names).
     ``bulk``: write the fixed-size messages by blocks (the same bytes as one by one through rosbags'
-    writer, much faster). Needs ``rosbags`` (``pip install 'mecanum[ros]'``).
+    writer, much faster). The messages are built ``block_samples`` samples at a time (≥ 1), so the
+    memory beyond the result's own arrays does not grow with the run. Needs ``rosbags`` (``pip install 'mecanum[ros]'``).
     """
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
@@ -552,7 +571,9 @@ def write_bag(
     typestore = get_typestore(Stores.ROS2_JAZZY)
     time = np.asarray(result.time, dtype=float)
     ns = _stamps(time)
-    rows = bag_messages(result, options)
+    if not (isinstance(block_samples, int) and block_samples >= 1):
+        raise ValueError(f"block_samples: must be an integer >= 1, got {block_samples!r}")
+    columns = _columns(result, options)
     stride, plan_at = _plan_indices(result, options.plan_period)
     nominal = np.asarray(result.nominal_pose, dtype=float)
     reference = np.asarray(result.reference_pose, dtype=float)
@@ -572,25 +593,20 @@ def write_bag(
             idx = np.unique(np.append(np.arange(k, n, stride), n - 1))
             source = nominal if i == 0 else reference
             plans[k] = _path_message(typestore, source[idx], ns[idx], int(ns[k]), options.odom_frame)
-        order = [topic for topic, _ in TOPICS if topic in rows]
+        order = [topic for topic, _ in TOPICS if topic in columns]
         plan_conn = conns["plan"]
-        if hasattr(writer, "write_rows"):
-            bounds = sorted(set(plans) | {n})
-            start = 0
-            for stop in bounds:
-                if stop > start:
-                    writer.write_rows([conns[t] for t in order], ns[start:stop], [rows[t][start:stop] for t in order])
-                if stop in plans:
-                    writer.write(plan_conn, int(ns[stop]), plans[stop])
-                start = stop
-        else:
-            streams = [(conns[t], memoryview(rows[t].reshape(-1)), rows[t].shape[1]) for t in order]
-            write = writer.write
-            for k, stamp in enumerate(ns.tolist()):
-                if k in plans:
-                    write(plan_conn, stamp, plans[k])
-                for conn, data, size in streams:
-                    write(conn, stamp, data[k * size:(k + 1) * size])
+        bounds = sorted(set(plans) | set(range(0, n, block_samples)) | {n})  # blocks: bytes in memory stay bounded
+        for start, stop in zip(bounds[:-1], bounds[1:]):
+            if start in plans:
+                writer.write(plan_conn, int(ns[start]), plans[start])
+            rows = bag_messages(result, options, start, stop, columns=columns)
+            if hasattr(writer, "write_rows"):
+                writer.write_rows([conns[t] for t in order], ns[start:stop], [rows[t] for t in order])
+            else:
+                streams = [(conns[t], memoryview(rows[t].reshape(-1)), rows[t].shape[1]) for t in order]
+                for k, stamp in enumerate(ns[start:stop].tolist()):
+                    for conn, data, size in streams:
+                        writer.write(conn, stamp, data[k * size:(k + 1) * size])
         for topic in order:
             counts[topic_name(topic, options.namespace)] = n
         counts[topic_name("plan", options.namespace)] = len(plans)
