@@ -243,3 +243,10 @@ def test_gif_frame_has_a_legend_the_sonar_cone_and_a_y_label():
     travel = math.degrees(math.atan2(tangent[1], tangent[0]))
     assert (cone.theta1 + cone.theta2) / 2 == pytest.approx(travel)
     assert cone.theta2 - cone.theta1 == pytest.approx(70.0)
+
+
+def test_every_figure_the_commands_write_has_a_caption_in_the_report():
+    from mecanum.report.files import FIGURE_NAMES
+    from mecanum.report.markdown import _CAPTIONS
+
+    assert set(_CAPTIONS) == set(FIGURE_NAMES)

@@ -35,8 +35,9 @@ _CAPTIONS = {
     "fig09_updated_velocity": "Fig. 9 — updated reference velocities",
     "fig10_updated_tracking": "Fig. 10 — updated references and the robot's trajectory",
     "fig11_delay": "Fig. 11 — delay δ(t)",
-    "wheels": "Wheel speeds",
+    "wheels": "Wheel speeds, one panel per wheel, command against the limit",
     "errors": "Tracking errors",
+    "heading": "Heading — θ_ref, θ and e_θ",
 }
 
 
