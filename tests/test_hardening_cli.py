@@ -517,7 +517,8 @@ def test_a_contact_is_said_in_the_console_report_and_summary(tmp_path):
     assert summary["contacts"] and summary["contacts"][0]["obstacle"] == "disc"
     c = summary["contacts"][0]
     assert 9.0 <= c["time"] <= 12.5 and c["depth"] > 0
-    line = f"contact with disc at t = {c['time']:.2f} s, penetration {c['depth']:.3f} m"
+    foot = load_scenario(str(path)).geometry.footprint_radius
+    line = f"contact with disc at t = {c['time']:.2f} s: the robot's footprint (radius {foot:.3f} m) overlapped it by {c['depth']:.3f} m"
     assert line in result.output
     assert line in (out / "report.md").read_text(encoding="utf-8")
     clear = runner.invoke(app, ["simulate", "paper-clear", "--no-plots", "--out", str(tmp_path / "c")])

@@ -69,51 +69,27 @@ FIGURE_NAMES = (
 
 
 def contacts(result: SimulationResult) -> list[dict[str, Any]]:
-    """The geometric obstacles the robot touched, in order of first contact: ``obstacle`` (name),
-    ``time`` (s, first sample of the contact) and ``depth`` (m, the deepest overlap).
-
-    The engine's own record (``result.figures.contacts``: the robot's footprint overlapping the
-    disc) when the result has it; otherwise from the clearance of the result: the robot's centre
-    inside a disc, ``depth`` = −clearance.
-    """
-    engine = getattr(result.figures, "contacts", None)
-    if engine is not None:
-        return [{"obstacle": c.obstacle, "time": float(c.time), "depth": float(c.depth)} for c in engine]
-    from ..sensors import CircleObstacle
-
-    t = np.asarray(result.time, dtype=float)
-    xy = np.asarray(result.state, dtype=float)[:, :2]
-    found = []
-    for ob in result.scenario.obstacles:
-        if not isinstance(ob, CircleObstacle):
-            continue
-        d = np.hypot(xy[:, 0] - ob.center[0], xy[:, 1] - ob.center[1]) - ob.radius
-        inside = (d < 0.0) & (t >= ob.appear) & (t < ob.disappear)
-        if inside.any():
-            k = int(np.argmax(inside))
-            found.append({"obstacle": ob.name, "time": float(t[k]), "depth": float(-d[inside].min())})
-    return sorted(found, key=lambda c: c["time"])
+    """The geometric obstacles the robot touched, in order of first contact (the engine's record,
+    :class:`mecanum.results.Contact`): ``obstacle`` (name), ``time`` (s, first sample of the contact)
+    and ``depth`` (m, the deepest overlap of the robot's footprint — the disc of radius
+    √(l_x² + l_y²) about its centre — with the obstacle's disc)."""
+    return [{"obstacle": c.obstacle, "time": float(c.time), "depth": float(c.depth)} for c in result.figures.contacts]
 
 
-def contact_lines(result: SimulationResult) -> list[str]:
-    """One plain line per obstacle the robot touched: ``contact with <name> at t = … s,
-    penetration … m`` (see :func:`contacts`)."""
+def contact_lines(result: SimulationResult, name: Callable[[str], str] = str) -> list[str]:
+    """One line per obstacle the robot touched (see :func:`contacts`); ``name`` formats the
+    obstacle's name (the Markdown report escapes it)."""
+    r = result.scenario.geometry.footprint_radius
     return [
-        f"contact with {c['obstacle']} at t = {c['time']:.2f} s, penetration {c['depth']:.3f} m"
+        f"contact with {name(c['obstacle'])} at t = {c['time']:.2f} s: the robot's footprint (radius {r:.3f} m) "
+        f"overlapped it by {c['depth']:.3f} m"
         for c in contacts(result)
     ]
 
 
-def contact_count(batch: BatchResult) -> int | None:
-    """How many runs of ``batch`` touched a geometric obstacle (the engine's ``batch.contact``, else
-    ``batch.min_clearance < 0``: the centre inside a disc); None when the batch records neither."""
-    hit = getattr(batch, "contact", None)
-    if hit is None:
-        clearance = getattr(batch, "min_clearance", None)
-        if clearance is None:
-            return None
-        hit = np.asarray(clearance, dtype=float) < 0.0
-    return int(np.count_nonzero(np.asarray(hit, dtype=bool)))
+def contact_count(batch: BatchResult) -> int:
+    """How many runs of ``batch`` touched a geometric obstacle (``batch.contact``)."""
+    return int(np.count_nonzero(batch.contact))
 
 
 def _num(x: float | None) -> float | None:

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import re
 
 from ..metrics import PAPER_TABLE2
-from .files import contacts, write_text_atomic
+from .files import contact_lines, write_text_atomic
 
 if TYPE_CHECKING:
     from ..simulation import SimulationResult
@@ -107,13 +107,10 @@ def report_markdown(result: SimulationResult, figures: Mapping[str, str | Path] 
     else:
         lines.append("No obstacles.")
     lines += ["", f"Maximum delay {result.delay.max():.3f} s, final delay {result.final_delay:.3f} s.", ""]
-    touched = contacts(result)
+    touched = contact_lines(result, md_text)
     if touched:
         lines += ["## Contacts", "", "**The robot touched obstacles:**", ""]
-        for c in touched:
-            lines.append(
-                f"- **contact with {md_text(c['obstacle'])} at t = {c['time']:.2f} s, penetration {c['depth']:.3f} m**"
-            )
+        lines += [f"- **{line}**" for line in touched]
         lines.append("")
     if figures:
         lines += ["## Figures", ""]

@@ -155,8 +155,10 @@ def montecarlo_table(batch: BatchResult, stats: dict[str, Any]) -> Table:
         )
     from .files import contact_count
 
+    from ..sensors import CircleObstacle
+
     hit = contact_count(batch)
-    if hit is not None:
+    if hit or any(isinstance(o, CircleObstacle) for o in batch.scenario.obstacles):
         table.add_row("runs with contact (an obstacle touched)", f"{hit} of {len(batch)}")
     t2 = stats["table2"]
     for i, name in enumerate(("e_x", "e_y", "e_θ")):
