@@ -132,10 +132,20 @@ def documents(draw: st.DrawFn) -> dict:
     for _ in range(draw(st.integers(1, 3))):
         paths = _leaves(doc)
         path = draw(st.sampled_from(paths))
-        action = draw(st.sampled_from(["set", "set", "set", "delete", "unknown"]))
+        action = draw(st.sampled_from(["set", "set", "scale", "scale", "scale", "delete", "unknown"]))
         try:
             if action == "set":
                 _set(doc, path, draw(HOSTILE))
+            elif action == "scale":  # a plausible value: a number scaled by 10^u, u in [-1.5, 1.5]
+                node = doc
+                for p in path[:-1]:
+                    node = node[p]
+                value = node[path[-1]]
+                factor = 10.0 ** draw(st.floats(-1.5, 1.5))
+                if isinstance(value, float):
+                    node[path[-1]] = value * factor
+                elif isinstance(value, list) and value and all(isinstance(v, float) for v in value):
+                    node[path[-1]] = [v * factor for v in value]
             elif action == "delete" and len(path) > 1:
                 _delete(doc, path)
             elif action == "unknown":
@@ -158,7 +168,7 @@ def _problem_lines(text: str) -> list[str]:
     return [ln for ln in text.splitlines() if ln.strip() and not re.match(r"^\s*(\d+ problem\(s\) in|error: scenario)", ln)]
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(doc=documents())
 def test_what_validate_accepts_simulate_runs_and_what_it_refuses_it_names(doc, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("doc")
@@ -230,3 +240,86 @@ def test_options_that_break_the_scenarios_own_rules_are_refused_naming_the_field
     res = CliRunner().invoke(app, ["simulate", str(path), "--jerk", "0.001", "--no-plots", "--out", str(tmp_path / "o")])
     assert res.exit_code == 2 and "with these options is invalid" in res.output and "sonar.range" in res.output
     assert "Traceback" not in res.output and not (tmp_path / "o").exists()
+
+
+# --- found by attacking the hardened commands ----------------------------------------------------
+
+
+def test_a_run_whose_random_draw_breaks_the_budget_is_an_error_naming_it_in_every_command(tmp_path):
+    """The budget is checked on the expected run; a lognormal tail can draw a blockage beyond it for
+    one seed: simulate/compare/animate say so (exit 2), montecarlo leaves the run out."""
+    doc = tomllib.loads(resources.files("mecanum").joinpath("scenarios/paper-random.toml").read_text(encoding="utf-8"))
+    doc["random_obstacles"].update(rate=0.1, distribution="lognormal", mean=100.0, sigma=4.0)
+    path = tmp_path / "logn.toml"
+    path.write_text(_dump(doc), encoding="utf-8")
+    from mecanum.scenario import ScenarioError, load_scenario
+    from mecanum.simulation import resolve
+
+    sc = load_scenario(path)
+    bad = None
+    for seed in range(2000):
+        try:
+            resolve(sc, seed)
+        except ScenarioError:
+            bad = seed
+            break
+    assert bad is not None, "premise: some seed draws beyond the budget"
+    runner = CliRunner()
+    for args in (["simulate", "--no-plots", "--out", str(tmp_path / "s")], ["compare", "--no-plots", "--out", str(tmp_path / "c")],
+                 ["animate", "--out", str(tmp_path / "a.gif")]):
+        res = runner.invoke(app, [args[0], str(path), "--seed", str(bad), *args[1:]])
+        assert res.exit_code == 2, (args[0], res.output)
+        assert "max_samples" in res.output and "Traceback" not in res.output
+
+
+def test_an_out_name_too_long_is_refused_naming_the_option(tmp_path):
+    res = CliRunner().invoke(app, ["simulate", "paper", "--no-plots", "--out", str(tmp_path / ("a" * 300))])
+    assert res.exit_code == 2 and "--out" in res.output and "too long" in res.output
+
+
+def test_control_characters_in_names_are_refused(tmp_path):
+    doc = _paper()
+    doc["name"] = "p\x1b]0;pwned\x07"
+    doc["missions"][0]["name"] = "Miss\x1b[31mion\r\nfake: ok"
+    path = tmp_path / "ctrl.toml"
+    path.write_text(_dump(doc), encoding="utf-8")
+    res = CliRunner().invoke(app, ["validate", str(path)])
+    assert res.exit_code == 2 and "\x1b" not in res.output
+    assert "name: must not hold control characters" in res.output
+    assert "missions[0].name: must not hold control characters" in res.output
+    doc = _paper()
+    doc["description"] = "two\nlines\tand a tab"  # fine in a description
+    path.write_text(_dump(doc), encoding="utf-8")
+    assert CliRunner().invoke(app, ["validate", str(path)]).exit_code == 0
+
+
+@pytest.mark.parametrize("target", ["folder", "/dev/null"])
+def test_a_path_that_is_not_a_file_is_named_as_such(tmp_path, target):
+    path = str(tmp_path) if target == "folder" else target
+    res = CliRunner().invoke(app, ["validate", path])
+    assert res.exit_code == 2 and "not a regular file" in res.output
+
+
+def test_options_out_of_range_are_refused_before_any_work(tmp_path):
+    runner = CliRunner()
+    res = runner.invoke(app, ["sweep", "paper", "--tolerance", "inf", "--runs", "2", "--grid", "robot.v_max=1.5",
+                              "--out", str(tmp_path / "w")])
+    assert res.exit_code == 2 and "--tolerance" in res.output and not (tmp_path / "w").exists()
+    res = runner.invoke(app, ["animate", "paper", "--max-frames", "99999999", "--out", str(tmp_path / "a.gif")])
+    assert res.exit_code == 2 and "--max-frames" in res.output
+
+
+def test_a_run_cut_by_its_horizon_says_it_is_not_completed(tmp_path):
+    doc = tomllib.loads(resources.files("mecanum").joinpath("scenarios/paper-clear.toml").read_text(encoding="utf-8"))
+    doc["horizon"] = 5.0
+    path = tmp_path / "h.toml"
+    path.write_text(_dump(doc), encoding="utf-8")
+    res = CliRunner().invoke(app, ["simulate", str(path), "--no-plots", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 0 and "not completed" in res.output and "lateness ≥" in res.output
+
+
+def test_a_mission_built_in_python_refuses_a_bool_duration():
+    from mecanum.missions import Mission, MissionError
+
+    with pytest.raises(MissionError, match="duration"):
+        Mission((0.0, 0.0), (40.0, 0.0), True)

@@ -118,12 +118,15 @@ def _check_names(err: Console, out: Path, names: Iterable[str], option: str = "-
 def _prepare_out(err: Console, out: Path, option: str = "--out") -> list[Path]:
     """Create the output folder (exit 2 when that fails); returns the folders created, for
     :func:`_remove_empty` should the command fail later."""
-    created = _missing_parents(out)
+    if not str(out).strip():
+        _fail(err, f"{option}: must name a folder, got an empty name")
+    created: list[Path] = []
     try:
+        created = _missing_parents(out)  # exists() raises for a name too long
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         _remove_empty(created)
-        _fail(err, f"{option}: cannot create folder {str(out)!r}: {exc.strerror}")
+        _fail(err, f"{option}: cannot create folder {_echo(str(out))}: {exc.strerror}")
     if not out.is_dir():  # pragma: no cover - mkdir(exist_ok) raises for a file
         _fail(err, f"{option}: {str(out)!r} is not a folder")
     return created
@@ -216,10 +219,14 @@ def _simulate_one(err: Console, sc: Scenario, **kwargs: object):
     """``simulate(sc)``; a re-plan the limits cannot satisfy is reported (exit 2), not a traceback."""
     from .profiles import ProfileError
 
+    from .scenario import ScenarioError
+
     try:
         return _simulation().simulate(sc, **kwargs)
     except ProfileError as exc:
         _fail(err, f"the run cannot be completed: {exc}")
+    except ScenarioError as exc:  # the run's own scenario (its random obstacles drawn) is refused
+        _fail(err, "\n  ".join([f"the run of seed {kwargs.get('seed', sc.seed)} cannot be made:"] + list(exc.problems)))
 
 
 def _check_finite(err: Console, option: str, value: float | None, low: float, high: float, unit: str = "") -> None:
@@ -400,8 +407,15 @@ def simulate_cmd(
         _plain(
             console,
             f"global mission: nominal end {result.plan.missions[-1].nominal_end:.2f} s, "
-            f"lateness {result.lateness:+.3f} s, max delay {result.delay.max():.3f} s",
+            f"lateness {'≥ ' if not result.completed else ''}{result.lateness:+.3f} s, max delay {result.delay.max():.3f} s",
         )
+        if not result.completed:
+            _plain(
+                console,
+                f"not completed: the run ended at {result.time[-1]:.2f} s (its horizon or sample budget) before the "
+                "last goal; the lateness is a lower bound",
+                "bold yellow",
+            )
         _contacts(console, result)
         write_summary(result, stage / "summary.json")
         write_trajectory_csv(result, stage / "trajectory.csv")
@@ -601,8 +615,12 @@ def animate_cmd(
     console, err = _console(), _console(stderr=True)
     _check_finite(err, "--fps", fps, 0.1, 60.0)
     _check_finite(err, "--speed", speed, *SPEED_RANGE)
-    if max_frames is not None and max_frames < 1:
-        _fail(err, f"--max-frames: must be an integer >= 1, got {_echo(max_frames)}")
+    if max_frames is not None:
+        from .scenario import RANGES
+
+        problem = RANGES["max_frames"].problem(max_frames)
+        if problem is not None:
+            _fail(err, f"--max-frames: {problem}")
     if out.suffix.lower() != ".gif":
         _fail(err, f"--out: must name a .gif file, got {str(out)!r}")
     sc = _load(err, scenario, seed, policy, no_obstacles)
@@ -748,6 +766,8 @@ def _signals() -> Iterator[None]:
 from .sweep_cli import sweep_cmd as _sweep_cmd  # noqa: E402
 
 app.command("sweep")(_sweep_cmd)
+from .ros2_cli import ros2_app as _ros2_app  # noqa: E402
+app.add_typer(_ros2_app, name="ros2")
 
 
 def main() -> None:

@@ -11,6 +11,7 @@ progress profile s(t) along the whole :class:`GlobalPath`.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -73,9 +74,14 @@ class Mission:
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _finite_point("start", self.start))
         object.__setattr__(self, "goal", _finite_point("goal", self.goal))
-        if not (math.isfinite(self.duration) and self.duration > 0):
-            raise MissionError(f"duration: must be a finite number > 0, got {self.duration!r}")
-        if self.final_heading is not None and not math.isfinite(self.final_heading):
+        if isinstance(self.duration, (bool, np.bool_)) or not isinstance(self.duration, numbers.Real) or not (
+            math.isfinite(self.duration) and self.duration > 0
+        ):
+            raise MissionError(f"duration: must be a finite number > 0 (s), got {self.duration!r}")
+        object.__setattr__(self, "duration", float(self.duration))
+        if self.final_heading is not None and (
+            isinstance(self.final_heading, bool) or not math.isfinite(self.final_heading)
+        ):
             raise MissionError(f"final_heading: must be finite, got {self.final_heading!r}")
         if self.distance <= 0:
             raise MissionError(f"goal: must differ from start {self.start}, got {self.goal}")

@@ -18,6 +18,7 @@ import math
 import numbers
 import re
 import tomllib
+import unicodedata
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -306,11 +307,22 @@ def _ranged(p: list[str], path: str, kind: str, value: object) -> None:
         p.append(f"{path}: {msg}")
 
 
-def _text(p: list[str], path: str, value: object, limit: int) -> None:
+def _control(text: str, allowed: str = "\t") -> str | None:
+    """The first control or format character of ``text`` (escape sequences, carriage returns, a
+    bidi override…: they would act on a terminal), as ``U+XXXX``, or None; ``allowed`` are fine."""
+    for ch in text:
+        if ch not in allowed and unicodedata.category(ch) in ("Cc", "Cf", "Zl", "Zp"):
+            return f"U+{ord(ch):04X}"
+    return None
+
+
+def _text(p: list[str], path: str, value: object, limit: int, allowed: str = "\t") -> None:
     if not isinstance(value, str):
         p.append(f"{path}: must be a string, got {_echo(value)}")
     elif len(value) > limit:
         p.append(f"{path}: must be at most {limit} characters long, got {len(value)} characters")
+    elif (bad := _control(value, allowed)) is not None:
+        p.append(f"{path}: must not hold control characters (line breaks, escape sequences), got {bad}")
 
 
 def _point(p: list[str], path: str, value: object) -> None:
@@ -362,7 +374,7 @@ def _check_name(sc: Scenario, p: list[str]) -> None:
 
 
 def _check_description(sc: Scenario, p: list[str]) -> None:
-    _text(p, "description", sc.description, TEXT_MAX["description"])
+    _text(p, "description", sc.description, TEXT_MAX["description"], "\t\n")
 
 
 def _check_seed(sc: Scenario, p: list[str]) -> None:
@@ -824,7 +836,19 @@ Point = Annotated[list[Coordinate], _count(2, "x, y")]
 Poles = Annotated[list[Pole], _count(3, "x, y, θ")]
 Covariance = Annotated[list[Annotated[list[CovEntry], _count(3, "a row of W")]], _count(3, "3 rows of W")]
 Seed = Annotated[int, Field(strict=True), AfterValidator(RANGES["seed"].check)]
-Label = Annotated[str, Field(strict=True, max_length=TEXT_MAX["label"])]
+def _plain_text(allowed: str) -> AfterValidator:
+    """Pydantic validator: a text without control characters (see :func:`_control`)."""
+
+    def check(value: str) -> str:
+        bad = _control(value, allowed)
+        if bad is not None:
+            raise ValueError(f"must not hold control characters (line breaks, escape sequences), got {bad}")
+        return value
+
+    return AfterValidator(check)
+
+
+Label = Annotated[str, Field(strict=True, max_length=TEXT_MAX["label"]), _plain_text("\t")]
 
 
 def _angle(doc: BaseModel, name: str, default: float | None) -> float | None:
@@ -1020,8 +1044,8 @@ class _Budget(_Model):
 
 
 class _Scenario(_Model):
-    name: Annotated[str, Field(strict=True, max_length=TEXT_MAX["name"])] = "scenario"
-    description: Annotated[str, Field(strict=True, max_length=TEXT_MAX["description"])] = ""
+    name: Annotated[str, Field(strict=True, max_length=TEXT_MAX["name"]), _plain_text("\t")] = "scenario"
+    description: Annotated[str, Field(strict=True, max_length=TEXT_MAX["description"]), _plain_text("\t\n")] = ""
     seed: Seed = 0
     horizon: Horizon | None = None
     policy: Literal["catch-up", "deadline", "none"] = "catch-up"
@@ -1568,6 +1592,8 @@ def load_scenario(source: str | Path = "paper") -> Scenario:
         resource = resources.files("mecanum").joinpath("scenarios").joinpath(f"{source}.toml")
         if isinstance(source, str) and "/" not in source and resource.is_file():
             text = resource.read_text(encoding="utf-8")
+        elif path.exists():  # a folder, a device, a pipe
+            raise ScenarioError(["not a regular file (a scenario is a TOML file or a built-in name)"], label)
         else:
             names = ", ".join(builtin_scenarios())
             raise ScenarioError([f"no such file, and not a built-in scenario (built-ins: {names})"], label)

@@ -70,10 +70,11 @@ def sweep_cmd(
     Every grid point is validated before anything runs; a point that fails is reported and the sweep
     goes on; rerunning the same command resumes (finished points are kept in DIR/sweep-points/).
     """
-    from .cli import _check_seed, _console, _fail, _header, _load, _output, _plain, _wrote
+    from .cli import TOLERANCE_MAX, _check_finite, _check_seed, _console, _fail, _header, _load, _output, _plain, _wrote
 
     console, err = _console(), _console(stderr=True)
     _check_seed(err, seed, runs)
+    _check_finite(err, "--tolerance", tolerance, 0.0, TOLERANCE_MAX, " s")
     sc = _load(err, scenario, seed, policy, False)
     if not grid:
         _fail(err, "--grid: give at least one KEY=V1,V2,... (e.g. --grid robot.v_max=1.2,1.8)")
