@@ -12,10 +12,10 @@ PACKAGE = Path(mecanum.__file__).parent
 LAYERS = [
     "kernel_random", "kernel", "kinematics", "profiles", "missions", "reference", "control", "estimation", "sensors",
     "reconfig", "metrics", "fleet",
-    "scenario", "executor", "results", "simulation", "sweep", "report", "cli", "__main__",
+    "scenario", "executor", "results", "simulation", "sweep", "report", "ros2", "cli", "__main__",
 ]
 #: Modules that belong to another's layer (the CLI's commands in modules of their own).
-ALIASES = {"sweep_cli": "cli"}
+ALIASES = {"sweep_cli": "cli", "ros2_cli": "cli"}
 
 
 def _imports(path: Path) -> set[str]:

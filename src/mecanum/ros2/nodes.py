@@ -1,0 +1,375 @@
+"""The bridge's two nodes on cyclonedds: ``drive`` (the live executor) and ``sim`` (a simulated robot).
+
+Wire: DDS topics ``rt/<namespace>/<name>`` (``/clock`` is absolute: ``rt/clock``), the ROS 2 types of
+:mod:`mecanum.ros2.types` (CDR), domain ``ROS_DOMAIN_ID`` (default 0). QoS as ROS 2's: reliable,
+keep-last 10, volatile for ``cmd_vel``, ``plan``, ``delay``, ``joint_commands`` and ``/clock``
+(the default profile); best-effort keep-last 5 for ``odom`` (the sensor-data profile).
+
+Simulation time (the default): ``sim`` publishes ``odom`` for t_k and waits for the ``cmd_vel``
+answering it; ``drive`` answers each new odom stamp once. If no answer comes within ``resend`` s
+(an odom lost on the best-effort topic, or a drive not yet matched), ``sim`` publishes t_k again;
+``drive`` ignores a stamp it has answered. So the pair runs as fast as the loop allows, and each
+command is held exactly Ts. ``sim`` ends when no command has come for ``idle`` s after the first
+(``drive`` has finished) or after ``duration`` s of simulated time. With ``real_time`` ``sim``
+advances on the wall clock every Ts holding the latest command; ``drive`` then steps once per new odom.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..executor import ExecutorStep, MissionExecutor
+from ..kinematics import body_jacobian, body_jacobian_pinv, se2_exp_step, wheel_limit_scale, wrap_angle
+from ..missions import plan
+from ..scenario import Scenario
+from .params import JOINT_NAMES, to_ros2_order
+
+__all__ = ["BridgeConfig", "DriveRun", "SimRun", "topic_name", "domain_id", "run_drive", "run_sim"]
+
+
+def domain_id(environ: dict[str, str] | None = None) -> int:
+    """The DDS domain: ``ROS_DOMAIN_ID`` (an integer 0–232), default 0. Raises ValueError naming it."""
+    env = os.environ if environ is None else environ
+    raw = env.get("ROS_DOMAIN_ID", "").strip()
+    if not raw:
+        return 0
+    try:
+        d = int(raw)
+    except ValueError:
+        raise ValueError(f"ROS_DOMAIN_ID: must be an integer 0-232, got {raw!r}") from None
+    if not 0 <= d <= 232:
+        raise ValueError(f"ROS_DOMAIN_ID: must be an integer 0-232, got {d}")
+    return d
+
+
+def topic_name(namespace: str, name: str) -> str:
+    """The DDS topic of a ROS 2 topic: ``rt/`` + the namespace + name; a name starting with ``/``
+    is absolute (the namespace is not applied)."""
+    if name.startswith("/"):
+        parts = [name.strip("/")]
+    else:
+        parts = [p for p in namespace.strip("/").split("/") if p] + [name.strip("/")]
+    return "rt/" + "/".join(parts)
+
+
+@dataclass(frozen=True)
+class BridgeConfig:
+    """Names and timing of the bridge.
+
+    namespace : str — ROS namespace of the topics ("" none; "/robot1" → ``rt/robot1/cmd_vel``).
+    cmd_vel, odom, delay, plan, joint_commands, clock : str — topic names (relative to the namespace
+    unless they start with "/").
+    domain : int or None — DDS domain (None: ``ROS_DOMAIN_ID``).
+    real_time : bool — wall-clock mode (see the module notes).
+    wait : float — s to wait for the other node before giving up.
+    idle : float — s without a command after which ``sim`` ends (sim-time mode).
+    resend : float — s after which ``sim`` publishes the same odom again (sim-time mode).
+    """
+
+    namespace: str = ""
+    cmd_vel: str = "cmd_vel"
+    odom: str = "odom"
+    delay: str = "delay"
+    plan: str = "plan"
+    joint_commands: str = "joint_commands"
+    clock: str = "/clock"
+    domain: int | None = None
+    real_time: bool = False
+    wait: float = 30.0
+    idle: float = 2.0
+    resend: float = 0.25
+
+    def topic(self, which: str) -> str:
+        """The DDS topic name of ``which`` (a field name, e.g. "cmd_vel")."""
+        return topic_name(self.namespace, getattr(self, which))
+
+
+class _Node:
+    """A participant with ROS 2's QoS profiles and readers that can be waited on."""
+
+    def __init__(self, cfg: BridgeConfig) -> None:
+        from cyclonedds.core import Policy, Qos
+        from cyclonedds.domain import DomainParticipant
+        from cyclonedds.util import duration
+
+        self.cfg = cfg
+        self.dp = DomainParticipant(domain_id() if cfg.domain is None else cfg.domain)
+        self.reliable = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.History.KeepLast(10),
+                            Policy.Durability.Volatile)
+        self.sensor = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5), Policy.Durability.Volatile)
+
+    def writer(self, which: str, kind: type, best_effort: bool = False):
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.topic import Topic
+
+        qos = self.sensor if best_effort else self.reliable
+        return DataWriter(self.dp, Topic(self.dp, self.cfg.topic(which), kind), qos=qos)
+
+    def reader(self, which: str, kind: type, best_effort: bool = False):
+        from cyclonedds.core import ReadCondition, SampleState, ViewState, InstanceState, WaitSet
+        from cyclonedds.sub import DataReader
+        from cyclonedds.topic import Topic
+
+        qos = self.sensor if best_effort else self.reliable
+        rd = DataReader(self.dp, Topic(self.dp, self.cfg.topic(which), kind), qos=qos)
+        ws = WaitSet(self.dp)
+        ws.attach(ReadCondition(rd, SampleState.Any | ViewState.Any | InstanceState.Any))
+        return rd, ws
+
+    @staticmethod
+    def take(rd, ws, timeout: float) -> list:
+        """Samples on ``rd``, waiting up to ``timeout`` s for the first."""
+        from cyclonedds.util import duration
+
+        got = [s for s in rd.take(N=64) if s is not None and not _is_invalid(s)]
+        if got or timeout <= 0:
+            return got
+        ws.wait(duration(nanoseconds=int(timeout * 1e9)))
+        return [s for s in rd.take(N=64) if s is not None and not _is_invalid(s)]
+
+
+def _is_invalid(sample) -> bool:
+    info = getattr(sample, "sample_info", None)
+    return info is not None and not info.valid_data
+
+
+# --------------------------------------------------------------------------------------------- sim
+
+@dataclass
+class SimRun:
+    """What ``sim`` did: samples published (pose at each stamp), commands received."""
+
+    times: list[float] = field(default_factory=list)
+    states: list[np.ndarray] = field(default_factory=list)
+    commands: int = 0
+    reason: str = ""
+
+
+def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, duration: float | None = None,
+            should_stop: Callable[[], bool] = lambda: False) -> SimRun:
+    """The simulated robot: start at the plan's start pose; at each t_k = t0 + k Ts publish ``odom``
+    (the true pose plus e_k ~ N(0, W) drawn from ``default_rng(seed)`` exactly as ``simulate`` draws
+    it, covariance W; the twist field is the body twist last applied) and ``/clock``; move with the
+    received body twist (m/s, m/s, rad/s) scaled within the wheel-speed limit, slip and wheel noise
+    of the scenario, by the exact SE(2) step over Ts. ``duration`` (s of simulated time) bounds it."""
+    from .types import Clock, Header, Odometry, Point, Pose, PoseWithCovariance, Twist, TwistWithCovariance, Vector3
+    from .types import time_msg, yaw_quaternion
+
+    geom, act = scenario.geometry, scenario.actuation
+    ts = float(scenario.controller.sample_time)
+    t0 = float(scenario.global_mission.start_time)
+    seed = scenario.seed if seed is None else int(seed)
+    rng = np.random.default_rng(seed)
+    wheel_rng = np.random.default_rng([seed, 2]) if act.wheel_speed_noise > 0 else None
+    f = np.asarray(scenario.sensor.factor, dtype=float)
+    w = np.asarray(scenario.sensor.matrix, dtype=float)
+    cov = [0.0] * 36
+    for i, a in enumerate((0, 1, 5)):
+        for j, b in enumerate((0, 1, 5)):
+            cov[6 * a + b] = float(w[i, j])
+    jac, jpinv = body_jacobian(geom), body_jacobian_pinv(geom)
+    pose = plan(scenario.global_mission, scenario.limits, geom).path.pose(0.0)
+    pose[2] = wrap_angle(pose[2])
+    node = _Node(cfg)
+    odom_w = node.writer("odom", Odometry, best_effort=True)
+    clock_w = node.writer("clock", Clock)
+    cmd_r, cmd_ws = node.reader("cmd_vel", Twist)
+    run = SimRun()
+    held = np.zeros(3)
+    last_cmd = time.monotonic()
+    started = False
+    k = 0
+
+    def measure() -> Odometry:
+        z0, z1, z2 = rng.standard_normal(), rng.standard_normal(), rng.standard_normal()
+        y = [pose[i] + ((z0 * f[i, 0] + z1 * f[i, 1]) + z2 * f[i, 2]) for i in range(3)]
+        t = t0 + ts * k
+        return Odometry(
+            header=Header(stamp=time_msg(t), frame_id="odom"), child_frame_id="base_link",
+            pose=PoseWithCovariance(Pose(Point(y[0], y[1], 0.0), yaw_quaternion(y[2])), cov),
+            twist=TwistWithCovariance(Twist(Vector3(held[0], held[1], 0.0), Vector3(0.0, 0.0, held[2]))),
+        )
+
+    def move(xi: np.ndarray) -> None:
+        nonlocal pose
+        xi = xi * float(wheel_limit_scale(geom, xi))
+        if act.slip > 0 or wheel_rng is not None:
+            u = (1.0 - act.slip) * (jpinv @ xi)
+            if wheel_rng is not None:
+                u = u + act.wheel_speed_noise * wheel_rng.standard_normal(4)
+            xi = jac @ u
+        pose = se2_exp_step(pose, xi, ts)
+
+    def publish(msg: Odometry) -> None:
+        odom_w.write(msg)
+        clock_w.write(Clock(msg.header.stamp))
+
+    deadline = time.monotonic() + cfg.wait
+    next_tick = time.monotonic()
+    while True:
+        if should_stop():
+            run.reason = "stopped"
+            break
+        if duration is not None and ts * k > duration + 1e-9:
+            run.reason = "duration"
+            break
+        msg = measure()
+        run.times.append(t0 + ts * k)
+        run.states.append(pose.copy())
+        publish(msg)
+        if cfg.real_time:
+            next_tick += ts
+            for s in node.take(cmd_r, cmd_ws, max(0.0, next_tick - time.monotonic())):
+                held = np.array([s.linear.x, s.linear.y, s.angular.z])
+                run.commands += 1
+                started, last_cmd = True, time.monotonic()
+            while time.monotonic() < next_tick:
+                for s in node.take(cmd_r, cmd_ws, max(0.0, next_tick - time.monotonic())):
+                    held = np.array([s.linear.x, s.linear.y, s.angular.z])
+                    run.commands += 1
+                    started, last_cmd = True, time.monotonic()
+            if started and time.monotonic() - last_cmd > cfg.idle:
+                run.reason = "idle"
+                break
+            if not started and time.monotonic() > deadline:
+                run.reason = "no command"
+                break
+            move(held)
+            k += 1
+            continue
+        # simulation time: wait for the command answering t_k, publishing t_k again if it is slow
+        answer = None
+        sent = time.monotonic()
+        while answer is None:
+            got = node.take(cmd_r, cmd_ws, min(cfg.resend, 0.05))
+            if got:
+                answer = got[0]  # lock-step: one command per odom
+                break
+            now = time.monotonic()
+            if started and now - last_cmd > cfg.idle:
+                break
+            if not started and now > deadline:
+                break
+            if should_stop():
+                break
+            if now - sent >= cfg.resend:
+                publish(msg)
+                sent = now
+        if answer is None:
+            run.reason = "idle" if started else "no command"
+            run.times.pop()
+            run.states.pop()
+            break
+        started, last_cmd = True, time.monotonic()
+        run.commands += 1
+        held = np.array([answer.linear.x, answer.linear.y, answer.angular.z])
+        move(held)
+        k += 1
+    return run
+
+
+# ------------------------------------------------------------------------------------------- drive
+
+@dataclass
+class DriveRun:
+    """What ``drive`` did: one executor step per sample, the odom it answered, arrivals (s)."""
+
+    steps: list[ExecutorStep] = field(default_factory=list)
+    measured: list[tuple[float, float, float]] = field(default_factory=list)
+    arrivals: list[float | None] = field(default_factory=list)
+    plans: int = 0
+    done: bool = False
+    reason: str = ""
+
+
+def _path_msg(ex: MissionExecutor, t: float, spacing: float = 0.5):
+    """The reference from ``t`` (s) to its end, a pose every ``spacing`` s, as nav_msgs/Path."""
+    from .types import Header, Path, Point, Pose, PoseStamped, time_msg, yaw_quaternion
+
+    prof = ex.reference_profile
+    end = max(float(prof.t_end), t)
+    times = np.append(np.arange(t, end, spacing), end)
+    poses = []
+    for tk in times:
+        s = prof.state(float(tk))[0]
+        x, y, th = ex.nominal.path.pose(float(s))
+        poses.append(PoseStamped(Header(time_msg(float(tk)), "odom"), Pose(Point(float(x), float(y), 0.0), yaw_quaternion(float(th)))))
+    return Path(Header(time_msg(t), "odom"), poses)
+
+
+def run_drive(executor: MissionExecutor, cfg: BridgeConfig, *, should_stop: Callable[[], bool] = lambda: False,
+              max_samples: int | None = None) -> DriveRun:
+    """The executor as a node: for each new ``odom`` (x, y from the position, θ from the quaternion's
+    yaw; its stamp, s, is the measurement's time in simulation-time mode, the reception's in
+    real-time mode) one :meth:`MissionExecutor.step`, then ``cmd_vel`` (body twist J u, m/s, rad/s),
+    ``delay`` (δ, s), ``joint_commands`` (rad/s, ros2_controllers' order FL, FR, RR, RL) and, at the
+    start and at each stop or re-plan, ``plan``. Ends when the mission is done (then a zero twist),
+    after ``cfg.wait`` s without odom, or at ``max_samples``."""
+    from .types import Float64, Float64MultiArray, MultiArrayDimension, MultiArrayLayout, Odometry, Twist, Vector3
+    from .types import quaternion_yaw, seconds
+
+    ex = executor
+    node = _Node(cfg)
+    odom_r, odom_ws = node.reader("odom", Odometry, best_effort=True)
+    cmd_w = node.writer("cmd_vel", Twist)
+    delay_w = node.writer("delay", Float64)
+    plan_w = node.writer("plan", type(_path_msg(ex, ex.t0)))
+    joints_w = node.writer("joint_commands", Float64MultiArray)
+    layout = MultiArrayLayout([MultiArrayDimension("wheels: " + ",".join(JOINT_NAMES), 4, 4)], 0)
+    run = DriveRun()
+    ends = [pm.s_end for pm in ex.nominal.missions]
+    run.arrivals = [None] * len(ends)
+    plan_w.write(_path_msg(ex, ex.t0))
+    run.plans = 1
+    answered = -math.inf
+    last_odom = time.monotonic()
+    while not ex.done:
+        if should_stop():
+            run.reason = "stopped"
+            break
+        if max_samples is not None and ex.k >= max_samples:
+            run.reason = "max_samples"
+            break
+        got = node.take(odom_r, odom_ws, 0.05)
+        if not got:
+            if time.monotonic() - last_odom > cfg.wait:
+                run.reason = f"no odom on {cfg.topic('odom')} for {cfg.wait:g} s"
+                break
+            continue
+        last_odom = time.monotonic()
+        msg = got[-1]
+        stamp = seconds(msg.header.stamp)
+        if not cfg.real_time:
+            fresh = [m for m in got if seconds(m.header.stamp) > answered + 1e-12]
+            if not fresh:
+                continue  # a resend of a stamp already answered
+            msg = fresh[0]
+            stamp = seconds(msg.header.stamp)
+            answered = stamp
+        p = msg.pose.pose
+        meas = (p.position.x, p.position.y, quaternion_yaw(p.orientation))
+        out = ex.step(meas, stamp=stamp if not cfg.real_time else None)
+        xi = out.twist
+        cmd_w.write(Twist(Vector3(float(xi[0]), float(xi[1]), 0.0), Vector3(0.0, 0.0, float(xi[2]))))
+        delay_w.write(Float64(float(out.delay)))
+        joints_w.write(Float64MultiArray(layout, to_ros2_order(out.wheel_speeds)))
+        if out.replanned:
+            plan_w.write(_path_msg(ex, out.time))
+            run.plans += 1
+        for i, s_end in enumerate(ends):
+            if run.arrivals[i] is None and out.progress >= s_end - 1e-9:
+                run.arrivals[i] = out.time
+        run.steps.append(out)
+        run.measured.append(meas)
+    run.done = ex.done
+    if run.done:
+        run.reason = "done"
+        cmd_w.write(Twist())  # stop the robot
+        time.sleep(0.05)
+    return run

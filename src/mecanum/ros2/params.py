@@ -1,0 +1,75 @@
+"""The ros2_controllers ``mecanum_drive_controller`` parameters of a scenario's robot, and the wheel
+order at the ROS 2 boundary.
+
+ros2_controllers orders the wheels front-left, front-right, rear-right, rear-left; mecanum orders
+them FL, FR, RL, RR (the paper's eq. (4)). Both use the same kinematics
+(ω_FL = (vx − vy − l ωz)/R, ω_FR = (vx + vy + l ωz)/R, ω_RL = (vx + vy − l ωz)/R,
+ω_RR = (vx − vy + l ωz)/R with l = lx + ly), so only the order changes: :data:`ROS2_FROM_OURS`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from ..scenario import Scenario
+
+__all__ = ["ROS2_FROM_OURS", "JOINT_NAMES", "to_ros2_order", "controller_yaml"]
+
+#: ros2_controllers' wheel i is ours ROS2_FROM_OURS[i]: (FL, FR, RR, RL) ← (FL, FR, RL, RR).
+ROS2_FROM_OURS = (0, 1, 3, 2)
+#: Joint names in ros2_controllers' order (front_left, front_right, rear_right, rear_left).
+JOINT_NAMES = ("front_left_wheel_joint", "front_right_wheel_joint", "rear_right_wheel_joint", "rear_left_wheel_joint")
+
+
+def to_ros2_order(wheel_speeds: Sequence[float]) -> list[float]:
+    """Wheel speeds (rad/s) in our order FL, FR, RL, RR → ros2_controllers' FL, FR, RR, RL."""
+    if len(wheel_speeds) != 4:
+        raise ValueError(f"wheel_speeds: need 4 values (FL, FR, RL, RR), got {len(wheel_speeds)}")
+    return [float(wheel_speeds[i]) for i in ROS2_FROM_OURS]
+
+
+def _f(x: float) -> str:
+    return repr(float(x))
+
+
+def controller_yaml(scenario: Scenario, name: str = "mecanum_drive_controller") -> str:
+    """The controller_manager + ``mecanum_drive_controller`` YAML for the scenario's robot.
+
+    ``kinematics.wheels_radius`` is R_w (m), ``kinematics.sum_of_robot_center_projection_on_X_Y_axis``
+    is lx + ly (m), the update rate is 1/Ts (Hz), the pose covariance diagonal is the scenario's
+    noise W (m², m², rad²) on (x, y, yaw). The reference (``~/reference_unstamped``, geometry_msgs/Twist
+    in the body frame) is what ``mecanum ros2 drive`` publishes on ``cmd_vel``: remap one onto the other.
+    """
+    g = scenario.geometry
+    ts = float(scenario.controller.sample_time)
+    w = scenario.sensor.matrix
+    pose_cov = [float(w[0][0]), float(w[1][1]), 0.0, 0.0, 0.0, float(w[2][2])]
+    lines = [
+        f"# mecanum ros2 params {scenario.name}: ros2_controllers mecanum_drive_controller for this robot",
+        "# wheel order FL, FR, RR, RL (mecanum's own is FL, FR, RL, RR)",
+        "controller_manager:",
+        "  ros__parameters:",
+        f"    update_rate: {int(round(1.0 / ts))}  # Hz = 1 / Ts",
+        f"    {name}:",
+        "      type: mecanum_drive_controller/MecanumDriveController",
+        "",
+        f"{name}:",
+        "  ros__parameters:",
+        "    reference_timeout: " + _f(max(3.0 * ts, 0.1)),
+    ]
+    for joint, key in zip(JOINT_NAMES, ("front_left", "front_right", "rear_right", "rear_left")):
+        lines.append(f"    {key}_wheel_command_joint_name: \"{joint}\"")
+    for joint, key in zip(JOINT_NAMES, ("front_left", "front_right", "rear_right", "rear_left")):
+        lines.append(f"    {key}_wheel_state_joint_name: \"{joint}\"")
+    lines += [
+        "    kinematics:",
+        "      base_frame_offset: {x: 0.0, y: 0.0, theta: 0.0}",
+        f"      wheels_radius: {_f(g.wheel_radius)}  # m",
+        f"      sum_of_robot_center_projection_on_X_Y_axis: {_f(g.lx + g.ly)}  # m, lx + ly",
+        "    base_frame_id: \"base_link\"",
+        "    odom_frame_id: \"odom\"",
+        "    enable_odom_tf: true",
+        "    pose_covariance_diagonal: [" + ", ".join(_f(v) for v in pose_cov) + "]",
+        "    twist_covariance_diagonal: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
+    ]
+    return "\n".join(lines) + "\n"
