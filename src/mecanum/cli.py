@@ -335,13 +335,22 @@ def _warn(err: Console, sc: Scenario) -> None:
         _plain(err, f"warning: {line}", "yellow")
 
 
-def _header(console: Console, sc: Scenario) -> None:
-    _plain(console, f"scenario {sc.name} — {sc.description}")
+def _header(console: Console, sc: Scenario, drawn: int | None = None) -> None:
+    """The scenario's name and settings; ``drawn``: how many of a run's obstacles were drawn at random
+    (the run's own scenario, ``result.scenario``, holds them explicitly)."""
+    _plain(console, f"scenario {sc.name}" + (f" — {sc.description}" if sc.description else ""))
+    obstacles = f"{len(sc.obstacles)} obstacle(s)" + (f" ({drawn} drawn at random)" if drawn else "")
+    ro = sc.random_obstacles
+    if ro is not None:
+        rates = sorted(set(ro.rates))
+        rate = f"{rates[0]:g}" if len(rates) == 1 else f"{rates[0]:g}–{rates[-1]:g}"
+        obstacles += f" + random blockages ({rate} /s, {ro.distribution} durations)"
     _plain(
         console,
         f"seed {sc.seed}, Ts = {sc.controller.sample_time:g} s, poles {sc.controller.poles} rad/s, "
-        f"policy {sc.policy}, {len(sc.obstacles)} obstacle(s)"
+        f"policy {sc.policy}, {obstacles}"
         + (f", jerk-limited (j_max {sc.limits.j_max:g} m/s³)" if sc.limits.jerk_limited else "")
+        + (f", wheel limit {sc.geometry.max_wheel_speed:g} rad/s" if sc.geometry.max_wheel_speed is not None else "")
         + (", Kalman estimator" if sc.estimator.enabled else ""),
     )
 
@@ -399,9 +408,10 @@ def simulate_cmd(
         from .report.markdown import write_report
         from .report.tables import mission_table, obstacle_table, table2
 
-        _header(console, sc)
+        run = result.scenario  # the run's own: its random obstacles drawn and explicit
+        _header(console, run, drawn=len(run.obstacles) - len(sc.obstacles))
         console.print(mission_table(result))
-        if sc.obstacles:
+        if run.obstacles:
             console.print(obstacle_table(result))
         console.print(table2(result))
         _plain(
@@ -507,7 +517,10 @@ def compare_cmd(
 
             for line in contact_lines(r):
                 _plain(console, f"{label}: {line}", "bold red")
-        doc = {"scenario": sc.name, "seed": sc.seed, "policies": rows, "variants": extra_rows}
+        from .report.files import run_options
+
+        doc = {"scenario": sc.name, "seed": sc.seed, "options": {**run_options(sc), "policy": None},
+               "policies": rows, "variants": extra_rows}
         write_json(stage / "compare.json", doc)
         if not no_plots:
             from .report.figures import compare_figure, save_figure

@@ -12,6 +12,7 @@ while every lane's runs advance on their own to their lane's next event.
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -59,6 +60,9 @@ __all__ = [
     "profile_knots",
     "schedule_profile",
 ]
+
+
+_log = logging.getLogger(__name__)
 
 
 def loop_params(scenario: Scenario) -> LoopParams:
@@ -419,10 +423,16 @@ def _result(out: _Output, figs: dict[str, np.ndarray], r: int) -> SimulationResu
         robot_delay=own(tr.robot_delay[r, :n]),
         clearance=lane.monitor.clearance(time, state[:, :2]),
         events=tuple(
-            Event(float(time[k]), kind, names, float(progress[k]), float(delays[k])) for k, kind, names in lane.events
+            Event(float(time[k]), kind, names, float(progress[k]), _clean(float(delays[k])))
+            for k, kind, names in lane.events
         ),
         figures=_run_figures(out, figs, r),
     )
+
+
+def _clean(delay: float) -> float:
+    """δ (s) with the round-off of the inversion (|δ| < 1 ns, e.g. −1.4e-14) shown as 0."""
+    return 0.0 if abs(delay) < 1e-9 else delay
 
 
 def simulate(scenario: Scenario, *, seed: int | None = None, policy: Policy | None = None) -> SimulationResult:
@@ -455,7 +465,13 @@ def simulate(scenario: Scenario, *, seed: int | None = None, policy: Policy | No
     out = _engine([spec], nominal, store=True, pool=None)
     if out.lanes[0].failure is not None:
         raise ProfileError(f"seed {spec.seed}: re-planning failed {out.lanes[0].failure}")
-    return _result(out, _figures(out), 0)
+    result = _result(out, _figures(out), 0)
+    for e in result.events:  # `mecanum -v` shows them
+        _log.info("t = %.2f s: %s%s at s = %.2f m, δ = %.3f s", e.time, e.kind,
+                  f" by {', '.join(e.obstacles)}" if e.obstacles else "", e.progress, e.delay)
+    for c in result.figures.contacts:
+        _log.warning("t = %.2f s: contact with %s (overlap %.3f m)", c.time, c.obstacle, c.depth)
+    return result
 
 
 def simulate_batch(

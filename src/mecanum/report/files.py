@@ -21,12 +21,14 @@ from ..metrics import PAPER_TABLE2
 from .outputs import atomic_file
 
 if TYPE_CHECKING:
+    from ..scenario import Scenario
     from ..simulation import BatchResult, SimulationResult
 
 __all__ = [
     "FIGURE_NAMES",
     "contacts",
     "contact_lines",
+    "run_options",
     "contact_count",
     "summary",
     "compare_row",
@@ -92,6 +94,22 @@ def contact_count(batch: BatchResult) -> int:
     return int(np.count_nonzero(batch.contact))
 
 
+def run_options(scenario: Scenario) -> dict[str, Any]:
+    """The options a run was made with, for every JSON output: estimator, profile kind and j_max
+    (m/s³), wheel-speed limit (rad/s), policy, seed, sample time (s), horizon (s; None: until the
+    mission is done)."""
+    return {
+        "estimator": scenario.estimator.kind,
+        "profile": "jerk-limited" if scenario.limits.jerk_limited else "trapezoid",
+        "j_max": scenario.limits.j_max,
+        "max_wheel_speed": scenario.geometry.max_wheel_speed,
+        "policy": scenario.policy,
+        "seed": scenario.seed,
+        "sample_time": scenario.controller.sample_time,
+        "horizon": scenario.horizon,
+    }
+
+
 def _num(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
@@ -135,6 +153,8 @@ def summary(result: SimulationResult) -> dict[str, Any]:
 
     return {
         "scenario": sc.name,
+        "options": run_options(sc),
+        "saturated_fraction": result.figures.saturated_fraction,
         "policy": result.policy,
         "seed": sc.seed,
         "sample_time": sc.controller.sample_time,
@@ -191,7 +211,7 @@ def compare_row(result: SimulationResult, label: str | None = None) -> dict[str,
         "estimator": result.scenario.estimator.kind,
         "max_wheel_speed": result.scenario.geometry.max_wheel_speed,
         "j_max": result.scenario.limits.j_max,
-        "saturated_fraction": float(np.mean(result.saturation < 1.0)),
+        "saturated_fraction": result.figures.saturated_fraction,
         "final_delay": result.final_delay,
         "max_delay": float(np.max(result.delay)),
         "nominal_end": result.plan.missions[-1].nominal_end,
@@ -310,6 +330,11 @@ def write_montecarlo(batch: BatchResult, folder: str | Path, tolerance: float) -
     sc = batch.scenario
     doc = {
         "scenario": sc.name,
+        "options": {**run_options(sc), "policy": batch.policy, "seed": None},
+        "saturated_fraction": {
+            "mean": float(np.mean(batch.saturated_fraction)) if len(batch) else None,
+            "max": float(np.max(batch.saturated_fraction)) if len(batch) else None,
+        },
         "policy": batch.policy,
         "seeds": [int(batch.seeds[0]), int(batch.seeds[-1])],
         "nominal_end": float(batch.nominal_ends[-1]),

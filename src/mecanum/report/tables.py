@@ -82,7 +82,7 @@ def obstacle_table(result: SimulationResult) -> Table:
             "not met" if o.met_at is None else f"{o.met_at:.2f}",
             f"{o.peak_delay:.3f}",
             "—" if o.peak_at is None else f"{o.peak_at:.2f}",
-            "no" if o.compensated_at is None else f"{o.compensated_at:.2f}",
+            "not compensated" if o.compensated_at is None else f"{o.compensated_at:.2f}",
         )
     return table
 

@@ -1,0 +1,96 @@
+"""Outputs that say what happened: random obstacles met are listed, the options of a run are in
+every JSON, -v logs the events, one word for one fact, no round-off shown as a delay."""
+
+from __future__ import annotations
+
+import json
+import logging
+
+import pytest
+from typer.testing import CliRunner
+
+from mecanum.cli import app
+from mecanum.scenario import load_scenario
+from mecanum.simulation import simulate
+
+runner = CliRunner()
+
+
+def _seed_meeting_a_random_obstacle() -> int:
+    sc = load_scenario("paper-random")
+    for seed in range(50):
+        if simulate(sc, seed=seed).events:
+            return seed
+    raise AssertionError("premise: some seed meets a random blockage")
+
+
+def test_the_console_lists_the_random_obstacles_a_run_met(tmp_path):
+    seed = _seed_meeting_a_random_obstacle()
+    res = runner.invoke(app, ["simulate", "paper-random", "--seed", str(seed), "--no-plots", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 0, res.output
+    run = simulate(load_scenario("paper-random"), seed=seed).scenario
+    assert f"{len(run.obstacles)} obstacle(s) ({len(run.obstacles)} drawn at random)" in res.output
+    assert "Obstacles — policy" in res.output
+    for o in run.obstacles:
+        assert o.name in res.output
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert [o["name"] for o in summary["obstacles"]] == [o.name for o in run.obstacles]
+    mc = runner.invoke(app, ["montecarlo", "paper-random", "--runs", "3", "--no-plots", "--out", str(tmp_path / "m")])
+    assert "random blockages (0.02 /s, exponential durations)" in mc.output
+
+
+@pytest.mark.parametrize("command,file", [("simulate", "summary.json"), ("compare", "compare.json"),
+                                          ("montecarlo", "montecarlo.json")])
+def test_every_json_records_the_options_of_the_run(tmp_path, command, file):
+    args = [command, "paper", "--no-plots", "--out", str(tmp_path / "o")]
+    if command != "compare":
+        args += ["--jerk", "0.8", "--estimator", "kalman"]
+    if command == "montecarlo":
+        args += ["--runs", "2"]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    doc = json.loads((tmp_path / "o" / file).read_text())
+    opts = doc["options"]
+    assert set(opts) >= {"estimator", "profile", "j_max", "max_wheel_speed", "policy", "seed"}
+    if command != "compare":
+        assert opts["profile"] == "jerk-limited" and opts["j_max"] == 0.8 and opts["estimator"] == "kalman"
+    else:
+        assert opts["profile"] == "trapezoid" and opts["estimator"] == "none"
+    assert "saturated_fraction" in doc or all("saturated_fraction" in row for row in doc["policies"])
+
+
+def test_verbose_logs_the_events(caplog):
+    with caplog.at_level(logging.INFO, logger="mecanum"):
+        res = simulate(load_scenario("paper"))
+    lines = [r.getMessage() for r in caplog.records if r.name.startswith("mecanum")]
+    assert len(lines) == len(res.events)
+    assert any("blocked by Obstacle 1" in ln for ln in lines) and any("clear" in ln for ln in lines)
+
+
+def test_event_delays_are_never_round_off_and_one_word_says_not_compensated(tmp_path):
+    res = simulate(load_scenario("paper"))
+    assert all(e.delay == 0.0 or abs(e.delay) >= 1e-9 for e in res.events)
+    assert res.events[0].delay == 0.0  # blocked at once: no delay yet
+    from dataclasses import replace
+
+    sc = load_scenario("paper")
+    long = sc.with_changes(obstacles=(replace(sc.obstacles[0]), replace(sc.obstacles[1], duration=60.0)))
+    path = tmp_path / "late.toml"
+    from mecanum.scenario import dump_scenario
+
+    path.write_text(dump_scenario(long), encoding="utf-8")
+    out = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(tmp_path / "o")])
+    report = (tmp_path / "o" / "report.md").read_text(encoding="utf-8")
+    assert "not compensated" in out.output and "not compensated" in report
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["obstacles"][1]["compensated_at"] is None
+
+
+def test_a_scenario_without_description_has_no_dangling_dash(tmp_path):
+    sc = load_scenario("paper").with_changes(description="")
+    from mecanum.scenario import dump_scenario
+
+    path = tmp_path / "nodesc.toml"
+    path.write_text(dump_scenario(sc), encoding="utf-8")
+    res = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(tmp_path / "o")])
+    assert res.output.splitlines()[0] == f"scenario {sc.name}"
