@@ -283,7 +283,8 @@ def test_trajectory_csv_numbers_round_trip_exactly(paper_run, tmp_path):
     assert tuple(rows[0]) == TRAJECTORY_COLUMNS
     data = np.array(rows[1:], dtype=float)
     expected = np.column_stack(
-        (r.reference_pose, r.state, r.measurement, r.wheel_speeds, r.progress, r.delay, r.robot_delay)
+        (r.reference_pose, r.state, r.measurement, r.wheel_speeds, r.progress, r.delay, r.robot_delay,
+         (r.saturation < 1.0).astype(float))
     )
     np.testing.assert_array_equal(data[:, 1:], expected)  # every float64 exactly, not to a tolerance
     assert all(len(v) <= 24 for row in rows[1:] for v in row)  # shortest decimals, not %.17g padding

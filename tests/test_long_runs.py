@@ -24,6 +24,7 @@ def _whole_text(res) -> str:
     for block in (res.reference_pose, res.state, res.measurement, res.wheel_speeds, res.progress, res.delay, res.robot_delay):
         block = np.asarray(block, dtype=float)
         cols += [block] if block.ndim == 1 else list(block.T)
+    cols.append((np.asarray(res.saturation) < 1.0).astype(np.int8))
     return csv_text(files.TRAJECTORY_COLUMNS, cols)
 
 

@@ -94,3 +94,39 @@ def test_a_scenario_without_description_has_no_dangling_dash(tmp_path):
     path.write_text(dump_scenario(sc), encoding="utf-8")
     res = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(tmp_path / "o")])
     assert res.output.splitlines()[0] == f"scenario {sc.name}"
+
+
+def test_trajectory_has_the_saturation_flag_and_the_estimate_with_units_in_the_summary(tmp_path):
+    import csv
+
+    import numpy as np
+
+    from mecanum.report.files import ESTIMATE_COLUMNS, TRAJECTORY_COLUMNS
+
+    for extra, cols in (([], TRAJECTORY_COLUMNS), (["--estimator", "kalman"], TRAJECTORY_COLUMNS + ESTIMATE_COLUMNS)):
+        out = tmp_path / ("k" if extra else "n")
+        res = runner.invoke(app, ["simulate", "paper", "--no-plots", "--out", str(out), *extra])
+        assert res.exit_code == 0, res.output
+        with open(out / "trajectory.csv", newline="") as fh:
+            rows = list(csv.reader(fh))
+        assert tuple(rows[0]) == cols
+        summary = json.loads((out / "summary.json").read_text())
+        assert list(summary["trajectory_units"]) == list(cols)
+        run = simulate(load_scenario("paper").with_changes(**({} if not extra else {})), ) if not extra else None
+        if run is not None:
+            flag = np.array([int(r[cols.index("saturated")]) for r in rows[1:]])
+            np.testing.assert_array_equal(flag, (run.saturation < 1.0).astype(int))
+        else:
+            est = np.array([[float(v) for v in r[-3:]] for r in rows[1:]])
+            from mecanum.estimation import EstimatorParams
+
+            kal = simulate(load_scenario("paper").with_changes(estimator=EstimatorParams(kind="kalman")))
+            np.testing.assert_array_equal(est, kal.estimate)
+
+
+def test_the_summary_gives_the_robots_own_arrival_beside_the_references(tmp_path):
+    res = runner.invoke(app, ["simulate", "paper", "--no-plots", "--out", str(tmp_path / "o")])
+    doc = json.loads((tmp_path / "o" / "summary.json").read_text())
+    run = simulate(load_scenario("paper"))
+    for m, ref, robot in zip(doc["missions"], run.arrival_times(), run.robot_arrival_times()):
+        assert m["arrival_time"] == ref and m["robot_arrival_time"] == robot

@@ -39,10 +39,14 @@ __all__ = [
     "write_summary",
     "write_trajectory_csv",
     "TRAJECTORY_COLUMNS",
+    "ESTIMATE_COLUMNS",
+    "TRAJECTORY_UNITS",
+    "trajectory_columns",
 ]
 
 #: Columns of ``trajectory.csv``: time (s), poses (m, m, rad), wheel speeds (rad/s), reference
-#: progress (m), delay δ of the reference and of the robot (s).
+#: progress (m), delay δ of the reference and of the robot (s), whether the wheel-speed limit scaled
+#: the command (0/1); with the Kalman filter on, :data:`ESTIMATE_COLUMNS` follow.
 TRAJECTORY_COLUMNS = (
     "time",
     "ref_x", "ref_y", "ref_theta",
@@ -50,7 +54,22 @@ TRAJECTORY_COLUMNS = (
     "meas_x", "meas_y", "meas_theta",
     "w_fl", "w_fr", "w_rl", "w_rr",
     "progress", "delay", "robot_delay",
+    "saturated",
 )
+#: The filter's estimate (m, m, rad), the last columns of ``trajectory.csv`` when the filter is on.
+ESTIMATE_COLUMNS = ("est_x", "est_y", "est_theta")
+#: The unit of every column of ``trajectory.csv`` (also in ``summary.json``, ``trajectory_units``).
+TRAJECTORY_UNITS = {
+    "time": "s", **{c: "m" for c in ("ref_x", "ref_y", "x", "y", "meas_x", "meas_y", "est_x", "est_y")},
+    **{c: "rad" for c in ("ref_theta", "theta", "meas_theta", "est_theta")},
+    **{c: "rad/s" for c in ("w_fl", "w_fr", "w_rl", "w_rr")},
+    "progress": "m", "delay": "s", "robot_delay": "s", "saturated": "1 when the wheel-speed limit scaled the command, else 0",
+}
+
+
+def trajectory_columns(result: SimulationResult) -> tuple[str, ...]:
+    """The columns of ``trajectory.csv`` for ``result`` (the estimate's only with the filter on)."""
+    return TRAJECTORY_COLUMNS + (ESTIMATE_COLUMNS if result.estimate is not None else ())
 
 
 #: Stems of the figures ``mecanum simulate`` writes (``<stem>.png``), in order; equal to the keys of
@@ -119,7 +138,7 @@ def summary(result: SimulationResult) -> dict[str, Any]:
     arrivals = result.arrival_times()
     lateness = result.delays_at_arrival()
     missions = []
-    for pm, arrival, late in zip(result.plan.missions, arrivals, lateness):
+    for pm, arrival, late, robot in zip(result.plan.missions, arrivals, lateness, result.robot_arrival_times()):
         k = None if arrival is None else int(np.searchsorted(result.time, arrival))
         goal_error = None
         if k is not None:
@@ -142,6 +161,7 @@ def summary(result: SimulationResult) -> dict[str, Any]:
                 "planned_end": pm.planned_end,
                 "arrival_time": arrival,
                 "delay_at_arrival": late,
+                "robot_arrival_time": robot,
                 "position_error_at_arrival": goal_error,
             }
         )
@@ -154,6 +174,7 @@ def summary(result: SimulationResult) -> dict[str, Any]:
     return {
         "scenario": sc.name,
         "options": run_options(sc),
+        "trajectory_units": {c: TRAJECTORY_UNITS[c] for c in trajectory_columns(result)},
         "saturated_fraction": result.figures.saturated_fraction,
         "policy": result.policy,
         "seed": sc.seed,
@@ -286,6 +307,8 @@ def write_trajectory_csv(result: SimulationResult, path: str | Path) -> Path:
         for b in (result.reference_pose, result.state, result.measurement, result.wheel_speeds,
                   result.progress, result.delay, result.robot_delay)
     ]
+    saturated = np.asarray(result.saturation) < 1.0
+    estimate = None if result.estimate is None else np.asarray(result.estimate, dtype=float)
 
     def columns(a: int, b: int) -> list[Sequence[str] | np.ndarray]:
         times = sample_times_text(t0, ts, b - a, first=a) if exact else None
@@ -293,9 +316,12 @@ def write_trajectory_csv(result: SimulationResult, path: str | Path) -> Path:
         for block in blocks:
             part = block[a:b]
             cols += [part] if part.ndim == 1 else list(part.T)
+        cols.append(saturated[a:b].astype(np.int8))
+        if estimate is not None:
+            cols += list(estimate[a:b].T)
         return cols
 
-    return _write_csv_blocks(path, TRAJECTORY_COLUMNS, n, columns)
+    return _write_csv_blocks(path, trajectory_columns(result), n, columns)
 
 
 def _write_csv_blocks(
