@@ -112,14 +112,14 @@ def test_trajectory_has_the_saturation_flag_and_the_estimate_with_units_in_the_s
         assert tuple(rows[0]) == cols
         summary = json.loads((out / "summary.json").read_text())
         assert list(summary["trajectory_units"]) == list(cols)
-        run = simulate(load_scenario("paper").with_changes(**({} if not extra else {})), ) if not extra else None
-        if run is not None:
+        if not extra:
+            run = simulate(load_scenario("paper"))
             flag = np.array([int(r[cols.index("saturated")]) for r in rows[1:]])
             np.testing.assert_array_equal(flag, (run.saturation < 1.0).astype(int))
         else:
-            est = np.array([[float(v) for v in r[-3:]] for r in rows[1:]])
             from mecanum.estimation import EstimatorParams
 
+            est = np.array([[float(v) for v in r[-3:]] for r in rows[1:]])
             kal = simulate(load_scenario("paper").with_changes(estimator=EstimatorParams(kind="kalman")))
             np.testing.assert_array_equal(est, kal.estimate)
 
