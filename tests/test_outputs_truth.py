@@ -130,3 +130,21 @@ def test_the_summary_gives_the_robots_own_arrival_beside_the_references(tmp_path
     run = simulate(load_scenario("paper"))
     for m, ref, robot in zip(doc["missions"], run.arrival_times(), run.robot_arrival_times()):
         assert m["arrival_time"] == ref and m["robot_arrival_time"] == robot
+
+
+@pytest.mark.parametrize("command", ["simulate", "montecarlo"])
+def test_horizon_and_wheel_limit_from_the_command_line(tmp_path, command):
+    args = [command, "paper-clear", "--no-plots", "--out", str(tmp_path / "o"), "--horizon", "20", "--max-wheel-speed", "15"]
+    if command == "montecarlo":
+        args += ["--runs", "2"]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert "wheel limit 15 rad/s" in res.output
+    doc = json.loads((tmp_path / "o" / ("summary.json" if command == "simulate" else "montecarlo.json")).read_text())
+    assert doc["options"]["horizon"] == 20.0 and doc["options"]["max_wheel_speed"] == 15.0
+    if command == "simulate":
+        assert doc["samples"] == 2001 and doc["completed"] is False
+    bad = runner.invoke(app, [command, "paper", "--horizon", "-1", "--out", str(tmp_path / "b")])
+    assert bad.exit_code == 2 and "--horizon" in bad.output and not (tmp_path / "b").exists()
+    bad = runner.invoke(app, [command, "paper", "--max-wheel-speed", "inf", "--out", str(tmp_path / "b")])
+    assert bad.exit_code == 2 and "--max-wheel-speed" in bad.output

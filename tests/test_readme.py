@@ -18,24 +18,42 @@ def _readme_options() -> dict[str, set[str]]:
     assert block, "README: no command summary under '## Command line'"
     out: dict[str, set[str]] = {}
     current = None
+    groups = _groups()
     for line in block.group(1).splitlines():
-        m = re.match(r"mecanum\s+(?:-v\s+)?([a-z0-9-]+)", line.strip())
+        m = re.match(r"mecanum\s+(?:-v\s+)?([a-z0-9-]+)(?:\s+([a-z0-9-]+))?", line.strip())
         if m and line.startswith("mecanum"):
             current = m.group(1)
+            if current in groups and m.group(2) in groups[current]:
+                current = f"{current} {m.group(2)}"
             out.setdefault(current, set())
         if current is not None:
             out[current] |= set(re.findall(r"(--[a-z][a-z0-9-]*)", line))
     return out
 
 
+def _groups() -> dict[str, set[str]]:
+    """Commands that are groups (``ros2``) and their sub-commands."""
+    group = typer.main.get_command(app)
+    return {name: set(cmd.commands) for name, cmd in group.commands.items() if hasattr(cmd, "commands")}  # type: ignore[attr-defined]
+
+
+def _options(cmd) -> set[str]:
+    opts = set()
+    for p in cmd.params:
+        opts |= {o for o in p.opts + p.secondary_opts if o.startswith("--")}
+    return opts - {"--help"}
+
+
 def _cli_options() -> dict[str, set[str]]:
+    """Every command's options; a group's sub-commands as ``"group sub"``."""
     group = typer.main.get_command(app)
     out = {}
     for name, cmd in group.commands.items():  # type: ignore[attr-defined]
-        opts = set()
-        for p in cmd.params:
-            opts |= {o for o in p.opts + p.secondary_opts if o.startswith("--")}
-        out[name] = opts - {"--help"}
+        if hasattr(cmd, "commands"):
+            for sub, sc in cmd.commands.items():
+                out[f"{name} {sub}"] = _options(sc)
+        else:
+            out[name] = _options(cmd)
     return out
 
 

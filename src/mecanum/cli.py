@@ -271,6 +271,13 @@ EstimatorOption = Annotated[
 JerkOption = Annotated[
     Optional[float], typer.Option("--jerk", help="Jerk-limited profiles with this j_max (m/s³, 1e-3 … 1e5).")
 ]
+HorizonOption = Annotated[
+    Optional[float], typer.Option("--horizon", help="Simulate this long (s, 1e-3 … 1e7; default: the scenario's).")
+]
+WheelLimitOption = Annotated[
+    Optional[float],
+    typer.Option("--max-wheel-speed", help="Wheel-speed limit ω_max (rad/s, 1e-3 … 1e5; default: the scenario's)."),
+]
 
 
 def _check_common(
@@ -301,10 +308,17 @@ def _load(
     no_obstacles: bool,
     estimator: str | None = None,
     jerk: float | None = None,
+    horizon: float | None = None,
+    max_wheel_speed: float | None = None,
 ) -> Scenario:
     """Check the options, load the scenario (exit 2 listing its problems) and apply the options."""
     _check_common(err, seed, policy, estimator, jerk)
-    from .scenario import ScenarioError, load_scenario
+    from .scenario import RANGES, ScenarioError, load_scenario
+
+    for option, key, value in (("--horizon", "horizon", horizon), ("--max-wheel-speed", "wheel_speed", max_wheel_speed)):
+        problem = None if value is None else RANGES[key].problem(value)
+        if problem is not None:
+            _fail(err, f"{option}: {problem}")
 
     try:
         sc = load_scenario(scenario)
@@ -321,6 +335,10 @@ def _load(
             sc = sc.with_changes(seed=seed)
         if no_obstacles:
             sc = sc.with_changes(obstacles=())
+        if horizon is not None:
+            sc = sc.with_changes(horizon=horizon)
+        if max_wheel_speed is not None:
+            sc = sc.with_changes(geometry=replace(sc.geometry, max_wheel_speed=max_wheel_speed))
     except ScenarioError as exc:
         _fail(err, "\n  ".join([f"scenario {scenario!r} with these options is invalid:"] + list(exc.problems)))
     _warn(err, sc)
@@ -380,6 +398,8 @@ def simulate_cmd(
     no_plots: NoPlotsOption = False,
     estimator: EstimatorOption = None,
     jerk: JerkOption = None,
+    horizon: HorizonOption = None,
+    max_wheel_speed: WheelLimitOption = None,
     bag: Annotated[
         bool, typer.Option("--bag", help="Also write the run as a rosbag2 folder (MCAP) --out/bag (needs mecanum[ros]).")
     ] = False,
@@ -397,7 +417,7 @@ def simulate_cmd(
         ours = {f.get("name") for f in (read_manifest(out, "simulate") or {"files": []})["files"] if isinstance(f, dict)}
         if ((out / "bag").exists() or (out / "bag").is_symlink()) and "bag" not in ours:
             _fail(err, f"--bag: {str(out / 'bag')!r} exists and is not the bag of an earlier simulate run; remove it or choose another --out")
-    sc = _load(err, scenario, seed, policy, no_obstacles, estimator, jerk)
+    sc = _load(err, scenario, seed, policy, no_obstacles, estimator, jerk, horizon, max_wheel_speed)
     from .report.files import FIGURE_NAMES
 
     outputs = SIMULATE_FILES + tuple(f"{name}.png" for name in FIGURE_NAMES)
@@ -549,6 +569,8 @@ def montecarlo_cmd(
     no_plots: NoPlotsOption = False,
     estimator: EstimatorOption = None,
     jerk: JerkOption = None,
+    horizon: HorizonOption = None,
+    max_wheel_speed: WheelLimitOption = None,
 ) -> None:
     """Many noisy runs (with the scenario's random obstacles): on-time probabilities, delay
     percentiles, Table 2 across runs, runs with contact; write montecarlo.json, montecarlo_runs.csv,
@@ -560,7 +582,7 @@ def montecarlo_cmd(
         _fail(err, f"--workers: must be an integer in [0, {WORKERS_MAX}] (0: every core), got {_echo(workers)}")
     _check_finite(err, "--tolerance", tolerance, 0.0, TOLERANCE_MAX, " s")
     _check_seed(err, seed, runs)
-    sc = _load(err, scenario, seed, policy, False, estimator, jerk)
+    sc = _load(err, scenario, seed, policy, False, estimator, jerk, horizon, max_wheel_speed)
     _check_seed(err, sc.seed, runs, "--seed" if seed is not None else "seed (the scenario's)")
     if tolerance is None:
         from .metrics import ON_TIME_TOLERANCE
