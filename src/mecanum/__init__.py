@@ -1,8 +1,10 @@
 """mecanum — keep 4-mecanum-wheeled mobile robots on time.
 
-Plan time-constrained missions with trapezoidal velocity profiles, track them with a
-feedback-linearizing controller under measurement noise, and (in later releases) re-plan around
-obstacles. The modules follow the blocks of Mellah et al.'s Fig. 3; see ``docs/architecture.md``.
+Plan time-constrained missions with trapezoidal (or jerk-limited) velocity profiles, track them with
+a feedback-linearizing controller under measurement noise, stop for obstacles and re-plan to make
+the delay up; simulate one run, batches, Monte Carlo studies and sweeps; drive a real robot with the
+live executor (``mecanum.executor``) and talk ROS 2 (``mecanum.ros2``, rosbag2 export). The modules
+follow the blocks of Mellah et al.'s Fig. 3; see ``docs/architecture.md``.
 
 The names below are imported on first use (PEP 562), so ``import mecanum`` is cheap and the command
 line pays for numba, pydantic and matplotlib only in the commands that need them.
