@@ -96,3 +96,50 @@ def test_commands_are_scaled_as_a_whole_and_recorded(paper):
     unlimited = free.command(res.measurement[k], res.reference_pose[k], res.reference_pose[k + 1]).wheel_speeds
     np.testing.assert_allclose(res.wheel_speeds[k], unlimited * res.saturation[k, None], rtol=1e-9, atol=1e-9)
     assert res.lateness < 0.2
+
+
+def test_planning_headroom_lowers_each_missions_speed_and_leaves_the_controller_room():
+    """robot.planning_headroom h: each mission's wheel-speed cap is h × the limit's speed (the
+    limit is linear in ω_max); at a tight limit less of the run saturates and the robot tracks."""
+    from dataclasses import replace as dc_replace
+
+    from mecanum.kinematics import max_path_speed
+    from mecanum.missions import plan
+    from mecanum.scenario import load_scenario
+    from mecanum.simulation import simulate
+
+    sc = load_scenario("paper-clear")
+    runs = {}
+    for h in (1.0, 0.6):
+        s2 = sc.with_changes(geometry=dc_replace(sc.geometry, max_wheel_speed=9.8, planning_headroom=h))
+        nominal = plan(s2.global_mission, s2.limits, s2.geometry)
+        path = nominal.path
+        for i, pm in enumerate(nominal.missions):
+            m = pm.mission
+            cap = max_path_speed(s2.geometry, m.direction, path.headings[i], path.headings[i + 1], m.distance)
+            assert pm.limits.v_max == pytest.approx(min(s2.limits.v_max, h * cap), rel=1e-12)
+        runs[h] = simulate(s2)
+    assert runs[0.6].figures.saturated_fraction < runs[1.0].figures.saturated_fraction - 0.2
+    assert runs[0.6].figures.tracking.mean_abs[0] < runs[1.0].figures.tracking.mean_abs[0] / 10
+    assert not math.isnan(runs[0.6].figures.robot_arrival_times[-1])  # the robot itself arrives
+
+
+def test_planning_headroom_through_the_file_and_the_cli(tmp_path):
+    from typer.testing import CliRunner
+
+    from mecanum.cli import app
+    from mecanum.scenario import dump_scenario, load_scenario
+
+    sc = load_scenario("paper-clear")
+    text = dump_scenario(sc).replace("[robot]\n", "[robot]\nmax_wheel_speed = 9.8\nplanning_headroom = 0.6\n", 1)
+    path = tmp_path / "h.toml"
+    path.write_text(text, encoding="utf-8")
+    assert load_scenario(path).geometry.planning_headroom == 0.6
+    runner = CliRunner()
+    assert runner.invoke(app, ["validate", str(path)]).exit_code == 0
+    res = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 0, res.output
+    bad = path.read_text(encoding="utf-8").replace("planning_headroom = 0.6", "planning_headroom = 1.5")
+    path.write_text(bad, encoding="utf-8")
+    res = runner.invoke(app, ["validate", str(path)])
+    assert res.exit_code == 2 and "robot.planning_headroom" in res.output

@@ -54,12 +54,16 @@ class MecanumGeometry:
         Half the distance between the front and rear wheels (m), > 0 (the paper's l_y).
     max_wheel_speed : float or None
         Wheel angular-speed limit ω_max (rad/s), > 0, or ``None`` for no limit.
+    planning_headroom : float
+        Fraction of ω_max the planner may use, in (0, 1] (1: plan up to the limit; below 1 leaves the
+        controller's feedback room before the limit scales its commands).
     """
 
     wheel_radius: float
     lx: float
     ly: float
     max_wheel_speed: float | None = None
+    planning_headroom: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("wheel_radius", "lx", "ly"):
@@ -69,6 +73,9 @@ class MecanumGeometry:
         w = self.max_wheel_speed
         if w is not None and not (isinstance(w, (int, float)) and math.isfinite(w) and w > 0):
             raise ValueError(f"max_wheel_speed: must be a finite number > 0 or None, got {w!r}")
+        h = self.planning_headroom
+        if isinstance(h, bool) or not (isinstance(h, (int, float)) and 0.0 < h <= 1.0):
+            raise ValueError(f"planning_headroom: must be a number in (0, 1], got {h!r}")
 
     @property
     def l(self) -> float:  # noqa: E743 - the paper's name

@@ -347,7 +347,8 @@ def plan(
     """Plan every mission with a trapezoid fitted to its duration.
 
     With a ``geometry`` that has a wheel-speed limit, each mission's v_max is the smaller of
-    ``limits.v_max`` and :func:`~mecanum.kinematics.max_path_speed` for its direction and rotation.
+    ``limits.v_max`` and :func:`~mecanum.kinematics.max_path_speed` for its direction and rotation,
+    times the geometry's ``planning_headroom`` (the fraction of ω_max the plan may use).
 
     With ``limits.j_max`` the profiles are jerk-limited (Ruckig, fitted with ``minimum_duration``).
     A mission whose duration is below its t_min cannot be done on time: it is planned at t_min
@@ -366,7 +367,9 @@ def plan(
     for i, m in enumerate(global_mission.missions):
         lim = limits
         if geometry is not None:
-            cap = max_path_speed(geometry, m.direction, path.headings[i], path.headings[i + 1], m.distance)
+            cap = geometry.planning_headroom * max_path_speed(  # linear in ω_max: headroom × the limit's speed
+                geometry, m.direction, path.headings[i], path.headings[i + 1], m.distance
+            )
             if cap < limits.v_max:
                 lim = replace(limits, v_max=cap)
         tm = plan_t_min(m.distance, lim)

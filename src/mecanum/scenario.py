@@ -175,6 +175,7 @@ RANGES: dict[str, Range] = {
     "speed": Range(1e-4, 1e3, "m/s"),  # v_max
     "jerk": Range(1e-3, 1e5, "m/s³"),  # j_max
     "wheel_speed": Range(1e-3, 1e5, "rad/s"),  # max_wheel_speed
+    "headroom": Range(0.05, 1.0),  # robot.planning_headroom: the fraction of max_wheel_speed the plan may use
     "coordinate": Range(-1e6, 1e6, "m"),  # start, goal, circle centres
     "distance": Range(1e-6, 1e6, "m"),  # a mission's length
     "duration": Range(1e-3, 1e7, "s"),  # a mission's duration
@@ -398,6 +399,7 @@ def _check_geometry(sc: Scenario, p: list[str]) -> None:
     _ranged(p, "robot.ly", "length", g.ly)
     if g.max_wheel_speed is not None:
         _ranged(p, "robot.max_wheel_speed", "wheel_speed", g.max_wheel_speed)
+    _ranged(p, "robot.planning_headroom", "headroom", g.planning_headroom)
 
 
 def _check_limits(sc: Scenario, p: list[str]) -> None:
@@ -809,6 +811,7 @@ Acceleration = _ranged_type("acceleration")
 Speed = _ranged_type("speed")
 Jerk = _ranged_type("jerk")
 WheelSpeed = _ranged_type("wheel_speed")
+Headroom = _ranged_type("headroom")
 Coordinate = _ranged_type("coordinate")
 Distance = _ranged_type("distance")
 Duration = _ranged_type("duration")
@@ -874,13 +877,14 @@ class _Robot(_Model):
     lx: Length
     ly: Length
     max_wheel_speed: WheelSpeed | None = None
+    planning_headroom: Headroom = 1.0
     a_max: Acceleration
     d_max: Acceleration
     v_max: Speed
     j_max: Jerk | None = None
 
     def geometry(self) -> MecanumGeometry:
-        return MecanumGeometry(self.wheel_radius, self.lx, self.ly, self.max_wheel_speed)
+        return MecanumGeometry(self.wheel_radius, self.lx, self.ly, self.max_wheel_speed, self.planning_headroom)
 
     def limits(self, jerk_limited: bool = False) -> MotionLimits:
         return MotionLimits(self.a_max, self.d_max, self.v_max, self.j_max if jerk_limited else None)
@@ -1471,6 +1475,7 @@ def dump_scenario(scenario: Scenario) -> str:
             "lx": sc.geometry.lx,
             "ly": sc.geometry.ly,
             "max_wheel_speed": sc.geometry.max_wheel_speed,
+            "planning_headroom": None if sc.geometry.planning_headroom == 1.0 else sc.geometry.planning_headroom,
             "a_max": sc.limits.a_max,
             "d_max": sc.limits.d_max,
             "v_max": sc.limits.v_max,
