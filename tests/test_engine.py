@@ -356,21 +356,29 @@ def test_the_schedule_is_the_plan_where_the_plan_keeps_it():
 
 
 def test_the_robots_own_arrival_equals_the_stored_trajectory():
-    """The loop's robot arrival: the first sample within the tolerance of each goal, in order."""
+    """The loop's robot arrival against the stored samples: goal j is open while the reference
+    heads for it or the next one (the last from then on); the first such sample within tolerance."""
+    from dataclasses import replace as dc_replace
+
     from mecanum.executor import GOAL_TOLERANCE
 
-    for name in ("paper", "fab-bay"):
-        res = simulate(load_scenario(name))
-        after = -1
-        for i, m in enumerate(res.plan.global_mission.missions):
+    lagging = load_scenario("paper-clear")
+    lagging = lagging.with_changes(geometry=dc_replace(lagging.geometry, max_wheel_speed=9.8), horizon=400.0)
+    for sc in (load_scenario("paper"), load_scenario("fab-bay"), lagging):
+        res = simulate(sc)
+        s_end = np.array([pm.s_end for pm in res.plan.missions])
+        reached = np.sum(res.progress[:, None] >= s_end[None, :] - 1e-9, axis=1)  # goals the reference reached
+        nm = s_end.size
+        for j, m in enumerate(res.plan.global_mission.missions):
             d = np.hypot(res.state[:, 0] - m.goal[0], res.state[:, 1] - m.goal[1])
-            inside = np.nonzero((d <= GOAL_TOLERANCE) & (np.arange(d.size) > after))[0]
-            want = float(res.time[inside[0]]) if inside.size else math.nan
-            got = res.figures.robot_arrival_times[i]
-            assert (math.isnan(want) and math.isnan(got)) or got == want, (name, i, got, want)
-            after = inside[0] if inside.size else d.size
-        batch = simulate_batch(load_scenario(name), [load_scenario(name).seed])
+            open_ = (reached == j) | (reached == j + 1) | ((j == nm - 1) & (reached == nm))
+            hits = np.nonzero(open_ & (d <= GOAL_TOLERANCE))[0]
+            want = float(res.time[hits[0]]) if hits.size else math.nan
+            got = res.figures.robot_arrival_times[j]
+            assert (math.isnan(want) and math.isnan(got)) or got == want, (sc.name, j, got, want)
+        batch = simulate_batch(sc, [sc.seed])
         np.testing.assert_array_equal(batch.robot_arrival_times[0], res.figures.robot_arrival_times)
+    assert math.isfinite(res.figures.robot_arrival_times[-1])  # the lagging robot ends at its last goal
 
 
 def test_a_robot_that_lags_arrives_after_its_reference():

@@ -148,3 +148,40 @@ def test_horizon_and_wheel_limit_from_the_command_line(tmp_path, command):
     assert bad.exit_code == 2 and "--horizon" in bad.output and not (tmp_path / "b").exists()
     bad = runner.invoke(app, [command, "paper", "--max-wheel-speed", "inf", "--out", str(tmp_path / "b")])
     assert bad.exit_code == 2 and "--max-wheel-speed" in bad.output
+
+
+def test_on_time_judged_on_the_robots_own_arrival_when_the_scenario_says_so(tmp_path):
+    """A robot that lags its reference (a tight wheel limit): on time by the reference, not by the
+    robot; the basis and the tolerance are in every output."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from mecanum.simulation import simulate_batch
+
+    sc = load_scenario("paper-clear")
+    lag = sc.with_changes(geometry=replace(sc.geometry, max_wheel_speed=11.5), horizon=400.0)
+    ref = simulate(lag, policy="none")
+    assert ref.on_time() and np.isfinite(ref.figures.robot_arrival_times[-1])
+    assert ref.robot_lateness > ref.lateness + 1.0  # premise: the robot arrives well after its reference
+    assert not ref.on_time(basis="robot")
+    robot = lag.with_changes(on_time_basis="robot")
+    batch = simulate_batch(robot, [0, 1, 2], policy="none")
+    done, late, delays = batch.judged("robot")
+    np.testing.assert_array_equal(delays, batch.robot_arrival_times - batch.nominal_ends)
+    np.testing.assert_array_equal(late, delays[:, -1])
+    assert batch.on_time(basis="reference").all()
+    assert not batch.on_time().any()  # the scenario's basis: the robot
+    assert batch.summary()["on_time_basis"] == "robot"
+    from mecanum.scenario import dump_scenario
+
+    path = tmp_path / "robot.toml"
+    path.write_text(dump_scenario(robot), encoding="utf-8")
+    assert 'on_time = "robot"' in path.read_text(encoding="utf-8")
+    res = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(tmp_path / "o")])
+    doc = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert doc["on_time"]["basis"] == "robot" and doc["on_time"]["goal_tolerance"] == 0.05
+    assert doc["global_mission"]["robot_lateness"] >= doc["global_mission"]["lateness"]
+    mc = runner.invoke(app, ["montecarlo", str(path), "--runs", "2", "--no-plots", "--out", str(tmp_path / "m")])
+    assert "the robot within 0.05 m of the goal" in " ".join(mc.output.split())  # the title may wrap
+    assert json.loads((tmp_path / "m" / "montecarlo.json").read_text())["on_time_basis"] == "robot"

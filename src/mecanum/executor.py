@@ -262,7 +262,7 @@ class MissionExecutor:
         self.policy: Policy = policy
         self.nominal = plan(scenario.global_mission, scenario.limits, scenario.geometry)
         self.schedule = schedule_profile(self.nominal)
-        self._pa = plan_arrays(self.nominal, ts)
+        self._pa = plan_arrays(self.nominal, ts, scenario.goal_tolerance)
         self._law = FeedbackLinearizingController(scenario.geometry, scenario.controller).law
         est = scenario.estimator
         if est.enabled:

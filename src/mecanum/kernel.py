@@ -71,6 +71,7 @@ ACC_DTYPE = np.dtype([
     ("saturated", np.int64),
     ("samples", np.int64),
     ("robot_goal", np.int64),
+    ("ref_goal", np.int64),
 ])
 
 #: Per-lane (per-reference) figures, computed in the same call as its runs: the lane's next sample
@@ -182,7 +183,8 @@ class RunState(NamedTuple):
     ``pcov`` (R, 4, 4) the filter's estimate (x, y, θ, κ) and covariance; ``rng`` and ``wheel_rng``
     (R, 4) PCG64 states of the measurement noise and of the wheels' noise (None without wheel
     noise); ``acc`` (R,) of :data:`ACC_DTYPE`; ``arrival`` (R, M) the first sample time (s) at which
-    the robot itself was within the goal tolerance of each goal, in mission order (NaN until then).
+    the robot itself was within the goal tolerance of each goal while the reference headed for that
+    goal or the next one (the last goal: from then on); NaN if never.
     """
 
     k: np.ndarray
@@ -701,12 +703,20 @@ def _run(prm: LoopParams, ekf, wheel_rng, pa: PlanArrays, ref: Knots, st: RunSta
         acc.min_saturation = min(acc.min_saturation, scale)
         if scale < 1.0:
             acc.saturated += 1
-        gi = acc.robot_goal
-        if gi < nm:  # the robot's own arrival at its next goal
-            dx, dy = px - pa.gx[gi], py - pa.gy[gi]
-            if dx * dx + dy * dy <= pa.goal_tol2:
-                st.arrival[r, gi] = t0 + ts * k
-                acc.robot_goal = gi + 1
+        # the robot's own arrival: goal j is open while the reference heads for it or for the
+        # next one (a robot that lags may reach a station after its reference has left it); the
+        # last goal stays open
+        mi = acc.ref_goal
+        while mi < nm and s0 >= pa.s_end[mi] - 1e-9:
+            mi += 1
+        acc.ref_goal = mi
+        lo = max(acc.robot_goal, mi - 1)
+        for j in range(lo, min(mi, nm - 1) + 1):
+            if math.isnan(st.arrival[r, j]):
+                dx, dy = px - pa.gx[j], py - pa.gy[j]
+                if dx * dx + dy * dy <= pa.goal_tol2:
+                    st.arrival[r, j] = t0 + ts * k
+        acc.robot_goal = lo
         if trace is not None:
             trace.state[r, k, 0], trace.state[r, k, 1], trace.state[r, k, 2] = px, py, pt
             trace.meas[r, k, 0], trace.meas[r, k, 1], trace.meas[r, k, 2] = yx, yy, yt

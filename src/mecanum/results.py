@@ -103,8 +103,9 @@ class RunFigures:
         Per mission, its nominal end (s).
     robot_arrival_times : tuple of float
         Per mission, the first sample time (s) at which the robot itself (its true position) was
-        within the goal tolerance of the goal (``executor.GOAL_TOLERANCE``, 5 cm), after it had
-        arrived at the previous goals; NaN if never.
+        within the scenario's goal tolerance (default 5 cm) of the goal, while the reference headed
+        for that goal or the next one (the last goal: from then on); NaN if never (a robot that
+        cut a corner past a station by more than the tolerance).
     lateness : float
         Global-mission end − nominal end (s); for a run cut by its horizon a lower bound,
         ``max(t_end − nominal end, 0)``.
@@ -260,8 +261,21 @@ class SimulationResult:
         """
         return self.figures.lateness
 
-    def on_time(self, tolerance: float = ON_TIME_TOLERANCE) -> bool:
-        """Whether the global mission was completed at most ``tolerance`` (s) late."""
+    @property
+    def robot_lateness(self) -> float:
+        """How late the robot itself reached the last goal (within the scenario's goal tolerance)
+        against its nominal end (s); when it never did, the reference's :attr:`lateness` (a lower
+        bound)."""
+        a = self.figures.robot_arrival_times[-1]
+        return float(a - self.figures.nominal_ends[-1]) if np.isfinite(a) else self.lateness
+
+    def on_time(self, tolerance: float = ON_TIME_TOLERANCE, basis: str | None = None) -> bool:
+        """Whether the global mission was completed at most ``tolerance`` (s) late, judged on
+        ``basis`` ("reference": the reference's arrival; "robot": the robot's own; default the
+        scenario's ``on_time_basis``)."""
+        basis = self.scenario.on_time_basis if basis is None else basis
+        if basis == "robot":
+            return bool(on_time(np.isfinite(self.figures.robot_arrival_times[-1]), self.robot_lateness, tolerance))
         return bool(on_time(self.completed, self.lateness, tolerance))
 
     @property
@@ -304,8 +318,8 @@ class BatchResult:
     delays_at_arrival : ndarray (R, M)
         arrival − nominal end (s); NaN if it did not arrive.
     robot_arrival_times : ndarray (R, M)
-        First sample at which the robot itself was within the goal tolerance of each goal (s), in
-        mission order; NaN if it was not.
+        First sample at which the robot itself was within the goal tolerance of each goal (s), see
+        :class:`RunFigures`; NaN if it was not.
     nominal_ends : ndarray (M,)
         Nominal end times (s).
     lateness, final_delay, max_delay : ndarray (R,)
@@ -362,20 +376,38 @@ class BatchResult:
         """(R,) whether each run finished the global mission within its horizon."""
         return np.isfinite(self.arrival_times[:, -1])
 
-    def on_time(self, tolerance: float = ON_TIME_TOLERANCE) -> NDArray[np.bool_]:
-        """(R,) whether each run finished the global mission at most ``tolerance`` (s) late."""
-        return on_time(self.completed, self.lateness, tolerance)
+    def judged(self, basis: str | None = None) -> tuple[NDArray[np.bool_], Array, Array]:
+        """(completed (R,), lateness (R,), delays at arrival (R, M)) in s, judged on ``basis``:
+        "reference" (the reference's arrivals) or "robot" (the robot's own, within the goal
+        tolerance; a run whose robot never reached the last goal has the reference's lateness, a
+        lower bound); default the scenario's ``on_time_basis``."""
+        basis = self.scenario.on_time_basis if basis is None else basis
+        if basis == "robot":
+            delays = self.robot_arrival_times - self.nominal_ends
+            done = np.isfinite(self.robot_arrival_times[:, -1]) if len(self) else np.zeros(0, dtype=bool)
+            late = np.where(done, delays[:, -1], self.lateness) if len(self) else np.zeros(0)
+            return done, late, delays
+        return self.completed, self.lateness, self.delays_at_arrival
 
-    def summary(self, tolerance: float = ON_TIME_TOLERANCE) -> dict[str, object]:
-        """Statistics across the runs (see :func:`mecanum.metrics.summarize_runs`)."""
-        return summarize_runs(
-            self.lateness, self.delays_at_arrival, self.mean_abs, self.std_abs, self.final_delay, tolerance
-        )
+    def on_time(self, tolerance: float = ON_TIME_TOLERANCE, basis: str | None = None) -> NDArray[np.bool_]:
+        """(R,) whether each run finished the global mission at most ``tolerance`` (s) late, judged
+        on ``basis`` (see :meth:`judged`)."""
+        done, late, _ = self.judged(basis)
+        return on_time(done, late, tolerance)
 
-    def missions_on_time(self, tolerance: float = ON_TIME_TOLERANCE) -> NDArray[np.bool_]:
-        """(R, M) whether each mission arrived at most ``tolerance`` (s) after its nominal end."""
+    def summary(self, tolerance: float = ON_TIME_TOLERANCE, basis: str | None = None) -> dict[str, object]:
+        """Statistics across the runs (see :func:`mecanum.metrics.summarize_runs`), on ``basis``."""
+        _, late, delays = self.judged(basis)
+        out = summarize_runs(late, delays, self.mean_abs, self.std_abs, self.final_delay, tolerance)
+        out["on_time_basis"] = self.scenario.on_time_basis if basis is None else basis
+        return out
+
+    def missions_on_time(self, tolerance: float = ON_TIME_TOLERANCE, basis: str | None = None) -> NDArray[np.bool_]:
+        """(R, M) whether each mission arrived at most ``tolerance`` (s) after its nominal end, on
+        ``basis`` (see :meth:`judged`)."""
+        _, _, delays = self.judged(basis)
         with np.errstate(invalid="ignore"):
-            return self.delays_at_arrival <= tolerance
+            return delays <= tolerance
 
     def to_xarray(self, tolerance: float = ON_TIME_TOLERANCE):
         """The batch as an ``xarray.Dataset`` with dimensions ``run`` (coordinate ``seed``), ``mission``

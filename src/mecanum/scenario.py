@@ -175,7 +175,8 @@ RANGES: dict[str, Range] = {
     "speed": Range(1e-4, 1e3, "m/s"),  # v_max
     "jerk": Range(1e-3, 1e5, "m/s³"),  # j_max
     "wheel_speed": Range(1e-3, 1e5, "rad/s"),  # max_wheel_speed
-    "headroom": Range(0.05, 1.0),  # robot.planning_headroom: the fraction of max_wheel_speed the plan may use
+    "headroom": Range(0.05, 1.0),
+    "goal_tolerance": Range(1e-4, 10.0, "m"),  # robot.planning_headroom: the fraction of max_wheel_speed the plan may use
     "coordinate": Range(-1e6, 1e6, "m"),  # start, goal, circle centres
     "distance": Range(1e-6, 1e6, "m"),  # a mission's length
     "duration": Range(1e-3, 1e7, "s"),  # a mission's duration
@@ -259,6 +260,11 @@ class Scenario:
         How the simulated wheels deviate from the commands (ideal by default).
     budget : Budget
         Resources a run may take (samples, obstacles, frames).
+    on_time_basis : {"reference", "robot"}
+        What "arrived" means for on time: the reference reaching the goal (default), or the robot
+        itself within ``goal_tolerance`` of it.
+    goal_tolerance : float
+        Distance (m) from a goal within which the robot itself has arrived, in [1e-4, 10].
     """
 
     name: str
@@ -277,6 +283,8 @@ class Scenario:
     estimator: EstimatorParams = field(default_factory=EstimatorParams)
     actuation: ActuationModel = field(default_factory=ActuationModel)
     budget: Budget = field(default_factory=Budget)
+    on_time_basis: str = "reference"
+    goal_tolerance: float = 0.05
 
     def __post_init__(self) -> None:
         problems = _scenario_problems(self)
@@ -392,6 +400,19 @@ def _check_policy(sc: Scenario, p: list[str]) -> None:
         p.append(f"policy: must be one of {', '.join(POLICIES)}, got {_echo(sc.policy)}")
 
 
+#: What "arrived" means for on time.
+ON_TIME_BASES = ("reference", "robot")
+
+
+def _check_on_time_basis(sc: Scenario, p: list[str]) -> None:
+    if sc.on_time_basis not in ON_TIME_BASES:
+        p.append(f"on_time: must be one of {', '.join(ON_TIME_BASES)}, got {_echo(sc.on_time_basis)}")
+
+
+def _check_goal_tolerance(sc: Scenario, p: list[str]) -> None:
+    _ranged(p, "goal_tolerance", "goal_tolerance", sc.goal_tolerance)
+
+
 def _check_geometry(sc: Scenario, p: list[str]) -> None:
     g = sc.geometry
     _ranged(p, "robot.wheel_radius", "length", g.wheel_radius)
@@ -491,6 +512,8 @@ _CHECKS: dict[str, tuple[type | None, Any]] = {
     "estimator": (EstimatorParams, _check_estimator),
     "actuation": (ActuationModel, _check_actuation),
     "budget": (Budget, _check_budget),
+    "on_time_basis": (None, _check_on_time_basis),
+    "goal_tolerance": (None, _check_goal_tolerance),
 }
 
 
@@ -820,6 +843,7 @@ AngleRad = _ranged_type("angle_rad")
 SampleTime = _ranged_type("sample_time")
 CovEntry = _ranged_type("covariance")
 Horizon = _ranged_type("horizon")
+GoalTolerance = _ranged_type("goal_tolerance")
 BlockStart = _ranged_type("blockage_start")
 BlockDuration = _ranged_type("blockage_duration")
 Radius = _ranged_type("radius")
@@ -1053,6 +1077,8 @@ class _Scenario(_Model):
     seed: Seed = 0
     horizon: Horizon | None = None
     policy: Literal["catch-up", "deadline", "none"] = "catch-up"
+    on_time: Literal["reference", "robot"] = "reference"
+    goal_tolerance: GoalTolerance = 0.05
     profile: Literal["trapezoid", "jerk-limited"] = "trapezoid"
     initial_heading_deg: AngleDeg | None = None
     initial_heading_rad: AngleRad | None = None
@@ -1341,6 +1367,8 @@ def _build(doc: _Scenario) -> Scenario:
         ),
         actuation=ActuationModel(doc.actuation.wheel_speed_noise, doc.actuation.slip),
         budget=doc.budget.budget(),
+        on_time_basis=doc.on_time,
+        goal_tolerance=doc.goal_tolerance,
     )
 
 
@@ -1463,6 +1491,8 @@ def dump_scenario(scenario: Scenario) -> str:
             "seed": sc.seed,
             "horizon": sc.horizon,
             "policy": sc.policy,
+            "on_time": None if sc.on_time_basis == "reference" else sc.on_time_basis,
+            "goal_tolerance": None if sc.goal_tolerance == 0.05 else sc.goal_tolerance,
             "profile": "jerk-limited" if sc.limits.jerk_limited else "trapezoid",
             "estimator": sc.estimator.kind,
             "initial_heading_rad": gm.initial_heading,

@@ -254,7 +254,7 @@ def _engine(specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: 
     ts = scenario.controller.sample_time
     t0 = scenario.global_mission.start_time
     prm = loop_params(scenario)
-    pa = plan_arrays(nominal, ts)
+    pa = plan_arrays(nominal, ts, scenario.goal_tolerance)
     runs = len(specs)
 
     lanes: list[_Lane] = []

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..metrics import PAPER_TABLE2
+from ..metrics import ON_TIME_TOLERANCE, PAPER_TABLE2
 from .outputs import atomic_file
 
 if TYPE_CHECKING:
@@ -201,6 +201,14 @@ def summary(result: SimulationResult) -> dict[str, Any]:
             "nominal_end": result.plan.missions[-1].nominal_end,
             "arrival_time": arrivals[-1],
             "lateness": result.lateness,
+            "robot_arrival_time": result.robot_arrival_times()[-1],
+            "robot_lateness": result.robot_lateness,
+        },
+        "on_time": {
+            "basis": sc.on_time_basis,
+            "tolerance": ON_TIME_TOLERANCE,
+            "goal_tolerance": sc.goal_tolerance,
+            "on_time": result.on_time(),
         },
         "obstacles": [
             {

@@ -136,7 +136,9 @@ def table2(result: SimulationResult, *, paper: bool | None = None) -> Table:
 def montecarlo_table(batch: BatchResult, stats: dict[str, Any]) -> Table:
     """On-time probabilities, delay percentiles (s) and Table 2 across runs (m, m, rad)."""
     table = Table(
-        title=f"Monte Carlo — {stats['runs']} runs, policy {batch.policy}, on time ≤ {stats['tolerance']:g} s",
+        title=f"Monte Carlo — {stats['runs']} runs, policy {batch.policy}, on time ≤ {stats['tolerance']:g} s"
+        + (f" (the robot within {batch.scenario.goal_tolerance:g} m of the goal)"
+           if stats.get("on_time_basis") == "robot" else " (the reference at the goal)"),
         title_justify="left",
         box=box.SIMPLE_HEAD,
     )
