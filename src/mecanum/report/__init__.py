@@ -1,7 +1,8 @@
 """The report layer: tables, output files, figures and animation of simulation results.
 
-``tables`` and ``files`` need no plotting library. ``figures``, ``animation`` and ``markdown`` import
-matplotlib (Agg, no pyplot state): this is the only place in the package that uses matplotlib.
+``tables``, ``files``, ``markdown``, ``outputs`` and ``bag`` need no plotting library; ``figures``,
+``animation`` and ``sweep`` import matplotlib (Agg, no pyplot state): this is the only place in the
+package that uses matplotlib.
 Every name below is imported on first use (PEP 562), so importing one of them costs only its own
 module: the command line loads rich tables, numba's CSV formatter and matplotlib only when a command
 writes them.
