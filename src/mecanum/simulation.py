@@ -317,10 +317,10 @@ def _engine(specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: 
             break
         if changed:
             ref = profile_knots([lane.progress for lane in lanes])
-            if trace is not None:
-                need = max(lane.n_end for lane in lanes) + 1
-                if need > trace.state.shape[1]:
-                    trace = _grow(trace, need)
+        if trace is not None:  # room for the samples of this call (a stopped lane's end is open)
+            need = int(rec["stop"].max())
+            if need > trace.state.shape[1]:
+                trace = _grow(trace, need)
         if pool is None or runs == 1:
             advance(prm, pa, ref, state, stats, trace, 0, 1)
         else:
