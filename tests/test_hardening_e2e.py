@@ -323,3 +323,14 @@ def test_a_mission_built_in_python_refuses_a_bool_duration():
 
     with pytest.raises(MissionError, match="duration"):
         Mission((0.0, 0.0), (40.0, 0.0), True)
+
+
+@pytest.mark.parametrize("args,option", [
+    (["animate", "paper", "--speed", "nan"], "--speed"), (["animate", "paper", "--fps", "nan"], "--fps"),
+    (["animate", "paper", "--fps", "100"], "--fps"), (["montecarlo", "paper", "--tolerance", "nan"], "--tolerance"),
+    (["sweep", "paper", "--tolerance", "-1", "--grid", "policy=none"], "--tolerance"),
+])
+def test_a_non_finite_or_out_of_range_option_says_finite_and_the_range(tmp_path, args, option):
+    res = CliRunner().invoke(app, [*args, "--out", str(tmp_path / ("o.gif" if args[0] == "animate" else "o"))])
+    assert res.exit_code == 2
+    assert f"{option}: must be a finite number in [" in res.output, res.output

@@ -563,7 +563,7 @@ def montecarlo_cmd(
     seed: SeedOption = None,
     tolerance: Annotated[
         Optional[float],
-        typer.Option("--tolerance", help="On time means at most this late (s).", min=0.0, show_default=TOLERANCE_DEFAULT_TEXT),
+        typer.Option("--tolerance", help="On time means at most this late (s).", show_default=TOLERANCE_DEFAULT_TEXT),
     ] = None,
     out: OutOption = Path("mecanum-out"),
     no_plots: NoPlotsOption = False,
@@ -628,9 +628,9 @@ def montecarlo_cmd(
 def animate_cmd(
     scenario: ScenarioArg = "paper",
     out: Annotated[Path, typer.Option("--out", help="GIF file to write.")] = Path("mecanum-out/run.gif"),
-    fps: Annotated[float, typer.Option("--fps", help="Frames per second of the GIF (0.1 … 60).", min=0.1, max=60)] = 10.0,
+    fps: Annotated[float, typer.Option("--fps", help="Frames per second of the GIF (0.1 … 60).")] = 10.0,
     speed: Annotated[
-        float, typer.Option("--speed", help="Speed-up: seconds of the run per second of GIF (0.01 … 1e6).", min=0.01)
+        float, typer.Option("--speed", help="Speed-up: seconds of the run per second of GIF (0.01 … 1e6).")
     ] = 10.0,
     width: Annotated[int, typer.Option("--width", help="Width in pixels.", min=100, max=4000)] = 960,
     height: Annotated[int, typer.Option("--height", help="Height in pixels.", min=100, max=4000)] = 540,

@@ -59,7 +59,7 @@ def sweep_cmd(
         Optional[str], typer.Option("--policy", help="Base policy (a 'policy' grid axis overrides it).")
     ] = None,
     tolerance: Annotated[
-        Optional[float], typer.Option("--tolerance", help="On time means at most this late (s).", min=0.0, show_default="0.1")
+        Optional[float], typer.Option("--tolerance", help="On time means at most this late (s).", show_default="0.1")
     ] = None,
     block: Annotated[int, typer.Option("--block", help="Runs per Dask task.", min=1)] = BLOCK_DEFAULT,
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("mecanum-out"),
