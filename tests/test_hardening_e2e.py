@@ -334,3 +334,14 @@ def test_a_non_finite_or_out_of_range_option_says_finite_and_the_range(tmp_path,
     res = CliRunner().invoke(app, [*args, "--out", str(tmp_path / ("o.gif" if args[0] == "animate" else "o"))])
     assert res.exit_code == 2
     assert f"{option}: must be a finite number in [" in res.output, res.output
+
+
+def test_a_quoted_number_gets_the_hint_a_quoted_inf_does_not(tmp_path):
+    for value, hint in (("0.1", True), ("inf", False), ("nan", False)):
+        doc = _paper()
+        doc["robot"]["v_max"] = value
+        path = tmp_path / "q.toml"
+        path.write_text(_dump(doc), encoding="utf-8")
+        res = CliRunner().invoke(app, ["validate", str(path)])
+        assert res.exit_code == 2 and "robot.v_max" in res.output
+        assert ("without quotes" in res.output) == hint, res.output

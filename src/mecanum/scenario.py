@@ -1195,11 +1195,13 @@ _MESSAGES = {
 
 
 def _numeric(text: str) -> bool:
+    """Whether ``text`` is a finite number written as a string (then the hint "without quotes"
+    helps; "inf" or "nan" would be refused unquoted too)."""
     try:
-        float(text[:ECHO_CHARS])
+        value = float(text[:ECHO_CHARS])
     except ValueError:
         return False
-    return len(text) <= ECHO_CHARS
+    return len(text) <= ECHO_CHARS and math.isfinite(value)
 
 
 def _pydantic_problems(err: ValidationError) -> list[str]:
