@@ -428,3 +428,18 @@ def test_block_default_shown_by_the_cli_is_the_library_default():
     from mecanum import sweep_cli
 
     assert sweep_cli.BLOCK_DEFAULT == sw.DEFAULT_BLOCK
+
+
+def test_a_grid_key_named_like_a_result_variable_gets_its_own_dimension(tiny_file, tiny, tmp_path):
+    """The scenario key on_time (the basis of on-time) and the variable on_time (its probability)."""
+    out = tmp_path / "sweep"
+    res = runner.invoke(app, ["sweep", str(tiny_file), "--grid", "on_time=reference,robot", "--runs", "2",
+                              "--workers", "1", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    ds = xr.open_dataset(out / "sweep.nc", engine="h5netcdf").load()
+    assert sw.grid_dimension("on_time") == "on_time (grid)" and sw.grid_dimension("policy") == "policy"
+    assert ds["on_time"].dims == ("on_time (grid)",)
+    for basis in ("reference", "robot"):
+        sc = sw.apply_point(tiny, {"on_time": basis})
+        direct = simulate_batch(sc, range(sc.seed, sc.seed + 2))
+        assert float(ds.sel({"on_time (grid)": basis})["on_time"]) == direct.summary()["on_time"]

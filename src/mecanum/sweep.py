@@ -27,7 +27,6 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
-import math
 import os
 import re
 import tomllib
@@ -635,6 +634,14 @@ def _coordinate(axis: GridAxis) -> tuple[np.ndarray, dict[str, str]]:
     return np.array(axis.labels, dtype=object), attrs
 
 
+def grid_dimension(key: str) -> str:
+    """The Dataset dimension of grid key ``key``: the key itself, or ``"<key> (grid)"`` when the key
+    is also the name of one of the Dataset's variables or other coordinates (the scenario key
+    ``on_time`` and the variable ``on_time``)."""
+    reserved = set(_VARIABLES) | {"error", "mission", "mission_name", "axis"}
+    return f"{key} (grid)" if key in reserved else key
+
+
 #: Variable name → (units, description) of the per-point figures.
 _VARIABLES: dict[str, tuple[str, str]] = {
     "on_time": ("1", "probability that the global mission is completed at most `tolerance` late"),
@@ -677,7 +684,7 @@ def sweep_dataset(
     import xarray as xr
 
     shape = tuple(len(a.values) for a in axes)
-    dims = tuple(a.key for a in axes)
+    dims = tuple(grid_dimension(a.key) for a in axes)
     sc = points[0].scenario if points else None
     missions = [] if sc is None else [m.name for m in sc.global_mission.missions]
     m = len(missions)
@@ -719,7 +726,8 @@ def sweep_dataset(
     coords: dict[str, Any] = {}
     for a in axes:
         values, cattrs = _coordinate(a)
-        coords[a.key] = xr.Variable((a.key,), values, {"long_name": f"scenario field {a.key}", **cattrs})
+        dim = grid_dimension(a.key)
+        coords[dim] = xr.Variable((dim,), values, {"long_name": f"scenario field {a.key}", **cattrs})
     coords["mission"] = xr.Variable(("mission",), np.arange(m), {"long_name": "mission index"})
     coords["mission_name"] = xr.Variable(("mission",), np.array(missions, dtype=object))
     coords["axis"] = xr.Variable(("axis",), np.array(["x", "y", "theta"], dtype=object))

@@ -87,7 +87,7 @@ def sweep_cmd(
     if missing:
         _fail(err, f"mecanum sweep needs the sweep extra (pip install 'mecanum[sweep]'); missing: {', '.join(missing)}")
     from .scenario import ScenarioError
-    from .sweep import CACHE_FOLDER, expand_grid, parse_grid, pending, run_sweep, sweep_dataset, value_label
+    from .sweep import CACHE_FOLDER, expand_grid, grid_dimension, parse_grid, pending, run_sweep, sweep_dataset, value_label
 
     axes, problems = [], []
     for option in grid:
@@ -181,7 +181,7 @@ def sweep_cmd(
         for point, outcome in zip(points, outcomes):
             cells = [value_label(v) for v in point.values]
             if outcome.ok:
-                sel = dict(zip([a.key for a in axes], point.index))
+                sel = dict(zip([grid_dimension(a.key) for a in axes], point.index))
                 lo = float(ds["on_time_low"].isel(sel))
                 hi = float(ds["on_time_high"].isel(sel))
                 s = outcome.summary
