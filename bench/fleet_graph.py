@@ -18,23 +18,16 @@ bay that give ≥ 1,000 events, their zones and hand-offs the nominal plans resp
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
+import sys
+from pathlib import Path
 
 import networkx as nx
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from floor import median_time  # noqa: E402 - the benchmarks' one timing helper
+
 from mecanum.fleet import DelayMessage, GraphError, Handoff, LinearTiming, Route, build_graph, conflict_zones, propagate, release
-
-
-def median_time(fn, repeats: int) -> float:
-    """Median wall time (s) of ``repeats`` calls of ``fn``."""
-    times = []
-    for _ in range(max(repeats, 1)):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
 
 
 def home(k: int) -> np.ndarray:

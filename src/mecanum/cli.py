@@ -785,9 +785,10 @@ def _on_signal(signum: int, frame: object) -> None:
 def _signals() -> Iterator[None]:
     """While the command runs, SIGTERM, SIGHUP and Ctrl-C (SIGINT) raise :class:`_Terminated`: the
     command's cleanup runs, then it exits 143, 129 or 130; the previous handlers are restored after."""
-    wanted = [getattr(signal, name) for name in ("SIGTERM", "SIGHUP", "SIGINT") if hasattr(signal, name)]
+    from .report.outputs import handled_signals
+
     try:
-        previous = {s: signal.signal(s, _on_signal) for s in wanted}
+        previous = {s: signal.signal(s, _on_signal) for s in handled_signals()}
     except ValueError:  # pragma: no cover - not the main thread
         previous = {}
     try:

@@ -6,7 +6,6 @@ for --wait s; nothing is left in --out)."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -24,6 +23,8 @@ NamespaceOption = Annotated[str, typer.Option("--namespace", help="ROS namespace
 DomainOption = Annotated[Optional[int], typer.Option("--domain", help="DDS domain (default: ROS_DOMAIN_ID, else 0).")]
 RealTimeOption = Annotated[bool, typer.Option("--real-time", help="Run on the wall clock (Ts) instead of simulation time.")]
 WaitOption = Annotated[float, typer.Option("--wait", help="Seconds to wait for the other node.")]
+CmdVelOption = Annotated[str, typer.Option("--cmd-vel", help="Command topic (geometry_msgs/Twist, body frame).")]
+OdomOption = Annotated[str, typer.Option("--odom", help="Odometry topic (nav_msgs/Odometry).")]
 
 
 def _config(err, namespace: str, domain: int | None, real_time: bool, wait: float, **names):
@@ -76,8 +77,8 @@ def sim_cmd(
     domain: DomainOption = None,
     real_time: RealTimeOption = False,
     wait: WaitOption = 30.0,
-    cmd_vel: Annotated[str, typer.Option("--cmd-vel", help="Command topic (geometry_msgs/Twist, body frame).")] = "cmd_vel",
-    odom: Annotated[str, typer.Option("--odom", help="Odometry topic (nav_msgs/Odometry).")] = "odom",
+    cmd_vel: CmdVelOption = "cmd_vel",
+    odom: OdomOption = "odom",
 ) -> None:
     """A simulated robot: subscribes cmd_vel, integrates the exact SE(2) model, publishes odom (the
     scenario's noise W, same stream as simulate) and /clock; one sample per command (simulation time)
@@ -119,8 +120,8 @@ def drive_cmd(
     domain: DomainOption = None,
     real_time: RealTimeOption = False,
     wait: WaitOption = 30.0,
-    cmd_vel: Annotated[str, typer.Option("--cmd-vel", help="Command topic (geometry_msgs/Twist, body frame).")] = "cmd_vel",
-    odom: Annotated[str, typer.Option("--odom", help="Odometry topic (nav_msgs/Odometry).")] = "odom",
+    cmd_vel: CmdVelOption = "cmd_vel",
+    odom: OdomOption = "odom",
 ) -> None:
     """The live executor as a ROS 2 node: subscribes odom, publishes cmd_vel, delay, plan and
     joint_commands; writes summary.json and trajectory.csv into --out when the mission ends (exit 0)."""

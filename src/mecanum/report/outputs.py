@@ -125,11 +125,16 @@ def atomic_file(path: str | Path) -> Iterator[IO[bytes]]:
     fsync_dir(target.parent)
 
 
+def handled_signals() -> list[int]:
+    """The signals a command cleans up after (SIGTERM, SIGHUP, SIGINT), those this platform has."""
+    return [getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGINT") if hasattr(signal, n)]
+
+
 @contextmanager
 def _signals_deferred() -> Iterator[None]:
     """SIGTERM, SIGHUP and SIGINT wait until the block is done (then reach their handlers): a
     commit is not cut in two by a signal (``kill -9`` still can: :func:`recover` finishes it)."""
-    wanted = [getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGINT") if hasattr(signal, n)]
+    wanted = handled_signals()
     pending: list[int] = []
     try:
         previous = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in wanted}
