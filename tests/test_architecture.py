@@ -12,7 +12,7 @@ PACKAGE = Path(mecanum.__file__).parent
 LAYERS = [
     "kernel_random", "kernel", "kinematics", "profiles", "missions", "reference", "control", "estimation", "sensors",
     "reconfig", "metrics", "fleet",
-    "scenario", "executor", "results", "simulation", "sweep", "report", "ros2", "cli", "__main__",
+    "scenario", "fleet_scenario", "executor", "results", "simulation", "fleet_engine", "sweep", "report", "ros2", "cli", "__main__",
 ]
 #: Modules that belong to another's layer (the CLI's commands in modules of their own).
 ALIASES = {"sweep_cli": "cli", "ros2_cli": "cli"}

@@ -5,6 +5,8 @@
   (Table-2 sums, arrivals, delay, peak speed, effort): no stored samples are needed for them.
 * :class:`SimulationResult` — one run with every sample stored, and its :class:`RunFigures`.
 * :class:`BatchResult` — the figures of many runs, one row per run.
+* :class:`FleetResult` — one fleet run: a :class:`SimulationResult` per robot, the zone visits,
+  the waits at dependencies and the delay messages; :class:`FleetBatchResult` — many fleet runs.
 
 The on-time rule lives once, in :func:`mecanum.metrics.on_time`; every result, table and figure uses it.
 """
@@ -28,9 +30,23 @@ from .metrics import (
 )
 from .missions import NominalPlan
 from .reference import Reference
+from .fleet_scenario import FleetScenario
 from .scenario import Scenario
 
-__all__ = ["Event", "Contact", "RunFigures", "SimulationResult", "BatchResult", "RunFailure"]
+__all__ = [
+    "Event",
+    "Contact",
+    "RunFigures",
+    "SimulationResult",
+    "BatchResult",
+    "RunFailure",
+    "ZoneVisit",
+    "ZoneRecord",
+    "Wait",
+    "Message",
+    "FleetResult",
+    "FleetBatchResult",
+]
 
 Array = NDArray[np.float64]
 
@@ -487,3 +503,207 @@ class BatchResult:
             on_time=self.on_time(tolerance),
         )
         return pd.DataFrame(cols, index=pd.Index(np.asarray(self.seeds, dtype=np.int64), name="seed"))
+
+
+# --- fleets ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class ZoneVisit:
+    """One robot's visit of an exclusive zone, as it happened.
+
+    Attributes
+    ----------
+    robot : str
+    s_enter, s_exit : float
+        Progress along the robot's path over which it holds the zone (m).
+    enter, exit : float
+        When its reference reached ``s_enter`` (first time) and left ``s_exit`` (last time), s;
+        NaN when it never did within the run, ``inf`` for an exit of a robot that ends its route
+        inside the zone.
+    nominal_enter, nominal_exit : float
+        The same in the nominal schedule (s).
+    """
+
+    robot: str
+    s_enter: float
+    s_exit: float
+    enter: float
+    exit: float
+    nominal_enter: float
+    nominal_exit: float
+
+
+@dataclass(frozen=True, slots=True)
+class ZoneRecord:
+    """An exclusive zone and its visits in the graph's order (the nominal order).
+
+    Attributes
+    ----------
+    name : str
+    visits : tuple of ZoneVisit
+    sources : tuple of str
+        The user zones merged into it (empty for a zone found from the paths only).
+    """
+
+    name: str
+    visits: tuple[ZoneVisit, ...]
+    sources: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class Wait:
+    """A robot held at a dependency (its reference stopped before it) because a predecessor had
+    not happened.
+
+    Attributes
+    ----------
+    robot : str
+    gate : str
+        The event it waited to do (a graph label, e.g. ``"zone 2 enter (B)"``, ``"B.mission 2 start"``).
+    waits_for : tuple of str
+        The robots whose events it waited for.
+    since, until : float
+        When it started to brake for the gate, and when the gate opened (s; NaN if never).
+    """
+
+    robot: str
+    gate: str
+    waits_for: tuple[str, ...]
+    since: float
+    until: float
+
+
+@dataclass(frozen=True, slots=True)
+class Message:
+    """A delay message: at ``time`` (s), ``robot`` predicts it will be ``delay`` (s) late at
+    ``event`` (a graph label); ``delivered`` is when the others receive it (s; NaN when lost)."""
+
+    time: float
+    robot: str
+    delay: float
+    event: str
+    delivered: float
+
+
+@dataclass(frozen=True, slots=True)
+class FleetResult:
+    """One fleet run.
+
+    Attributes
+    ----------
+    scenario : FleetScenario
+        The fleet as run (its ``seed`` and ``policy`` those of the run).
+    policy : {"none", "independent", "shared"}
+    runs : tuple of SimulationResult
+        One per robot, in the fleet's order: its samples, its events (waits at dependencies appear
+        as blockages named by their gate), its figures. ``runs[i].scenario`` is robot i's own resolved
+        scenario.
+    zones : tuple of ZoneRecord
+    waits : tuple of Wait
+    messages : tuple of Message
+    footprint_radius : tuple of float
+        Per robot (m).
+    min_separation : float
+        Smallest centre-to-centre distance of any two robots at any common sample (m); inf for one robot.
+    min_separation_at : tuple
+        ``(time in s, robot a, robot b)`` where it was reached (``(nan, "", "")`` for one robot).
+    nominal_end : float
+        The global mission's nominal end: the latest robot's (s).
+    """
+
+    scenario: FleetScenario
+    policy: str
+    runs: tuple[SimulationResult, ...]
+    zones: tuple[ZoneRecord, ...]
+    waits: tuple[Wait, ...]
+    messages: tuple[Message, ...]
+    footprint_radius: tuple[float, ...]
+    min_separation: float
+    min_separation_at: tuple[float, str, str]
+    nominal_end: float
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The robots' names, in order."""
+        return self.scenario.names
+
+    def robot(self, name: str) -> SimulationResult:
+        """The run of the robot named ``name``."""
+        return self.runs[self.names.index(name)]
+
+    @property
+    def completed(self) -> bool:
+        """Whether every robot completed its missions."""
+        return all(r.completed for r in self.runs)
+
+    @property
+    def arrival_time(self) -> float:
+        """When the last robot's reference reached its last goal (s); NaN if one never did."""
+        ends = [r.figures.arrival_times[-1] for r in self.runs]
+        return float(max(ends)) if all(np.isfinite(ends)) else float("nan")
+
+    @property
+    def lateness(self) -> float:
+        """Global mission: arrival − nominal end (s), or for an uncompleted fleet the lower bound of
+        its latest robot; may be negative when every robot is early."""
+        if self.completed:
+            return self.arrival_time - self.nominal_end
+        return max(r.figures.lateness + r.figures.nominal_ends[-1] for r in self.runs) - self.nominal_end
+
+    def on_time(self, tolerance: float = ON_TIME_TOLERANCE) -> bool:
+        """Whether the global mission is on time (the package's one rule, on the reference)."""
+        return bool(on_time(self.completed, self.lateness, tolerance))
+
+
+@dataclass(frozen=True, slots=True)
+class FleetBatchResult:
+    """Many fleet runs (one per seed) under one policy: one row per run.
+
+    Attributes
+    ----------
+    scenario : FleetScenario
+    policy : str
+    seeds : ndarray of int, shape (R,)
+    robots : tuple of str
+    lateness : ndarray, shape (R,)
+        Global-mission lateness (s).
+    completed : ndarray of bool, shape (R,)
+    robot_lateness : ndarray, shape (R, n)
+        Per robot (s).
+    robot_completed : ndarray of bool, shape (R, n)
+    zone_wait : ndarray, shape (R, n)
+        Total time each robot was held at dependencies (s).
+    min_separation : ndarray, shape (R,)
+        Smallest centre distance of any pair (m).
+    collision : ndarray of bool, shape (R,)
+        Whether two footprints overlapped (centre distance < r_a + r_b) at some sample.
+    messages : ndarray of int, shape (R,)
+        Delay messages sent.
+    failures : tuple of RunFailure
+    """
+
+    scenario: FleetScenario
+    policy: str
+    seeds: NDArray[np.int64]
+    robots: tuple[str, ...]
+    lateness: Array
+    completed: NDArray[np.bool_]
+    robot_lateness: Array
+    robot_completed: NDArray[np.bool_]
+    zone_wait: Array
+    min_separation: Array
+    collision: NDArray[np.bool_]
+    messages: NDArray[np.int64]
+    failures: tuple[RunFailure, ...] = ()
+
+    def __len__(self) -> int:
+        return int(self.seeds.size)
+
+    def on_time(self, tolerance: float = ON_TIME_TOLERANCE) -> NDArray[np.bool_]:
+        """(R,) whether each run's global mission is on time."""
+        return on_time(self.completed, self.lateness, tolerance)
+
+    def robots_on_time(self, tolerance: float = ON_TIME_TOLERANCE) -> NDArray[np.bool_]:
+        """(R, n) whether each robot's own missions ended on time."""
+        return on_time(self.robot_completed, self.robot_lateness, tolerance)
