@@ -131,13 +131,17 @@ class _Lane:
     stand at the same sample ``k`` between kernel calls.
     """
 
-    def __init__(self, index: int, obstacles: tuple[Obstacle, ...], scenario: Scenario, nominal: NominalPlan) -> None:
+    def __init__(
+        self, index: int, obstacles: tuple[Obstacle, ...], scenario: Scenario, nominal: NominalPlan,
+        supervisor: Supervisor | None = None, extra_time: float = 0.0,
+    ) -> None:
         ts, t0 = scenario.controller.sample_time, scenario.global_mission.start_time
         self.index = index
         self.runs: list[int] = []
         self.monitor = ObstacleMonitor(obstacles, scenario.sonar, nominal.path)
-        self.supervisor = Supervisor(nominal, self.monitor, scenario.policy, scenario)
-        self.transitions = sorted({_index(t, t0, ts) for b in self.monitor.blockages for t in (b.start, b.end)})
+        self.supervisor = Supervisor(nominal, self.monitor, scenario.policy, scenario) if supervisor is None else supervisor
+        transitions = {_index(t, t0, ts) for b in self.monitor.blockages for t in (b.start, b.end)}
+        self.transitions = sorted(transitions | set(getattr(supervisor, "transitions", ())))
         self.windows = [(_index(c.appear, t0, ts), _index(c.disappear, t0, ts)) for c in self.monitor.circles]
         self.failure: str | None = None
         self.footprint = scenario.geometry.footprint_radius
@@ -148,7 +152,7 @@ class _Lane:
         else:
             span = nominal.end_time - t0
             blocked = sum(o.duration if isinstance(o, Blockage) else o.disappear - o.appear for o in obstacles)
-            cap_time, self.open_ended = span + blocked + max(60.0, 0.5 * span), True
+            cap_time, self.open_ended = span + blocked + extra_time + max(60.0, 0.5 * span), True
         # the sample budget bounds every run (memory, time): a run that would be longer is cut there
         self.n_cap = min(max(_index(t0 + cap_time, t0, ts), 1), scenario.budget.max_samples - 1)
         self.k = 0
@@ -247,9 +251,16 @@ def _grow(trace: Trace, n: int) -> Trace:
     return Trace(*out)
 
 
-def _engine(specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: ThreadPoolExecutor | None) -> _Output:
+def _engine(
+    specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: ThreadPoolExecutor | None,
+    supervisor: Supervisor | None = None, extra_time: float = 0.0,
+) -> _Output:
     """Simulate resolved runs (all of one scenario, differing in seed and obstacles); with a
-    ``pool`` of W threads, each kernel call is W calls on interleaved runs, in parallel."""
+    ``pool`` of W threads, each kernel call is W calls on interleaved runs, in parallel.
+
+    A ``supervisor`` given (one run only) acts on the way ahead instead of the lane's own — the
+    fleet engine replays a robot's decided references this way, at the sample indices listed in its
+    ``transitions``; ``extra_time`` (s) lengthens an open-ended run's cap by the time it will wait."""
     scenario = specs[0]
     ts = scenario.controller.sample_time
     t0 = scenario.global_mission.start_time
@@ -265,7 +276,7 @@ def _engine(specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: 
         shared = not any(isinstance(o, CircleObstacle) for o in obs)
         lane = by_obstacles.get(obs) if shared else None
         if lane is None:
-            lane = _Lane(len(lanes), obs, scenario, nominal)
+            lane = _Lane(len(lanes), obs, scenario, nominal, supervisor, extra_time)
             lanes.append(lane)
             if shared:
                 by_obstacles[obs] = lane

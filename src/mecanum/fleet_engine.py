@@ -1,0 +1,704 @@
+"""The fleet engine: many robots, one global mission, gated by the dependency graph (docs/fleet.md).
+
+Every robot is the single-robot loop of :mod:`mecanum.simulation` (its own reference, obstacles,
+noise and re-planning). Robots interact only through the dependency graph of
+:func:`mecanum.fleet_scenario.plan_fleet` — the order of visits of every exclusive zone and the
+hand-offs — and through delay messages. A run has two passes:
+
+1. **Deciding the references** (a discrete-event pass over the robots' reference profiles, no
+   tracking needed: gating is on the references, which lead the robots by the tracking error that
+   the zone margin covers). Events, in time order on the fleet's common sample clock:
+
+   - a robot's own blockage starts or ends (its :class:`~mecanum.executor.Supervisor` stops or
+     re-plans its reference, exactly as for a robot alone);
+   - a robot reaches the *decision point* of its next gate (a zone entry, or the start of a
+     mission that waits for a hand-off): the last sample from which braking with its own limits
+     still stops it before the gate. If every predecessor of the gate has *happened* (the previous
+     visitor has left the zone, the hand-off's mission has arrived, plus its lag), it goes on;
+     otherwise it brakes there — a blockage named by the gate — and waits;
+   - an event of the graph happens (the reference reaches or leaves the event's progress), which
+     may open a waiting robot's gate: its reference is re-planned by its policy from there;
+   - under the ``shared`` policy, a robot whose re-planned reference is late at its next
+     dependency publishes a :class:`~mecanum.results.Message` (predicted delay); delivered after
+     the latency (unless lost), it lets a robot that would have to wait at a gate depending on that
+     event re-plan now to pass the gate's decision point just when it is predicted to open —
+     moving, rather than stopping before it — and catch up from there at up to v_max.
+
+2. **Tracking**: each robot's closed loop runs once through the compiled kernel with its decided
+   references replayed at the samples they were decided (the same calls as a robot alone), so a
+   fleet of one robot is exactly the single-robot run.
+
+Policies: ``none`` (robots resume the plan's shape after any stop, no messages), ``independent``
+(each robot catches up its own delay, the paper's strategy), ``shared`` (and tells the others).
+Safety rests on gating on what happened, never on messages.
+"""
+
+from __future__ import annotations
+
+import heapq
+import logging
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .executor import Supervisor
+from .fleet import DependencyGraph
+from .fleet.graph import EDGE_KINDS
+from .fleet_scenario import FLEET_POLICIES, FleetPlan, FleetPolicy, FleetScenario, plan_fleet, robot_seed
+from .missions import NominalPlan
+from .profiles import InfeasibleProfileError, PiecewiseProfile, ProfileError, fit_between, plan_stop
+from .reconfig import _mission_at, replan
+from .results import (
+    FleetBatchResult,
+    FleetResult,
+    Message,
+    RunFailure,
+    SimulationResult,
+    Wait,
+    ZoneRecord,
+    ZoneVisit,
+)
+from .scenario import Scenario
+from .sensors import ObstacleMonitor
+from .simulation import _engine, _figures, _index, _result, resolve
+
+__all__ = ["simulate_fleet", "simulate_fleet_batch", "FleetDecisions", "decide_fleet"]
+
+_log = logging.getLogger(__name__)
+
+_OWN = EDGE_KINDS.index("own")
+#: Position tolerance (m, relative to max(1, |s|)) of "the reference is at the gate".
+_AT = 1e-9
+
+
+def _robot_policy(policy: str) -> str:
+    return "none" if policy == "none" else "catch-up"
+
+
+def _reached(p: PiecewiseProfile, s: float) -> bool:
+    return p.p_end >= s - _AT * max(1.0, abs(s))
+
+
+def _node_time(p: PiecewiseProfile, s: float, leave: bool) -> float:
+    """When profile ``p`` is first at (``leave`` False) or last at (True) progress ``s`` (s); inf if never."""
+    if not _reached(p, s):
+        return math.inf
+    first, last = p.time_at(s)
+    return float(last if leave else first)
+
+
+class _Replay:
+    """Acts like a :class:`~mecanum.executor.Supervisor` for the tracking pass: sets, at the sample
+    indices decided, the references decided in the first pass, with the same events."""
+
+    def __init__(self, nominal: NominalPlan, changes: dict[int, PiecewiseProfile], events: list, policy: str,
+                 limits) -> None:
+        self.nominal = nominal
+        self.progress = nominal.progress
+        self.policy = policy
+        self.limits = limits
+        self.stopped = False
+        self.active: set[str] = set()
+        self.events = events
+        self._changes = changes
+        self.transitions = sorted(changes)
+
+    def look(self, k: int, t: float, probe: object, reported: Sequence[str] = ()) -> bool:
+        new = self._changes.get(k)
+        if new is None:
+            return False
+        self.progress = new
+        return True
+
+
+class _Robot:
+    """One robot in the deciding pass."""
+
+    def __init__(self, i: int, name: str, spec: Scenario, nominal: NominalPlan, graph: DependencyGraph,
+                 offset: int) -> None:
+        self.i, self.name, self.spec, self.nominal = i, name, spec, nominal
+        self.ts = spec.controller.sample_time
+        self.t0 = spec.global_mission.start_time
+        self.offset = offset
+        monitor = ObstacleMonitor(spec.obstacles, spec.sonar, nominal.path)
+        self.sup = Supervisor(nominal, monitor, spec.policy, spec)  # type: ignore[arg-type]
+        self.own_ks = sorted({_index(t, self.t0, self.ts) for b in monitor.blockages for t in (b.start, b.end)})
+        self.changes: dict[int, PiecewiseProfile] = {}
+        self.version = 0
+        ev = graph.events
+        self.nodes = [int(v) for v in graph.robot_events(i)]
+        self.node_ptr = 0
+        cross = [any(graph.edge_kind[e] != _OWN for e in _pred_edges(graph, v)) for v in self.nodes]
+        self.gates = [v for v, c in zip(self.nodes, cross) if c]
+        self.gate_ptr = 0
+        self.deps = {v for v in self.nodes if any(graph.edge_kind[e] != _OWN for e in _succ_edges(graph, v))}
+        self.waiting: int | None = None
+        self.wait_since = math.nan
+        self.waits: list[Wait] = []
+        self.published: dict[int, float] = {}
+        self.slowed: set[int] = set()
+        self.budget_k = spec.budget.max_samples - 1
+
+    @property
+    def progress(self) -> PiecewiseProfile:
+        return self.sup.progress
+
+
+def _pred_edges(graph: DependencyGraph, v: int) -> np.ndarray:
+    return np.flatnonzero(graph.dst == v)
+
+
+def _succ_edges(graph: DependencyGraph, v: int) -> np.ndarray:
+    return np.flatnonzero(graph.src == v)
+
+
+@dataclass(frozen=True, slots=True)
+class FleetDecisions:
+    """What the deciding pass decided, per robot and for the fleet.
+
+    Attributes
+    ----------
+    specs : tuple of Scenario
+        Each robot's resolved scenario (seed, policy, obstacles drawn).
+    plan : FleetPlan
+    profiles : tuple of PiecewiseProfile
+        Each robot's final reference progress (m along its path).
+    changes : tuple of dict
+        Per robot, sample index (its own) → the reference from that sample on.
+    events : tuple of list
+        Per robot, the Supervisor's events ``(k, kind, names)``.
+    happened : ndarray
+        Time (s) each graph event happened; NaN if never within the run.
+    waits : tuple of Wait
+    messages : tuple of Message
+    wait_time : ndarray
+        Per robot, total time held at gates (s).
+    deadlock : tuple of str
+        Robots still waiting when nothing else could happen (empty for an acyclic graph).
+    """
+
+    specs: tuple[Scenario, ...]
+    plan: FleetPlan
+    profiles: tuple[PiecewiseProfile, ...]
+    changes: tuple[dict[int, PiecewiseProfile], ...]
+    events: tuple[list, ...]
+    happened: np.ndarray
+    waits: tuple[Wait, ...]
+    messages: tuple[Message, ...]
+    wait_time: np.ndarray
+    deadlock: tuple[str, ...]
+
+
+def _specs(fleet: FleetScenario, seed: int, policy: str) -> tuple[Scenario, ...]:
+    specs = []
+    for i, r in enumerate(fleet.robots):
+        sc = r.scenario
+        if fleet.horizon is not None and sc.horizon != fleet.horizon:
+            sc = sc.with_changes(horizon=fleet.horizon)
+        specs.append(resolve(sc, robot_seed(seed, i), _robot_policy(policy)))  # type: ignore[arg-type]
+    return tuple(specs)
+
+
+def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: FleetPlan | None = None) -> FleetDecisions:
+    """The deciding pass (see the module notes): every robot's references, the gates' waits, the
+    graph events' times and the messages, for the run of ``seed`` under ``policy``."""
+    if policy not in FLEET_POLICIES:
+        raise ValueError(f"policy: must be one of {', '.join(FLEET_POLICIES)}, got {policy!r}")
+    fp = plan_fleet(fleet) if fplan is None else fplan
+    graph = fp.graph
+    specs = _specs(fleet, seed, policy)
+    ts = specs[0].controller.sample_time
+    T0 = min(sp.global_mission.start_time for sp in specs)
+    offsets = [int(round((sp.global_mission.start_time - T0) / ts)) for sp in specs]
+    robots = [_Robot(i, r.name, sp, nm, graph, off)
+              for i, (r, sp, nm, off) in enumerate(zip(fleet.robots, specs, fp.nominals, offsets))]
+    n = graph.size
+    ev = graph.events
+    happened = np.full(n, math.nan)
+    predicted = np.full(n, math.nan)  # what the messages delivered say (s)
+    leave = np.array([e.kind in ("start", "exit") for e in ev], dtype=bool)
+    cross_pred: list[list[tuple[int, float]]] = [[] for _ in range(n)]
+    cross_succ: list[list[int]] = [[] for _ in range(n)]
+    for e in range(graph.src.size):
+        if graph.edge_kind[e] != _OWN:
+            u, v = int(graph.src[e]), int(graph.dst[e])
+            cross_pred[v].append((u, float(graph.lag[e])))
+            cross_succ[u].append(v)
+    rng = np.random.default_rng([int(seed), 3])
+    messages: list[Message] = []
+    shared = policy == "shared"
+    heap: list[tuple[int, int, int, int, str, int, object]] = []
+    seq = 0
+
+    def push(K: int, prio: int, r: int, tag: str, version: int = -1, data: object = None) -> None:
+        nonlocal seq
+        seq += 1
+        heapq.heappush(heap, (K, prio, seq, r, tag, version, data))
+
+    def time_of(K: int) -> float:
+        return T0 + ts * K
+
+    def global_k(t: float) -> int:
+        return _index(t, T0, ts)
+
+    def schedule(rb: _Robot, K: int) -> None:
+        """(Re)schedule the robot's next graph event and its next gate decision after a change."""
+        rb.version += 1
+        if rb.node_ptr < len(rb.nodes):
+            v = rb.nodes[rb.node_ptr]
+            t = _node_time(rb.progress, ev[v].s, bool(leave[v]))
+            if math.isfinite(t):
+                push(max(global_k(t), K), 0, rb.i, "node", rb.version)
+        if rb.waiting is None and rb.gate_ptr < len(rb.gates):
+            kd = decision(rb, K)
+            if kd is not None:
+                push(kd, 2, rb.i, "gate", rb.version)
+
+    def stop_end(rb: _Robot, k: int) -> float:
+        t = rb.t0 + rb.ts * k
+        s, v, a = rb.progress.state3(t)
+        if not rb.sup.limits.jerk_limited:
+            v = max(v, 0.0)
+            return s + v * v / (2.0 * rb.sup.limits.d_max)
+        return plan_stop(t, s, v, a, rb.sup.limits).p_end
+
+    def decision(rb: _Robot, K: int) -> int | None:
+        """Global sample of the robot's next gate decision: the last sample from which a stop ends
+        before the gate (now, if that is already past); None if its reference does not get there."""
+        g = rb.gates[rb.gate_ptr]
+        s_g = ev[g].s
+        tol = _AT * max(1.0, abs(s_g))
+        p = rb.progress
+        if not _reached(p, s_g):
+            return None
+        lo = max(K - rb.offset, 0)
+        if stop_end(rb, lo) > s_g + tol:
+            return lo + rb.offset
+        first, last = p.time_at(s_g)
+        t_hi = float(last) if math.isfinite(float(last)) else float(first)
+        hi = max(_index(t_hi, rb.t0, rb.ts) + 1, lo + 1)
+        while stop_end(rb, hi) <= s_g + tol:  # rests exactly at the gate on a sample: look further
+            if hi - lo > rb.budget_k:
+                return None
+            hi = lo + 2 * (hi - lo)
+        while hi - lo > 1:  # stop_end is non-decreasing in time: the last sample that still stops in time
+            mid = (lo + hi) // 2
+            if stop_end(rb, mid) <= s_g + tol:
+                lo = mid
+            else:
+                hi = mid
+        return lo + rb.offset
+
+    def gate_open(g: int, t: float) -> bool:
+        return all(not math.isnan(happened[u]) and happened[u] + lag <= t + 1e-9 for u, lag in cross_pred[g])
+
+    def open_time(g: int) -> float | None:
+        if any(math.isnan(happened[u]) for u, _ in cross_pred[g]):
+            return None
+        return max((happened[u] + lag for u, lag in cross_pred[g]), default=-math.inf)
+
+    def act(rb: _Robot, K: int, reported: tuple[str, ...]) -> bool:
+        k = K - rb.offset
+        changed = rb.sup.look(k, time_of(K), _NO_PROBE, reported)
+        if changed:
+            rb.changes[k] = rb.sup.progress
+        return changed
+
+    def publish(rb: _Robot, K: int) -> None:
+        """Shared policy: tell the others the predicted delay at the next dependency, if late."""
+        if not shared or rb.sup.stopped:
+            return
+        nxt = next((v for v in rb.nodes[rb.node_ptr:] if v in rb.deps), None)
+        if nxt is None:
+            return
+        t_pred = _node_time(rb.progress, ev[nxt].s, bool(leave[nxt]))
+        if not math.isfinite(t_pred):
+            return
+        d = t_pred - graph.nominal[nxt]
+        if d <= ts or abs(d - rb.published.get(nxt, 0.0)) <= ts:
+            return
+        rb.published[nxt] = d
+        t = time_of(K)
+        lost = fleet.message_loss > 0 and rng.random() < fleet.message_loss
+        at = math.nan if lost else t + fleet.message_latency
+        messages.append(Message(t, rb.name, float(d), graph.labels[nxt], at))
+        if not lost:
+            push(max(global_k(at), K), 1, rb.i, "deliver", -1, (nxt, t_pred))
+
+    def known(u: int) -> float:
+        if not math.isnan(happened[u]):
+            return float(happened[u])
+        if not math.isnan(predicted[u]):
+            return float(predicted[u])
+        return float(graph.nominal[u])
+
+    def consider(rb: _Robot, K: int) -> None:
+        """Shared policy: re-plan to pass the next gate's decision point when it is predicted to open."""
+        if not shared or rb.waiting is not None or rb.gate_ptr >= len(rb.gates) or rb.sup.stopped:
+            return
+        g = rb.gates[rb.gate_ptr]
+        if ev[g].kind != "enter" or g in rb.slowed:
+            return
+        release = max((known(u) + lag for u, lag in cross_pred[g]), default=-math.inf)
+        kd = decision(rb, K)
+        if kd is None or time_of(kd) >= release:
+            return  # it does not get there before the gate is predicted to open
+        if _slow_down(rb, K, g, release + 2 * ts, ev[g].s):
+            rb.slowed.add(g)
+            schedule(rb, K)
+            publish(rb, K)
+
+    def _slow_down(rb: _Robot, K: int, g: int, t_pass: float, s_g: float) -> bool:
+        k = K - rb.offset
+        t = rb.t0 + rb.ts * k
+        p = rb.progress
+        lim = rb.sup.limits
+        if lim.jerk_limited:
+            return False  # jerk-limited references stop at the gate (docs/fleet.md)
+        s, v, _ = p.state3(t)
+        v = max(v, 0.0)
+        i = _mission_at(rb.nominal, s, v)
+        if i is None or s_g > rb.nominal.missions[i].s_end + _AT * max(1.0, s_g):
+            return False
+        ml = rb.nominal.missions[i].limits
+        d = min(lim.d_max, ml.d_max)
+        gap = s_g - s - 1e-6 * max(1.0, s_g)
+        if gap <= 0 or t_pass <= t:
+            return False
+        for frac in _PASS_SPEEDS:  # the fastest passing speed that fits: less to catch up after the gate
+            v_p = min(frac * ml.v_max, math.sqrt(2.0 * d * gap) * 0.9)
+            s_d = s_g - v_p * v_p / (2.0 * d) - 1e-6 * max(1.0, s_g)
+            if s_d <= s:
+                continue
+            try:
+                pieces = _arrive_moving(t, s, min(v, ml.v_max), s_d, v_p, t_pass - t, ml)
+                if pieces is None:
+                    continue
+                new = PiecewiseProfile.join([p.head(t)] + pieces)
+                new = replan(rb.sup.policy, new, t_pass, rb.nominal)
+            except ProfileError:
+                continue
+            break
+        else:
+            return False
+        rb.sup.progress = new
+        rb.changes[k] = new
+        return True
+
+    for rb in robots:
+        for k in rb.own_ks:
+            push(k + rb.offset, 2, rb.i, "own")
+        schedule(rb, 0)
+
+    n_cap = [min(rb.budget_k, _cap(rb)) + rb.offset for rb in robots]
+    while heap:
+        K, prio, _, r, tag, version, data = heapq.heappop(heap)
+        rb = robots[r]
+        if K > n_cap[r] and tag != "deliver":
+            continue
+        if tag in ("node", "gate") and version != rb.version:
+            continue
+        t = time_of(K)
+        if tag == "node":
+            moved = False
+            while rb.node_ptr < len(rb.nodes):
+                v = rb.nodes[rb.node_ptr]
+                tv = _node_time(rb.progress, ev[v].s, bool(leave[v]))
+                if not tv <= t + 1e-12:
+                    break
+                happened[v] = tv
+                rb.node_ptr += 1
+                moved = True
+                for w in cross_succ[v]:  # a robot waiting at a gate this opens
+                    wr = robots[int(graph.robot[w])]
+                    if wr.waiting == w:
+                        ot = open_time(w)
+                        if ot is not None:
+                            push(max(global_k(ot), K), 2, wr.i, "release", wr.version)
+            if moved and rb.node_ptr < len(rb.nodes):
+                v = rb.nodes[rb.node_ptr]
+                tv = _node_time(rb.progress, ev[v].s, bool(leave[v]))
+                if math.isfinite(tv):
+                    push(max(global_k(tv), K), 0, rb.i, "node", rb.version)
+                publish(rb, K)
+            continue
+        if tag == "deliver":
+            node, t_pred = data  # type: ignore[misc]
+            predicted[node] = t_pred
+            for w in cross_succ[node]:
+                consider(robots[int(graph.robot[w])], K)
+            continue
+        if tag == "own":
+            reported = (graph.labels[rb.waiting],) if rb.waiting is not None else ()
+            if act(rb, K, reported):
+                schedule(rb, K)
+                publish(rb, K)
+            continue
+        if tag == "gate":
+            g = rb.gates[rb.gate_ptr]
+            if gate_open(g, t):
+                rb.gate_ptr += 1
+                schedule(rb, K)
+                consider(rb, K)
+                continue
+            rb.waiting = g
+            rb.wait_since = t
+            act(rb, K, (graph.labels[g],))
+            schedule(rb, K)
+            ot = open_time(g)
+            if ot is not None:  # every predecessor happened; only the lag is left
+                push(max(global_k(ot), K), 2, rb.i, "release", rb.version)
+            continue
+        if tag == "release":
+            g = rb.waiting
+            if g is None or not gate_open(g, t):
+                continue
+            waits_for = tuple(dict.fromkeys(robots[int(graph.robot[u])].name for u, _ in cross_pred[g]))
+            rb.waits.append(Wait(rb.name, graph.labels[g], waits_for, rb.wait_since, t))
+            rb.waiting = None
+            rb.gate_ptr += 1
+            if act(rb, K, ()):
+                pass
+            schedule(rb, K)
+            publish(rb, K)
+            consider(rb, K)
+            continue
+
+    deadlock = []
+    waits: list[Wait] = []
+    for rb in robots:
+        if rb.waiting is not None:
+            g = rb.waiting
+            waits_for = tuple(dict.fromkeys(robots[int(graph.robot[u])].name for u, _ in cross_pred[g]))
+            rb.waits.append(Wait(rb.name, graph.labels[g], waits_for, rb.wait_since, math.nan))
+            deadlock.append(rb.name)
+        waits.extend(rb.waits)
+    wait_time = np.array([sum((w.until if math.isfinite(w.until) else math.nan) - w.since for w in rb.waits)
+                          for rb in robots])
+    return FleetDecisions(
+        specs=specs,
+        plan=fp,
+        profiles=tuple(rb.progress for rb in robots),
+        changes=tuple(rb.changes for rb in robots),
+        events=tuple(rb.sup.events for rb in robots),
+        happened=happened,
+        waits=tuple(sorted(waits, key=lambda w: (w.since, w.robot))),
+        messages=tuple(messages),
+        wait_time=wait_time,
+        deadlock=tuple(deadlock),
+    )
+
+
+_NO_PROBE = np.zeros(2)
+#: Passing speeds tried at a gate's decision point under the shared policy, as fractions of v_max.
+_PASS_SPEEDS = (1.0, 0.75, 0.5, 0.35, 0.25, 0.15)
+
+
+def _arrive_moving(t: float, s: float, v: float, s1: float, v1: float, duration: float, limits) -> list | None:
+    """Forward motion from (s, v) at ``t`` to (s1, v1) (m, m/s) lasting ``duration`` (s): one speed
+    change–cruise–speed change, or, when that cannot take so long, a stop short of s1, a wait and an
+    acceleration to v1 at s1; None when neither fits (too short a time or too little room)."""
+    try:
+        return [fit_between(s, v, s1, v1, duration, limits, t0=t)]
+    except InfeasibleProfileError:
+        pass
+    run_up = v1 / limits.a_max
+    s_w = s1 - v1 * v1 / (2.0 * limits.a_max)
+    if s_w <= s or duration <= run_up:
+        return None
+    try:
+        rest = fit_between(s, v, s_w, 0.0, duration - run_up, limits, t0=t)
+    except InfeasibleProfileError:
+        return None
+    go = PiecewiseProfile(rest.t_end, s_w, 0.0, (run_up,), (limits.a_max,))
+    return [rest, go]
+
+
+def _cap(rb: _Robot) -> int:
+    """The last sample (the robot's own) the deciding pass looks at: its horizon, or a generous
+    bound on its run (the tracking pass cuts each run the same way)."""
+    sp = rb.spec
+    if sp.horizon is not None:
+        return _index(rb.t0 + sp.horizon, rb.t0, rb.ts)
+    return 10 ** 12  # open-ended: decided until nothing else can happen
+
+
+def _track(fleet: FleetScenario, dec: FleetDecisions, store: bool) -> list[SimulationResult]:
+    out = []
+    for i, (sp, nm) in enumerate(zip(dec.specs, dec.plan.nominals)):
+        rep = _Replay(nm, dec.changes[i], list(dec.events[i]), sp.policy, sp.limits)
+        extra = float(np.nansum([w.until - w.since for w in dec.waits if w.robot == fleet.robots[i].name
+                                 and math.isfinite(w.until)]))
+        o = _engine([sp], nm, store, None, supervisor=rep, extra_time=extra)  # type: ignore[arg-type]
+        if o.lanes[0].failure is not None:
+            raise ProfileError(f"{fleet.robots[i].name}: re-planning failed {o.lanes[0].failure}")
+        out.append(_result(o, _figures(o), 0))
+    return out
+
+
+def _zones(dec: FleetDecisions, names: Sequence[str]) -> tuple[ZoneRecord, ...]:
+    out = []
+    for z in dec.plan.zones:
+        visits = []
+        for v in z.visits:
+            p = dec.profiles[v.robot]
+            enter = _node_time(p, v.s_enter, False)
+            exit_ = math.inf if math.isinf(v.nominal_exit) else _node_time(p, v.s_exit, True)
+            visits.append(ZoneVisit(
+                names[v.robot], float(v.s_enter), float(v.s_exit),
+                enter if math.isfinite(enter) else math.nan,
+                exit_ if math.isfinite(exit_) or math.isinf(v.nominal_exit) else math.nan,
+                float(v.nominal_enter), float(v.nominal_exit),
+            ))
+        out.append(ZoneRecord(z.name, tuple(visits), tuple(z.sources)))
+    return tuple(out)
+
+
+def separation(runs: Sequence[SimulationResult]) -> tuple[float, tuple[float, str, str]]:
+    """Smallest centre-to-centre distance (m) of any two robots at any common sample, and where:
+    ``(time in s, robot a, robot b)``. Robots are parked at their start before their first sample
+    and at their last position after their last one."""
+    if len(runs) < 2:
+        return math.inf, (math.nan, "", "")
+    ts = runs[0].scenario.controller.sample_time
+    T0 = min(float(r.time[0]) for r in runs)
+    T1 = max(float(r.time[-1]) for r in runs)
+    N = int(round((T1 - T0) / ts)) + 1
+    pos = np.empty((len(runs), N, 2))
+    for i, r in enumerate(runs):
+        off = int(round((float(r.time[0]) - T0) / ts))
+        xy = r.state[:, :2]
+        pos[i, :off] = xy[0]
+        pos[i, off:off + len(xy)] = xy[: N - off]
+        pos[i, off + len(xy):] = xy[-1]
+    lo, hi = pos.min(axis=1), pos.max(axis=1)
+    best, where = math.inf, (math.nan, "", "")
+    names = [r.scenario.name for r in runs]
+    order = []
+    for a in range(len(runs)):
+        for b in range(a + 1, len(runs)):
+            gap = np.maximum(0.0, np.maximum(lo[a] - hi[b], lo[b] - hi[a]))
+            order.append((float(np.hypot(*gap)), a, b))
+    order.sort()
+    for gap, a, b in order:
+        if gap >= best:
+            break
+        d = np.hypot(*(pos[a] - pos[b]).T)
+        k = int(np.argmin(d))
+        if d[k] < best:
+            best, where = float(d[k]), (T0 + ts * k, names[a], names[b])
+    return best, where
+
+
+def simulate_fleet(
+    fleet: FleetScenario, *, seed: int | None = None, policy: FleetPolicy | None = None, fplan: FleetPlan | None = None,
+) -> FleetResult:
+    """Simulate a fleet's global mission (see the module notes).
+
+    Parameters
+    ----------
+    fleet : FleetScenario
+    seed : int, optional
+        Overrides ``fleet.seed``: every robot's noise and random obstacles (robot i: :func:`robot_seed`).
+    policy : {"none", "independent", "shared"}, optional
+        Overrides ``fleet.policy``.
+    fplan : FleetPlan, optional
+        ``plan_fleet(fleet)``, when already computed (it does not depend on the seed or policy).
+
+    Returns
+    -------
+    FleetResult
+        A :class:`~mecanum.results.SimulationResult` per robot (named by the robot in its
+        ``scenario.name``), zone visits, waits, messages, the smallest separation.
+
+    Raises
+    ------
+    mecanum.profiles.ProfileError
+        When a robot's re-plan is impossible within its limits.
+    """
+    seed = fleet.seed if seed is None else int(seed)
+    policy = fleet.policy if policy is None else policy
+    if policy not in FLEET_POLICIES:
+        raise ValueError(f"policy: must be one of {', '.join(FLEET_POLICIES)}, got {policy!r}")
+    dec = decide_fleet(fleet, seed, policy, fplan)
+    runs = _track(fleet, dec, store=True)
+    named = [replace(r, scenario=r.scenario.with_changes(name=n)) if r.scenario.name != n else r
+             for r, n in zip(runs, fleet.names)]
+    sep, where = separation(named)
+    for w in dec.waits:
+        _log.info("%s waits at %s for %s from t = %.2f s to %.2f s", w.robot, w.gate, ", ".join(w.waits_for),
+                  w.since, w.until)
+    if dec.deadlock:
+        _log.warning("deadlock: %s still waiting", ", ".join(dec.deadlock))
+    return FleetResult(
+        scenario=replace(fleet, seed=seed, policy=policy),
+        policy=policy,
+        runs=tuple(named),
+        zones=_zones(dec, fleet.names),
+        waits=dec.waits,
+        messages=dec.messages,
+        footprint_radius=tuple(float(r) for r in dec.plan.radii),
+        min_separation=sep,
+        min_separation_at=where,
+        nominal_end=max(nm.end_time for nm in dec.plan.nominals),
+    )
+
+
+def simulate_fleet_batch(
+    fleet: FleetScenario,
+    seeds: Sequence[int],
+    *,
+    policy: FleetPolicy | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> FleetBatchResult:
+    """One fleet run per seed under one policy; a run whose re-planning fails is reported in
+    ``failures`` and left out. ``progress(done, total)`` is called after each run."""
+    policy = fleet.policy if policy is None else policy
+    fp = plan_fleet(fleet)
+    rows: list[tuple] = []
+    ok: list[int] = []
+    failures: list[RunFailure] = []
+    for j, s in enumerate(seeds):
+        try:
+            res = simulate_fleet(fleet, seed=int(s), policy=policy, fplan=fp)
+        except ProfileError as exc:
+            failures.append(RunFailure(int(s), str(exc)))
+        else:
+            radii = np.array(res.footprint_radius)
+            touch = _collided(res, radii)
+            wait = np.zeros(len(fleet.robots))
+            for w in res.waits:
+                if math.isfinite(w.until):
+                    wait[fleet.names.index(w.robot)] += w.until - w.since
+            rows.append((res.lateness, res.completed, [r.figures.lateness for r in res.runs],
+                         [r.figures.completed for r in res.runs], wait, res.min_separation, touch, len(res.messages)))
+            ok.append(int(s))
+        if progress is not None:
+            progress(j + 1, len(seeds))
+    n = len(fleet.robots)
+    col = list(zip(*rows)) if rows else [[]] * 8
+    return FleetBatchResult(
+        scenario=fleet,
+        policy=policy,
+        seeds=np.array(ok, dtype=np.int64),
+        robots=fleet.names,
+        lateness=np.array(col[0], dtype=float),
+        completed=np.array(col[1], dtype=bool),
+        robot_lateness=np.array(col[2], dtype=float).reshape(-1, n),
+        robot_completed=np.array(col[3], dtype=bool).reshape(-1, n),
+        zone_wait=np.array(col[4], dtype=float).reshape(-1, n),
+        min_separation=np.array(col[5], dtype=float),
+        collision=np.array(col[6], dtype=bool),
+        messages=np.array(col[7], dtype=np.int64),
+        failures=tuple(failures),
+    )
+
+
+def _collided(res: FleetResult, radii: np.ndarray) -> bool:
+    """Whether two footprints overlapped: the smallest separation below the smallest r_a + r_b."""
+    if len(radii) < 2:
+        return False
+    two = np.sort(radii)[:2].sum()
+    return bool(res.min_separation < two)
