@@ -62,7 +62,7 @@ from .results import (
 )
 from .scenario import Scenario
 from .sensors import ObstacleMonitor
-from .simulation import _engine, _figures, _index, _result, resolve
+from .simulation import _engine, _figures, _index, _result, last_index, resolve
 
 __all__ = ["simulate_fleet", "simulate_fleet_batch", "FleetDecisions", "decide_fleet"]
 
@@ -392,12 +392,13 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
             push(k + rb.offset, 2, rb.i, "own")
         schedule(rb, 0)
 
-    n_cap = [min(rb.budget_k, _cap(rb)) + rb.offset for rb in robots]
+    n_cap = [min(rb.budget_k, _cap(rb)) for rb in robots]
     while heap:
         K, prio, _, r, tag, version, data = heapq.heappop(heap)
         rb = robots[r]
-        if K > n_cap[r] and tag != "deliver":
-            continue
+        if tag != "deliver" and K - rb.offset > last_index(rb.progress, rb.nominal, rb.t0, rb.ts, n_cap[r],
+                                                          rb.spec.horizon is None):
+            continue  # past the robot's run (the tracking pass looks no further either)
         if tag in ("node", "gate") and version != rb.version:
             continue
         t = time_of(K)

@@ -98,6 +98,15 @@ def _index(t: float, t0: float, ts: float) -> int:
     return max(int(math.ceil((t - t0) / ts - 1e-9)), 0)
 
 
+def last_index(progress: PiecewiseProfile, nominal: NominalPlan, t0: float, ts: float, n_cap: int, open_ended: bool) -> int:
+    """The last sample of a run whose reference is ``progress``: ``n_cap`` for a run with a horizon
+    or a reference that has not completed; else when it has and the plan's end time has come."""
+    if not open_ended or progress.p_end < nominal.path.length - 1e-9:
+        return n_cap
+    done = max(float(progress.time_at(nominal.path.length)[0]), nominal.end_time)
+    return min(_index(done, t0, ts), n_cap)
+
+
 def run_obstacles(scenario: Scenario, seed: int) -> tuple[Obstacle, ...]:
     """The obstacles of one run: the scenario's, then its random ones drawn from ``seed``.
 
@@ -160,10 +169,7 @@ class _Lane:
         self.n_end = self._last_index(nominal, t0, ts)
 
     def _last_index(self, nominal: NominalPlan, t0: float, ts: float) -> int:
-        if not self.open_ended or self.progress.p_end < nominal.path.length - 1e-9:
-            return self.n_cap
-        done = max(float(self.progress.time_at(nominal.path.length)[0]), nominal.end_time)
-        return min(_index(done, t0, ts), self.n_cap)
+        return last_index(self.progress, nominal, t0, ts, self.n_cap, self.open_ended)
 
     @property
     def live(self) -> bool:

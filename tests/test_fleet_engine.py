@@ -1,0 +1,206 @@
+"""The fleet engine (issue 12): safety, order, liveness under random delays; a fleet of one is the
+single-robot run bit for bit; zero delay keeps the nominal schedule; the policies' lateness order."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from mecanum.fleet import GraphError, start_conflicts
+from mecanum.fleet_engine import decide_fleet, separation, simulate_fleet
+from mecanum.fleet_scenario import FleetRobot, FleetScenario, plan_fleet, robot_seed
+from mecanum.missions import GlobalMission, Mission
+from mecanum.profiles import t_min
+from mecanum.scenario import load_scenario
+from mecanum.sensors import Blockage
+from mecanum.simulation import simulate
+
+PAPER = load_scenario("paper")
+
+
+def _robot(name: str, legs: list[tuple[tuple[float, float], float, float, float]], obstacles=()) -> FleetRobot:
+    """A robot of the paper's kind on straight legs: (start, direction rad, distance m, duration s)."""
+    missions = []
+    start = legs[0][0]
+    for i, (_, direction, dist, dur) in enumerate(legs):
+        m = Mission.along(start, direction, dist, dur, name=f"M{i + 1}")
+        missions.append(m)
+        start = m.goal
+    gm = GlobalMission(tuple(missions), legs[0][1])
+    return FleetRobot(name, PAPER.with_changes(global_mission=gm, obstacles=tuple(obstacles), name=name))
+
+
+def _random_fleet(data, n: int) -> FleetScenario | None:
+    """Robots crossing a 30 m square on one to two legs each, with random blockages."""
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1), label="fleet seed"))
+    robots = []
+    for i in range(n):
+        legs = []
+        start = (float(rng.uniform(0, 30)), float(rng.uniform(0, 30)))
+        for _ in range(int(rng.integers(1, 3))):
+            direction = float(rng.uniform(-math.pi, math.pi))
+            dist = float(rng.uniform(8, 25))
+            dur = t_min(dist, PAPER.limits) * float(rng.uniform(1.1, 2.0))
+            legs.append((start, direction, dist, dur))
+            start = (start[0] + dist * math.cos(direction), start[1] + dist * math.sin(direction))
+        total = sum(leg[3] for leg in legs)
+        blocks = [Blockage(float(rng.uniform(0, total)), float(rng.uniform(0.5, 8.0)), f"B{i}.{k}")
+                  for k in range(int(rng.integers(0, 3)))]
+        robots.append(_robot(f"R{i}", legs, blocks))
+    fleet = FleetScenario(
+        "random", tuple(robots), margin=0.3,
+        policy=data.draw(st.sampled_from(["none", "independent", "shared"]), label="policy"),
+        message_latency=data.draw(st.sampled_from([0.0, 0.05, 1.0, 5.0]), label="latency"),
+        message_loss=data.draw(st.sampled_from([0.0, 0.3, 1.0]), label="loss"),
+        seed=data.draw(st.integers(0, 1000), label="seed"),
+    )
+    try:
+        fp = plan_fleet(fleet)
+    except GraphError:  # e.g. a robot parks on another's path before it passes: refused at load
+        return None
+    if start_conflicts(fp.routes, fp.radii, fleet.margin):
+        return None
+    return fleet
+
+
+def _clock(runs):
+    ts = runs[0].scenario.controller.sample_time
+    T0 = min(float(r.time[0]) for r in runs)
+    return ts, T0
+
+
+def _held(run, s_enter: float, s_exit: float, ts: float, T0: float) -> set[int]:
+    """Common-clock samples at which the robot's reference holds [s_enter, s_exit]."""
+    off = int(round((float(run.time[0]) - T0) / ts))
+    inside = (run.progress >= s_enter) & (run.progress <= s_exit)
+    return {int(k) + off for k in np.flatnonzero(inside)}
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(data=st.data(), n=st.integers(2, 5))
+def test_random_delays_keep_zones_exclusive_apart_ordered_and_live(data, n):
+    fleet = _random_fleet(data, n)
+    assume(fleet is not None)
+    fp = plan_fleet(fleet)
+    res = simulate_fleet(fleet, fplan=fp)
+    ts, T0 = _clock(res.runs)
+    # no deadlock: every robot finishes
+    assert res.completed, [r.figures.lateness for r in res.runs]
+    for z, zr in zip(fp.zones, res.zones):
+        held = [_held(res.runs[v.robot], v.s_enter, v.s_exit, ts, T0) for v in z.visits]
+        for a in range(len(held)):
+            for b in range(a + 1, len(held)):
+                if z.visits[a].robot != z.visits[b].robot:
+                    assert not (held[a] & held[b]), f"{z.name}: visits {a} and {b} at once"
+        # visits in the graph's order, one after the other
+        for prev, nxt in zip(zr.visits[:-1], zr.visits[1:]):
+            assert nxt.enter >= prev.exit - 1e-9, (z.name, prev, nxt)
+    # the footprints stay apart: centre distance ≥ 2 × footprint radius at every sample
+    r = max(res.footprint_radius)
+    assert res.min_separation >= 2 * r, (res.min_separation, res.min_separation_at)
+    # the graph stays acyclic (it is checked on build) and every event happened, in its order
+    dec = decide_fleet(fleet, fleet.seed, fleet.policy, fp)
+    assert not dec.deadlock
+    happened = dec.happened
+    assert np.all(np.isfinite(happened))
+    g = fp.graph
+    cross = g.edge_kind != 0  # zone order and hand-offs with their lags; a robot's own events in order
+    assert np.all(happened[g.dst[cross]] >= happened[g.src[cross]] + g.lag[cross] - 1e-9)
+    assert np.all(happened[g.dst[~cross]] >= happened[g.src[~cross]] - 1e-9)
+
+
+@pytest.mark.parametrize("policy, robot_policy", [("independent", "catch-up"), ("shared", "catch-up"), ("none", "none")])
+@pytest.mark.parametrize("name, seed", [("paper", 0), ("paper-random", 7), ("paper-random", 2744)])
+def test_a_fleet_of_one_is_the_single_robot_run_bit_for_bit(name, seed, policy, robot_policy):
+    sc = load_scenario(name)
+    fleet = FleetScenario("one", (FleetRobot("A", sc.with_changes(name="A")),), policy=policy)
+    res = simulate_fleet(fleet, seed=seed)
+    single = simulate(sc.with_changes(name="A"), seed=seed, policy=robot_policy)
+    run = res.runs[0]
+    for field in ("time", "state", "measurement", "progress", "delay", "robot_delay", "wheel_speeds", "saturation",
+                  "reference_pose", "nominal_pose"):
+        assert np.array_equal(getattr(run, field), getattr(single, field)), field
+    assert run.events == single.events
+    assert run.figures == single.figures
+    assert res.lateness == single.lateness
+    assert robot_seed(seed, 0) == seed
+
+
+def test_zero_delay_keeps_the_nominal_schedule():
+    # three robots whose nominal plans cross at different times: nothing waits, nobody re-plans
+    a = _robot("A", [((0.0, 0.0), 0.0, 30.0, 40.0)])
+    b = _robot("B", [((4.0, -10.0), math.pi / 2, 20.0, 30.0)])
+    c = _robot("C", [((27.0, 12.0), -math.pi / 2, 20.0, 25.0)])
+    for policy in ("none", "independent", "shared"):
+        fleet = FleetScenario("cross", (a, b, c), policy=policy)
+        fp = plan_fleet(fleet)
+        assert len(fp.zones) >= 2 and fp.graph.violations().size == 0
+        dec = decide_fleet(fleet, 0, policy, fp)
+        assert not dec.waits and not dec.messages and all(not ch for ch in dec.changes)
+        assert np.array_equal(dec.happened, fp.graph.nominal)  # every event at its nominal time, exactly
+        for p, nm in zip(dec.profiles, fp.nominals):
+            assert p is nm.progress
+
+
+def test_a_robot_waits_at_a_closed_zone_and_goes_when_it_opens():
+    # A is held 8 s by a blockage before the crossing; B, nominally after A, must wait for A's exit
+    a = _robot("A", [((0.0, 0.0), 0.0, 40.0, 35.0)], [Blockage(5.0, 8.0, "A stop")])
+    b = _robot("B", [((20.0, -20.0), math.pi / 2, 40.0, 36.0)])
+    fleet = FleetScenario("wait", (a, b), policy="independent")
+    res = simulate_fleet(fleet)
+    (zone,) = res.zones
+    first, second = zone.visits
+    assert (first.robot, second.robot) == ("A", "B")
+    (w,) = res.waits
+    assert w.robot == "B" and w.waits_for == ("A",)
+    assert w.until == pytest.approx(first.exit, abs=PAPER.controller.sample_time + 1e-9)  # released at A's exit
+    assert second.enter > first.exit
+    # B braked with its own limits and stopped before the zone: its reference stayed out while waiting
+    run = res.robot("B")
+    waiting = (run.time >= w.since) & (run.time < w.until)
+    assert np.all(run.progress[waiting] <= second.s_enter + 1e-9)
+
+
+def test_the_shared_policy_lets_the_dependent_pass_without_stopping():
+    a = _robot("A", [((0.0, 0.0), 0.0, 40.0, 35.0)], [Blockage(5.0, 6.0, "A stop")])
+    b = _robot("B", [((20.0, -20.0), math.pi / 2, 40.0, 36.0)])
+    late = {}
+    for policy in ("none", "independent", "shared"):
+        res = simulate_fleet(FleetScenario("wait", (a, b), policy=policy))
+        late[policy] = [r.figures.lateness for r in res.runs]
+        if policy == "shared":
+            assert res.messages and res.messages[0].robot == "A"
+            assert not res.waits  # B slowed down early instead of stopping at the zone
+        else:
+            assert not res.messages
+    assert late["shared"][1] <= late["independent"][1] <= late["none"][1]
+    assert late["shared"][1] < late["independent"][1]
+
+
+def test_a_lost_message_changes_nothing_but_the_prediction():
+    a = _robot("A", [((0.0, 0.0), 0.0, 40.0, 35.0)], [Blockage(5.0, 6.0, "A stop")])
+    b = _robot("B", [((20.0, -20.0), math.pi / 2, 40.0, 36.0)])
+    lost = simulate_fleet(FleetScenario("w", (a, b), policy="shared", message_loss=1.0))
+    indep = simulate_fleet(FleetScenario("w", (a, b), policy="independent"))
+    assert lost.messages and all(math.isnan(m.delivered) for m in lost.messages)
+    for x, y in zip(lost.runs, indep.runs):
+        assert np.array_equal(x.state, y.state)
+
+
+def test_separation_oracle():
+    # an independent computation: every pair of samples on the common clock, the shorter run held at its end
+    a = _robot("A", [((0.0, 0.0), 0.0, 40.0, 35.0)])
+    b = _robot("B", [((20.0, -20.0), math.pi / 2, 40.0, 36.0)])
+    res = simulate_fleet(FleetScenario("s", (a, b)))
+    ra, rb = res.runs
+    n = max(len(ra.time), len(rb.time))
+    pa = np.array([ra.state[min(k, len(ra.time) - 1), :2] for k in range(n)])
+    pb = np.array([rb.state[min(k, len(rb.time) - 1), :2] for k in range(n)])
+    d = [math.dist(p, q) for p, q in zip(pa, pb)]
+    best, (t, x, y) = separation(res.runs)
+    assert best == min(d)
+    assert {x, y} == {"A", "B"} and t == pytest.approx(float(np.argmin(d)) * PAPER.controller.sample_time)
