@@ -36,9 +36,11 @@ Safety rests on gating on what happened, never on messages.
 from __future__ import annotations
 
 import heapq
+import os
 import logging
 import math
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -117,7 +119,7 @@ class _Robot:
     """One robot in the deciding pass."""
 
     def __init__(self, i: int, name: str, spec: Scenario, nominal: NominalPlan, graph: DependencyGraph,
-                 offset: int) -> None:
+                 offset: int, cross_in: np.ndarray, cross_out: np.ndarray) -> None:
         self.i, self.name, self.spec, self.nominal = i, name, spec, nominal
         self.ts = spec.controller.sample_time
         self.t0 = spec.global_mission.start_time
@@ -127,31 +129,46 @@ class _Robot:
         self.own_ks = sorted({_index(t, self.t0, self.ts) for b in monitor.blockages for t in (b.start, b.end)})
         self.changes: dict[int, PiecewiseProfile] = {}
         self.version = 0
-        ev = graph.events
         self.nodes = [int(v) for v in graph.robot_events(i)]
         self.node_ptr = 0
-        cross = [any(graph.edge_kind[e] != _OWN for e in _pred_edges(graph, v)) for v in self.nodes]
-        self.gates = [v for v, c in zip(self.nodes, cross) if c]
+        self.gates = [v for v in self.nodes if cross_in[v]]  # events another robot's event must precede
         self.gate_ptr = 0
-        self.deps = {v for v in self.nodes if any(graph.edge_kind[e] != _OWN for e in _succ_edges(graph, v))}
+        self.deps = {v for v in self.nodes if cross_out[v]}  # events another robot's event waits for
         self.waiting: int | None = None
         self.wait_since = math.nan
         self.waits: list[Wait] = []
         self.published: dict[int, float] = {}
         self.slowed: set[int] = set()
         self.budget_k = spec.budget.max_samples - 1
+        self._end: tuple[int, int] = (-1, 0)
+        self._times: tuple[int, dict[int, float]] = (-1, {})
 
     @property
     def progress(self) -> PiecewiseProfile:
         return self.sup.progress
 
+    def node_time(self, v: int, s_of: list[float], leave: list[bool]) -> float:
+        """When the current reference does graph event ``v`` (one of this robot's, at or after
+        ``node_ptr``): computed for the next ``_CHUNK`` events at once per reference."""
+        cache = self._times
+        if cache[0] != self.version or v not in cache[1]:
+            upto = self.nodes[self.node_ptr:self.node_ptr + _CHUNK]
+            if v not in upto:
+                upto = [v]
+            p = self.progress
+            q = np.array([s_of[u] for u in upto])
+            first, last = p.time_at(q)
+            reach = p.p_end >= q - _AT * np.maximum(1.0, np.abs(q))
+            times = np.where(reach, np.where([leave[u] for u in upto], last, first), np.inf)
+            cache = self._times = (self.version, dict(zip(upto, times.tolist())))
+        return cache[1][v]
 
-def _pred_edges(graph: DependencyGraph, v: int) -> np.ndarray:
-    return np.flatnonzero(graph.dst == v)
-
-
-def _succ_edges(graph: DependencyGraph, v: int) -> np.ndarray:
-    return np.flatnonzero(graph.src == v)
+    def end(self, n_cap: int) -> int:
+        """The robot's last sample (its own) under its current reference."""
+        if self._end[0] != self.version:
+            self._end = (self.version, last_index(self.progress, self.nominal, self.t0, self.ts, n_cap,
+                                                  self.spec.horizon is None))
+        return self._end[1]
 
 
 @dataclass(frozen=True, slots=True)
@@ -212,20 +229,22 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
     ts = specs[0].controller.sample_time
     T0 = min(sp.global_mission.start_time for sp in specs)
     offsets = [int(round((sp.global_mission.start_time - T0) / ts)) for sp in specs]
-    robots = [_Robot(i, r.name, sp, nm, graph, off)
-              for i, (r, sp, nm, off) in enumerate(zip(fleet.robots, specs, fp.nominals, offsets))]
     n = graph.size
     ev = graph.events
     happened = np.full(n, math.nan)
     predicted = np.full(n, math.nan)  # what the messages delivered say (s)
-    leave = np.array([e.kind in ("start", "exit") for e in ev], dtype=bool)
+    leave = [e.kind in ("start", "exit") for e in ev]
+    s_of = [e.s for e in ev]
     cross_pred: list[list[tuple[int, float]]] = [[] for _ in range(n)]
     cross_succ: list[list[int]] = [[] for _ in range(n)]
-    for e in range(graph.src.size):
-        if graph.edge_kind[e] != _OWN:
-            u, v = int(graph.src[e]), int(graph.dst[e])
-            cross_pred[v].append((u, float(graph.lag[e])))
-            cross_succ[u].append(v)
+    cross = np.flatnonzero(graph.edge_kind != _OWN)
+    for u, v, lag in zip(graph.src[cross].tolist(), graph.dst[cross].tolist(), graph.lag[cross].tolist()):
+        cross_pred[v].append((u, lag))
+        cross_succ[u].append(v)
+    cross_in = np.array([bool(c) for c in cross_pred])
+    cross_out = np.array([bool(c) for c in cross_succ])
+    robots = [_Robot(i, r.name, sp, nm, graph, off, cross_in, cross_out)
+              for i, (r, sp, nm, off) in enumerate(zip(fleet.robots, specs, fp.nominals, offsets))]
     rng = np.random.default_rng([int(seed), 3])
     messages: list[Message] = []
     shared = policy == "shared"
@@ -243,18 +262,20 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
     def global_k(t: float) -> int:
         return _index(t, T0, ts)
 
-    def schedule(rb: _Robot, K: int) -> None:
-        """(Re)schedule the robot's next graph event and its next gate decision after a change."""
-        rb.version += 1
-        if rb.node_ptr < len(rb.nodes):
+    def schedule(rb: _Robot, K: int, changed: bool = True) -> None:
+        """(Re)schedule the robot's next graph event (after its reference ``changed``) and its next
+        gate decision."""
+        if changed:
+            rb.version += 1
+        if changed and rb.node_ptr < len(rb.nodes):
             v = rb.nodes[rb.node_ptr]
-            t = _node_time(rb.progress, ev[v].s, bool(leave[v]))
+            t = rb.node_time(v, s_of, leave)
             if math.isfinite(t):
                 push(max(global_k(t), K), 0, rb.i, "node", rb.version)
         if rb.waiting is None and rb.gate_ptr < len(rb.gates):
             kd = decision(rb, K)
             if kd is not None:
-                push(kd, 2, rb.i, "gate", rb.version)
+                push(kd, 2, rb.i, "gate", rb.version, rb.gate_ptr)
 
     def stop_end(rb: _Robot, k: int) -> float:
         t = rb.t0 + rb.ts * k
@@ -268,7 +289,7 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
         """Global sample of the robot's next gate decision: the last sample from which a stop ends
         before the gate (now, if that is already past); None if its reference does not get there."""
         g = rb.gates[rb.gate_ptr]
-        s_g = ev[g].s
+        s_g = s_of[g]
         tol = _AT * max(1.0, abs(s_g))
         p = rb.progress
         if not _reached(p, s_g):
@@ -276,6 +297,15 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
         lo = max(K - rb.offset, 0)
         if stop_end(rb, lo) > s_g + tol:
             return lo + rb.offset
+        if not rb.sup.limits.jerk_limited:
+            guess = _crossing(p, s_g, rb.sup.limits.d_max, rb.t0 + rb.ts * lo)
+            if guess is not None:  # the crossing of s + v²/(2 d) = s_g in closed form: check ±1 sample
+                k = max(int(math.floor((guess - rb.t0) / rb.ts)), lo)
+                while k > lo and stop_end(rb, k) > s_g + tol:
+                    k -= 1
+                while stop_end(rb, k + 1) <= s_g + tol:
+                    k += 1
+                return k + rb.offset
         first, last = p.time_at(s_g)
         t_hi = float(last) if math.isfinite(float(last)) else float(first)
         hi = max(_index(t_hi, rb.t0, rb.ts) + 1, lo + 1)
@@ -313,7 +343,7 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
         nxt = next((v for v in rb.nodes[rb.node_ptr:] if v in rb.deps), None)
         if nxt is None:
             return
-        t_pred = _node_time(rb.progress, ev[nxt].s, bool(leave[nxt]))
+        t_pred = rb.node_time(nxt, s_of, leave)
         if not math.isfinite(t_pred):
             return
         d = t_pred - graph.nominal[nxt]
@@ -396,17 +426,16 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
     while heap:
         K, prio, _, r, tag, version, data = heapq.heappop(heap)
         rb = robots[r]
-        if tag != "deliver" and K - rb.offset > last_index(rb.progress, rb.nominal, rb.t0, rb.ts, n_cap[r],
-                                                          rb.spec.horizon is None):
+        if tag != "deliver" and K - rb.offset > rb.end(n_cap[r]):
             continue  # past the robot's run (the tracking pass looks no further either)
-        if tag in ("node", "gate") and version != rb.version:
+        if tag in ("node", "gate") and version != rb.version or tag == "gate" and data != rb.gate_ptr:
             continue
         t = time_of(K)
         if tag == "node":
             moved = False
             while rb.node_ptr < len(rb.nodes):
                 v = rb.nodes[rb.node_ptr]
-                tv = _node_time(rb.progress, ev[v].s, bool(leave[v]))
+                tv = rb.node_time(v, s_of, leave)
                 if not tv <= t + 1e-12:
                     break
                 happened[v] = tv
@@ -420,7 +449,7 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
                             push(max(global_k(ot), K), 2, wr.i, "release", wr.version)
             if moved and rb.node_ptr < len(rb.nodes):
                 v = rb.nodes[rb.node_ptr]
-                tv = _node_time(rb.progress, ev[v].s, bool(leave[v]))
+                tv = rb.node_time(v, s_of, leave)
                 if math.isfinite(tv):
                     push(max(global_k(tv), K), 0, rb.i, "node", rb.version)
                 publish(rb, K)
@@ -441,7 +470,7 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
             g = rb.gates[rb.gate_ptr]
             if gate_open(g, t):
                 rb.gate_ptr += 1
-                schedule(rb, K)
+                schedule(rb, K, changed=False)
                 consider(rb, K)
                 continue
             rb.waiting = g
@@ -476,8 +505,7 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
             rb.waits.append(Wait(rb.name, graph.labels[g], waits_for, rb.wait_since, math.nan))
             deadlock.append(rb.name)
         waits.extend(rb.waits)
-    wait_time = np.array([sum((w.until if math.isfinite(w.until) else math.nan) - w.since for w in rb.waits)
-                          for rb in robots])
+    wait_time = np.array([sum(w.until - w.since for w in rb.waits if math.isfinite(w.until)) for rb in robots])
     return FleetDecisions(
         specs=specs,
         plan=fp,
@@ -493,8 +521,40 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
 
 
 _NO_PROBE = np.zeros(2)
+#: Graph events whose times are computed at once when a robot's reference changes.
+_CHUNK = 16
 #: Passing speeds tried at a gate's decision point under the shared policy, as fractions of v_max.
 _PASS_SPEEDS = (1.0, 0.75, 0.5, 0.35, 0.25, 0.15)
+
+
+def _crossing(p: PiecewiseProfile, s_g: float, d: float, t_from: float) -> float | None:
+    """First time ≥ ``t_from`` (s) at which a trapezoid profile's stopping point s + v²/(2 d) (m)
+    reaches ``s_g`` (m), solved per phase (a quadratic in the time into the phase); None if never
+    within the profile (it then holds its end)."""
+    kt, kp, kv, acc = p._kt, p._kp, p._kv, p.accelerations
+    for i in range(len(acc)):
+        t1 = kt[i + 1]
+        if t1 < t_from:
+            continue
+        v1 = max(kv[i + 1], 0.0)
+        if kp[i + 1] + v1 * v1 / (2.0 * d) < s_g:
+            continue
+        t0, v0, a = kt[i], kv[i], acc[i]
+        # f(τ) = p0 + v0 τ + a τ²/2 + (v0 + a τ)²/(2 d) − s_g = A τ² + B τ + C
+        A = 0.5 * a + a * a / (2.0 * d)
+        B = v0 + a * v0 / d
+        C = kp[i] + v0 * v0 / (2.0 * d) - s_g
+        if C >= 0.0:
+            return max(t0, t_from)
+        if abs(A) < 1e-300:
+            tau = -C / B if B > 0 else 0.0
+        else:
+            disc = max(B * B - 4.0 * A * C, 0.0)
+            roots = [(-B + sgn * math.sqrt(disc)) / (2.0 * A) for sgn in (1.0, -1.0)]
+            good = [r for r in roots if 0.0 <= r <= (t1 - t0) * (1 + 1e-12) + 1e-12]
+            tau = min(good) if good else (t1 - t0)
+        return max(t0 + tau, t_from)
+    return None
 
 
 def _arrive_moving(t: float, s: float, v: float, s1: float, v1: float, duration: float, limits) -> list | None:
@@ -526,17 +586,23 @@ def _cap(rb: _Robot) -> int:
     return 10 ** 12  # open-ended: decided until nothing else can happen
 
 
-def _track(fleet: FleetScenario, dec: FleetDecisions, store: bool) -> list[SimulationResult]:
-    out = []
-    for i, (sp, nm) in enumerate(zip(dec.specs, dec.plan.nominals)):
+def _track(fleet: FleetScenario, dec: FleetDecisions, workers: int = 1) -> list[SimulationResult]:
+    """The tracking pass: every robot's closed loop with its decided references, robots in
+    ``workers`` threads (the compiled kernel releases the GIL)."""
+
+    def one(i: int) -> SimulationResult:
+        sp, nm = dec.specs[i], dec.plan.nominals[i]
         rep = _Replay(nm, dec.changes[i], list(dec.events[i]), sp.policy, sp.limits)
-        extra = float(np.nansum([w.until - w.since for w in dec.waits if w.robot == fleet.robots[i].name
-                                 and math.isfinite(w.until)]))
-        o = _engine([sp], nm, store, None, supervisor=rep, extra_time=extra)  # type: ignore[arg-type]
+        o = _engine([sp], nm, True, None, supervisor=rep, extra_time=float(dec.wait_time[i]))  # type: ignore[arg-type]
         if o.lanes[0].failure is not None:
             raise ProfileError(f"{fleet.robots[i].name}: re-planning failed {o.lanes[0].failure}")
-        out.append(_result(o, _figures(o), 0))
-    return out
+        return _result(o, _figures(o), 0)
+
+    n = len(dec.specs)
+    if workers <= 1 or n == 1:
+        return [one(i) for i in range(n)]
+    with ThreadPoolExecutor(min(workers, n)) as pool:
+        return list(pool.map(one, range(n)))
 
 
 def _zones(dec: FleetDecisions, names: Sequence[str]) -> tuple[ZoneRecord, ...]:
@@ -595,6 +661,7 @@ def separation(runs: Sequence[SimulationResult]) -> tuple[float, tuple[float, st
 
 def simulate_fleet(
     fleet: FleetScenario, *, seed: int | None = None, policy: FleetPolicy | None = None, fplan: FleetPlan | None = None,
+    workers: int = 1,
 ) -> FleetResult:
     """Simulate a fleet's global mission (see the module notes).
 
@@ -607,6 +674,8 @@ def simulate_fleet(
         Overrides ``fleet.policy``.
     fplan : FleetPlan, optional
         ``plan_fleet(fleet)``, when already computed (it does not depend on the seed or policy).
+    workers : int
+        Threads that track the robots (0: every core); the results do not depend on it.
 
     Returns
     -------
@@ -624,7 +693,7 @@ def simulate_fleet(
     if policy not in FLEET_POLICIES:
         raise ValueError(f"policy: must be one of {', '.join(FLEET_POLICIES)}, got {policy!r}")
     dec = decide_fleet(fleet, seed, policy, fplan)
-    runs = _track(fleet, dec, store=True)
+    runs = _track(fleet, dec, (os.cpu_count() or 1) if workers <= 0 else workers)
     named = [replace(r, scenario=r.scenario.with_changes(name=n)) if r.scenario.name != n else r
              for r, n in zip(runs, fleet.names)]
     sep, where = separation(named)

@@ -219,7 +219,7 @@ class PiecewiseProfile:
         """Velocity at the end (m/s)."""
         return self._kv[-1]
 
-    @property
+    @cached_property
     def peak_speed(self) -> float:
         """Largest |velocity| reached (m/s), including inside jerk phases."""
         peak = max(abs(v) for v in self._kv)
@@ -230,7 +230,7 @@ class PiecewiseProfile:
                     peak = max(peak, abs(self._kv[i] + a * tau + 0.5 * j * tau * tau))
         return peak
 
-    @property
+    @cached_property
     def rests_at_end(self) -> bool:
         """Whether the profile ends at rest (its end speed is 0 to rounding)."""
         return abs(self._kv[-1]) <= 1e-12 * max(1.0, self.peak_speed)
