@@ -58,6 +58,8 @@ __all__ = [
     "MAX_DEPTH",
     "MAX_FILE_BYTES",
     "builtin_scenarios",
+    "is_fleet_document",
+    "read_document",
     "estimate_run",
     "load_scenario",
     "parse_scenario",
@@ -1434,6 +1436,12 @@ def parse_scenario(document: dict[str, object], source: str = "") -> Scenario:
     if problems:
         raise ScenarioError(problems, source)
     assert isinstance(document, dict)
+    if is_fleet_document(document):
+        raise ScenarioError(
+            ["(document): a fleet scenario ([[robots]] or [fleet]), not a single-robot one: load it with "
+             "mecanum.fleet_scenario.load_fleet (or load_any)"],
+            source,
+        )
     raw = document.get("obstacles")
     if isinstance(raw, list) and len(raw) > Budget().max_obstacles:  # refused before validating each
         limit = _document_budget(document).max_obstacles
@@ -1594,13 +1602,25 @@ def dump_scenario(scenario: Scenario) -> str:
 _DOTTED = re.compile(r"^[ \t]*\[*[ \t]*(?:[A-Za-z0-9_-]+[ \t]*\.[ \t]*){%d,}" % MAX_DEPTH, re.MULTILINE)
 
 
-def builtin_scenarios() -> dict[str, str]:
-    """Built-in scenario names mapped to their descriptions."""
+#: Top-level keys that make a document a fleet scenario (see :mod:`mecanum.fleet_scenario`).
+FLEET_KEYS = ("robots", "fleet")
+
+
+def is_fleet_document(document: object) -> bool:
+    """Whether a parsed document is a fleet scenario (it has ``[[robots]]`` or a ``[fleet]`` table)."""
+    return isinstance(document, dict) and any(k in document for k in FLEET_KEYS)
+
+
+def builtin_scenarios(kind: Literal["single", "fleet", "all"] = "single") -> dict[str, str]:
+    """Built-in scenario names mapped to their descriptions: the single-robot ones (default), the
+    fleet ones (``kind="fleet"``, files with ``[[robots]]``) or both (``kind="all"``)."""
     out = {}
     for entry in sorted(resources.files("mecanum").joinpath("scenarios").iterdir(), key=lambda p: p.name):
         if entry.name.endswith(".toml"):
             doc = tomllib.loads(entry.read_text(encoding="utf-8"))
-            out[entry.name[: -len(".toml")]] = str(doc.get("description", ""))
+            fleet = is_fleet_document(doc)
+            if kind == "all" or (kind == "fleet") == fleet:
+                out[entry.name[: -len(".toml")]] = str(doc.get("description", ""))
     return out
 
 
@@ -1608,7 +1628,18 @@ def load_scenario(source: str | Path = "paper") -> Scenario:
     """Load a scenario from a TOML file path or a built-in name (see :func:`builtin_scenarios`).
 
     Raises :class:`ScenarioError` on a missing file, a file over :data:`MAX_FILE_BYTES`, unreadable or
-    malformed TOML, or invalid content. A UTF-8 byte order mark at the start is ignored.
+    malformed TOML, or invalid content. A UTF-8 byte order mark at the start is ignored. A fleet
+    file (``[[robots]]``) is refused: load it with :func:`mecanum.fleet_scenario.load_fleet`.
+    """
+    document, label = read_document(source)
+    return parse_scenario(document, label)
+
+
+def read_document(source: str | Path, kind: Literal["single", "fleet", "all"] = "single") -> tuple[dict[str, Any], str]:
+    """The parsed TOML document of a file path or a built-in name, and its label for messages.
+
+    The file rules of :func:`load_scenario` (size, UTF-8, byte order mark, regular files, nesting);
+    ``kind`` selects the built-ins a "no such file" message lists. Raises :class:`ScenarioError`.
     """
     path = Path(source)
     label = str(source)
@@ -1632,7 +1663,7 @@ def load_scenario(source: str | Path = "paper") -> Scenario:
         elif path.exists():  # a folder, a device, a pipe
             raise ScenarioError(["not a regular file (a scenario is a TOML file or a built-in name)"], label)
         else:
-            names = ", ".join(builtin_scenarios())
+            names = ", ".join(builtin_scenarios(kind))
             raise ScenarioError([f"no such file, and not a built-in scenario (built-ins: {names})"], label)
     if text.startswith("\ufeff"):  # a UTF-8 byte order mark, as some editors write
         text = text[1:]
@@ -1651,4 +1682,4 @@ def load_scenario(source: str | Path = "paper") -> Scenario:
         raise ScenarioError(
             ["(document): nested too deeply (arrays or inline tables); a scenario needs at most 4 levels"], label
         ) from None
-    return parse_scenario(document, label)
+    return document, label

@@ -1,0 +1,197 @@
+"""Write the built-in fleet scenarios ``fab-fleet`` and ``fleet-50`` (deterministic).
+
+    python bench/make_fleets.py            # rewrites src/mecanum/scenarios/{fab-fleet,fleet-50}.toml
+    python bench/make_fleets.py --check    # exits 1 when the files differ from what it would write
+
+``fab-fleet``: routes along the lanes of a fab bay, written below by hand; each mission's duration is
+its t_min × 1.4 + 1 s (rounded up to 0.5 s). Robots are added one at a time, each with the earliest
+start time (a whole second) at which the nominal schedules stay consistent (``graph.violations()``
+empty: no two robots nominally in one zone at once, every hand-off nominally kept).
+
+``fleet-50``: 25 robots shuttle along rows y = 4 (i + 1) m and 25 along columns x = 4 (j + 1) m of a
+104 m × 104 m hall, eight legs of 100 m each (≈ 600 s at Ts = 0.01 s); every row crosses every
+column: 625 zones, ordered by the nominal schedules (which do not keep them: the gated schedule makes
+robots wait). No hand-offs, so the graph is acyclic by construction.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from mecanum.fleet import Handoff
+from mecanum.fleet_scenario import FleetRobot, FleetScenario, dump_fleet, fleet_problems, plan_fleet
+from mecanum.missions import GlobalMission, Mission
+from mecanum.profiles import MotionLimits, plan_t_min
+from mecanum.scenario import parse_scenario
+from mecanum.sensors import Blockage, RandomBlockages
+
+OUT = Path(__file__).resolve().parent.parent / "src" / "mecanum" / "scenarios"
+
+FAB_TABLES = {
+    "robot": {"wheel_radius": 0.076, "lx": 0.28, "ly": 0.32, "a_max": 0.5, "d_max": 0.6, "v_max": 1.2},
+    "controller": {"sample_time": 0.01, "poles": [-2.5, -2.5, -5.0]},
+    "noise": {"covariance": [[0.0009, 0.0, 0.0], [0.0, 0.0009, 0.0], [0.0, 0.0, 0.0003]]},
+    "sonar": {"range": 3.0, "field_of_view_deg": 70.0, "safety_distance": 0.6},
+}
+PAPER_TABLES = {
+    "robot": {"wheel_radius": 0.1, "lx": 0.25, "ly": 0.30, "a_max": 0.5, "d_max": 0.5, "v_max": 1.8},
+    "controller": {"sample_time": 0.01, "poles": [-2.5, -2.5, -20.0]},
+    "noise": {"covariance": [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.001]]},
+}
+
+# The fab bay: an east lane y = +1.2 m and a west lane y = -1.2 m from the stocker (x = 0) to
+# x = 36 m; tool ports 3.3 m off the lanes, north (y = +4.5) and south (y = -4.5), at x = 8, 16, 24, 32.
+N, S = 4.5, -4.5
+E_LANE, W_LANE = 1.2, -1.2
+TOOLS = {
+    "stocker in": (0.0, N), "stocker out": (0.0, S),
+    "litho": (8.0, N), "etch": (16.0, N), "depo": (24.0, N), "cmp": (32.0, N),
+    "implant": (8.0, S), "diffusion": (16.0, S), "metrology": (24.0, S), "clean": (32.0, S),
+}
+# (robot, [(waypoint name, point)...], blockages (offset from its start (s), duration (s)), random rate (1/s)).
+# Every robot starts and ends at a parking spot of its own (north wall y = 7, south wall y = -7, the
+# bay's ends), so that it holds no shared zone at its start or end; ports, lanes and crossings are
+# visited on the way.
+def _port(name: str) -> tuple[str, tuple[float, float]]:
+    return (name, TOOLS[name])
+
+
+FAB_ROUTES: list[tuple[str, list[tuple[str, tuple[float, float]]], list[tuple[float, float]], float]] = [
+    ("S1", [_port("stocker in"), ("east lane", (0.0, E_LANE)), ("litho aisle", (8.0, E_LANE)), ("litho port", TOOLS["litho"]),
+            ("litho aisle", (8.0, E_LANE)), ("west lane", (8.0, W_LANE)), ("stocker aisle", (0.0, W_LANE)),
+            _port("stocker out")], [(9.0, 3.0)], 0.0),
+    ("L", [("litho park", (11.0, N)), ("litho port", TOOLS["litho"]), ("litho load", (8.0, N + 2.0))], [], 0.0),
+    ("S2", [("stocker park", (-3.0, W_LANE)), ("stocker aisle", (0.0, W_LANE)), ("implant aisle", (8.0, W_LANE)),
+            ("implant port", TOOLS["implant"]), ("implant aisle", (8.0, W_LANE)), ("stocker aisle", (0.0, W_LANE)),
+            ("stocker park", (-3.0, W_LANE))], [], 0.0),
+    ("I", [("implant park", (5.0, S)), ("implant port", TOOLS["implant"]), ("implant load", (8.0, S - 2.0))], [], 0.0),
+    ("M1", [("park N14", (14.0, 7.0)), _port("etch"), ("etch aisle", (16.0, E_LANE)), ("depo aisle", (24.0, E_LANE)),
+            _port("depo"), ("park N26", (26.0, 7.0))], [(6.0, 4.0)], 0.0),
+    ("M2", [("park N34", (34.0, 7.0)), _port("cmp"), ("cmp aisle", (32.0, E_LANE)), ("clean aisle", (32.0, W_LANE)),
+            _port("clean"), ("park S34", (34.0, -7.0))], [], 0.0),
+    ("M3", [("park S6", (6.0, -7.0)), _port("implant"), ("implant aisle", (8.0, W_LANE)), ("metrology aisle", (24.0, W_LANE)),
+            _port("metrology"), ("park S26", (26.0, -7.0))], [], 0.01),
+    ("M4", [("park S22", (22.0, -7.0)), _port("metrology"), ("metrology aisle", (24.0, W_LANE)),
+            ("diffusion aisle", (16.0, W_LANE)), _port("diffusion"), ("park S14", (14.0, -7.0))], [(4.0, 5.0)], 0.0),
+    ("M5", [("park S18", (18.0, -7.0)), _port("diffusion"), ("diffusion aisle", (16.0, W_LANE)), ("etch aisle", (16.0, E_LANE)),
+            _port("etch"), ("park N18", (18.0, 7.0))], [], 0.01),
+    ("M6", [("park S30", (30.0, -7.0)), _port("clean"), ("clean aisle", (32.0, W_LANE)), ("east park", (39.0, W_LANE))], [], 0.0),
+    ("M7", [("park N22", (22.0, 7.0)), _port("depo"), ("depo aisle", (24.0, E_LANE)), ("cmp aisle", (32.0, E_LANE)),
+            _port("cmp"), ("park N30", (30.0, 7.0))], [], 0.0),
+    ("M8", [("east park", (39.0, E_LANE)), ("cross aisle", (20.0, E_LANE)), ("inspection", (20.0, S))], [(12.0, 4.0)], 0.0),
+]
+#: Hand-offs (before robot, its mission, after robot, its mission): the shuttle leaves a pod at the
+#: tool's port, the tool's loader takes it in.
+FAB_HANDOFFS = [("S1", 3, "L", 1), ("S2", 3, "I", 1)]
+FAB_ZONES = [(f"{name} port", TOOLS[name], 0.6) for name in ("litho", "etch", "depo", "cmp", "implant", "diffusion", "metrology", "clean")]
+
+
+def _base(tables: dict) -> dict:
+    return {"name": "robot", "missions": [{"start": [0.0, 0.0], "goal": [1.0, 0.0], "duration": 10.0}], **tables}
+
+
+def _robot(name: str, tables: dict, points: list[tuple[str, tuple[float, float]]], factor: float, start_time: float,
+           blockages: list[tuple[float, float]], rate: float, seed: int) -> FleetRobot:
+    base = parse_scenario(_base(tables))
+    limits: MotionLimits = base.limits
+    missions = []
+    for k in range(1, len(points)):
+        a, b = points[k - 1][1], points[k][1]
+        t = plan_t_min(math.dist(a, b), limits) * factor + 1.0
+        missions.append(Mission(a, b, math.ceil(2.0 * t) / 2.0, None, f"to {points[k][0]}"))
+    gm = GlobalMission(tuple(missions), 0.0, start_time)
+    obstacles = tuple(Blockage(start_time + dt, d, f"{name} blocked {j + 1}") for j, (dt, d) in enumerate(blockages))
+    random = RandomBlockages((rate,) * len(missions), "exponential", 4.0) if rate else None
+    return FleetRobot(name, base.with_changes(name=name, global_mission=gm, obstacles=obstacles, random_obstacles=random,
+                                              seed=seed))
+
+
+def fab_fleet() -> FleetScenario:
+    """All robots start at 0 s; while the nominal schedules break a dependency (two robots nominally
+    in one zone at once, a hand-off not kept), the robot that must wait starts later by the deficit
+    (rounded up to a whole second). Start times only grow; the result is deterministic."""
+    from mecanum.fleet import DiscZone
+
+    zones = tuple(DiscZone(n, c, r) for n, c, r in FAB_ZONES)
+    handoffs = tuple(Handoff((b, i), (a, j)) for b, i, a, j in FAB_HANDOFFS)
+    starts = [0.0] * len(FAB_ROUTES)
+
+    def build(seed: int = 0) -> FleetScenario:
+        robots = tuple(
+            _robot(name, FAB_TABLES, points, 1.4, t0, blockages, rate, 0)
+            for (name, points, blockages, rate), t0 in zip(FAB_ROUTES, starts)
+        )
+        return FleetScenario(
+            "fab-fleet", robots, handoffs, zones, seed=seed,
+            description=(
+                "12 robots in a fab bay: two stocker shuttles hand pods to tool loaders (litho, implant), eight "
+                "tool-to-tool movers on two shared lanes and their crossings, tool ports as user zones; scripted "
+                "and random blockages"
+            ),
+        )
+
+    index = {name: k for k, (name, *_) in enumerate(FAB_ROUTES)}
+    for _ in range(5000):
+        fleet = build()
+        for h in handoffs:  # a mission that waits for a hand-off starts no earlier than its arrival
+            arrival = fleet.robots[index[h.before[0]]].scenario.global_mission.nominal_ends[h.before[1] - 1]
+            starts[index[h.after[0]]] = max(starts[index[h.after[0]]], float(math.ceil(arrival)))
+        fleet = build()
+        graph = plan_fleet(fleet).graph
+        bad = graph.violations()
+        if bad.size == 0:
+            break
+        e = int(bad[graph.nominal[graph.dst[bad]].argmin()])
+        u, v = int(graph.src[e]), int(graph.dst[e])
+        deficit = graph.nominal[u] + graph.lag[e] - graph.nominal[v]
+        starts[int(graph.robot[v])] += float(math.ceil(deficit + 0.5))
+    else:
+        raise SystemExit("fab-fleet: the start times do not settle")
+    problems = fleet_problems(fleet)
+    if problems:
+        raise SystemExit("fab-fleet: " + "; ".join(problems))
+    return build(seed=7).with_changes(seed=7)
+
+
+def fleet_50() -> FleetScenario:
+    robots = []
+    for k in range(50):
+        c = 4.0 * (k // 2 + 1)
+        ends = [(0.0, c), (104.0, c)] if k % 2 == 0 else [(c, 0.0), (c, 104.0)]
+        points = [(f"end {j % 2}", ends[j % 2]) for j in range(9)]
+        factor = 1.2 + 0.02 * ((7 * k) % 11)  # 1.2 … 1.4: robots out of step
+        robots.append(_robot(f"R{k:02d}", PAPER_TABLES, points, factor, 0.0, [], 0.0, 0))
+    fleet = FleetScenario(
+        "fleet-50", tuple(robots),
+        description="Stress case: 50 robots, 25 along rows and 25 along columns of a 104 m hall, 8 legs of 100 m each "
+                    "(≈ 600 s at Ts = 0.01 s); every row crosses every column (625 zones)",
+    )
+    return fleet.with_changes(seed=0)
+
+
+HEADERS = {
+    "fab-fleet": "# Written by bench/make_fleets.py (routes, hand-offs and zones there; start times found so that the\n"
+                 "# nominal schedules are consistent). Units: SI (m, s), angles in radians.\n",
+    "fleet-50": "# Written by bench/make_fleets.py: the fleet stress case. Units: SI (m, s), angles in radians.\n",
+}
+
+
+def main(argv: list[str]) -> int:
+    check = "--check" in argv
+    status = 0
+    for name, make in (("fab-fleet", fab_fleet), ("fleet-50", fleet_50)):
+        text = HEADERS[name] + dump_fleet(make())
+        path = OUT / f"{name}.toml"
+        if check:
+            if not path.exists() or path.read_text(encoding="utf-8") != text:
+                sys.stderr.write(f"{path}: differs from what bench/make_fleets.py writes\n")
+                status = 1
+        else:
+            path.write_text(text, encoding="utf-8")
+    return status
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
