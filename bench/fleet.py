@@ -1,0 +1,96 @@
+"""Benchmark of the fleet engine (issue 12): fleet-50 over 600 s, re-planning after delay messages,
+Monte Carlo of fab-fleet under each policy.
+
+``python bench/fleet.py [--repeats N] [--runs R] [--skip-montecarlo]`` prints, as median wall times:
+
+1. ``plan_fleet`` of ``fleet-50`` (zones from the paths, the graph) — once per scenario;
+2. ``simulate_fleet`` of ``fleet-50`` (3 M robot-steps at Ts = 0.01 s): the deciding pass, the
+   tracking pass with 1 and 2 threads, against the peer: the same 50 robots simulated alone, one
+   after the other (``simulate`` per robot: what the robots cost without a fleet) — target ≤ 1 s;
+3. the cost of acting on delay messages: ``fleet-50`` under ``shared`` minus under ``independent``
+   (the deciding pass), per message delivered, and per robot re-planned — target ≤ 10 ms per event;
+4. ``R`` Monte Carlo runs of ``fab-fleet`` under each policy: wall time, on-time probability, mean
+   lateness, mean time held at dependencies, collisions (target: report them).
+
+Propagating one delay through a 1,000-node graph (target ≤ 1 ms) is measured by bench/fleet_graph.py.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from floor import median_time  # noqa: E402 - the benchmarks' one timing helper
+
+from mecanum.fleet_engine import _track, decide_fleet, simulate_fleet, simulate_fleet_batch
+from mecanum.fleet_scenario import load_fleet, plan_fleet
+from mecanum.simulation import simulate
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--runs", type=int, default=1000)
+    ap.add_argument("--skip-montecarlo", action="store_true")
+    args = ap.parse_args()
+
+    fleet = load_fleet("fleet-50")
+    simulate_fleet(load_fleet("fleet-handoff"))  # compile / load the kernels first
+    t_plan = median_time(lambda: plan_fleet(fleet), args.repeats)
+    fp = plan_fleet(fleet)
+    steps = 0
+    dec = decide_fleet(fleet, fleet.seed, "independent", fp)
+    runs = _track(fleet, dec, 1)
+    steps = sum(len(r.time) for r in runs)
+    t_dec = median_time(lambda: decide_fleet(fleet, fleet.seed, "independent", fp), args.repeats)
+    t_tr1 = median_time(lambda: _track(fleet, dec, 1), args.repeats)
+    t_tr2 = median_time(lambda: _track(fleet, dec, 2), args.repeats)
+    t_all2 = median_time(lambda: simulate_fleet(fleet, policy="independent", fplan=fp, workers=2), args.repeats)
+    alone = [r.scenario for r in fleet.robots]
+    t_solo = median_time(lambda: [simulate(sc) for sc in alone], max(1, args.repeats // 2))
+
+    t_sh = median_time(lambda: decide_fleet(fleet, fleet.seed, "shared", fp), args.repeats)
+    shared = decide_fleet(fleet, fleet.seed, "shared", fp)
+    delivered = sum(1 for m in shared.messages if np.isfinite(m.delivered))
+    replanned = sum(1 for i, ch in enumerate(shared.changes) if len(ch) > len(dec.changes[i]))
+
+    rows = [
+        ("fleet-50: plan_fleet (625 zones)", f"{t_plan:.3f} s", "once per scenario", ""),
+        (f"fleet-50: deciding pass ({len(dec.waits)} waits)", f"{t_dec:.3f} s", "", ""),
+        ("fleet-50: tracking pass, 1 thread", f"{t_tr1:.3f} s", "", f"{t_tr1 / steps * 1e9:.0f} ns/robot-step"),
+        ("fleet-50: tracking pass, 2 threads", f"{t_tr2:.3f} s", "", f"x{t_tr1 / t_tr2:.2f} vs 1 thread"),
+        (f"fleet-50: simulate_fleet, 2 threads ({steps / 1e6:.2f} M robot-steps)", f"{t_all2:.3f} s", "<= 1 s",
+         f"x{t_all2 / t_solo:.2f} the 50 robots alone ({t_solo:.3f} s)"),
+        (f"fleet-50 shared: {len(shared.messages)} messages, {delivered} delivered", f"{t_sh:.3f} s", "",
+         f"+{(t_sh - t_dec) * 1e3:.1f} ms vs independent"),
+        ("  per message delivered (re-plans included)", f"{max(t_sh - t_dec, 0) / max(delivered, 1) * 1e3:.2f} ms",
+         "<= 10 ms", f"{replanned} robots re-planned in all"),
+    ]
+
+    if not args.skip_montecarlo:
+        fab = load_fleet("fab-fleet")
+        seeds = list(range(args.runs))
+        for policy in ("none", "independent", "shared"):
+            t = time.perf_counter()
+            b = simulate_fleet_batch(fab, seeds, policy=policy)
+            dt = time.perf_counter() - t
+            rows.append((f"fab-fleet: {args.runs} runs, {policy}", f"{dt:.1f} s",
+                         f"on time {100 * b.on_time().mean():.1f} %",
+                         f"lateness mean {b.lateness.mean():.2f} s, held {b.zone_wait.sum(axis=1).mean():.1f} s/run, "
+                         f"collisions {int(b.collision.sum())}, failures {len(b.failures)}"))
+
+    width = [max(len(r[i]) for r in rows) for i in range(4)]
+    head = ("benchmark", "median", "target", "comparison")
+    print(" | ".join(h.ljust(w) for h, w in zip(head, width)))
+    print("-|-".join("-" * w for w in width))
+    for r in rows:
+        print(" | ".join(c.ljust(w) for c, w in zip(r, width)))
+
+
+if __name__ == "__main__":
+    main()
