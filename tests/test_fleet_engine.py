@@ -204,3 +204,19 @@ def test_separation_oracle():
     best, (t, x, y) = separation(res.runs)
     assert best == min(d)
     assert {x, y} == {"A", "B"} and t == pytest.approx(float(np.argmin(d)) * PAPER.controller.sample_time)
+
+
+@pytest.mark.parametrize("name", ["fleet-handoff", "fab-fleet"])
+def test_sharing_delays_never_makes_the_builtin_fleets_later(name):
+    from mecanum.fleet_scenario import load_fleet
+
+    fleet = load_fleet(name)
+    fp = plan_fleet(fleet)
+    for seed in range(4):
+        late = {p: simulate_fleet(fleet, seed=seed, policy=p, fplan=fp) for p in ("none", "independent", "shared")}
+        g = {p: r.lateness for p, r in late.items()}
+        assert g["shared"] <= g["independent"] + 1e-9 <= g["none"] + 2e-9, (seed, g)
+        held = {p: sum(w.until - w.since for w in r.waits) for p, r in late.items()}
+        assert held["shared"] <= held["independent"] + 1e-9, (seed, held)
+        for r in late.values():
+            assert r.completed and r.min_separation >= 2 * max(r.footprint_radius)
