@@ -15,7 +15,7 @@ LAYERS = [
     "scenario", "fleet_scenario", "executor", "results", "simulation", "fleet_engine", "sweep", "report", "ros2", "cli", "__main__",
 ]
 #: Modules that belong to another's layer (the CLI's commands in modules of their own).
-ALIASES = {"sweep_cli": "cli", "ros2_cli": "cli"}
+ALIASES = {"sweep_cli": "cli", "ros2_cli": "cli", "fleet_cli": "cli"}
 
 
 def _imports(path: Path) -> set[str]:

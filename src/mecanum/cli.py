@@ -1,5 +1,8 @@
 """Command line: ``mecanum simulate | compare | montecarlo | animate | plan | validate | scenarios``.
 
+Every command but ``scenarios`` also takes a fleet scenario (``[[robots]]``): its branch is in
+:mod:`mecanum.fleet_cli`; a single-robot scenario runs as it always did.
+
 Exit codes: 0 success, 2 bad input (scenario, options, unwritable output folder), 130 interrupted
 (Ctrl-C), 143 terminated (SIGTERM), 129 hang-up: an interrupted command removes what it was writing
 and leaves the files of an earlier run as they were.
@@ -249,6 +252,21 @@ def _check_seed(err: Console, seed: int | None, runs: int = 1, option: str = "--
         _fail(err, "\n  ".join(problems))
 
 
+def _fleet(scenario: str) -> bool:
+    """Whether the scenario is a fleet (``[[robots]]``): the command's fleet branch runs (see
+    :mod:`mecanum.fleet_cli`)."""
+    from .fleet_cli import is_fleet
+
+    return is_fleet(scenario)
+
+
+def _fleet_cli() -> types.ModuleType:
+    """:mod:`mecanum.fleet_cli`, the fleet branches of the commands."""
+    from . import fleet_cli
+
+    return fleet_cli
+
+
 @app.callback()
 def _root(verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log progress.")] = False) -> None:
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(message)s")
@@ -256,7 +274,11 @@ def _root(verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log pro
 
 PolicyOption = Annotated[
     Optional[str],
-    typer.Option("--policy", help="Reconfiguration policy: catch-up, deadline or none (default: the scenario's)."),
+    typer.Option(
+        "--policy",
+        help="Reconfiguration policy: catch-up, deadline or none; for a fleet none, independent or shared "
+        "(default: the scenario's).",
+    ),
 ]
 SeedOption = Annotated[
     Optional[int], typer.Option("--seed", help="Noise seed in [0, 2**63 - 1] (default: the scenario's).", min=0)
@@ -297,7 +319,8 @@ def _check_common(
         from .reconfig import POLICIES
 
         if policy not in POLICIES:
-            _fail(err, f"--policy: must be one of {', '.join(POLICIES)}, got {_echo(policy)}")
+            hint = " (a fleet policy; this scenario is a single robot's)" if policy in ("independent", "shared") else ""
+            _fail(err, f"--policy: must be one of {', '.join(POLICIES)}, got {_echo(policy)}{hint}")
 
 
 def _load(
@@ -407,6 +430,11 @@ def simulate_cmd(
     """Simulate a scenario: print the missions, the obstacles' delays and Table 2; write summary.json,
     trajectory.csv, report.md and the figures (and with --bag the rosbag2 folder bag/)."""
     console, err = _console(), _console(stderr=True)
+    if _fleet(scenario):
+        return _fleet_cli().simulate_fleet_cmd(
+            console, err, scenario, out, seed=seed, policy=policy, no_obstacles=no_obstacles, no_plots=no_plots,
+            estimator=estimator, jerk=jerk, horizon=horizon, max_wheel_speed=max_wheel_speed, bag=bag,
+        )
     if bag:  # checked before any work: rosbags is there, and --out/bag is not someone else's folder
         import importlib.util
 
@@ -483,6 +511,8 @@ def compare_cmd(
     the estimator switched, the wheel-speed limit switched and the profile kind switched; print one
     table, write compare.json and compare.png."""
     console, err = _console(), _console(stderr=True)
+    if _fleet(scenario):
+        return _fleet_cli().compare_fleet_cmd(console, err, scenario, out, seed=seed, no_plots=no_plots)
     sc = _load(err, scenario, seed, None, False)
     with _output(err, out, "compare", ("compare.json", "compare.png")) as o:
         stage = o.stage
@@ -558,8 +588,17 @@ def montecarlo_cmd(
     runs: Annotated[
         int, typer.Option("--runs", help=f"Number of runs (seeds seed … seed+runs−1), 1 … {RUNS_MAX:,}.", min=1)
     ] = 1000,
-    policy: PolicyOption = None,
-    workers: Annotated[int, typer.Option("--workers", help="Threads (0: every core).", min=0)] = 1,
+    policy: Annotated[
+        Optional[str],
+        typer.Option(
+            "--policy",
+            help="Reconfiguration policy: catch-up, deadline or none (default: the scenario's); for a fleet none, "
+            "independent or shared (default: all three).",
+        ),
+    ] = None,
+    workers: Annotated[
+        int, typer.Option("--workers", help="Threads (0: every core); not used for a fleet (its runs go one after another).", min=0)
+    ] = 1,
     seed: SeedOption = None,
     tolerance: Annotated[
         Optional[float],
@@ -582,6 +621,11 @@ def montecarlo_cmd(
         _fail(err, f"--workers: must be an integer in [0, {WORKERS_MAX}] (0: every core), got {_echo(workers)}")
     _check_finite(err, "--tolerance", tolerance, 0.0, TOLERANCE_MAX, " s")
     _check_seed(err, seed, runs)
+    if _fleet(scenario):
+        return _fleet_cli().montecarlo_fleet_cmd(
+            console, err, scenario, out, runs=runs, policy=policy, seed=seed, tolerance=tolerance, no_plots=no_plots,
+            estimator=estimator, jerk=jerk, horizon=horizon, max_wheel_speed=max_wheel_speed,
+        )
     sc = _load(err, scenario, seed, policy, False, estimator, jerk, horizon, max_wheel_speed)
     _check_seed(err, sc.seed, runs, "--seed" if seed is not None else "seed (the scenario's)")
     if tolerance is None:
@@ -658,6 +702,11 @@ def animate_cmd(
             _fail(err, f"--max-frames: {problem}")
     if out.suffix.lower() != ".gif":
         _fail(err, f"--out: must name a .gif file, got {str(out)!r}")
+    if _fleet(scenario):
+        return _fleet_cli().animate_fleet_cmd(
+            console, err, scenario, out, fps=fps, speed=speed, width=width, height=height, max_frames=max_frames,
+            seed=seed, policy=policy, no_obstacles=no_obstacles,
+        )
     sc = _load(err, scenario, seed, policy, no_obstacles)
     if max_frames is None:
         max_frames = sc.budget.max_frames
@@ -702,6 +751,8 @@ def animate_cmd(
 @app.command("validate")
 def validate_cmd(scenario: Annotated[str, typer.Argument(help="Scenario file (TOML) or built-in name.")]) -> None:
     """Check a scenario: print every problem, one line each naming the field (exit 2), or "ok"."""
+    if _fleet(scenario):
+        return _fleet_cli().validate_fleet(scenario)
     from .scenario import ScenarioError, load_scenario
 
     # plain lines, no markup: no need to load rich
@@ -731,6 +782,8 @@ def plan_cmd(
     from .report.tables import plan_table
 
     console, err = _console(), _console(stderr=True)
+    if _fleet(scenario):
+        return _fleet_cli().plan_fleet_cmd(console, err, scenario, strict, jerk)
     sc = _load(err, scenario, None, None, False, None, jerk)
     nominal = plan(sc.global_mission, sc.limits, sc.geometry)
     _header(console, sc)
@@ -752,13 +805,14 @@ def scenarios_cmd(
         Optional[str], typer.Option("--show", help="Print this built-in scenario's TOML (to start a file of your own).")
     ] = None,
 ) -> None:
-    """List the built-in scenarios, or print one."""
+    """List the built-in scenarios (fleets marked), or print one."""
     from importlib import resources
 
     from .scenario import builtin_scenarios
 
     console, err = _console(), _console(stderr=True)
-    names = builtin_scenarios()
+    names = builtin_scenarios("all")
+    fleets = set(builtin_scenarios("fleet"))
     if show is not None:
         if show not in names:
             _fail(err, f"--show: no built-in scenario {_echo(show)} (built-ins: {', '.join(names)})")
@@ -768,7 +822,7 @@ def scenarios_cmd(
     from rich.text import Text
 
     for name, description in names.items():
-        console.print(Text.assemble((name, "bold"), "  ", description), highlight=False)
+        console.print(Text.assemble((name, "bold"), "  ", ("(fleet) " if name in fleets else ""), description), highlight=False)
 
 
 class _Terminated(SystemExit):
