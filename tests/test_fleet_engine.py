@@ -202,8 +202,26 @@ def test_separation_oracle():
     pb = np.array([rb.state[min(k, len(rb.time) - 1), :2] for k in range(n)])
     d = [math.dist(p, q) for p, q in zip(pa, pb)]
     best, (t, x, y) = separation(res.runs)
-    assert best == min(d)
+    assert best == pytest.approx(min(d), abs=1e-12)
     assert {x, y} == {"A", "B"} and t == pytest.approx(float(np.argmin(d)) * PAPER.controller.sample_time)
+    r = PAPER.geometry.footprint_radius
+    assert separation(res.runs, [r, 2 * r])[0] == pytest.approx(min(d) - 3 * r, abs=1e-12)
+    assert res.min_clearance == pytest.approx(min(d) - 2 * r, abs=1e-12)
+
+
+def test_separation_search_equals_all_pairs_on_many_robots():
+    rng = np.random.default_rng(5)
+    runs = []
+    for i in range(7):
+        p0 = rng.uniform(0, 20, 2)
+        sc = _robot(f"R{i}", [((float(p0[0]), float(p0[1])), float(rng.uniform(-3, 3)), 15.0, 20.0)]).scenario
+        runs.append(simulate(sc))
+    radii = rng.uniform(0.2, 0.6, 7)
+    n = max(len(r.time) for r in runs)
+    pos = np.array([[r.state[min(k, len(r.time) - 1), :2] for k in range(n)] for r in runs])
+    brute = min(float(np.min(np.hypot(*(pos[a] - pos[b]).T)) - radii[a] - radii[b])
+                for a in range(7) for b in range(a + 1, 7))
+    assert separation(runs, radii)[0] == pytest.approx(brute, abs=1e-12)
 
 
 @pytest.mark.parametrize("name", ["fleet-handoff", "fab-fleet"])

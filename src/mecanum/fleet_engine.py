@@ -35,6 +35,7 @@ Safety rests on gating on what happened, never on messages.
 
 from __future__ import annotations
 
+import bisect
 import heapq
 import os
 import logging
@@ -134,6 +135,11 @@ class _Robot:
         self.gates = [v for v in self.nodes if cross_in[v]]  # events another robot's event must precede
         self.gate_ptr = 0
         self.deps = {v for v in self.nodes if cross_out[v]}  # events another robot's event waits for
+        nxt, self.next_dep = None, [None] * (len(self.nodes) + 1)  # first dependency at or after j
+        for j in range(len(self.nodes) - 1, -1, -1):
+            if self.nodes[j] in self.deps:
+                nxt = self.nodes[j]
+            self.next_dep[j] = nxt
         self.waiting: int | None = None
         self.wait_since = math.nan
         self.waits: list[Wait] = []
@@ -142,6 +148,7 @@ class _Robot:
         self.budget_k = spec.budget.max_samples - 1
         self._end: tuple[int, int] = (-1, 0)
         self._times: tuple[int, dict[int, float]] = (-1, {})
+        self.kd: int | None = None  # global sample of the next gate's decision point
 
     @property
     def progress(self) -> PiecewiseProfile:
@@ -272,8 +279,9 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
             t = rb.node_time(v, s_of, leave)
             if math.isfinite(t):
                 push(max(global_k(t), K), 0, rb.i, "node", rb.version)
+        rb.kd = None
         if rb.waiting is None and rb.gate_ptr < len(rb.gates):
-            kd = decision(rb, K)
+            kd = rb.kd = decision(rb, K)
             if kd is not None:
                 push(kd, 2, rb.i, "gate", rb.version, rb.gate_ptr)
 
@@ -340,7 +348,7 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
         """Shared policy: tell the others the predicted delay at the next dependency, if late."""
         if not shared or rb.sup.stopped:
             return
-        nxt = next((v for v in rb.nodes[rb.node_ptr:] if v in rb.deps), None)
+        nxt = rb.next_dep[rb.node_ptr]
         if nxt is None:
             return
         t_pred = rb.node_time(nxt, s_of, leave)
@@ -372,7 +380,7 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
         if ev[g].kind != "enter" or g in rb.slowed:
             return
         release = max((known(u) + lag for u, lag in cross_pred[g]), default=-math.inf)
-        kd = decision(rb, K)
+        kd = rb.kd  # the gate's decision point under the current reference (see schedule)
         if kd is None or time_of(kd) >= release:
             return  # it does not get there before the gate is predicted to open
         if _slow_down(rb, K, g, release + 2 * ts, ev[g].s):
@@ -532,7 +540,7 @@ def _crossing(p: PiecewiseProfile, s_g: float, d: float, t_from: float) -> float
     reaches ``s_g`` (m), solved per phase (a quadratic in the time into the phase); None if never
     within the profile (it then holds its end)."""
     kt, kp, kv, acc = p._kt, p._kp, p._kv, p.accelerations
-    for i in range(len(acc)):
+    for i in range(max(bisect.bisect_right(kt, t_from) - 1, 0), len(acc)):
         t1 = kt[i + 1]
         if t1 < t_from:
             continue
@@ -606,29 +614,40 @@ def _track(fleet: FleetScenario, dec: FleetDecisions, workers: int = 1) -> list[
 
 
 def _zones(dec: FleetDecisions, names: Sequence[str]) -> tuple[ZoneRecord, ...]:
+    """The zones as they happened: each visit's entry (first time at s_enter) and exit (last time at
+    s_exit) on its robot's final reference, computed per robot at once."""
+    zones = dec.plan.zones
+    by_robot: dict[int, list[tuple[int, int]]] = {}
+    for zi, z in enumerate(zones):
+        for vi, v in enumerate(z.visits):
+            by_robot.setdefault(v.robot, []).append((zi, vi))
+    times: dict[tuple[int, int], tuple[float, float]] = {}
+    for r, keys in by_robot.items():
+        p = dec.profiles[r]
+        vs = [zones[zi].visits[vi] for zi, vi in keys]
+        s_in = np.array([v.s_enter for v in vs])
+        s_out = np.array([v.s_exit for v in vs])
+        first = p.time_at(s_in)[0]
+        last = p.time_at(s_out)[1]
+        tol = _AT * np.maximum(1.0, np.abs(s_out))
+        first = np.where(p.p_end >= s_in - _AT * np.maximum(1.0, np.abs(s_in)), first, np.nan)
+        last = np.where(p.p_end >= s_out - tol, last, np.nan)
+        for key, v, a, b in zip(keys, vs, first.tolist(), last.tolist()):
+            times[key] = (a, math.inf if math.isinf(v.nominal_exit) else (b if math.isfinite(b) else math.nan))
     out = []
-    for z in dec.plan.zones:
-        visits = []
-        for v in z.visits:
-            p = dec.profiles[v.robot]
-            enter = _node_time(p, v.s_enter, False)
-            exit_ = math.inf if math.isinf(v.nominal_exit) else _node_time(p, v.s_exit, True)
-            visits.append(ZoneVisit(
-                names[v.robot], float(v.s_enter), float(v.s_exit),
-                enter if math.isfinite(enter) else math.nan,
-                exit_ if math.isfinite(exit_) or math.isinf(v.nominal_exit) else math.nan,
-                float(v.nominal_enter), float(v.nominal_exit),
-            ))
-        out.append(ZoneRecord(z.name, tuple(visits), tuple(z.sources)))
+    for zi, z in enumerate(zones):
+        visits = tuple(
+            ZoneVisit(names[v.robot], float(v.s_enter), float(v.s_exit), *times[(zi, vi)],
+                      float(v.nominal_enter), float(v.nominal_exit))
+            for vi, v in enumerate(z.visits)
+        )
+        out.append(ZoneRecord(z.name, visits, tuple(z.sources)))
     return tuple(out)
 
 
-def separation(runs: Sequence[SimulationResult]) -> tuple[float, tuple[float, str, str]]:
-    """Smallest centre-to-centre distance (m) of any two robots at any common sample, and where:
-    ``(time in s, robot a, robot b)``. Robots are parked at their start before their first sample
-    and at their last position after their last one."""
-    if len(runs) < 2:
-        return math.inf, (math.nan, "", "")
+def _positions(runs: Sequence[SimulationResult]) -> tuple[np.ndarray, float, float]:
+    """Every robot's true position on the common clock, (n, N, 2) (m): parked at its start before
+    its first sample and at its last position after its last one; the clock's start and step (s)."""
     ts = runs[0].scenario.controller.sample_time
     T0 = min(float(r.time[0]) for r in runs)
     T1 = max(float(r.time[-1]) for r in runs)
@@ -640,23 +659,28 @@ def separation(runs: Sequence[SimulationResult]) -> tuple[float, tuple[float, st
         pos[i, :off] = xy[0]
         pos[i, off:off + len(xy)] = xy[: N - off]
         pos[i, off + len(xy):] = xy[-1]
-    lo, hi = pos.min(axis=1), pos.max(axis=1)
-    best, where = math.inf, (math.nan, "", "")
+    return pos, T0, ts
+
+
+#: Samples per block of the separation search.
+_BLOCK = 64
+
+
+def separation(runs: Sequence[SimulationResult], radii: Sequence[float] | None = None) -> tuple[float, tuple[float, str, str]]:
+    """Smallest centre-to-centre distance (m) of any two robots at any common sample, and where:
+    ``(time in s, robot a, robot b)``. Robots are parked at their start before their first sample
+    and at their last position after their last one. With ``radii`` (m, per robot), the smallest
+    clearance d − r_a − r_b instead (negative: the footprints overlapped). Exact
+    (:func:`mecanum.kernel.pair_clearance`: blocks of samples pruned by their bounding boxes)."""
+    from .kernel import pair_clearance
+
+    if len(runs) < 2:
+        return math.inf, (math.nan, "", "")
+    pos, T0, ts = _positions(runs)
+    rad = np.zeros(len(runs)) if radii is None else np.asarray(radii, dtype=float)
+    best, k, a, b = pair_clearance(pos, rad, _BLOCK)
     names = [r.scenario.name for r in runs]
-    order = []
-    for a in range(len(runs)):
-        for b in range(a + 1, len(runs)):
-            gap = np.maximum(0.0, np.maximum(lo[a] - hi[b], lo[b] - hi[a]))
-            order.append((float(np.hypot(*gap)), a, b))
-    order.sort()
-    for gap, a, b in order:
-        if gap >= best:
-            break
-        d = np.hypot(*(pos[a] - pos[b]).T)
-        k = int(np.argmin(d))
-        if d[k] < best:
-            best, where = float(d[k]), (T0 + ts * k, names[a], names[b])
-    return best, where
+    return float(best), (T0 + ts * int(k), names[int(a)], names[int(b)])
 
 
 def simulate_fleet(
@@ -697,6 +721,8 @@ def simulate_fleet(
     named = [replace(r, scenario=r.scenario.with_changes(name=n)) if r.scenario.name != n else r
              for r, n in zip(runs, fleet.names)]
     sep, where = separation(named)
+    radii = [float(r) for r in dec.plan.radii]
+    clear = sep - 2 * radii[0] if len(set(radii)) == 1 else separation(named, radii)[0]
     for w in dec.waits:
         _log.info("%s waits at %s for %s from t = %.2f s to %.2f s", w.robot, w.gate, ", ".join(w.waits_for),
                   w.since, w.until)
@@ -712,6 +738,7 @@ def simulate_fleet(
         footprint_radius=tuple(float(r) for r in dec.plan.radii),
         min_separation=sep,
         min_separation_at=where,
+        min_clearance=clear,
         nominal_end=max(nm.end_time for nm in dec.plan.nominals),
     )
 
@@ -736,8 +763,7 @@ def simulate_fleet_batch(
         except ProfileError as exc:
             failures.append(RunFailure(int(s), str(exc)))
         else:
-            radii = np.array(res.footprint_radius)
-            touch = _collided(res, radii)
+            touch = bool(res.min_clearance < 0.0)
             wait = np.zeros(len(fleet.robots))
             for w in res.waits:
                 if math.isfinite(w.until):
@@ -764,11 +790,3 @@ def simulate_fleet_batch(
         messages=np.array(col[7], dtype=np.int64),
         failures=tuple(failures),
     )
-
-
-def _collided(res: FleetResult, radii: np.ndarray) -> bool:
-    """Whether two footprints overlapped: the smallest separation below the smallest r_a + r_b."""
-    if len(radii) < 2:
-        return False
-    two = np.sort(radii)[:2].sum()
-    return bool(res.min_separation < two)

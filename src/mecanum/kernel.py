@@ -52,6 +52,7 @@ __all__ = [
     "path_pose",
     "delays",
     "advance",
+    "pair_clearance",
 ]
 
 _PI = math.pi
@@ -850,3 +851,43 @@ def advance(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: La
     for g in range(first, lanes.rec.size, step):
         if lanes.rec[g].k < lanes.rec[g].stop:
             _lane_pass(pa, ref, lanes, trace, g)
+
+
+@njit(cache=True, nogil=True)
+def pair_clearance(pos: np.ndarray, radii: np.ndarray, block: int) -> tuple:  # pragma: no cover
+    """Smallest d − r_a − r_b (m) over every pair of robots and every sample of ``pos`` (n, N, 2)
+    (m; radii (n,), m), and where: ``(value, sample, a, b)``; ``(inf, -1, -1, -1)`` for fewer than
+    two robots. Exact: the samples are cut into blocks of ``block``; a pair's block is searched only
+    when the two robots' bounding boxes over it are closer than the best value found so far."""
+    n, N = pos.shape[0], pos.shape[1]
+    nb = (N + block - 1) // block
+    lo = np.empty((n, nb, 2))
+    hi = np.empty((n, nb, 2))
+    for i in range(n):
+        for b in range(nb):
+            k0, k1 = b * block, min(N, (b + 1) * block)
+            x0 = x1 = pos[i, k0, 0]
+            y0 = y1 = pos[i, k0, 1]
+            for k in range(k0 + 1, k1):
+                x, y = pos[i, k, 0], pos[i, k, 1]
+                x0 = min(x0, x)
+                x1 = max(x1, x)
+                y0 = min(y0, y)
+                y1 = max(y1, y)
+            lo[i, b, 0], lo[i, b, 1], hi[i, b, 0], hi[i, b, 1] = x0, y0, x1, y1
+    best, bk, ba, bb = np.inf, -1, -1, -1
+    for a in range(n):
+        for c in range(a + 1, n):
+            rr = radii[a] + radii[c]
+            for b in range(nb):
+                gx = max(0.0, lo[a, b, 0] - hi[c, b, 0], lo[c, b, 0] - hi[a, b, 0])
+                gy = max(0.0, lo[a, b, 1] - hi[c, b, 1], lo[c, b, 1] - hi[a, b, 1])
+                if math.sqrt(gx * gx + gy * gy) - rr >= best:
+                    continue
+                for k in range(b * block, min(N, (b + 1) * block)):
+                    dx = pos[a, k, 0] - pos[c, k, 0]
+                    dy = pos[a, k, 1] - pos[c, k, 1]
+                    d = math.sqrt(dx * dx + dy * dy) - rr
+                    if d < best:
+                        best, bk, ba, bb = d, k, a, c
+    return best, bk, ba, bb

@@ -13,6 +13,7 @@ The on-time rule lives once, in :func:`mecanum.metrics.on_time`; every result, t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -608,6 +609,8 @@ class FleetResult:
         Smallest centre-to-centre distance of any two robots at any common sample (m); inf for one robot.
     min_separation_at : tuple
         ``(time in s, robot a, robot b)`` where it was reached (``(nan, "", "")`` for one robot).
+    min_clearance : float
+        Smallest d − r_a − r_b over pairs and samples (m): negative when two footprints overlapped.
     nominal_end : float
         The global mission's nominal end: the latest robot's (s).
     """
@@ -622,6 +625,7 @@ class FleetResult:
     min_separation: float
     min_separation_at: tuple[float, str, str]
     nominal_end: float
+    min_clearance: float = math.inf
 
     @property
     def names(self) -> tuple[str, ...]:
