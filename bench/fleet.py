@@ -7,8 +7,9 @@ Monte Carlo of fab-fleet under each policy.
 2. ``simulate_fleet`` of ``fleet-50`` (3 M robot-steps at Ts = 0.01 s): the deciding pass, the
    tracking pass with 1 and 2 threads, against the peer: the same 50 robots simulated alone, one
    after the other (``simulate`` per robot: what the robots cost without a fleet) — target ≤ 1 s;
-3. the cost of acting on delay messages: ``fleet-50`` under ``shared`` minus under ``independent``
-   (the deciding pass), per message delivered, and per robot re-planned — target ≤ 10 ms per event;
+3. the cost of acting on delay messages: ``fleet-50`` with its first robot jammed 20 s at 30 s,
+   under ``shared``: the wall time of acting on each delivered message that made robots re-plan
+   (every robot it reached re-planned, their own messages sent) — target ≤ 10 ms per event;
 4. ``R`` Monte Carlo runs of ``fab-fleet`` under each policy: wall time, on-time probability, mean
    lateness, mean time held at dependencies, collisions (target: report them).
 
@@ -18,8 +19,10 @@ Propagating one delay through a 1,000-node graph (target ≤ 1 ms) is measured b
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +32,7 @@ from floor import median_time  # noqa: E402 - the benchmarks' one timing helper
 
 from mecanum.fleet_engine import _track, decide_fleet, simulate_fleet, simulate_fleet_batch
 from mecanum.fleet_scenario import load_fleet, plan_fleet
+from mecanum.sensors import Blockage
 from mecanum.simulation import simulate
 
 
@@ -57,7 +61,15 @@ def main() -> None:
     t_sh = median_time(lambda: decide_fleet(fleet, fleet.seed, "shared", fp), args.repeats)
     shared = decide_fleet(fleet, fleet.seed, "shared", fp)
     delivered = sum(1 for m in shared.messages if np.isfinite(m.delivered))
-    replanned = sum(1 for i, ch in enumerate(shared.changes) if len(ch) > len(dec.changes[i]))
+    # a jam: the first row robot blocked 20 s at 30 s; every robot its delay reaches re-plans
+    jam_robots = list(fleet.robots)
+    jam_robots[0] = replace(jam_robots[0], scenario=jam_robots[0].scenario.with_changes(
+        obstacles=(Blockage(30.0, 20.0, "jam"),)))
+    jam = replace(fleet, robots=tuple(jam_robots))
+    jam_fp = plan_fleet(jam)
+    cost = [decide_fleet(jam, jam.seed, "shared", jam_fp).deliveries for _ in range(args.repeats)]
+    acting = [c for c in cost[-1] if c[2] > 0]
+    worst = [max(w for _, w, k in c if k > 0) for c in cost if any(k > 0 for _, _, k in c)]
 
     rows = [
         ("fleet-50: plan_fleet (625 zones)", f"{t_plan:.3f} s", "once per scenario", ""),
@@ -68,8 +80,12 @@ def main() -> None:
          f"x{t_all2 / t_solo:.2f} the 50 robots alone ({t_solo:.3f} s)"),
         (f"fleet-50 shared: {len(shared.messages)} messages, {delivered} delivered", f"{t_sh:.3f} s", "",
          f"+{(t_sh - t_dec) * 1e3:.1f} ms vs independent"),
-        ("  per message delivered (re-plans included)", f"{max(t_sh - t_dec, 0) / max(delivered, 1) * 1e3:.2f} ms",
-         "<= 10 ms", f"{replanned} robots re-planned in all"),
+        (f"fleet-50 + a 20 s jam, shared: {len(cost[-1])} messages acted on, {len(acting)} with re-plans",
+         f"{statistics.median([w for _, w, k in acting]) * 1e3:.2f} ms" if acting else "-", "<= 10 ms",
+         f"per message with re-plans (median); worst {statistics.median(worst) * 1e3:.2f} ms, "
+         f"{max((k for _, _, k in acting), default=0)} robots at most" if worst else ""),
+        ("  every delivery of that run, in all", f"{statistics.median([sum(w for _, w, _ in c) for c in cost]) * 1e3:.1f} ms",
+         "", f"{len(cost[-1])} deliveries, {statistics.median([sum(w for _, w, _ in c) for c in cost]) / max(len(cost[-1]), 1) * 1e6:.0f} µs each"),
     ]
 
     if not args.skip_montecarlo:

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import bisect
 import heapq
+import time
 import os
 import logging
 import math
@@ -119,7 +120,7 @@ class _Replay:
 class _Robot:
     """One robot in the deciding pass."""
 
-    def __init__(self, i: int, name: str, spec: Scenario, nominal: NominalPlan, graph: DependencyGraph,
+    def __init__(self, i: int, name: str, spec: Scenario, nominal: NominalPlan, own: list[int],
                  offset: int, cross_in: np.ndarray, cross_out: np.ndarray) -> None:
         self.i, self.name, self.spec, self.nominal = i, name, spec, nominal
         self.ts = spec.controller.sample_time
@@ -130,16 +131,15 @@ class _Robot:
         self.own_ks = sorted({_index(t, self.t0, self.ts) for b in monitor.blockages for t in (b.start, b.end)})
         self.changes: dict[int, PiecewiseProfile] = {}
         self.version = 0
-        self.nodes = [int(v) for v in graph.robot_events(i)]
-        self.node_ptr = 0
-        self.gates = [v for v in self.nodes if cross_in[v]]  # events another robot's event must precede
+        mine = own
+        self.all_nodes = mine
+        self.gates = [v for v in mine if cross_in[v]]  # events another robot's event must precede
         self.gate_ptr = 0
-        self.deps = {v for v in self.nodes if cross_out[v]}  # events another robot's event waits for
-        nxt, self.next_dep = None, [None] * (len(self.nodes) + 1)  # first dependency at or after j
-        for j in range(len(self.nodes) - 1, -1, -1):
-            if self.nodes[j] in self.deps:
-                nxt = self.nodes[j]
-            self.next_dep[j] = nxt
+        # the events another robot's event waits for: the only ones whose happening is an event of
+        # the pass (the others' times are read off the final reference at the end)
+        self.nodes = [v for v in mine if cross_out[v]]
+        self.node_ptr = 0
+        self.next_dep = self.nodes + [None]
         self.waiting: int | None = None
         self.wait_since = math.nan
         self.waits: list[Wait] = []
@@ -201,6 +201,9 @@ class FleetDecisions:
         Per robot, total time held at gates (s).
     deadlock : tuple of str
         Robots still waiting when nothing else could happen (empty for an acyclic graph).
+    deliveries : tuple of (float, float, int)
+        Per message delivered: its delivery time (s), the wall time (s) spent acting on it (the
+        re-plans of the robots it reached, their own messages sent), and how many robots re-planned.
     """
 
     specs: tuple[Scenario, ...]
@@ -213,6 +216,7 @@ class FleetDecisions:
     messages: tuple[Message, ...]
     wait_time: np.ndarray
     deadlock: tuple[str, ...]
+    deliveries: tuple[tuple[float, float, int], ...] = ()
 
 
 def _specs(fleet: FleetScenario, seed: int, policy: str) -> tuple[Scenario, ...]:
@@ -250,10 +254,14 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
         cross_succ[u].append(v)
     cross_in = np.array([bool(c) for c in cross_pred])
     cross_out = np.array([bool(c) for c in cross_succ])
-    robots = [_Robot(i, r.name, sp, nm, graph, off, cross_in, cross_out)
+    topo = graph.order[np.argsort(graph.robot[graph.order], kind="stable")]  # each robot's events in order
+    cuts = np.searchsorted(graph.robot[topo], np.arange(len(specs) + 1))
+    robots = [_Robot(i, r.name, sp, nm, topo[cuts[i]:cuts[i + 1]].tolist(), off, cross_in, cross_out)
               for i, (r, sp, nm, off) in enumerate(zip(fleet.robots, specs, fp.nominals, offsets))]
     rng = np.random.default_rng([int(seed), 3])
     messages: list[Message] = []
+    deliveries: list[tuple[float, float, int]] = []
+    replans = [0]
     shared = policy == "shared"
     heap: list[tuple[int, int, int, int, str, int, object]] = []
     seq = 0
@@ -309,10 +317,12 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
             guess = _crossing(p, s_g, rb.sup.limits.d_max, rb.t0 + rb.ts * lo)
             if guess is not None:  # the crossing of s + v²/(2 d) = s_g in closed form: check ±1 sample
                 k = max(int(math.floor((guess - rb.t0) / rb.ts)), lo)
-                while k > lo and stop_end(rb, k) > s_g + tol:
-                    k -= 1
-                while stop_end(rb, k + 1) <= s_g + tol:
-                    k += 1
+                if k > lo and stop_end(rb, k) > s_g + tol:  # rounding put the crossing a sample late
+                    while k > lo and stop_end(rb, k) > s_g + tol:
+                        k -= 1
+                else:
+                    while stop_end(rb, k + 1) <= s_g + tol:
+                        k += 1
                 return k + rb.offset
         first, last = p.time_at(s_g)
         t_hi = float(last) if math.isfinite(float(last)) else float(first)
@@ -385,6 +395,7 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
             return  # it does not get there before the gate is predicted to open
         if _slow_down(rb, K, g, release + 2 * ts, ev[g].s):
             rb.slowed.add(g)
+            replans[0] += 1
             schedule(rb, K)
             publish(rb, K)
 
@@ -464,9 +475,11 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
             continue
         if tag == "deliver":
             node, t_pred = data  # type: ignore[misc]
+            wall, before = time.perf_counter(), replans[0]
             predicted[node] = t_pred
             for w in cross_succ[node]:
                 consider(robots[int(graph.robot[w])], K)
+            deliveries.append((t, time.perf_counter() - wall, replans[0] - before))
             continue
         if tag == "own":
             reported = (graph.labels[rb.waiting],) if rb.waiting is not None else ()
@@ -504,6 +517,16 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
             consider(rb, K)
             continue
 
+    for rb in robots:  # every other event: when the final reference did it, within the robot's run
+        rest = [v for v in rb.all_nodes if math.isnan(happened[v])]
+        if rest:
+            p = rb.progress
+            q = np.array([s_of[v] for v in rest])
+            first, last = p.time_at(q)
+            t = np.where([leave[v] for v in rest], last, first)
+            t_end = rb.t0 + rb.ts * rb.end(n_cap[rb.i])
+            ok = (p.p_end >= q - _AT * np.maximum(1.0, np.abs(q))) & (t <= t_end + 1e-9)
+            happened[rest] = np.where(ok, t, math.nan)
     deadlock = []
     waits: list[Wait] = []
     for rb in robots:
@@ -525,6 +548,7 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
         messages=tuple(messages),
         wait_time=wait_time,
         deadlock=tuple(deadlock),
+        deliveries=tuple(deliveries),
     )
 
 
