@@ -238,3 +238,17 @@ def test_sharing_delays_never_makes_the_builtin_fleets_later(name):
         assert held["shared"] <= held["independent"] + 1e-9, (seed, held)
         for r in late.values():
             assert r.completed and r.min_separation >= 2 * max(r.footprint_radius)
+
+
+def test_the_threads_that_track_the_robots_change_nothing():
+    from mecanum.fleet_engine import simulate_fleet_batch
+    from mecanum.fleet_scenario import load_fleet
+
+    fleet = load_fleet("fab-fleet")
+    one = simulate_fleet(fleet, seed=3, workers=1)
+    two = simulate_fleet(fleet, seed=3, workers=2)
+    for a, b in zip(one.runs, two.runs):
+        assert np.array_equal(a.state, b.state) and a.figures == b.figures
+    b1 = simulate_fleet_batch(fleet, [1, 2], policy="shared", workers=1)
+    b2 = simulate_fleet_batch(fleet, [1, 2], policy="shared", workers=2)
+    assert np.array_equal(b1.robot_lateness, b2.robot_lateness) and np.array_equal(b1.zone_wait, b2.zone_wait)

@@ -597,7 +597,7 @@ def montecarlo_cmd(
         ),
     ] = None,
     workers: Annotated[
-        int, typer.Option("--workers", help="Threads (0: every core); not used for a fleet (its runs go one after another).", min=0)
+        int, typer.Option("--workers", help="Threads (0: every core); for a fleet, the threads that track each run's robots.", min=0)
     ] = 1,
     seed: SeedOption = None,
     tolerance: Annotated[
@@ -625,6 +625,7 @@ def montecarlo_cmd(
         return _fleet_cli().montecarlo_fleet_cmd(
             console, err, scenario, out, runs=runs, policy=policy, seed=seed, tolerance=tolerance, no_plots=no_plots,
             estimator=estimator, jerk=jerk, horizon=horizon, max_wheel_speed=max_wheel_speed,
+            workers=(os.cpu_count() or 1) if workers == 0 else workers,
         )
     sc = _load(err, scenario, seed, policy, False, estimator, jerk, horizon, max_wheel_speed)
     _check_seed(err, sc.seed, runs, "--seed" if seed is not None else "seed (the scenario's)")

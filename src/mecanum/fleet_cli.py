@@ -203,7 +203,7 @@ def _run(err: Console, fleet: FleetScenario, fplan: FleetPlan, **kwargs: Any) ->
     from .fleet_engine import simulate_fleet
 
     try:
-        return simulate_fleet(fleet, fplan=fplan, **kwargs)
+        return simulate_fleet(fleet, fplan=fplan, workers=0, **kwargs)  # robots tracked on every core
     except ProfileError as exc:
         _fail(err, f"the run cannot be completed: {exc}")
     except ScenarioError as exc:
@@ -587,12 +587,12 @@ def _robot_rows(batches: dict[str, FleetBatchResult], tolerance: float) -> list[
 def montecarlo_fleet_cmd(
     console: Console, err: Console, scenario: str, out: Path, *, runs: int, policy: str | None, seed: int | None,
     tolerance: float | None, no_plots: bool, estimator: str | None, jerk: float | None, horizon: float | None,
-    max_wheel_speed: float | None,
+    max_wheel_speed: float | None, workers: int = 1,
 ) -> None:
     """``mecanum montecarlo`` on a fleet: ``runs`` seeds under each policy (``--policy``: only that
     one); prints the on-time probability per policy, per robot, zone waits and collisions; writes
     ``montecarlo.json``, ``montecarlo.md`` (the tables) and ``montecarlo_runs.csv`` (one row per
-    policy and seed). Runs one after another (``--workers`` is not used for fleets)."""
+    policy and seed). Runs go one after another; ``workers`` threads track each run's robots."""
     from .cli import _check_seed, _fail, _load_numba_registries, _output, _plain, _wrote
 
     fleet, fplan = load_fleet_checked(
@@ -618,7 +618,8 @@ def montecarlo_fleet_cmd(
             for p in policies:
                 task = bar.add_task(f"simulating ({p})", total=runs)
                 batches[p] = simulate_fleet_batch(
-                    fleet, seeds, policy=p, progress=lambda done, total, task=task: bar.update(task, completed=done))  # type: ignore[misc]
+                    fleet, seeds, policy=p, workers=workers,
+                    progress=lambda done, total, task=task: bar.update(task, completed=done))  # type: ignore[misc]
         for p, b in batches.items():
             for failure in b.failures:
                 _plain(err, f"{p}: run with seed {failure.seed} failed, left out: {failure.reason}", "yellow")

@@ -773,9 +773,11 @@ def simulate_fleet_batch(
     *,
     policy: FleetPolicy | None = None,
     progress: Callable[[int, int], None] | None = None,
+    workers: int = 1,
 ) -> FleetBatchResult:
     """One fleet run per seed under one policy; a run whose re-planning fails is reported in
-    ``failures`` and left out. ``progress(done, total)`` is called after each run."""
+    ``failures`` and left out. ``progress(done, total)`` is called after each run; ``workers``
+    threads track each run's robots (0: every core), the figures do not depend on it."""
     policy = fleet.policy if policy is None else policy
     fp = plan_fleet(fleet)
     rows: list[tuple] = []
@@ -783,7 +785,7 @@ def simulate_fleet_batch(
     failures: list[RunFailure] = []
     for j, s in enumerate(seeds):
         try:
-            res = simulate_fleet(fleet, seed=int(s), policy=policy, fplan=fp)
+            res = simulate_fleet(fleet, seed=int(s), policy=policy, fplan=fp, workers=workers)
         except ProfileError as exc:
             failures.append(RunFailure(int(s), str(exc)))
         else:
