@@ -118,7 +118,7 @@ def test_random_delays_keep_zones_exclusive_apart_ordered_and_live(data, n):
 def test_a_fleet_of_one_is_the_single_robot_run_bit_for_bit(name, seed, policy, robot_policy):
     sc = load_scenario(name)
     fleet = FleetScenario("one", (FleetRobot("A", sc.with_changes(name="A")),), policy=policy)
-    res = simulate_fleet(fleet, seed=seed)
+    res = simulate_fleet(fleet, seed=seed, record="all")
     single = simulate(sc.with_changes(name="A"), seed=seed, policy=robot_policy)
     run = res.runs[0]
     for field in ("time", "state", "measurement", "progress", "delay", "robot_delay", "wheel_speeds", "saturation",
@@ -252,3 +252,22 @@ def test_the_threads_that_track_the_robots_change_nothing():
     b1 = simulate_fleet_batch(fleet, [1, 2], policy="shared", workers=1)
     b2 = simulate_fleet_batch(fleet, [1, 2], policy="shared", workers=2)
     assert np.array_equal(b1.robot_lateness, b2.robot_lateness) and np.array_equal(b1.zone_wait, b2.zone_wait)
+
+
+def test_recording_only_the_pose_keeps_every_figure_and_the_pose_bit_for_bit():
+    from mecanum.fleet_scenario import load_fleet
+
+    fleet = load_fleet("fleet-handoff")
+    lean = simulate_fleet(fleet, record="pose")
+    full = simulate_fleet(fleet, record="all")
+    for a, b in zip(lean.runs, full.runs):
+        for field in ("time", "state", "progress", "reference_pose", "delay", "clearance"):
+            assert np.array_equal(getattr(a, field), getattr(b, field)), field
+        assert a.figures == b.figures and a.events == b.events
+        for field in ("measurement", "wheel_speeds", "saturation", "reference_velocity", "nominal_pose", "robot_delay"):
+            kept = getattr(b, field)
+            assert getattr(a, field).shape == kept.shape and np.all(np.isnan(getattr(a, field))), field
+            assert np.all(np.isfinite(kept)), field
+    assert lean.min_separation == full.min_separation and lean.zones == full.zones
+    with pytest.raises(ValueError, match="record"):
+        simulate_fleet(fleet, record="some")

@@ -618,14 +618,15 @@ def _cap(rb: _Robot) -> int:
     return 10 ** 12  # open-ended: decided until nothing else can happen
 
 
-def _track(fleet: FleetScenario, dec: FleetDecisions, workers: int = 1) -> list[SimulationResult]:
+def _track(fleet: FleetScenario, dec: FleetDecisions, workers: int = 1, record: str = "pose") -> list[SimulationResult]:
     """The tracking pass: every robot's closed loop with its decided references, robots in
-    ``workers`` threads (the compiled kernel releases the GIL)."""
+    ``workers`` threads (the compiled kernel releases the GIL); ``record`` as in :func:`simulate_fleet`."""
 
     def one(i: int) -> SimulationResult:
         sp, nm = dec.specs[i], dec.plan.nominals[i]
         rep = _Replay(nm, dec.changes[i], list(dec.events[i]), sp.policy, sp.limits)
-        o = _engine([sp], nm, True, None, supervisor=rep, extra_time=float(dec.wait_time[i]))  # type: ignore[arg-type]
+        o = _engine([sp], nm, True, None, supervisor=rep, extra_time=float(dec.wait_time[i]),  # type: ignore[arg-type]
+                    record=record)
         if o.lanes[0].failure is not None:
             raise ProfileError(f"{fleet.robots[i].name}: re-planning failed {o.lanes[0].failure}")
         return _result(o, _figures(o), 0)
@@ -710,6 +711,7 @@ def separation(runs: Sequence[SimulationResult], radii: Sequence[float] | None =
 def simulate_fleet(
     fleet: FleetScenario, *, seed: int | None = None, policy: FleetPolicy | None = None, fplan: FleetPlan | None = None,
     workers: int = 1,
+    record: str = "pose",
 ) -> FleetResult:
     """Simulate a fleet's global mission (see the module notes).
 
@@ -724,6 +726,12 @@ def simulate_fleet(
         ``plan_fleet(fleet)``, when already computed (it does not depend on the seed or policy).
     workers : int
         Threads that track the robots (0: every core); the results do not depend on it.
+    record : {"pose", "all"}
+        What each robot's run stores per sample: ``"pose"`` (default) its true pose, its reference's
+        progress and pose and δ — what the fleet's outputs and figures use, 64 bytes a sample; the
+        run's other arrays (measurement, estimate, wheel speeds, saturation, reference velocity,
+        nominal pose, the robot's own δ) then read NaN. ``"all"``: everything, as a single run (216
+        bytes a sample). The figures (``runs[i].figures``) are the same either way.
 
     Returns
     -------
@@ -741,7 +749,9 @@ def simulate_fleet(
     if policy not in FLEET_POLICIES:
         raise ValueError(f"policy: must be one of {', '.join(FLEET_POLICIES)}, got {policy!r}")
     dec = decide_fleet(fleet, seed, policy, fplan)
-    runs = _track(fleet, dec, (os.cpu_count() or 1) if workers <= 0 else workers)
+    if record not in ("pose", "all"):
+        raise ValueError(f"record: must be 'pose' or 'all', got {record!r}")
+    runs = _track(fleet, dec, (os.cpu_count() or 1) if workers <= 0 else workers, record)
     named = [replace(r, scenario=r.scenario.with_changes(name=n)) if r.scenario.name != n else r
              for r, n in zip(runs, fleet.names)]
     sep, where = separation(named)

@@ -791,7 +791,8 @@ def _trace_pass(pa: PlanArrays, ref: Knots, g: int, trace: Trace, r: int, k0: in
     velocity: the same evaluation as the step's), the nominal pose and the robot's own delay (its
     position projected on the path, searched from its previous segment up to the reference's next
     one; frozen once the robot is at the end). Kept out of the step, which stores only its own
-    values."""
+    values. A trace that keeps only the pose (its robot_delay not kept, stride 0) stops after the
+    reference."""
     t0, ts = pa.t0, pa.ts
     L = pa.breaks[pa.breaks.size - 1]
     nom = pa.nominal
@@ -812,6 +813,8 @@ def _trace_pass(pa: PlanArrays, ref: Knots, g: int, trace: Trace, r: int, k0: in
         trace.ref_vel[r, k, 0] = pa.ux[si] * v
         trace.ref_vel[r, k, 1] = pa.uy[si] * v
         trace.ref_vel[r, k, 2] = pa.dh[si] * v
+    if trace.robot_delay.strides[1] == 0:  # a run that keeps only its pose (record="pose"): done
+        return
     for k in range(k0, k1):
         sn, _, _, ni = _profile(nom, 0, t0 + ts * k, ni)
         nx, ny, nt, nsi = _pose(pa, sn, nsi)

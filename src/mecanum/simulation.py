@@ -232,15 +232,29 @@ class _Output:
     trace: Trace | None
 
 
-def _new_trace(runs: int, n: int) -> Trace:
-    def f(*shape: int) -> np.ndarray:
-        return np.empty((runs, n) + shape)  # every sample a run reaches is written
+#: The trace fields a ``record="pose"`` run keeps: true pose, reference progress and pose, δ.
+POSE_FIELDS = frozenset({"state", "progress", "ref", "delay"})
 
-    return Trace(
-        state=f(3), meas=f(3), est=f(3), wheels=f(4), sat=f(), progress=f(), speed=f(), ref=f(3),
-        ref_vel=f(3), nominal=f(3), delay=f(), robot_delay=f(),
-        cursors=np.zeros((runs, 5), dtype=np.int64), robot_frozen=np.full(runs, np.nan),
-    )
+
+def _unkept(runs: int, n: int, shape: tuple[int, ...]) -> np.ndarray:
+    """A writable (runs, n, *shape) array whose samples all share one row of memory (stride 0 along
+    the samples): the kernel may write every sample, nothing is kept."""
+    base = np.empty((runs, 1) + shape)
+    return np.lib.stride_tricks.as_strided(base, (runs, n) + shape, (base.strides[0], 0) + base.strides[2:],
+                                           writeable=True)
+
+
+def _new_trace(runs: int, n: int, record: str = "all") -> Trace:
+    shapes = {"state": (3,), "meas": (3,), "est": (3,), "wheels": (4,), "sat": (), "progress": (), "speed": (),
+              "ref": (3,), "ref_vel": (3,), "nominal": (3,), "delay": (), "robot_delay": ()}
+
+    def f(name: str) -> np.ndarray:
+        if record == "pose" and name not in POSE_FIELDS:
+            return _unkept(runs, n, shapes[name])
+        return np.empty((runs, n) + shapes[name])  # every sample a run reaches is written
+
+    return Trace(**{name: f(name) for name in shapes},
+                 cursors=np.zeros((runs, 5), dtype=np.int64), robot_frozen=np.full(runs, np.nan))
 
 
 def _grow(trace: Trace, n: int) -> Trace:
@@ -251,6 +265,9 @@ def _grow(trace: Trace, n: int) -> Trace:
         if name in ("cursors", "robot_frozen"):
             out.append(arr)
             continue
+        if arr.strides[1] == 0:  # not kept
+            out.append(_unkept(arr.shape[0], n, arr.shape[2:]))
+            continue
         new = np.empty((arr.shape[0], n) + arr.shape[2:])
         new[:, : arr.shape[1]] = arr
         out.append(new)
@@ -259,14 +276,15 @@ def _grow(trace: Trace, n: int) -> Trace:
 
 def _engine(
     specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: ThreadPoolExecutor | None,
-    supervisor: Supervisor | None = None, extra_time: float = 0.0,
+    supervisor: Supervisor | None = None, extra_time: float = 0.0, record: str = "all",
 ) -> _Output:
     """Simulate resolved runs (all of one scenario, differing in seed and obstacles); with a
     ``pool`` of W threads, each kernel call is W calls on interleaved runs, in parallel.
 
     A ``supervisor`` given (one run only) acts on the way ahead instead of the lane's own — the
     fleet engine replays a robot's decided references this way, at the sample indices listed in its
-    ``transitions``; ``extra_time`` (s) lengthens an open-ended run's cap by the time it will wait."""
+    ``transitions``; ``extra_time`` (s) lengthens an open-ended run's cap by the time it will wait;
+    ``record="pose"`` stores only :data:`POSE_FIELDS` of the trace."""
     scenario = specs[0]
     ts = scenario.controller.sample_time
     t0 = scenario.global_mission.start_time
@@ -309,7 +327,7 @@ def _engine(
     rec["max_delay"] = -np.inf
     rec["leader"] = [lane.runs[0] for lane in lanes]
     stats = LaneStats(rec, np.full((len(lanes), len(nominal.missions)), np.nan))
-    trace = _new_trace(runs, max(lane.n_end for lane in lanes) + 1) if store else None
+    trace = _new_trace(runs, max(lane.n_end for lane in lanes) + 1, record) if store else None
     ref = profile_knots([lane.progress for lane in lanes])
 
     while True:
@@ -416,11 +434,16 @@ def _result(out: _Output, figs: dict[str, np.ndarray], r: int) -> SimulationResu
     n = int(out.state.acc[r]["samples"])
     # one run: the result holds views of the trace (no second copy of every sample); many: copies,
     # so that a kept run does not hold the whole block's trace alive
-    own: Callable[[np.ndarray], np.ndarray] = (lambda a: a) if tr.state.shape[0] == 1 else np.copy
+    copy: Callable[[np.ndarray], np.ndarray] = (lambda a: a) if tr.state.shape[0] == 1 else np.copy
+
+    def own(name: str, row: int = r) -> np.ndarray:  # a field the run did not keep reads NaN (read-only)
+        a = getattr(tr, name)
+        return np.broadcast_to(np.nan, (n,) + a.shape[2:]) if a.strides[1] == 0 else copy(a[row, :n])
+
     time = spec.global_mission.start_time + spec.controller.sample_time * np.arange(n)
-    progress = own(tr.progress[r, :n])
-    delays = own(tr.delay[lane.runs[0], :n])  # written by the lane's leader
-    state = own(tr.state[r, :n])
+    progress = own("progress")
+    delays = own("delay", lane.runs[0])  # written by the lane's leader
+    state = own("state")
     return SimulationResult(
         scenario=spec,
         plan=nominal,
@@ -428,16 +451,16 @@ def _result(out: _Output, figs: dict[str, np.ndarray], r: int) -> SimulationResu
         reference=Reference(nominal.path, lane.progress),
         time=time,
         progress=progress,
-        reference_pose=own(tr.ref[r, :n]),
-        reference_velocity=own(tr.ref_vel[r, :n]),
-        nominal_pose=own(tr.nominal[r, :n]),
+        reference_pose=own("ref"),
+        reference_velocity=own("ref_vel"),
+        nominal_pose=own("nominal"),
         state=state,
-        measurement=own(tr.meas[r, :n]),
-        wheel_speeds=own(tr.wheels[r, :n]),
-        saturation=own(tr.sat[r, :n]),
-        estimate=own(tr.est[r, :n]) if spec.estimator.enabled else None,  # without a filter: Y
+        measurement=own("meas"),
+        wheel_speeds=own("wheels"),
+        saturation=own("sat"),
+        estimate=own("est") if spec.estimator.enabled else None,  # without a filter: Y
         delay=delays,
-        robot_delay=own(tr.robot_delay[r, :n]),
+        robot_delay=own("robot_delay"),
         clearance=lane.monitor.clearance(time, state[:, :2]),
         events=tuple(
             Event(float(time[k]), kind, names, float(progress[k]), _clean(float(delays[k])))
