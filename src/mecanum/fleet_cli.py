@@ -110,7 +110,7 @@ def load_fleet_checked(
         problem = None if value is None else RANGES[key].problem(value)
         if problem is not None:
             _fail(err, f"{option}: {problem}")
-    from .fleet_scenario import fleet_problems, fleet_warnings, load_fleet, plan_fleet
+    from .fleet_scenario import checked_plan, fleet_warnings, load_fleet
 
     try:
         fleet = load_fleet(scenario)
@@ -144,11 +144,11 @@ def load_fleet_checked(
             fleet = fleet.with_changes(**fleet_changes)
     except ScenarioError as exc:
         _fail(err, "\n  ".join([f"scenario {scenario!r} with these options is invalid:"] + list(exc.problems)))
-    problems = fleet_problems(fleet)
-    if problems:
+    problems, found = checked_plan(fleet)
+    if problems or found is None:
         changed = any(changes) or bool(fleet_changes)
         _fail(err, "\n  ".join([f"scenario {scenario!r}{' with these options' if changed else ''} is invalid:"] + problems))
-    fplan = plan_fleet(fleet)
+    fplan = found
     if warn:
         lines = fleet_warnings(fleet, fplan)
         for line in lines[:MAX_WARNINGS]:
@@ -218,7 +218,7 @@ def validate_fleet(scenario: str) -> None:
     """``mecanum validate`` on a fleet: every problem one line each (exit 2), the warnings, then
     ``ok: <name> (robots, missions, zones, hand-offs)``."""
     from .cli import EXIT_BAD_INPUT
-    from .fleet_scenario import fleet_problems, fleet_warnings, load_fleet, plan_fleet
+    from .fleet_scenario import checked_plan, fleet_warnings, load_fleet
     from .scenario import ScenarioError
 
     try:
@@ -226,13 +226,13 @@ def validate_fleet(scenario: str) -> None:
     except ScenarioError as exc:
         problems, source = list(exc.problems), exc.source or scenario
     else:
-        problems, source = fleet_problems(fleet), scenario
+        (problems, found), source = checked_plan(fleet), scenario
     if problems:
         for problem in problems:
             typer.echo(problem, err=True)
         typer.echo(f"{len(problems)} problem(s) in {source}", err=True)
         raise typer.Exit(EXIT_BAD_INPUT)
-    fplan = plan_fleet(fleet)
+    fplan = found
     for line in fleet_warnings(fleet, fplan):
         typer.echo(f"warning: {line}", err=True)
     typer.echo(f"ok: {fleet.name} ({_counts(fleet, fplan)})")

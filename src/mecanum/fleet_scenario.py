@@ -78,6 +78,7 @@ __all__ = [
     "load_fleet",
     "parse_fleet",
     "plan_fleet",
+    "checked_plan",
     "robot_seed",
 ]
 
@@ -383,6 +384,12 @@ def fleet_problems(fleet: FleetScenario) -> list[str]:
 
     Empty when :func:`plan_fleet` succeeds and every start is apart.
     """
+    return checked_plan(fleet)[0]
+
+
+def checked_plan(fleet: FleetScenario) -> tuple[list[str], FleetPlan | None]:
+    """:func:`fleet_problems` and, when there are none, the :func:`plan_fleet` found on the way
+    (planning once)."""
     out: list[str] = []
     nominals, routes, radii = _routes(fleet)
     rad = {r.name: float(x) for r, x in zip(routes, radii)}
@@ -393,8 +400,10 @@ def fleet_problems(fleet: FleetScenario) -> list[str]:
         out.append(
             f"robots: {a} and {b} start {gap:.3g} m apart, closer than r_{a} + r_{b} + margin = {need:.3g} m"
         )
+    found: FleetPlan | None = None
     try:
-        _zones_and_graph(fleet, routes, radii)
+        zones, graph = _zones_and_graph(fleet, routes, radii)
+        found = FleetPlan(nominals, routes, radii, zones, graph)
     except GraphError as exc:
         text = str(exc)
         if text.startswith("cycle:"):
@@ -406,7 +415,7 @@ def fleet_problems(fleet: FleetScenario) -> list[str]:
             out.append(f"dependencies: {text}")
     except ZoneError as exc:
         out.append(f"fleet.zones: {exc}")
-    return out
+    return out, (found if not out else None)
 
 
 def fleet_warnings(fleet: FleetScenario, fleet_plan: FleetPlan | None = None) -> list[str]:

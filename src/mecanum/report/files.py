@@ -133,8 +133,9 @@ def _num(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def summary(result: SimulationResult) -> dict[str, Any]:
-    """The run summary as a JSON-ready dict (times in s, distances in m, speeds in m/s)."""
+def mission_rows(result: SimulationResult) -> list[dict[str, Any]]:
+    """Per mission of the run, the ``missions`` rows of summary.json (times in s, distances in m,
+    speeds in m/s)."""
     arrivals = result.arrival_times()
     lateness = result.delays_at_arrival()
     missions = []
@@ -165,6 +166,13 @@ def summary(result: SimulationResult) -> dict[str, Any]:
                 "position_error_at_arrival": goal_error,
             }
         )
+    return missions
+
+
+def summary(result: SimulationResult) -> dict[str, Any]:
+    """The run summary as a JSON-ready dict (times in s, distances in m, speeds in m/s)."""
+    arrivals = result.arrival_times()
+    missions = mission_rows(result)
     sc = result.scenario
 
     def stats(against: str) -> dict[str, Any]:

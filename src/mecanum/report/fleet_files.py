@@ -3,7 +3,7 @@
 
 Everything here only reads a :class:`~mecanum.results.FleetResult` (or
 :class:`~mecanum.results.FleetBatchResult`). The single-robot writers are reused: each robot's
-``missions`` are those of ``summary.json`` (:func:`mecanum.report.files.summary`), JSON goes through
+``missions`` are those of ``summary.json`` (:func:`mecanum.report.files.mission_rows`), JSON goes through
 :func:`mecanum.report.files.dumps_json` (strict: no NaN or infinity), CSV numbers through
 :mod:`mecanum.report.csvtext` (shortest decimals that parse back to the float64, sample times as exact
 decimals), files through :func:`mecanum.report.outputs.atomic_file`, and a run's files appear
@@ -124,7 +124,7 @@ def fleet_summary(result: FleetResult) -> dict[str, Any]:
                 "arrival_time": json_time(run.arrival_times()[-1]),
                 "nominal_end": json_time(run.plan.missions[-1].nominal_end),
                 "footprint_radius": float(radius),
-                "missions": _files.summary(run)["missions"],
+                "missions": _files.mission_rows(run),
             }
         )
     t_sep, a, b = result.min_separation_at
