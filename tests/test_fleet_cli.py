@@ -381,8 +381,16 @@ def test_an_invalid_fleet_exits_2_naming_the_field_everywhere(tmp_path, case):
 
 
 def test_an_option_that_breaks_the_fleet_is_named_as_such(tmp_path, tiny):
-    out = _refused(["simulate", tiny, "--max-wheel-speed", "1", "--out", str(tmp_path / "o")], tmp_path / "o")
-    assert "with these options is invalid" in out
+    # a horizon shorter than one sample: each robot's scenario refuses it
+    out = _refused(["simulate", tiny, "--horizon", "0.001", "--out", str(tmp_path / "o")], tmp_path / "o")
+    assert "with these options is invalid" in out and "horizon" in out
+
+
+def test_a_wheel_limit_that_makes_the_handoff_late_is_a_wait_not_a_cycle(tmp_path, tiny):
+    # (it was refused as a cycle: the zone's order did not know that B waits for A's hand-off)
+    out = tmp_path / "o"
+    text = _ok(runner.invoke(app, ["simulate", tiny, "--max-wheel-speed", "1", "--no-plots", "--out", str(out)]))
+    assert "B waits for A" in text
 
 
 # --- compare ------------------------------------------------------------------------------------

@@ -414,8 +414,12 @@ def _separation_line(result: FleetResult) -> str:
         return "min separation: — (one robot)"
     t, a, b = result.min_separation_at
     ra, rb = result.footprint_radius[result.names.index(a)], result.footprint_radius[result.names.index(b)]
-    return (f"min separation {result.min_separation:.3f} m ({a} and {b} at {t:.2f} s; "
+    line = (f"min separation {result.min_separation:.3f} m ({a} and {b} at {t:.2f} s; "
             f"footprints r_{a} + r_{b} = {ra + rb:.3f} m)")
+    if _collided(result):
+        line += (f" — collision: two footprints overlapped by {-result.min_clearance:.3f} m (the tracking error "
+                 "exceeded the zone margin: raise [fleet] margin)")
+    return line
 
 
 def _report_run(console: Console, result: FleetResult) -> None:
@@ -447,9 +451,7 @@ def _report_run(console: Console, result: FleetResult) -> None:
 def _collided(result: FleetResult) -> bool:
     if len(result.runs) < 2:
         return False
-    t, a, b = result.min_separation_at
-    names = result.names
-    return result.min_separation < result.footprint_radius[names.index(a)] + result.footprint_radius[names.index(b)]
+    return result.min_clearance < 0.0
 
 
 def simulate_fleet_cmd(

@@ -308,8 +308,8 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
         s_g = s_of[g]
         tol = _AT * max(1.0, abs(s_g))
         p = rb.progress
-        if not _reached(p, s_g):
-            return None
+        if not _reached(p, s_g) or (p.rests_at_end and p.p_end <= s_g + tol):
+            return None  # it does not get there, or it comes to rest there and stays: nothing to decide
         lo = max(K - rb.offset, 0)
         if stop_end(rb, lo) > s_g + tol:
             return lo + rb.offset
@@ -321,8 +321,11 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
                     while k > lo and stop_end(rb, k) > s_g + tol:
                         k -= 1
                 else:
-                    while stop_end(rb, k + 1) <= s_g + tol:
+                    top = k + rb.budget_k
+                    while stop_end(rb, k + 1) <= s_g + tol:  # at rest at the gate until it leaves
                         k += 1
+                        if k > top:
+                            return None
                 return k + rb.offset
         first, last = p.time_at(s_g)
         t_hi = float(last) if math.isfinite(float(last)) else float(first)
@@ -743,14 +746,18 @@ def simulate_fleet(
     ------
     mecanum.profiles.ProfileError
         When a robot's re-plan is impossible within its limits.
+    mecanum.fleet.GraphError, mecanum.fleet.ZoneError
+        When the fleet cannot be planned (``fleet_problems`` says why, one line each).
     """
+    if seed is not None and (isinstance(seed, bool) or int(seed) != seed):
+        raise ValueError(f"seed: must be an integer, got {seed!r}")
     seed = fleet.seed if seed is None else int(seed)
     policy = fleet.policy if policy is None else policy
     if policy not in FLEET_POLICIES:
         raise ValueError(f"policy: must be one of {', '.join(FLEET_POLICIES)}, got {policy!r}")
-    dec = decide_fleet(fleet, seed, policy, fplan)
     if record not in ("pose", "all"):
         raise ValueError(f"record: must be 'pose' or 'all', got {record!r}")
+    dec = decide_fleet(fleet, seed, policy, fplan)
     runs = _track(fleet, dec, (os.cpu_count() or 1) if workers <= 0 else workers, record)
     named = [replace(r, scenario=r.scenario.with_changes(name=n)) if r.scenario.name != n else r
              for r, n in zip(runs, fleet.names)]
@@ -762,6 +769,8 @@ def simulate_fleet(
                   w.since, w.until)
     if dec.deadlock:
         _log.warning("deadlock: %s still waiting", ", ".join(dec.deadlock))
+    if clear < 0:
+        _log.warning("collision: the footprints of two robots overlapped by %.3f m", -clear)
     return FleetResult(
         scenario=replace(fleet, seed=seed, policy=policy),
         policy=policy,
@@ -773,7 +782,7 @@ def simulate_fleet(
         min_separation=sep,
         min_separation_at=where,
         min_clearance=clear,
-        nominal_end=max(nm.end_time for nm in dec.plan.nominals),
+        nominal_end=max(float(nm.missions[-1].nominal_end) for nm in dec.plan.nominals),
     )
 
 

@@ -39,8 +39,10 @@ from .fleet import (
     ZoneError,
     build_graph,
     conflict_zones,
+    propagate,
     start_conflicts,
 )
+from .fleet.zones import TOUCH
 from .missions import GlobalMission, NominalPlan, plan
 from .scenario import (
     RANGES,
@@ -100,6 +102,10 @@ _LAG = Range(0.0, 1e7, "s")
 _ZONE_RADIUS = RANGES["radius"]
 #: Relative tolerance of "start_time is a multiple of the sample time".
 _GRID_TOL = 1e-9
+
+
+#: A zone margin below this (m) gets a warning: it leaves no room for the tracking error.
+MARGIN_WARN = 0.1
 
 
 def robot_seed(seed: int, index: int) -> int:
@@ -364,7 +370,35 @@ def _zones_and_graph(
     fleet: FleetScenario, routes: tuple[Route, ...], radii: np.ndarray
 ) -> tuple[tuple[Zone, ...], DependencyGraph]:
     zones = conflict_zones(routes, radii, fleet.margin, fleet.zones) if len(routes) > 1 or fleet.zones else ()
+    zones = _gated_order(routes, tuple(zones), fleet.handoffs)
     return tuple(zones), build_graph(routes, zones, fleet.handoffs)
+
+
+def _gated_order(routes: tuple[Route, ...], zones: tuple[Zone, ...], handoffs: tuple[Handoff, ...]) -> tuple[Zone, ...]:
+    """The zones with their visits ordered by the *gated* nominal schedule: a robot whose mission
+    waits for a hand-off does its later visits that much later (the release times of its mission
+    starts in the graph of own sequences and hand-offs), so a zone is not promised to it before it
+    can get there — which would make a cycle of the graph out of a mere wait (docs/fleet.md)."""
+    if not handoffs or not zones:
+        return zones
+    g0 = build_graph(routes, (), handoffs)  # a cycle of hand-offs alone is reported here
+    late = propagate(g0).times - g0.nominal
+    starts: dict[int, list[tuple[float, float]]] = {}
+    for v, ev in enumerate(g0.events):
+        if ev.kind == "start":
+            starts.setdefault(ev.robot, []).append((ev.s, float(late[v])))
+    if not any(d > 0 for pts in starts.values() for _, d in pts):
+        return zones
+
+    def shift(robot: int, s: float) -> float:  # the release delay of the last mission it started by s
+        return max((d for s0, d in starts.get(robot, []) if s0 <= s + TOUCH), default=0.0)
+
+    out = []
+    for z in zones:
+        visits = sorted(z.visits, key=lambda v: (-np.inf if v.s_enter <= TOUCH else v.nominal_enter + shift(v.robot, v.s_enter),
+                                                 v.robot, v.s_enter))
+        out.append(Zone(z.index, z.name, tuple(visits), z.sources))
+    return tuple(out)
 
 
 def plan_fleet(fleet: FleetScenario) -> FleetPlan:
@@ -439,6 +473,17 @@ def fleet_warnings(fleet: FleetScenario, fleet_plan: FleetPlan | None = None) ->
                     f"robots[{i}].missions[{j}].duration: {pm.mission.duration:g} s is below its t_min "
                     f"{pm.t_min:.3f} s: {fleet.robots[i].name} will be {pm.t_min - pm.mission.duration:.3f} s late"
                 )
+    if len(fleet.robots) > 1 and fleet.margin < MARGIN_WARN:
+        out.append(
+            f"fleet.margin: {fleet.margin:g} m leaves the robots' tracking error no room (robots are gated on "
+            f"their references): footprints may touch; {MARGIN_WARN:g} m or more is advised"
+        )
+    for i, r in enumerate(fleet.robots):
+        if r.scenario.actuation.slip > 0 and len(fleet.robots) > 1:
+            out.append(
+                f"robots[{i}].actuation.slip: {r.scenario.actuation.slip:g}: {r.name} lags its reference; gating is "
+                f"on references, so [fleet] margin ({fleet.margin:g} m) must cover that lag"
+            )
     g = fleet_plan.graph
     names = g.robot_names
     for e in g.violations().tolist():
@@ -564,6 +609,8 @@ def _zone(path: str, z: object, p: list[str]) -> DiscZone | PolygonZone | None:
         _text(p, f"{path}.name", name, TEXT_MAX["label"])
         if isinstance(name, str) and not name.strip():
             p.append(f"{path}.name: must not be empty")
+        elif isinstance(name, str) and re.fullmatch(r"zone \d+", name.strip()):
+            p.append(f"{path}.name: {name!r} is how the zones found from the paths are named; choose another name")
 
     def point(where: str, value: object) -> tuple[float, float] | None:
         if not (isinstance(value, list) and len(value) == 2):

@@ -570,7 +570,7 @@ def build_graph(routes: Sequence[Route], zones: Sequence[Zone] = (), handoffs: S
     # own lags rounded down so that nominal[u] + lag ≤ nominal[v] in floating point: the nominal
     # schedule is then a fixed point of the propagation, exactly
     while True:
-        over = (np.array(kind) == 0) & (nom[s_a] + l_a > nom[d_a])
+        over = (np.array(kind) == 0) & (nom[s_a] + l_a > nom[d_a]) & (l_a > 0.0)  # a lag of 0 is as low as it goes
         if not np.any(over):
             break
         l_a[over] = np.maximum(0.0, np.nextafter(l_a[over], 0.0))

@@ -326,7 +326,9 @@ def fleet_report_markdown(result: FleetResult, figures: Mapping[str, str | Path]
         t_sep, a, b = result.min_separation_at
         lines += [
             (f"Smallest centre distance of two robots: {result.min_separation:.3f} m "
-             f"({md_text(a)} and {md_text(b)} at {_t(t_sep)} s)."),
+             f"({md_text(a)} and {md_text(b)} at {_t(t_sep)} s)."
+             + (f" **Collision**: two footprints overlapped by {-result.min_clearance:.3f} m (the tracking error "
+                "exceeded the zone margin)." if result.min_clearance < 0 else "")),
             "",
         ]
     lines += [
