@@ -200,3 +200,25 @@ duration = 10.0
     with pytest.raises(ValueError, match="record"):
         simulate_fleet(fleet, record="everything")
     assert math.isfinite(simulate_fleet(fleet, seed=2).lateness)
+
+
+def test_a_handoff_listed_twice_is_refused_naming_it():
+    body = """
+[[robots]]
+name = "A"
+[[robots.missions]]
+start = [0.0, 0.0]
+goal = [10.0, 0.0]
+duration = 12.0
+[[robots]]
+name = "B"
+[[robots.missions]]
+start = [0.0, 5.0]
+goal = [10.0, 5.0]
+duration = 12.0
+after = ["A.1", "A.1"]
+"""
+    with pytest.raises(ScenarioError) as err:
+        _fleet(body)
+    assert err.value.problems == ["robots[1].missions[0].after: 'A.1' is listed twice"]
+    assert len(_fleet(body.replace('["A.1", "A.1"]', '"A.1"')).handoffs) == 1

@@ -922,6 +922,9 @@ def parse_fleet(document: dict[str, Any], source: str = "") -> FleetScenario:
                     continue
                 number = hits[0] + 1
             mission_index = int(path.rsplit("[", 1)[1].rstrip("]")) + 1
+            if any(h.before == (other, number) and h.after == (names[i], mission_index) for h in handoffs):
+                p.append(f"{path}.after: {_echo(ref)} is listed twice")
+                continue
             handoffs.append(Handoff((other, number), (names[i], mission_index), lag))
 
     if p:
