@@ -121,7 +121,8 @@ def test_a_delay_within_the_slack_leaves_the_end_and_the_others_unchanged(case, 
     v = pick % graph.size
     x = frac * base.slack[v]
     d = delays.copy()
-    d[v] = base.times[v] + x - nominal[v]  # v now happens x later
+    # v now happens x later (its own delay ≥ 0: times[v] − nominal[v] may round to −1e-14)
+    d[v] = max(base.times[v] + x - nominal[v], 0.0)
     after = propagate(graph, d)
     assert after.times[v] == pytest.approx(base.times[v] + x, abs=1e-9)
     assert after.end == pytest.approx(base.end, abs=1e-9)
