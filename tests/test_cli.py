@@ -365,15 +365,33 @@ def _every_public_name_resolves() -> bool:
 
 
 def test_simulate_does_not_import_scipy_linalg_nor_matplotlib(tmp_path):
-    code = (
-        f"sys.argv = ['mecanum', 'simulate', 'paper-clear', '--no-plots', '--out', {str(tmp_path / 'o')!r}]\n"
+    """The run loads its compiled loops from the cache without numba's compile-only implementations
+    (arraymath, and the scipy.linalg it asks about); a compile later in the same process still works
+    — with BLAS when scipy is installed — and the run's results are the library's."""
+    import subprocess
+    import sys
+
+    probe = (
+        f"import sys, json\nsys.argv = ['mecanum', 'simulate', 'paper-clear', '--no-plots', '--out', {str(tmp_path / 'o')!r}]\n"
         "from mecanum.cli import main\ntry:\n    main()\nexcept SystemExit:\n    pass\n"
-        "import numba.np.arraymath as am, importlib.util\n"
-        "assert am._HAVE_BLAS == (importlib.util.find_spec('scipy') is not None), am._HAVE_BLAS"
+        "seen = {m: m in sys.modules for m in ('numba', 'matplotlib', 'numba.np.arraymath', 'scipy.linalg')}\n"
+        "import numpy as np, numba, importlib.util\n"
+        "x = np.arange(6.0).reshape(2, 3)\n"
+        "seen['compiles'] = bool(np.array_equal(numba.njit(lambda a, b: np.dot(a, b))(x, x.T), x @ x.T))\n"
+        "import numba.np.arraymath as am\n"
+        "seen['blas_as_installed'] = am._HAVE_BLAS == (importlib.util.find_spec('scipy') is not None)\n"
+        "print(json.dumps(seen))\n"
     )
-    packages, linalg = _fresh(code)
-    assert "numba" in packages and "matplotlib" not in packages
-    assert linalg == "False"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    seen = json.loads(out.stdout.strip().splitlines()[-1])
+    assert seen == {"numba": True, "matplotlib": False, "numba.np.arraymath": False, "scipy.linalg": False,
+                    "compiles": True, "blas_as_installed": True}
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    from mecanum.scenario import load_scenario
+    from mecanum.simulation import simulate
+
+    library = simulate(load_scenario("paper-clear"))
+    assert (summary["samples"], summary["effort"]) == (library.time.size, library.figures.effort)
     assert (tmp_path / "o" / "trajectory.csv").exists()
 
 

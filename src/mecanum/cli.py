@@ -172,49 +172,44 @@ def _output(
     folder.__exit__(None, None, None)
 
 
-def _load_numba_registries() -> None:
-    """Load numba's CPU implementations now, without running the ``scipy.linalg`` package.
+def _lean_cache_loads() -> None:
+    """Let numba load the compiled loops from its cache without loading what only compiling needs.
 
-    The first call of a cached numba function — loading it from the cache, not compiling —
-    refreshes numba's CPU target, which imports ``numba.np.arraymath``. At import, that module asks
-    whether BLAS is there (``import scipy.linalg.cython_blas``), only to choose how it would compile
-    ``np.dot``-like code later; importing the extension first runs the whole ``scipy.linalg``
-    package (0.15–0.3 s), which the compiled loop never uses. When the extension is installed, a
-    stand-in module under its name answers that question during the refresh, and is removed right
-    after: a later real import (say, to compile ``np.linalg`` code) loads the real one. Without
-    scipy, or with numba internals other than expected, this does nothing special.
+    numba's first load of a cached function refreshes its CPU target: it imports and installs every
+    implementation numba has (``numba.np.arraymath``, linalg, random, typed containers …; 0.2–0.3 s,
+    and arraymath's import asks whether scipy's BLAS is there, which runs the whole
+    ``scipy.linalg`` package). Machine code loaded from the cache needs none of it, only numba's
+    runtime (NRT). In the command line's process, a cache load therefore initialises the runtime
+    only; compiling (a cache miss, a new signature) still refreshes the target first
+    (``numba.core.compiler.CompilerBase``), so nothing is lost. Without the numba internals this
+    relies on (a numba other than the ones tested), this does nothing and numba refreshes as usual.
     """
-    name = "scipy.linalg.cython_blas"
-    if name in sys.modules or "numba.np.arraymath" in sys.modules:
-        return
     try:
-        import importlib.machinery
-        import importlib.util
-
-        from numba.core.registry import cpu_target
-
-        scipy_spec = importlib.util.find_spec("scipy")
-    except (ImportError, ValueError):
+        from numba.core import caching
+        from numba.core.runtime import rtsys
+    except ImportError:  # pragma: no cover - numba's layout changed
         return
-    stand_in = None
-    if scipy_spec is not None and scipy_spec.submodule_search_locations:
-        dirs = [os.path.join(d, "linalg") for d in scipy_spec.submodule_search_locations]
-        if importlib.machinery.PathFinder.find_spec("cython_blas", dirs) is not None:
-            stand_in = sys.modules[name] = types.ModuleType(name)
-    try:
-        cpu_target.target_context.refresh()
-    except Exception:  # pragma: no cover - numba will refresh itself on the first call
-        pass
-    finally:
-        if stand_in is not None and sys.modules.get(name) is stand_in:
-            del sys.modules[name]
+    cls = caching.Cache
+    if getattr(cls.load_overload, "_mecanum_lean", False):
+        return
+    if not all(hasattr(cls, name) for name in ("_load_overload", "_guard_against_spurious_io_errors")):
+        return  # pragma: no cover - numba's layout changed
+
+    def load_overload(self, sig, target_context):  # numba.core.caching.Cache.load_overload, without the refresh
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+        return None  # pragma: no cover - the guard swallowed an I/O error: numba compiles instead
+
+    load_overload._mecanum_lean = True  # type: ignore[attr-defined]
+    cls.load_overload = load_overload
 
 
 def _simulation() -> types.ModuleType:
-    """:mod:`mecanum.simulation`, with numba's registries loaded (see :func:`_load_numba_registries`)."""
+    """:mod:`mecanum.simulation`, its compiled loops loaded lean from numba's cache (:func:`_lean_cache_loads`)."""
     from . import simulation
 
-    _load_numba_registries()
+    _lean_cache_loads()
     return simulation
 
 

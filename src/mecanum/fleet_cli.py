@@ -195,11 +195,11 @@ def _header(console: Console, fleet: FleetScenario, fplan: FleetPlan) -> None:
 
 def _run(err: Console, fleet: FleetScenario, fplan: FleetPlan, **kwargs: Any) -> FleetResult:
     """``simulate_fleet``; a re-plan the limits cannot satisfy is reported (exit 2), not a traceback."""
-    from .cli import _fail, _load_numba_registries
+    from .cli import _fail, _lean_cache_loads
     from .profiles import ProfileError
     from .scenario import ScenarioError
 
-    _load_numba_registries()
+    _lean_cache_loads()
     from .fleet_engine import simulate_fleet
 
     try:
@@ -595,7 +595,7 @@ def montecarlo_fleet_cmd(
     one); prints the on-time probability per policy, per robot, zone waits and collisions; writes
     ``montecarlo.json``, ``montecarlo.md`` (the tables) and ``montecarlo_runs.csv`` (one row per
     policy and seed). Runs go one after another; ``workers`` threads track each run's robots."""
-    from .cli import _check_seed, _fail, _load_numba_registries, _output, _plain, _wrote
+    from .cli import _check_seed, _fail, _lean_cache_loads, _output, _plain, _wrote
 
     fleet, fplan = load_fleet_checked(
         err, scenario, seed=seed, policy=policy, estimator=estimator, jerk=jerk, horizon=horizon,
@@ -610,7 +610,7 @@ def montecarlo_fleet_cmd(
     with _output(err, out, "montecarlo", MONTECARLO_FILES) as o:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-        _load_numba_registries()
+        _lean_cache_loads()
         from .fleet_engine import simulate_fleet_batch
 
         seeds = range(fleet.seed, fleet.seed + runs)

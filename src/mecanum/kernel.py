@@ -167,7 +167,7 @@ class PlanArrays(NamedTuple):
 class Knots(NamedTuple):
     """Progress profiles s(t), one per row (G rows, padded): knot times (s), positions (m),
     velocities (m/s), accelerations (m/s², the last entry 0: constant velocity after the end) and
-    jerks (m/s³) at the start of each phase; ``n`` (G,) the number of knots of each row."""
+    jerks (m/s³) at the start of each phase; ``n`` (G,) the number of knots of each row (≥ 2)."""
 
     t: np.ndarray
     p: np.ndarray
@@ -460,48 +460,58 @@ def _phase_time(t0: float, length: float, v: float, a: float, j: float, dq: floa
 
 
 @njit(cache=True, inline="always")
-def _span(t: np.ndarray, p: np.ndarray, v: np.ndarray, a: np.ndarray, j: np.ndarray, n: int, q: float,
-          kl: int, kr: int) -> tuple[float, float, int, int]:  # pragma: no cover
-    """First and last times (s) at which a non-decreasing profile (its knot rows) is at q (m), and
-    the two phase cursors: kl the phase with p[k] < q ≤ p[k+1] (first arrival), kr with
-    p[k] ≤ q < p[k+1] (last departure); q is clipped to the profile's range."""
-    if n == 1:
-        return t[0], t[0], 0, 0
-    qc = min(max(q, p[0]), p[n - 1])
+def _arrive(t: np.ndarray, p: np.ndarray, v: np.ndarray, a: np.ndarray, j: np.ndarray, n: int, qc: float,
+            kl: int) -> tuple[float, int]:  # pragma: no cover
+    """First time (s) at which a non-decreasing profile (its knot rows, n ≥ 2) is at qc (m, within
+    its range), and the phase kl with p[kl] < qc ≤ p[kl+1] (from the cursor kl).
+
+    With :func:`_depart` and :func:`_delay_at`, called straight from the loops: wrapped in a
+    further inlined helper that takes the knot arrays (or the two searches and a branch in one
+    body), the loop updates reference counts at every sample — 80 ns a δ instead of 16."""
     top = n - 2
     kl = min(kl, top)
     while kl > 0 and p[kl] >= qc:
         kl -= 1
     while kl < top and p[kl + 1] < qc:
         kl += 1
+    return _phase_time(t[kl], t[kl + 1] - t[kl], v[kl], a[kl], j[kl], qc - p[kl], True), kl
+
+
+@njit(cache=True, inline="always")
+def _depart(t: np.ndarray, p: np.ndarray, v: np.ndarray, a: np.ndarray, j: np.ndarray, n: int, qc: float,
+            kr: int) -> tuple[float, int]:  # pragma: no cover
+    """Last time (s) at which a non-decreasing profile (n ≥ 2) is at qc (m, within its range), and
+    the phase kr with p[kr] ≤ qc < p[kr+1] (from the cursor kr)."""
+    top = n - 2
     kr = min(kr, top)
     while kr > 0 and p[kr] > qc:
         kr -= 1
     while kr < top and p[kr + 1] <= qc:
         kr += 1
-    first = _phase_time(t[kl], t[kl + 1] - t[kl], v[kl], a[kl], j[kl], qc - p[kl], True)
-    last = _phase_time(t[kr], t[kr + 1] - t[kr], v[kr], a[kr], j[kr], qc - p[kr], False)
-    return first, last, kl, kr
+    return _phase_time(t[kr], t[kr + 1] - t[kr], v[kr], a[kr], j[kr], qc - p[kr], False), kr
 
 
 @njit(cache=True, inline="always")
-def _delay(t_: np.ndarray, p_: np.ndarray, v_: np.ndarray, a_: np.ndarray, j_: np.ndarray, n: int, rests: bool,
-           t: float, s: float, kl: int, kr: int) -> tuple[float, int, int]:  # pragma: no cover
-    """δ = t − s_nom⁻¹(s) (s) from the nominal's knot rows, with the two phase cursors."""
-    first, last, kl, kr = _span(t_, p_, v_, a_, j_, n, s, kl, kr)
-    p_end = p_[n - 1]
+def _delay_at(t: float, s: float, first: float, last: float, p_end: float, rests: bool) -> float:  # pragma: no cover
+    """δ = t − s_nom⁻¹(s) (s) at time t (s) and progress s (m), from the first and last times the
+    nominal is at s (:func:`_arrive`, :func:`_depart`; s clipped to its range) and its end p_end (m):
+    0 while on schedule, > 0 when late; a nominal that ``rests`` at its end keeps a late arrival's
+    delay."""
     if rests and s >= p_end - 1e-12 * max(1.0, abs(p_end)):
         last = first
-    return t - min(max(t, first), last), kl, kr
+    return t - min(max(t, first), last)
 
 
 @njit(cache=True)
 def profile_span(kn: Knots, q: np.ndarray, first: np.ndarray, last: np.ndarray) -> None:  # pragma: no cover
     """First and last times (s) at which the non-decreasing profile row 0 is at each q (m)."""
     t, p, v, a, j, n = kn.t[0], kn.p[0], kn.v[0], kn.a[0], kn.j[0], kn.n[0]  # row views, once
+    p0, p_end = p[0], p[n - 1]
     kl, kr = 0, 0
     for m in range(q.size):
-        first[m], last[m], kl, kr = _span(t, p, v, a, j, n, q[m], kl, kr)
+        qc = min(max(q[m], p0), p_end)
+        first[m], kl = _arrive(t, p, v, a, j, n, qc, kl)
+        last[m], kr = _depart(t, p, v, a, j, n, qc, kr)
 
 
 @njit(cache=True)
@@ -509,9 +519,13 @@ def delays(nom: Knots, rests: bool, t: np.ndarray, s: np.ndarray, out: np.ndarra
     """δ = t − s_nom⁻¹(s) (s) for arrays of times (s) and progress (m), into ``out``, against the
     nominal profile row 0 of ``nom`` (``rests``: it ends at rest, so a late arrival keeps its delay)."""
     n_t, n_p, n_v, n_a, n_j, n_n = nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0]
+    p0, p_end = n_p[0], n_p[n_n - 1]
     kl, kr = 0, 0
     for i in range(t.size):
-        out[i], kl, kr = _delay(n_t, n_p, n_v, n_a, n_j, n_n, rests, t[i], s[i], kl, kr)
+        qc = min(max(s[i], p0), p_end)
+        first, kl = _arrive(n_t, n_p, n_v, n_a, n_j, n_n, qc, kl)
+        last, kr = _depart(n_t, n_p, n_v, n_a, n_j, n_n, qc, kr)
+        out[i] = _delay_at(t[i], s[i], first, last, p_end, rests)
 
 
 @njit(cache=True, inline="always")
@@ -765,9 +779,13 @@ def _lane_pass(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int) -> N
         s, v, _, ci = _profile(ref, g, t0 + ts * k, ci)
         sbuf[k - k0] = s
         peak = max(peak, abs(v))
-    rests = pa.rests
+    rests, p0, p_end = pa.rests, n_p[0], n_p[n_n - 1]
     for k in range(k0, k1):
-        dbuf[k - k0], kl, kr = _delay(n_t, n_p, n_v, n_a, n_j, n_n, rests, t0 + ts * k, sbuf[k - k0], kl, kr)
+        s = sbuf[k - k0]
+        qc = min(max(s, p0), p_end)
+        first, kl = _arrive(n_t, n_p, n_v, n_a, n_j, n_n, qc, kl)
+        last, kr = _depart(n_t, n_p, n_v, n_a, n_j, n_n, qc, kr)
+        dbuf[k - k0] = _delay_at(t0 + ts * k, s, first, last, p_end, rests)
     for k in range(k0, k1):
         t = t0 + ts * k
         s = sbuf[k - k0]
@@ -824,9 +842,13 @@ def _trace_pass(pa: PlanArrays, ref: Knots, g: int, trace: Trace, r: int, k0: in
         sseg = _segment(pa.breaks, trace.progress[r, k], sseg)
         sr[k - k0], rseg = _project(pa, trace.state[r, k, 0], trace.state[r, k, 1], max(rseg - 1, 0),
                                     min(max(sseg, rseg) + 1, last))
-    rests = pa.rests
+    rests, p0, p_end = pa.rests, n_p[0], n_p[n_n - 1]
     for k in range(k0, k1):
-        trace.robot_delay[r, k], kl, kr = _delay(n_t, n_p, n_v, n_a, n_j, n_n, rests, t0 + ts * k, sr[k - k0], kl, kr)
+        s = sr[k - k0]
+        qc = min(max(s, p0), p_end)
+        first, kl = _arrive(n_t, n_p, n_v, n_a, n_j, n_n, qc, kl)
+        last, kr = _depart(n_t, n_p, n_v, n_a, n_j, n_n, qc, kr)
+        trace.robot_delay[r, k] = _delay_at(t0 + ts * k, s, first, last, p_end, rests)
     for k in range(k0, k1):
         if frozen == frozen:  # not NaN: the robot was at the end
             trace.robot_delay[r, k] = frozen

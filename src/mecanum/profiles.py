@@ -190,12 +190,15 @@ class PiecewiseProfile:
         from .kernel import Knots
 
         n = len(self.durations) + 1
+        t, p, v = self._kt, self._kp, self._kv
+        if n == 1:  # no phase: one of zero length, so that every row has a phase (the loop's searches need n ≥ 2)
+            t, p, v, n = t * 2, p * 2, v * 2, 2
         acc, jerk = np.zeros((1, n)), np.zeros((1, n))
-        acc[0, : n - 1] = self.accelerations
+        acc[0, : len(self.durations)] = self.accelerations
         if self.jerks is not None:
-            jerk[0, : n - 1] = self.jerks
+            jerk[0, : len(self.durations)] = self.jerks
         return Knots(
-            np.array([self._kt], dtype=float), np.array([self._kp], dtype=float), np.array([self._kv], dtype=float),
+            np.array([t], dtype=float), np.array([p], dtype=float), np.array([v], dtype=float),
             acc, jerk, np.array([n], dtype=np.int64),
         )
 

@@ -93,6 +93,25 @@ def profile_knots(profiles: Sequence[PiecewiseProfile]) -> Knots:
     return Knots(*out, np.array([int(k.n[0]) for k in rows], dtype=np.int64))
 
 
+def _set_row(kn: Knots, g: int, profile: PiecewiseProfile) -> Knots:
+    """The knots ``kn`` (G rows, owned by the caller) with row g set to ``profile``'s; when it does
+    not fit, new arrays wider by half at least (the other rows kept). Re-planning one lane of many
+    rewrites one row instead of all of them."""
+    row = profile.knots
+    m = int(row.n[0])
+    width = kn.t.shape[1]
+    if m > width:
+        w = max(m, width * 3 // 2)
+        grown = [np.zeros((kn.t.shape[0], w)) for _ in range(5)]
+        for dst, src in zip(grown, kn[:5]):
+            dst[:, :width] = src
+        kn = Knots(*grown, kn.n)
+    for dst, src in zip(kn[:5], row[:5]):
+        dst[g, :m] = src[0]
+    kn.n[g] = m
+    return kn
+
+
 def _index(t: float, t0: float, ts: float) -> int:
     """First sample index k with t0 + k Ts ≥ t."""
     return max(int(math.ceil((t - t0) / ts - 1e-9)), 0)
@@ -331,7 +350,7 @@ def _engine(
     ref = profile_knots([lane.progress for lane in lanes])
 
     while True:
-        changed = False
+        changed: list[int] = []
         live = False
         for lane in lanes:
             if not lane.live:
@@ -340,7 +359,8 @@ def _engine(
             if lane.k == lane.next_check:
                 t = t0 + ts * lane.k
                 try:
-                    changed |= lane.look(t, state.pose[lane.runs[0], :2], nominal, scenario)
+                    if lane.look(t, state.pose[lane.runs[0], :2], nominal, scenario):
+                        changed.append(lane.index)
                 except ProfileError as exc:  # a re-plan the limits cannot satisfy: this run fails, others go on
                     lane.failure = f"at t = {t:.6g} s: {exc}"
                     rec[lane.index]["stop"] = lane.k
@@ -350,8 +370,10 @@ def _engine(
             rec[lane.index]["stop"] = min(lane.next_check, lane.n_end + 1)
         if not live:
             break
-        if changed:
-            ref = profile_knots([lane.progress for lane in lanes])
+        if len(lanes) == 1 and changed:
+            ref = lanes[0].progress.knots
+        for g in changed if len(lanes) > 1 else ():  # rows of the lanes' own copy (not the profiles')
+            ref = _set_row(ref, g, lanes[g].progress)
         if trace is not None:  # room for the samples of this call (a stopped lane's end is open)
             need = int(rec["stop"].max())
             if need > trace.state.shape[1]:

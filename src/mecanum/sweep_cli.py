@@ -29,10 +29,10 @@ OUTPUTS = ("sweep.nc", "sweep.csv", "sweep.png")
 
 def _warm(scenarios: Sequence[Scenario]) -> int:
     """Run on each Dask worker once: numba's registries, then the compiled loop from its cache."""
-    from .cli import _load_numba_registries
+    from .cli import _lean_cache_loads
     from .sweep import warm_worker
 
-    _load_numba_registries()
+    _lean_cache_loads()
     return warm_worker(scenarios)
 
 
