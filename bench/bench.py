@@ -138,7 +138,20 @@ def main() -> None:
     rows.append((f"peak memory, montecarlo paper-random ({'10,000' if not args.quick else '3,000'} runs, block 256)",
                  f"{big:.0f} MiB", "bounded by the block", f"{small:.0f} MiB for a tenth of the runs"))
 
-    # 6. re-planning and one controller step through the public API
+    # 6. δ of a reference against the nominal, per sample (the lane and trace passes' inner loop),
+    #    and the lane pass of paper-random from a few samples per piece against every sample
+    from mecanum import kernel
+
+    nom_paper = plan(paper.global_mission, paper.limits, paper.geometry)
+    tt = np.arange(12401) * paper.controller.sample_time
+    ss = np.empty_like(tt)
+    kernel.sample_profile(nom_paper.progress.knots, tt, ss, np.empty_like(tt), np.empty_like(tt))
+    lag, out = np.maximum(ss - 3.0, 0.0), np.empty_like(tt)
+    per = median_per_call(lambda: kernel.delays(nom_paper.progress.knots, True, tt, lag, out), 50, reps) / tt.size
+    rows.append(("δ(t) per sample (kernel.delays, 12,401 samples)", f"{per * 1e9:.1f} ns", "",
+                 f"{per * 12401 * 1e3:.3f} ms a paper run"))
+
+    # 7. re-planning and one controller step through the public API
     nominal = plan(paper.global_mission, paper.limits)
     stopped = stop(nominal.progress, 28.0, paper.limits)
     rows.append(("catch-up re-plan (paper obstacle 1, at rest)",
@@ -149,7 +162,7 @@ def main() -> None:
     rows.append(("controller step, one pose (FeedbackLinearizingController.command)",
                  f"{median_per_call(lambda: ctrl.command(y, r0, r1), 5000, reps) * 1e6:.2f} µs", "≤ 20 µs", ""))
 
-    # 7. the planner against Ruckig, and whole-process start-up
+    # 8. the planner against Ruckig, and whole-process start-up
     rows.extend(planner.rows(reps))
     try:
         import startup

@@ -9,6 +9,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from mecanum import kernel
@@ -159,6 +161,30 @@ def test_delays_in_the_loop_equal_the_numpy_definition():
     ref[done[0]:] = ref[done[0]]  # frozen once the global mission is done
     np.testing.assert_allclose(res.delay, ref, atol=1e-9)
     assert res.final_delay == res.delay[-1] and res.figures.max_delay == res.delay.max()
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    blockages=st.lists(st.tuples(st.floats(0.0, 120.0), st.floats(0.05, 25.0)), max_size=4),
+    policy=st.sampled_from(["catch-up", "deadline", "none"]),
+)
+def test_lane_figures_from_few_samples_equal_those_of_every_sample(blockages, policy):
+    """The reference's figures (max δ, final δ, arrivals, peak speed) come from a few samples per
+    piece of the reference (kernel._lane_candidates); against the every-sample definition on the
+    stored trace: equal, the maximum δ to rounding."""
+    from mecanum.sensors import Blockage
+
+    obstacles = tuple(Blockage(t, d, f"b{i}") for i, (t, d) in enumerate(blockages))
+    sc = load_scenario("paper").with_changes(obstacles=obstacles, policy=policy)
+    res = simulate(sc)
+    f = res.figures
+    assert f.final_delay == res.delay[-1]
+    assert f.max_delay == pytest.approx(float(res.delay.max()), abs=1e-12)
+    rv = res.reference_velocity
+    assert f.peak_speed == pytest.approx(float(np.hypot(rv[:, 0], rv[:, 1]).max()), rel=1e-12)
+    for goal, arrival in zip((pm.s_end for pm in res.plan.missions), f.arrival_times):
+        reached = np.nonzero(res.progress >= goal - 1e-9)[0]
+        assert arrival == res.time[reached[0]] if reached.size else math.isnan(arrival)
 
 
 def test_batch_equals_single_runs_exactly_whatever_the_threads():

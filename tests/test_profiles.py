@@ -314,6 +314,22 @@ def test_time_at_gives_intervals_where_the_profile_rests():
     assert held.time_at(3.0)[1] == math.inf
 
 
+@pytest.mark.parametrize("v0", [0.0, 0.7])
+def test_a_profile_without_phases_holds_its_start_in_the_compiled_searches(v0):
+    """No phase at all: its knots still have a (zero-length) phase, and the compiled sampling and
+    searches give the definition — constant speed v0 (m/s) through the start, before it as after."""
+    prof = PiecewiseProfile(3.0, 2.0, v0, (), ())
+    assert int(prof.knots.n[0]) == 2 and prof.knots.t[0, 1] == prof.knots.t[0, 0] == 3.0
+    p, v, a = prof.sample(np.array([1.0, 3.0, 5.0]))
+    np.testing.assert_allclose(p, [2.0 - 2.0 * v0, 2.0, 2.0 + 2.0 * v0], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(v, [v0, v0, v0])
+    np.testing.assert_array_equal(a, 0.0)
+    first, last = prof.time_at([1.0, 2.0, 9.0])  # before, at and past its (only) position
+    np.testing.assert_array_equal(first, 3.0)
+    held = math.inf if v0 == 0.0 else 3.0  # at rest it holds its end for ever
+    np.testing.assert_array_equal(last, [3.0, held, held])
+
+
 @given(lim=lims, D=st.floats(1e-2, 1e3), frac=st.floats(0.0, 1.2))
 def test_head_tail_and_splice_reassemble_the_profile(lim, D, frac):
     prof = rest_to_rest(D, lim, t0=1.0)

@@ -758,10 +758,11 @@ def _run(prm: LoopParams, ekf, wheel_rng, pa: PlanArrays, ref: Knots, st: RunSta
 
 
 @njit(cache=True)
-def _lane_pass(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int) -> None:  # pragma: no cover
-    """The reference's own figures of lane g over its samples ``rec.k … rec.stop − 1``: δ(t) (frozen
+def _lane_every(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int, figures: bool) -> None:  # pragma: no cover
+    """The reference's own figures of lane g at every sample ``rec.k … rec.stop − 1``: δ(t) (frozen
     once the global mission is done), its maximum, the peak path speed and each mission's arrival;
-    with a trace, δ goes into the row of the lane's leader run (its other runs share it)."""
+    with a trace, δ goes into the row of the lane's leader run (its other runs share it). With
+    ``figures`` False, only the trace is written (the figures come from :func:`_lane_candidates`)."""
     lrec = lanes.rec[g]
     t0, ts = pa.t0, pa.ts
     L = pa.breaks[pa.breaks.size - 1]
@@ -794,13 +795,131 @@ def _lane_pass(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int) -> N
             done = s >= L - 1e-9
         dmax = max(dmax, d)
         while goal < nm and s >= pa.s_end[goal] - 1e-9:
-            lanes.arrival[g, goal] = t
+            if figures:
+                lanes.arrival[g, goal] = t
             goal += 1
         if trace is not None:
             trace.delay[lrec.leader, k] = d
+    if figures:
+        lrec.delay, lrec.done, lrec.max_delay, lrec.peak_speed, lrec.next_goal = d, done, dmax, peak, goal
+        lrec.kl, lrec.kr = kl, kr
+
+
+@njit(cache=True, inline="always")
+def _lane_at(pa: PlanArrays, ref: Knots, g: int, k: int, ci: int, kl: int, kr: int, goal: int):  # pragma: no cover
+    """Lane g's reference at sample k: progress s (m), speed (m/s), δ (s), the knot cursors (ref,
+    nominal first, nominal last), the number of goals reached and whether the global mission is
+    done. Two samples with the same cursors, goals and done lie in one piece of the reference."""
+    t = pa.t0 + pa.ts * k
+    s, v, _, ci = _profile(ref, g, t, ci)
+    nom = pa.nominal
+    n_n = nom.n[0]
+    p_end = nom.p[0, n_n - 1]
+    qc = min(max(s, nom.p[0, 0]), p_end)
+    first, kl = _arrive(nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], n_n, qc, kl)
+    last, kr = _depart(nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], n_n, qc, kr)
+    d = _delay_at(t, s, first, last, p_end, pa.rests)
+    while goal > 0 and s < pa.s_end[goal - 1] - 1e-9:
+        goal -= 1
+    while goal < pa.s_end.size and s >= pa.s_end[goal] - 1e-9:
+        goal += 1
+    done = s >= pa.breaks[pa.breaks.size - 1] - 1e-9
+    return s, v, d, ci, kl, kr, goal, done
+
+
+@njit(cache=True)
+def _lane_candidates(pa: PlanArrays, ref: Knots, lanes: LaneStats, g: int) -> None:  # pragma: no cover
+    """The figures of :func:`_lane_every` for trapezoidal profiles (no jerk), from a few samples.
+
+    The window splits into pieces of samples with the same reference phase, nominal phase, goals
+    reached and done (each piece's end found by doubling and bisection). In a piece both
+    accelerations are constant, so ṡ² of the reference and of the nominal at the same s are both
+    affine in s, and dδ/dt = 1 − ṡ_ref/ṡ_nom changes sign at most once: δ is monotone, or rises
+    then falls (its largest sample found by bisection on the sign of δ[k+1] − δ[k]), or falls then
+    rises. The speed is linear in t within a phase: its largest sample is at a piece's end. Every
+    value is the same evaluation as at every sample; the maximum δ is the largest sample's to
+    rounding (where δ is flat to 1e-14, any of its samples)."""
+    lrec = lanes.rec[g]
+    t0, ts = pa.t0, pa.ts
+    d, done, dmax, peak, goal = lrec.delay, lrec.done, lrec.max_delay, lrec.peak_speed, lrec.next_goal
+    k, k1 = lrec.k, lrec.stop
+    if done:  # δ frozen, the goals reached
+        lrec.max_delay = max(dmax, d)
+        return
+    ci, kl, kr = 0, lrec.kl, lrec.kr
+    while k < k1:
+        s, v, da, ci, kl, kr, ga, done_a = _lane_at(pa, ref, g, k, ci, kl, kr, goal)
+        while goal < ga:  # the goals reached at this piece's first sample
+            lanes.arrival[g, goal] = t0 + ts * k
+            goal += 1
+        peak = max(peak, abs(v))
+        dmax = max(dmax, da)
+        d = da
+        if done_a:
+            done = True
+            break
+        # the piece's last sample b: double the step while the key holds, then bisect
+        lo, step, hi = k, 1, k1
+        while k + step < k1:
+            _, _, _, c2, l2, r2, g2, e2 = _lane_at(pa, ref, g, k + step, ci, kl, kr, ga)
+            if c2 != ci or l2 != kl or r2 != kr or g2 != ga or e2:
+                hi = k + step
+                break
+            lo = k + step
+            step *= 2
+        while hi - lo > 1:  # lo in the piece, hi past it (or k1)
+            mid = (lo + hi) // 2
+            _, _, _, c2, l2, r2, g2, e2 = _lane_at(pa, ref, g, mid, ci, kl, kr, ga)
+            if c2 != ci or l2 != kl or r2 != kr or g2 != ga or e2:
+                hi = mid
+            else:
+                lo = mid
+        b = lo
+        if b > k:
+            _, vb, db, _, _, _, _, _ = _lane_at(pa, ref, g, b, ci, kl, kr, ga)
+            peak = max(peak, abs(vb))
+            dmax = max(dmax, db)
+            d = db
+            if b - k >= 2:
+                d1 = _lane_at(pa, ref, g, k + 1, ci, kl, kr, ga)[2]
+                d2 = _lane_at(pa, ref, g, b - 1, ci, kl, kr, ga)[2]
+                if d1 > da and d2 > db:  # rises then falls: the last rising step
+                    lo, hi = k, b - 1  # δ[lo+1] > δ[lo], δ[hi+1] < δ[hi]
+                    while hi - lo > 1:
+                        mid = (lo + hi) // 2
+                        dm = _lane_at(pa, ref, g, mid, ci, kl, kr, ga)[2]
+                        dn = _lane_at(pa, ref, g, mid + 1, ci, kl, kr, ga)[2]
+                        if dn > dm:
+                            lo = mid
+                        else:
+                            hi = mid
+                    dmax = max(dmax, _lane_at(pa, ref, g, hi, ci, kl, kr, ga)[2])
+                dmax = max(dmax, d1, d2)
+        k = b + 1
     lrec.delay, lrec.done, lrec.max_delay, lrec.peak_speed, lrec.next_goal = d, done, dmax, peak, goal
     lrec.kl, lrec.kr = kl, kr
-    lrec.k = lrec.stop
+
+
+@njit(cache=True)
+def _trapezoids(kn: Knots, g: int) -> bool:  # pragma: no cover
+    """Whether profile row g has no jerk."""
+    for i in range(kn.n[g]):
+        if kn.j[g, i] != 0.0:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _lane_pass(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int) -> None:  # pragma: no cover
+    """The reference's own figures of lane g over its samples ``rec.k … rec.stop − 1``: from a few
+    samples for trapezoids (:func:`_lane_candidates`), at every sample with jerk
+    (:func:`_lane_every`); with a trace, δ at every sample into the lane leader's row."""
+    few = _trapezoids(ref, g) and _trapezoids(pa.nominal, 0)
+    if trace is not None or not few:
+        _lane_every(pa, ref, lanes, trace, g, not few)
+    if few:
+        _lane_candidates(pa, ref, lanes, g)
+    lanes.rec[g].k = lanes.rec[g].stop
 
 
 @njit(cache=True)

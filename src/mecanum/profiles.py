@@ -189,18 +189,38 @@ class PiecewiseProfile:
         (m/s), accelerations (m/s², the last one 0: constant speed after the end) and jerks (m/s³)."""
         from .kernel import Knots
 
-        n = len(self.durations) + 1
+        n = max(len(self.durations) + 1, 2)
+        kn = Knots(*(np.zeros((1, n)) for _ in range(5)), np.zeros(1, dtype=np.int64))
+        self.write_knots(kn, 0)
+        return kn
+
+    def write_knots(self, kn: Knots, g: int) -> None:
+        """Write the profile into row g of knots ``kn`` (wide enough: ``len(durations) + 1`` and at
+        least 2 columns), and its number of knots into ``kn.n[g]``. A profile without phases gets
+        one of zero length, so that every row has a phase (the loop's searches need n ≥ 2)."""
+        m = len(self.durations)
         t, p, v = self._kt, self._kp, self._kv
-        if n == 1:  # no phase: one of zero length, so that every row has a phase (the loop's searches need n ≥ 2)
-            t, p, v, n = t * 2, p * 2, v * 2, 2
-        acc, jerk = np.zeros((1, n)), np.zeros((1, n))
-        acc[0, : len(self.durations)] = self.accelerations
+        if m == 0:
+            t, p, v = t * 2, p * 2, v * 2
+        n = len(t)
+        kn.t[g, :n] = t
+        kn.p[g, :n] = p
+        kn.v[g, :n] = v
+        kn.a[g, :n] = 0.0
+        kn.a[g, :m] = self.accelerations
+        kn.j[g, :n] = 0.0
         if self.jerks is not None:
-            jerk[0, : len(self.durations)] = self.jerks
-        return Knots(
-            np.array([t], dtype=float), np.array([p], dtype=float), np.array([v], dtype=float),
-            acc, jerk, np.array([n], dtype=np.int64),
-        )
+            kn.j[g, :m] = self.jerks
+        kn.n[g] = n
+
+    def first_time_at(self, position: float) -> float:
+        """The first time (s) at which the profile is at ``position`` (m): ``time_at(position)[0]``
+        for one position, without the arrays around it."""
+        from .kernel import profile_span
+
+        first, last = np.empty(1), np.empty(1)
+        profile_span(self.knots, np.array([float(position)]), first, last)
+        return float(first[0])
 
     @property
     def duration(self) -> float:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,8 +32,10 @@ from .metrics import (
 )
 from .missions import NominalPlan
 from .reference import Reference
-from .fleet_scenario import FleetScenario
 from .scenario import Scenario
+
+if TYPE_CHECKING:  # annotations only: a single-robot run does not import the fleet's loader
+    from .fleet_scenario import FleetScenario
 
 __all__ = [
     "Event",

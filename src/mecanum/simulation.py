@@ -97,8 +97,7 @@ def _set_row(kn: Knots, g: int, profile: PiecewiseProfile) -> Knots:
     """The knots ``kn`` (G rows, owned by the caller) with row g set to ``profile``'s; when it does
     not fit, new arrays wider by half at least (the other rows kept). Re-planning one lane of many
     rewrites one row instead of all of them."""
-    row = profile.knots
-    m = int(row.n[0])
+    m = max(len(profile.durations) + 1, 2)
     width = kn.t.shape[1]
     if m > width:
         w = max(m, width * 3 // 2)
@@ -106,9 +105,7 @@ def _set_row(kn: Knots, g: int, profile: PiecewiseProfile) -> Knots:
         for dst, src in zip(grown, kn[:5]):
             dst[:, :width] = src
         kn = Knots(*grown, kn.n)
-    for dst, src in zip(kn[:5], row[:5]):
-        dst[g, :m] = src[0]
-    kn.n[g] = m
+    profile.write_knots(kn, g)
     return kn
 
 
@@ -122,7 +119,7 @@ def last_index(progress: PiecewiseProfile, nominal: NominalPlan, t0: float, ts: 
     or a reference that has not completed; else when it has and the plan's end time has come."""
     if not open_ended or progress.p_end < nominal.path.length - 1e-9:
         return n_cap
-    done = max(float(progress.time_at(nominal.path.length)[0]), nominal.end_time)
+    done = max(progress.first_time_at(nominal.path.length), nominal.end_time)
     return min(_index(done, t0, ts), n_cap)
 
 
