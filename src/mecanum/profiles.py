@@ -189,29 +189,28 @@ class PiecewiseProfile:
         (m/s), accelerations (m/s², the last one 0: constant speed after the end) and jerks (m/s³)."""
         from .kernel import Knots
 
-        n = max(len(self.durations) + 1, 2)
-        kn = Knots(*(np.zeros((1, n)) for _ in range(5)), np.zeros(1, dtype=np.int64))
-        self.write_knots(kn, 0)
-        return kn
+        rows = np.array(self._knot_rows(), dtype=float)  # (5, n): one allocation, five row views
+        return Knots(rows[0:1], rows[1:2], rows[2:3], rows[3:4], rows[4:5], np.array([rows.shape[1]], dtype=np.int64))
 
     def write_knots(self, kn: Knots, g: int) -> None:
-        """Write the profile into row g of knots ``kn`` (wide enough: ``len(durations) + 1`` and at
-        least 2 columns), and its number of knots into ``kn.n[g]``. A profile without phases gets
-        one of zero length, so that every row has a phase (the loop's searches need n ≥ 2)."""
-        m = len(self.durations)
-        t, p, v = self._kt, self._kp, self._kv
-        if m == 0:
-            t, p, v = t * 2, p * 2, v * 2
-        n = len(t)
-        kn.t[g, :n] = t
-        kn.p[g, :n] = p
-        kn.v[g, :n] = v
-        kn.a[g, :n] = 0.0
-        kn.a[g, :m] = self.accelerations
-        kn.j[g, :n] = 0.0
-        if self.jerks is not None:
-            kn.j[g, :m] = self.jerks
+        """Write the profile into row g of knots ``kn`` (at least ``max(len(durations) + 1, 2)``
+        columns wide), and its number of knots into ``kn.n[g]``."""
+        rows = self._knot_rows()
+        n = len(rows[0])
+        for dst, src in zip(kn[:5], rows):
+            dst[g, :n] = src
         kn.n[g] = n
+
+    def _knot_rows(self) -> tuple[list[float], ...]:
+        """Times, positions, speeds, accelerations and jerks at the knots (the last acceleration
+        and jerk 0). A profile without phases gets one of zero length, so that every row has a
+        phase (the loop's searches need n ≥ 2)."""
+        m = len(self.durations)
+        acc = [*self.accelerations, 0.0]
+        jerk = [*self.jerks, 0.0] if self.jerks is not None else [0.0] * (m + 1)
+        if m == 0:
+            return self._kt * 2, self._kp * 2, self._kv * 2, [0.0, 0.0], [0.0, 0.0]
+        return self._kt, self._kp, self._kv, acc, jerk
 
     def first_time_at(self, position: float) -> float:
         """The first time (s) at which the profile is at ``position`` (m): ``time_at(position)[0]``
