@@ -187,6 +187,31 @@ def test_lane_figures_from_few_samples_equal_those_of_every_sample(blockages, po
         assert arrival == res.time[reached[0]] if reached.size else math.isnan(arrival)
 
 
+def test_nominal_pose_and_robot_delay_computed_when_read_equal_their_numpy_definitions():
+    """Computed from the stored run when first read (kernel.trace_extras): the nominal pose is the
+    path at the nominal's progress; the robot's δ is δ of the robot projected on the path (away
+    from the path's corners, where the loop's local search and the global nearest point agree),
+    frozen once the robot is at the end. Pickled, the result carries the computed arrays."""
+    import pickle
+
+    res = simulate(load_scenario("paper"))
+    plan_ = res.plan
+    s_nom, _, _ = plan_.progress.sample(res.time)
+    np.testing.assert_allclose(res.nominal_pose, plan_.path.pose(s_nom), rtol=0, atol=1e-9)
+    s_robot = plan_.path.project(res.state[:, :2])
+    ref = delay(plan_.progress, res.time, s_robot)
+    done = np.nonzero(s_robot >= plan_.path.length - 1e-9)[0]
+    if done.size:
+        ref[done[0]:] = ref[done[0]]
+    corners = plan_.path.points[1:-1]
+    far = np.min(np.hypot(res.state[:, None, 0] - corners[None, :, 0], res.state[:, None, 1] - corners[None, :, 1]),
+                 axis=1) > 0.5
+    assert far.mean() > 0.9
+    np.testing.assert_allclose(res.robot_delay[far], ref[far], rtol=0, atol=1e-9)
+    again = pickle.loads(pickle.dumps(res.extras))
+    assert np.array_equal(again.value[0], res.nominal_pose) and np.array_equal(again.value[1], res.robot_delay)
+
+
 def test_batch_equals_single_runs_exactly_whatever_the_threads():
     sc = load_scenario("fab-bay")  # circles: every run its own lane, events from its own motion
     seeds = [0, 5, 9]

@@ -261,10 +261,11 @@ def test_recording_only_the_pose_keeps_every_figure_and_the_pose_bit_for_bit():
     lean = simulate_fleet(fleet, record="pose")
     full = simulate_fleet(fleet, record="all")
     for a, b in zip(lean.runs, full.runs):
-        for field in ("time", "state", "progress", "reference_pose", "delay", "clearance"):
+        # the nominal pose and the robot's δ are computed from the kept pose when read
+        for field in ("time", "state", "progress", "reference_pose", "delay", "clearance", "nominal_pose", "robot_delay"):
             assert np.array_equal(getattr(a, field), getattr(b, field)), field
         assert a.figures == b.figures and a.events == b.events
-        for field in ("measurement", "wheel_speeds", "saturation", "reference_velocity", "nominal_pose", "robot_delay"):
+        for field in ("measurement", "wheel_speeds", "saturation", "reference_velocity"):
             kept = getattr(b, field)
             assert getattr(a, field).shape == kept.shape and np.all(np.isnan(getattr(a, field))), field
             assert np.all(np.isfinite(kept)), field

@@ -49,6 +49,7 @@ __all__ = [
     "profile_at",
     "sample_profile",
     "profile_span",
+    "trace_extras",
     "path_pose",
     "delays",
     "advance",
@@ -210,9 +211,9 @@ class LaneStats(NamedTuple):
 class Trace(NamedTuple):
     """Stored samples of R runs (index [r, k]): true pose, measurement, the pose the controller used
     (m, m, rad), wheel speeds (rad/s), wheel-limit factor, reference progress (m) and speed (m/s),
-    reference pose and velocity, nominal pose, δ of the reference and of the robot (s), each run's
-    search cursors (R, 5) between calls, and the robot's frozen δ once it is at the end (NaN
-    before). ``delay`` is written for each lane's leader run only (the lane's runs share it)."""
+    reference pose and velocity, δ of the reference (s). ``delay`` is written for each lane's
+    leader run only (the lane's runs share it). The nominal pose and the robot's own δ are not
+    stored: :func:`trace_extras` computes them from a run's progress and pose."""
 
     state: np.ndarray
     meas: np.ndarray
@@ -223,11 +224,7 @@ class Trace(NamedTuple):
     speed: np.ndarray
     ref: np.ndarray
     ref_vel: np.ndarray
-    nominal: np.ndarray
     delay: np.ndarray
-    robot_delay: np.ndarray
-    cursors: np.ndarray
-    robot_frozen: np.ndarray
 
 
 # --- small stages ---------------------------------------------------------------------------------
@@ -925,22 +922,10 @@ def _lane_pass(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int) -> N
 @njit(cache=True)
 def _trace_pass(pa: PlanArrays, ref: Knots, g: int, trace: Trace, r: int, k0: int, k1: int) -> None:  # pragma: no cover
     """For the stored samples k0 … k1 − 1 of run r (lane g): the reference (progress, speed, pose,
-    velocity: the same evaluation as the step's), the nominal pose and the robot's own delay (its
-    position projected on the path, searched from its previous segment up to the reference's next
-    one; frozen once the robot is at the end). Kept out of the step, which stores only its own
-    values. A trace that keeps only the pose (its robot_delay not kept, stride 0) stops after the
-    reference."""
+    velocity: the same evaluation as the step's). Kept out of the step, which stores only its own
+    values; the nominal pose and the robot's own δ are computed from the stored run when asked
+    for (:func:`trace_extras`)."""
     t0, ts = pa.t0, pa.ts
-    L = pa.breaks[pa.breaks.size - 1]
-    nom = pa.nominal
-    n_t, n_p, n_v, n_a, n_j, n_n = nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0]  # once
-    cur = trace.cursors[r]  # [nominal knot, nominal segment, robot segment, reference segment, -]
-    ni, nsi, rseg, sseg = cur[0], cur[1], cur[2], cur[3]
-    kl, kr = 0, 0
-    frozen = trace.robot_frozen[r]
-    last = pa.ux.size - 1
-    # straight loops (see _lane_pass): the reference, the nominal pose, the robot's progress, its
-    # delay, the freeze
     ci, si = 0, 0
     for k in range(k0, k1):
         s, v, _, ci = _profile(ref, g, t0 + ts * k, ci)
@@ -950,31 +935,46 @@ def _trace_pass(pa: PlanArrays, ref: Knots, g: int, trace: Trace, r: int, k0: in
         trace.ref_vel[r, k, 0] = pa.ux[si] * v
         trace.ref_vel[r, k, 1] = pa.uy[si] * v
         trace.ref_vel[r, k, 2] = pa.dh[si] * v
-    if trace.robot_delay.strides[1] == 0:  # a run that keeps only its pose (record="pose"): done
-        return
-    for k in range(k0, k1):
+
+
+@njit(cache=True)
+def trace_extras(pa: PlanArrays, progress: np.ndarray, state: np.ndarray, nominal: np.ndarray,
+                 robot_delay: np.ndarray) -> None:  # pragma: no cover
+    """A stored run's nominal pose (m, m, rad) and the robot's own delay (s) at each sample, into
+    ``nominal`` (N, 3) and ``robot_delay`` (N,), from its reference ``progress`` (N,) (m) and true
+    ``state`` (N, 3): the nominal at t_k on the path, and δ of the robot's position projected on
+    the path (searched from its previous segment up to the reference's next one; frozen once the
+    robot is at the end)."""
+    t0, ts = pa.t0, pa.ts
+    L = pa.breaks[pa.breaks.size - 1]
+    nom = pa.nominal
+    n_t, n_p, n_v, n_a, n_j, n_n = nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0]  # once
+    n = progress.size
+    # straight loops (see _lane_every): the nominal pose, the robot's progress, its delay, the freeze
+    ni, nsi = 0, 0
+    for k in range(n):
         sn, _, _, ni = _profile(nom, 0, t0 + ts * k, ni)
         nx, ny, nt, nsi = _pose(pa, sn, nsi)
-        trace.nominal[r, k, 0], trace.nominal[r, k, 1], trace.nominal[r, k, 2] = nx, ny, nt
-    sr = np.empty(k1 - k0)
-    for k in range(k0, k1):
-        sseg = _segment(pa.breaks, trace.progress[r, k], sseg)
-        sr[k - k0], rseg = _project(pa, trace.state[r, k, 0], trace.state[r, k, 1], max(rseg - 1, 0),
-                                    min(max(sseg, rseg) + 1, last))
+        nominal[k, 0], nominal[k, 1], nominal[k, 2] = nx, ny, nt
+    sr = np.empty(n)
+    rseg, sseg, top = 0, 0, pa.ux.size - 1
+    for k in range(n):
+        sseg = _segment(pa.breaks, progress[k], sseg)
+        sr[k], rseg = _project(pa, state[k, 0], state[k, 1], max(rseg - 1, 0), min(max(sseg, rseg) + 1, top))
     rests, p0, p_end = pa.rests, n_p[0], n_p[n_n - 1]
-    for k in range(k0, k1):
-        s = sr[k - k0]
+    kl, kr = 0, 0
+    for k in range(n):
+        s = sr[k]
         qc = min(max(s, p0), p_end)
         first, kl = _arrive(n_t, n_p, n_v, n_a, n_j, n_n, qc, kl)
         last, kr = _depart(n_t, n_p, n_v, n_a, n_j, n_n, qc, kr)
-        trace.robot_delay[r, k] = _delay_at(t0 + ts * k, s, first, last, p_end, rests)
-    for k in range(k0, k1):
+        robot_delay[k] = _delay_at(t0 + ts * k, s, first, last, p_end, rests)
+    frozen = math.nan
+    for k in range(n):
         if frozen == frozen:  # not NaN: the robot was at the end
-            trace.robot_delay[r, k] = frozen
-        elif sr[k - k0] >= L - 1e-9:
-            frozen = trace.robot_delay[r, k]
-    cur[0], cur[1], cur[2], cur[3] = ni, nsi, rseg, sseg
-    trace.robot_frozen[r] = frozen
+            robot_delay[k] = frozen
+        elif sr[k] >= L - 1e-9:
+            frozen = robot_delay[k]
 
 
 @njit(cache=True, nogil=True)

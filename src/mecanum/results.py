@@ -14,7 +14,8 @@ The on-time rule lives once, in :func:`mecanum.metrics.on_time`; every result, t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -42,6 +43,7 @@ __all__ = [
     "Contact",
     "RunFigures",
     "SimulationResult",
+    "TraceExtras",
     "BatchResult",
     "RunFailure",
     "ZoneVisit",
@@ -171,6 +173,35 @@ class RunFigures:
         return bool(np.isfinite(self.arrival_times[-1]))
 
 
+class TraceExtras:
+    """The nominal pose (m, m, rad) and the robot's own δ (s) of a stored run, computed by
+    ``compute()`` when first read (a run's figures do not need them; its plots and files do).
+    Pickles as the computed arrays."""
+
+    __slots__ = ("_compute", "_value")
+
+    def __init__(self, compute: Callable[[], tuple[Array, Array]]) -> None:
+        self._compute: Callable[[], tuple[Array, Array]] | None = compute
+        self._value: tuple[Array, Array] | None = None
+
+    @property
+    def value(self) -> tuple[Array, Array]:
+        """(nominal pose (N+1, 3), robot δ (N+1,))."""
+        if self._value is None:
+            assert self._compute is not None
+            self._value, self._compute = self._compute(), None
+        return self._value
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (_computed_extras, self.value)
+
+
+def _computed_extras(nominal: Array, robot_delay: Array) -> TraceExtras:
+    extras = TraceExtras(lambda: (nominal, robot_delay))
+    extras.value  # noqa: B018 - computed now
+    return extras
+
+
 @dataclass(frozen=True, slots=True)
 class SimulationResult:
     """What a closed-loop run produced; every array has one row per sample k = 0..N.
@@ -202,12 +233,14 @@ class SimulationResult:
     estimate : ndarray, shape (N+1, 3), or None
         The Kalman estimate the controller used (m, m, rad), when the scenario's estimator is on.
     nominal_pose : ndarray, shape (N+1, 3)
-        The nominal (planned) reference pose, for comparison (m, m, rad).
+        The nominal (planned) reference pose, for comparison (m, m, rad); computed when first read.
     delay : ndarray, shape (N+1,)
         δ(t) of the reference tracked (s): t − s_nom⁻¹(s_ref(t)).
     robot_delay : ndarray, shape (N+1,)
         The same for the robot's true position projected on the path (s); noisy where the nominal
-        is slow.
+        is slow; computed when first read.
+    extras : TraceExtras
+        What computes ``nominal_pose`` and ``robot_delay`` (once, on first read).
     clearance : ndarray, shape (N+1,)
         Distance from the robot centre to the nearest present geometric obstacle's edge (m); inf
         when none is present.
@@ -229,12 +262,21 @@ class SimulationResult:
     wheel_speeds: Array
     saturation: Array
     estimate: Array | None
-    nominal_pose: Array
     delay: Array
-    robot_delay: Array
     clearance: Array
     events: tuple[Event, ...]
     figures: RunFigures
+    extras: TraceExtras = field(repr=False, compare=False)
+
+    @property
+    def nominal_pose(self) -> Array:
+        """The nominal (planned) reference pose at each sample (m, m, rad), shape (N+1, 3)."""
+        return self.extras.value[0]
+
+    @property
+    def robot_delay(self) -> Array:
+        """δ of the robot's true position projected on the path at each sample (s), shape (N+1,)."""
+        return self.extras.value[1]
 
     def errors(self, against: str = "state") -> Array:
         """Tracking error ``Y_ref − X`` (``against="state"``) or ``Y_ref − Y`` (``"measurement"``), (N+1, 3)."""

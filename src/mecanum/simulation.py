@@ -12,6 +12,7 @@ while every lane's runs advance on their own to their lane's next event.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import os
@@ -31,9 +32,11 @@ from .kernel import (
     Knots,
     LaneStats,
     LoopParams,
+    PlanArrays,
     RunState,
     Trace,
     advance,
+    trace_extras,
 )
 from .kernel_random import pcg64_states_from
 from .kinematics import wrap_angle
@@ -42,7 +45,7 @@ from .missions import NominalPlan, plan
 from .profiles import PiecewiseProfile, ProfileError
 from .reconfig import POLICIES, Policy
 from .reference import Reference
-from .results import BatchResult, Contact, Event, RunFailure, RunFigures, SimulationResult
+from .results import BatchResult, Contact, Event, RunFailure, RunFigures, SimulationResult, TraceExtras
 from .scenario import Scenario, ScenarioError
 from .sensors import Blockage, CircleObstacle, Obstacle, ObstacleMonitor
 
@@ -240,6 +243,7 @@ class _Output:
     """What the engine hands back: the runs' state and figures, the lanes, and the traces."""
 
     nominal: NominalPlan
+    pa: PlanArrays
     specs: tuple[Scenario, ...]
     lanes: tuple[_Lane, ...]
     lane_of: np.ndarray
@@ -262,15 +266,14 @@ def _unkept(runs: int, n: int, shape: tuple[int, ...]) -> np.ndarray:
 
 def _new_trace(runs: int, n: int, record: str = "all") -> Trace:
     shapes = {"state": (3,), "meas": (3,), "est": (3,), "wheels": (4,), "sat": (), "progress": (), "speed": (),
-              "ref": (3,), "ref_vel": (3,), "nominal": (3,), "delay": (), "robot_delay": ()}
+              "ref": (3,), "ref_vel": (3,), "delay": ()}
 
     def f(name: str) -> np.ndarray:
         if record == "pose" and name not in POSE_FIELDS:
             return _unkept(runs, n, shapes[name])
         return np.empty((runs, n) + shapes[name])  # every sample a run reaches is written
 
-    return Trace(**{name: f(name) for name in shapes},
-                 cursors=np.zeros((runs, 5), dtype=np.int64), robot_frozen=np.full(runs, np.nan))
+    return Trace(**{name: f(name) for name in shapes})
 
 
 def _grow(trace: Trace, n: int) -> Trace:
@@ -278,9 +281,6 @@ def _grow(trace: Trace, n: int) -> Trace:
     n = max(n, trace.state.shape[1] * 3 // 2)
     out = []
     for name, arr in zip(Trace._fields, trace):
-        if name in ("cursors", "robot_frozen"):
-            out.append(arr)
-            continue
         if arr.strides[1] == 0:  # not kept
             out.append(_unkept(arr.shape[0], n, arr.shape[2:]))
             continue
@@ -382,7 +382,7 @@ def _engine(
             list(pool.map(lambda i: advance(prm, pa, ref, state, stats, trace, i, w), range(w)))
         for lane in lanes:
             lane.k = int(rec[lane.index]["stop"])
-    return _Output(nominal, tuple(specs), tuple(lanes), lane_of, state, stats, trace)
+    return _Output(nominal, pa, tuple(specs), tuple(lanes), lane_of, state, stats, trace)
 
 
 def _figures(out: _Output) -> dict[str, np.ndarray]:
@@ -472,14 +472,13 @@ def _result(out: _Output, figs: dict[str, np.ndarray], r: int) -> SimulationResu
         progress=progress,
         reference_pose=own("ref"),
         reference_velocity=own("ref_vel"),
-        nominal_pose=own("nominal"),
+        extras=TraceExtras(functools.partial(_extras, out.pa, progress, state)),
         state=state,
         measurement=own("meas"),
         wheel_speeds=own("wheels"),
         saturation=own("sat"),
         estimate=own("est") if spec.estimator.enabled else None,  # without a filter: Y
         delay=delays,
-        robot_delay=own("robot_delay"),
         clearance=lane.monitor.clearance(time, state[:, :2]),
         events=tuple(
             Event(float(time[k]), kind, names, float(progress[k]), _clean(float(delays[k])))
@@ -487,6 +486,17 @@ def _result(out: _Output, figs: dict[str, np.ndarray], r: int) -> SimulationResu
         ),
         figures=_run_figures(out, figs, r),
     )
+
+
+def _extras(pa: PlanArrays, progress: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A stored run's nominal pose (m, m, rad) and its robot's own δ (s) (:func:`~mecanum.kernel.trace_extras`)."""
+    nominal, robot_delay = np.empty((progress.size, 3)), np.empty(progress.size)
+    if progress.size and np.isfinite(progress[0]):  # a run that did not keep its samples reads NaN
+        trace_extras(pa, np.ascontiguousarray(progress), np.ascontiguousarray(state), nominal, robot_delay)
+    else:
+        nominal.fill(np.nan)
+        robot_delay.fill(np.nan)
+    return nominal, robot_delay
 
 
 def _clean(delay: float) -> float:
