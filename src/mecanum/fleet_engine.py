@@ -628,7 +628,7 @@ def _track(fleet: FleetScenario, dec: FleetDecisions, workers: int = 1, record: 
     def one(i: int) -> SimulationResult:
         sp, nm = dec.specs[i], dec.plan.nominals[i]
         rep = _Replay(nm, dec.changes[i], list(dec.events[i]), sp.policy, sp.limits)
-        o = _engine([sp], nm, True, None, supervisor=rep, extra_time=float(dec.wait_time[i]),  # type: ignore[arg-type]
+        o = _engine([sp], nm, True, supervisor=rep, extra_time=float(dec.wait_time[i]),  # type: ignore[arg-type]
                     record=record)
         if o.lanes[0].failure is not None:
             raise ProfileError(f"{fleet.robots[i].name}: re-planning failed {o.lanes[0].failure}")

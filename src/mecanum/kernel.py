@@ -984,8 +984,9 @@ def advance(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: La
     None (accumulate only).
 
     Then the same for the lanes' own figures (:func:`_lane_pass`), lanes ``first, first + step, …``.
-    Compiled without the GIL: W Python threads calling it with ``first = 0 … W−1`` and ``step = W``
-    advance disjoint runs and lanes in parallel.
+    Compiled without the GIL: calls on different states run in parallel threads (the engine runs
+    whole blocks per thread, with ``first = 0``, ``step = 1``); calls with ``first = 0 … W−1`` and
+    ``step = W`` on one state advance disjoint runs and lanes.
     """
     for r in range(first, st.k.size, step):
         k0 = st.k[r]

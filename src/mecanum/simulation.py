@@ -17,7 +17,8 @@ import logging
 import math
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -291,11 +292,11 @@ def _grow(trace: Trace, n: int) -> Trace:
 
 
 def _engine(
-    specs: Sequence[Scenario], nominal: NominalPlan, store: bool, pool: ThreadPoolExecutor | None,
+    specs: Sequence[Scenario], nominal: NominalPlan, store: bool,
     supervisor: Supervisor | None = None, extra_time: float = 0.0, record: str = "all",
 ) -> _Output:
-    """Simulate resolved runs (all of one scenario, differing in seed and obstacles); with a
-    ``pool`` of W threads, each kernel call is W calls on interleaved runs, in parallel.
+    """Simulate resolved runs (all of one scenario, differing in seed and obstacles) in the calling
+    thread; the compiled loop runs without the GIL, so several calls run in parallel threads.
 
     A ``supervisor`` given (one run only) acts on the way ahead instead of the lane's own — the
     fleet engine replays a robot's decided references this way, at the sample indices listed in its
@@ -375,11 +376,7 @@ def _engine(
             need = int(rec["stop"].max())
             if need > trace.state.shape[1]:
                 trace = _grow(trace, need)
-        if pool is None or runs == 1:
-            advance(prm, pa, ref, state, stats, trace, 0, 1)
-        else:
-            w = pool._max_workers
-            list(pool.map(lambda i: advance(prm, pa, ref, state, stats, trace, i, w), range(w)))
+        advance(prm, pa, ref, state, stats, trace, 0, 1)
         for lane in lanes:
             lane.k = int(rec[lane.index]["stop"])
     return _Output(nominal, pa, tuple(specs), tuple(lanes), lane_of, state, stats, trace)
@@ -531,7 +528,7 @@ def simulate(scenario: Scenario, *, seed: int | None = None, policy: Policy | No
     """
     spec = resolve(scenario, seed, policy)
     nominal = plan(spec.global_mission, spec.limits, spec.geometry)
-    out = _engine([spec], nominal, store=True, pool=None)
+    out = _engine([spec], nominal, store=True)
     if out.lanes[0].failure is not None:
         raise ProfileError(f"seed {spec.seed}: re-planning failed {out.lanes[0].failure}")
     result = _result(out, _figures(out), 0)
@@ -570,9 +567,10 @@ def simulate_batch(
     keep_runs : bool
         Also return every run's full :class:`SimulationResult` (memory: ~200 bytes per sample per run).
     workers : int
-        Threads that advance the runs (0: every core); the figures do not depend on it.
+        Threads, each simulating whole blocks (0: every core); the figures do not depend on it.
     block : int
-        Runs simulated together at most (bounds memory: a few kB per run without ``keep_runs``).
+        Runs simulated together at most: blocks of ``min(block, ⌈runs / workers⌉)`` runs, at most
+        ``workers`` of them at once (memory: a few kB per run in flight without ``keep_runs``).
     progress : callable, optional
         Called as ``progress(runs_done, runs_total)`` after each block.
     """
@@ -586,34 +584,59 @@ def simulate_batch(
     nominal = plan(base.global_mission, base.limits, base.geometry)
     cores = os.cpu_count() or 1
     workers = cores if workers <= 0 else min(workers, cores)
-    pool = ThreadPoolExecutor(workers) if workers > 1 else None
+    # W threads each simulate whole blocks: while one thread handles its lanes' events in Python,
+    # the others are in the compiled loop (without the GIL); blocks small enough that every thread
+    # has one, and at most W blocks in memory at once
+    size = max(1, min(block, -(-len(seeds) // workers)))
+    starts = range(0, len(seeds), size)
+
+    def run_block(b: int) -> tuple[list[int], list[RunFailure], dict[str, np.ndarray] | None, list[SimulationResult]]:
+        specs, failed = [], []
+        for s in seeds[b : b + size]:
+            try:
+                specs.append(resolve(scenario, s, policy))
+            except ScenarioError as exc:  # e.g. random obstacles drawn beyond the budget
+                failed.append(RunFailure(s, "the run's obstacles are invalid: " + "; ".join(exc.problems)))
+        if not specs:
+            return [], failed, None, []
+        out = _engine(specs, nominal, keep_runs)
+        good = np.array([out.lanes[g].failure is None for g in out.lane_of], dtype=bool)
+        for r in np.nonzero(~good)[0]:
+            failed.append(RunFailure(specs[r].seed, str(out.lanes[out.lane_of[r]].failure)))
+        figs = _figures(out)
+        kept_here = [_result(out, figs, r) for r in np.nonzero(good)[0]] if keep_runs else []
+        return ([spec.seed for spec, g in zip(specs, good) if g], failed,
+                {key: value[good] for key, value in figs.items()}, kept_here)
+
     parts: list[dict[str, np.ndarray]] = []
     kept: list[SimulationResult] = []
     ok_seeds: list[int] = []
     failures: list[RunFailure] = []
-    try:
-        for b in range(0, len(seeds), block):
-            specs = []
-            for s in seeds[b : b + block]:
-                try:
-                    specs.append(resolve(scenario, s, policy))
-                except ScenarioError as exc:  # e.g. random obstacles drawn beyond the budget
-                    failures.append(RunFailure(s, "the run's obstacles are invalid: " + "; ".join(exc.problems)))
-            if specs:
-                out = _engine(specs, nominal, keep_runs, pool)
-                good = np.array([out.lanes[g].failure is None for g in out.lane_of], dtype=bool)
-                for r in np.nonzero(~good)[0]:
-                    failures.append(RunFailure(specs[r].seed, str(out.lanes[out.lane_of[r]].failure)))
-                figs = _figures(out)
-                parts.append({key: value[good] for key, value in figs.items()})
-                ok_seeds.extend(spec.seed for spec, g in zip(specs, good) if g)
-                if keep_runs:
-                    kept.extend(_result(out, figs, r) for r in np.nonzero(good)[0])
-            if progress is not None:
-                progress(min(b + block, len(seeds)), len(seeds))
-    finally:
-        if pool is not None:
-            pool.shutdown()
+
+    def collect(b: int, done: tuple[list[int], list[RunFailure], dict[str, np.ndarray] | None, list[SimulationResult]]) -> None:
+        ok, failed, part, kept_here = done
+        ok_seeds.extend(ok)
+        failures.extend(failed)
+        if part is not None:
+            parts.append(part)
+        kept.extend(kept_here)
+        if progress is not None:
+            progress(min(b + size, len(seeds)), len(seeds))
+
+    if workers == 1 or len(starts) == 1:
+        for b in starts:
+            collect(b, run_block(b))
+    else:
+        with ThreadPoolExecutor(workers) as pool:
+            pending: deque[tuple[int, Future]] = deque()
+            for b in starts:
+                pending.append((b, pool.submit(run_block, b)))
+                if len(pending) == workers:  # in order, at most W blocks at once
+                    first, fut = pending.popleft()
+                    collect(first, fut.result())
+            while pending:
+                first, fut = pending.popleft()
+                collect(first, fut.result())
     m = len(nominal.missions)
     empty = {
         "mean_abs": np.zeros((0, 3)), "std_abs": np.zeros((0, 3)), "max_abs": np.zeros((0, 3)),
