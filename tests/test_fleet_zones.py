@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from mecanum.fleet import (
@@ -202,8 +202,13 @@ def test_a_crossing_gives_one_zone_with_the_analytic_interval(phi, ra, rb, margi
     a = route("A", [[-big + ca, 0], [big + ca, 0]])
     d = np.array([np.cos(phi), np.sin(phi)])
     b = route("B", [(-big + cb) * d, (big + cb) * d], start=100.0)
-    (z,) = conflict_zones([a, b], [ra, rb], margin)
     half = (ra + rb + margin) / np.sin(phi)
+    # the crossing's formula holds while the zone's ends and their nearest points on the other
+    # route lie inside both segments (else the zone is cut at a route's end, or measured to it)
+    for c, other in ((ca, cb), (cb, ca)):  # ends ±half from the crossing, along each route
+        for end in (-half, half):
+            assume(abs(end - c) <= big and abs(end * np.cos(phi) - other) <= big)
+    (z,) = conflict_zones([a, b], [ra, rb], margin)
     va, vb = sorted(z.visits, key=lambda v: v.robot)
     assert va.s_enter == pytest.approx(big - ca - half, abs=1e-9)
     assert va.s_exit == pytest.approx(big - ca + half, abs=1e-9)
