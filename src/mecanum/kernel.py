@@ -805,8 +805,8 @@ def _lane_every(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int, fig
 @njit(cache=True, inline="always")
 def _lane_at(pa: PlanArrays, ref: Knots, g: int, k: int, ci: int, kl: int, kr: int, goal: int):  # pragma: no cover
     """Lane g's reference at sample k: progress s (m), speed (m/s), δ (s), the knot cursors (ref,
-    nominal first, nominal last), the number of goals reached and whether the global mission is
-    done. Two samples with the same cursors, goals and done lie in one piece of the reference."""
+    nominal first, nominal last), the number of goals reached (counted on from ``goal``, reached
+    at an earlier sample) and whether the global mission is done. Two samples with the same cursors, goals and done lie in one piece of the reference."""
     t = pa.t0 + pa.ts * k
     s, v, _, ci = _profile(ref, g, t, ci)
     nom = pa.nominal
@@ -816,8 +816,6 @@ def _lane_at(pa: PlanArrays, ref: Knots, g: int, k: int, ci: int, kl: int, kr: i
     first, kl = _arrive(nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], n_n, qc, kl)
     last, kr = _depart(nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], n_n, qc, kr)
     d = _delay_at(t, s, first, last, p_end, pa.rests)
-    while goal > 0 and s < pa.s_end[goal - 1] - 1e-9:
-        goal -= 1
     while goal < pa.s_end.size and s >= pa.s_end[goal] - 1e-9:
         goal += 1
     done = s >= pa.breaks[pa.breaks.size - 1] - 1e-9
@@ -978,22 +976,18 @@ def trace_extras(pa: PlanArrays, progress: np.ndarray, state: np.ndarray, nomina
 
 
 @njit(cache=True, nogil=True)
-def advance(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneStats, trace, first: int, step: int) -> None:  # pragma: no cover
-    """Advance runs ``first, first + step, …`` of ``st`` from their next sample ``st.k[r]`` to their
-    lane's stop index ``lanes.rec[st.lane[r]].stop``, in place. ``trace`` is a :class:`Trace` or
-    None (accumulate only).
-
-    Then the same for the lanes' own figures (:func:`_lane_pass`), lanes ``first, first + step, …``.
-    Compiled without the GIL: calls on different states run in parallel threads (the engine runs
-    whole blocks per thread, with ``first = 0``, ``step = 1``); calls with ``first = 0 … W−1`` and
-    ``step = W`` on one state advance disjoint runs and lanes.
+def advance(prm: LoopParams, pa: PlanArrays, ref: Knots, st: RunState, lanes: LaneStats, trace) -> None:  # pragma: no cover
+    """Advance every run of ``st`` from its next sample ``st.k[r]`` to its lane's stop index
+    ``lanes.rec[st.lane[r]].stop``, in place, then the lanes' own figures (:func:`_lane_pass`).
+    ``trace`` is a :class:`Trace` or None (accumulate only). Compiled without the GIL: calls on
+    different states (the engine's blocks) run in parallel threads.
     """
-    for r in range(first, st.k.size, step):
+    for r in range(st.k.size):
         k0 = st.k[r]
         _run(prm, prm.ekf, st.wheel_rng, pa, ref, st, lanes, trace, r)
         if trace is not None and st.k[r] > k0:
             _trace_pass(pa, ref, st.lane[r], trace, r, k0, st.k[r])
-    for g in range(first, lanes.rec.size, step):
+    for g in range(lanes.rec.size):
         if lanes.rec[g].k < lanes.rec[g].stop:
             _lane_pass(pa, ref, lanes, trace, g)
 

@@ -192,9 +192,14 @@ class PiecewiseProfile:
         rows = np.array(self._knot_rows(), dtype=float)  # (5, n): one allocation, five row views
         return Knots(rows[0:1], rows[1:2], rows[2:3], rows[3:4], rows[4:5], np.array([rows.shape[1]], dtype=np.int64))
 
+    @property
+    def n_knots(self) -> int:
+        """Knots of its row in :attr:`knots`: one more than its phases, at least 2."""
+        return max(len(self.durations) + 1, 2)
+
     def write_knots(self, kn: Knots, g: int) -> None:
-        """Write the profile into row g of knots ``kn`` (at least ``max(len(durations) + 1, 2)``
-        columns wide), and its number of knots into ``kn.n[g]``."""
+        """Write the profile into row g of knots ``kn`` (at least :attr:`n_knots` columns wide),
+        and its number of knots into ``kn.n[g]``."""
         rows = self._knot_rows()
         n = len(rows[0])
         for dst, src in zip(kn[:5], rows):

@@ -87,21 +87,18 @@ def profile_knots(profiles: Sequence[PiecewiseProfile]) -> Knots:
     """The knots of progress profiles, one row each, padded to the longest (see :class:`Knots`)."""
     if len(profiles) == 1:
         return profiles[0].knots
-    rows = [p.knots for p in profiles]
-    width = max(int(k.n[0]) for k in rows)
-    out = [np.zeros((len(rows), width)) for _ in range(5)]
-    for g, k in enumerate(rows):
-        m = int(k.n[0])
-        for dst, src in zip(out, k[:5]):
-            dst[g, :m] = src[0]
-    return Knots(*out, np.array([int(k.n[0]) for k in rows], dtype=np.int64))
+    width = max(p.n_knots for p in profiles)
+    kn = Knots(*(np.zeros((len(profiles), width)) for _ in range(5)), np.zeros(len(profiles), dtype=np.int64))
+    for g, p in enumerate(profiles):
+        p.write_knots(kn, g)
+    return kn
 
 
 def _set_row(kn: Knots, g: int, profile: PiecewiseProfile) -> Knots:
     """The knots ``kn`` (G rows, owned by the caller) with row g set to ``profile``'s; when it does
     not fit, new arrays wider by half at least (the other rows kept). Re-planning one lane of many
     rewrites one row instead of all of them."""
-    m = max(len(profile.durations) + 1, 2)
+    m = profile.n_knots
     width = kn.t.shape[1]
     if m > width:
         w = max(m, width * 3 // 2)
@@ -376,7 +373,7 @@ def _engine(
             need = int(rec["stop"].max())
             if need > trace.state.shape[1]:
                 trace = _grow(trace, need)
-        advance(prm, pa, ref, state, stats, trace, 0, 1)
+        advance(prm, pa, ref, state, stats, trace)
         for lane in lanes:
             lane.k = int(rec[lane.index]["stop"])
     return _Output(nominal, pa, tuple(specs), tuple(lanes), lane_of, state, stats, trace)
@@ -488,11 +485,7 @@ def _result(out: _Output, figs: dict[str, np.ndarray], r: int) -> SimulationResu
 def _extras(pa: PlanArrays, progress: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A stored run's nominal pose (m, m, rad) and its robot's own δ (s) (:func:`~mecanum.kernel.trace_extras`)."""
     nominal, robot_delay = np.empty((progress.size, 3)), np.empty(progress.size)
-    if progress.size and np.isfinite(progress[0]):  # a run that did not keep its samples reads NaN
-        trace_extras(pa, np.ascontiguousarray(progress), np.ascontiguousarray(state), nominal, robot_delay)
-    else:
-        nominal.fill(np.nan)
-        robot_delay.fill(np.nan)
+    trace_extras(pa, np.ascontiguousarray(progress), np.ascontiguousarray(state), nominal, robot_delay)
     return nominal, robot_delay
 
 
