@@ -202,16 +202,40 @@ class _Lane:
         """(sample index, "blocked" | "clear", obstacle names), in order."""
         return self.supervisor.events
 
-    def look(self, t: float, probe: np.ndarray, nominal: NominalPlan, scenario: Scenario) -> bool:
+    def look(self, t: float, probe: np.ndarray | None, nominal: NominalPlan, scenario: Scenario) -> bool:
         """Act on the way ahead at sample ``self.k`` (time t, s) seen from ``probe`` (the true
-        position of the lane's first run, m); returns whether the reference changed."""
+        position of the lane's first run, m; None for a lane without geometric obstacles); returns
+        whether the reference changed. A re-plan the limits cannot satisfy fails the lane (its
+        runs stop here, the others go on)."""
         if self.windows:
             self._touch(t, probe)
-        changed = self.supervisor.look(self.k, t, probe)
+        try:
+            changed = self.supervisor.look(self.k, t, probe)
+        except ProfileError as exc:
+            self.failure = f"at t = {t:.6g} s: {exc}"
+            return False
         if changed:
             ts, t0 = scenario.controller.sample_time, scenario.global_mission.start_time
             self.n_end = self._last_index(nominal, t0, ts)
         return changed
+
+    def decide_ahead(self, nominal: NominalPlan, scenario: Scenario) -> None:
+        """Every event of a lane without geometric obstacles, before any of its samples is simulated.
+
+        Its way ahead depends on time only (scripted blockages, a fleet's decided references), not
+        on where its robots are, so its reference — stops and re-plans included — is known in
+        advance: the looks at each transition are made in order here, and the lane then advances
+        to its end in one kernel call. The kernel sees the same reference at every sample as when
+        the looks come between calls: a look at t changes the reference from t on only."""
+        ts, t0 = scenario.controller.sample_time, scenario.global_mission.start_time
+        while self.live:
+            self.look(t0 + ts * self.k, None, nominal, scenario)
+            if self.failure is not None:
+                break  # the lane's runs go up to here
+            self.schedule()
+            self.k = self.next_check
+        if self.failure is None:
+            self.k = 0
 
     def _touch(self, t: float, xy: np.ndarray) -> None:
         """Clearance to the geometric obstacles present at ``t`` (s) from the position ``xy`` (m)."""
@@ -320,6 +344,9 @@ def _engine(
                 by_obstacles[obs] = lane
         lane.runs.append(r)
         lane_of[r] = lane.index
+    for lane in lanes:
+        if not lane.windows:
+            lane.decide_ahead(nominal, scenario)
 
     start = nominal.path.pose(0.0)
     start[2] = wrap_angle(start[2])
@@ -346,24 +373,15 @@ def _engine(
 
     while True:
         changed: list[int] = []
-        live = False
         for lane in lanes:
-            if not lane.live:
-                rec[lane.index]["stop"] = lane.k
-                continue
-            if lane.k == lane.next_check:
-                t = t0 + ts * lane.k
-                try:
-                    if lane.look(t, state.pose[lane.runs[0], :2], nominal, scenario):
-                        changed.append(lane.index)
-                except ProfileError as exc:  # a re-plan the limits cannot satisfy: this run fails, others go on
-                    lane.failure = f"at t = {t:.6g} s: {exc}"
-                    rec[lane.index]["stop"] = lane.k
-                    continue
-                lane.schedule()
-            live = True
-            rec[lane.index]["stop"] = min(lane.next_check, lane.n_end + 1)
-        if not live:
+            if lane.live and lane.k == lane.next_check:
+                if lane.look(t0 + ts * lane.k, state.pose[lane.runs[0], :2], nominal, scenario):
+                    changed.append(lane.index)
+                if lane.live:
+                    lane.schedule()
+            # a lane that has ended or failed stops where it is (a lane decided ahead: at its failure)
+            rec[lane.index]["stop"] = min(lane.next_check, lane.n_end + 1) if lane.live else lane.k
+        if not (rec["k"] < rec["stop"]).any():
             break
         if len(lanes) == 1 and changed:
             ref = lanes[0].progress.knots
