@@ -10,7 +10,7 @@ import mecanum
 PACKAGE = Path(mecanum.__file__).parent
 #: Layers in import order: a module may import only modules of earlier layers (or its own package).
 LAYERS = [
-    "kernel_random", "kernel", "kinematics", "profiles", "missions", "reference", "control", "estimation", "sensors",
+    "kernel_random", "kernel", "kinematics", "profiles", "kernel_replan", "missions", "reference", "control", "estimation", "sensors",
     "reconfig", "metrics", "fleet",
     "scenario", "fleet_scenario", "executor", "results", "simulation", "fleet_engine", "sweep", "report", "ros2", "cli", "__main__",
 ]

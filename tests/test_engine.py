@@ -99,20 +99,39 @@ def test_wheel_limited_scenario_through_the_cli(wheel_limited, tmp_path):
     assert peaks and max(peaks) <= max(caps) * (1 + 1e-9)
 
 
+def _fail_replans(monkeypatch) -> None:
+    """Make every re-plan fail with "cannot go forward (injected)": the supervisor's own (looks
+    between kernel calls) and the compiled lane decisions' (reported at the lane's first re-plan)."""
+    import mecanum.executor as executor
+    import mecanum.kernel_replan as kernel_replan
+    import mecanum.reconfig as reconfig
+
+    def broken(*args, **kwargs):
+        raise ProfileError("cannot go forward (injected)")
+
+    real = kernel_replan.decide_lane
+
+    def decide(looks, actions, *args):
+        which, m, looked, n_end, code = real(looks, actions, *args)
+        first = np.flatnonzero(np.asarray(actions) == 2)
+        if first.size == 0 or looked <= first[0]:
+            return which, m, looked, n_end, code
+        return which, 0, int(first[0]) + 1, n_end, -2
+
+    monkeypatch.setattr(executor, "replan", broken)
+    monkeypatch.setattr(kernel_replan, "decide_lane", decide)
+    monkeypatch.setattr(reconfig, "replan_error", lambda code, info, t: ProfileError("cannot go forward (injected)"))
+
+
 def test_a_failed_replan_is_reported_per_run_and_the_batch_goes_on(monkeypatch):
     """A run whose re-plan fails is listed with its seed and reason; the other runs are unchanged."""
-    import mecanum.executor as executor
-
     sc = load_scenario("paper-random")
     seeds = list(range(12))
     clean = simulate_batch(sc, seeds)
     met = {int(s) for s, n in zip(clean.seeds, clean.obstacles_met) if n > 0}
     assert met and len(met) < len(seeds)
 
-    def broken(*args, **kwargs):
-        raise ProfileError("cannot go forward (injected)")
-
-    monkeypatch.setattr(executor, "replan", broken)
+    _fail_replans(monkeypatch)
     batch = simulate_batch(sc, seeds)
     assert {f.seed for f in batch.failures} == met
     assert all("injected" in f.reason and "t =" in f.reason for f in batch.failures)
@@ -293,12 +312,7 @@ def test_the_planners_scalar_evaluation_equals_the_kernels():
 
 
 def test_montecarlo_cli_reports_failed_runs_and_goes_on(monkeypatch, tmp_path):
-    import mecanum.executor as executor
-
-    def broken(*args, **kwargs):
-        raise ProfileError("cannot go forward (injected)")
-
-    monkeypatch.setattr(executor, "replan", broken)
+    _fail_replans(monkeypatch)
     out = tmp_path / "mc"
     result = runner.invoke(app, ["montecarlo", "paper-random", "--runs", "12", "--no-plots", "--out", str(out)])
     assert result.exit_code == 0, result.output
@@ -313,12 +327,7 @@ def test_montecarlo_cli_reports_failed_runs_and_goes_on(monkeypatch, tmp_path):
 
 @pytest.mark.parametrize("command", ["simulate", "compare", "animate"])
 def test_a_run_that_cannot_be_completed_is_an_error_not_a_traceback(monkeypatch, tmp_path, command):
-    import mecanum.executor as executor
-
-    def broken(*args, **kwargs):
-        raise ProfileError("cannot go forward (injected)")
-
-    monkeypatch.setattr(executor, "replan", broken)
+    _fail_replans(monkeypatch)
     out = tmp_path / ("run.gif" if command == "animate" else "out")
     result = runner.invoke(app, [command, "paper", "--out", str(out)] + ([] if command == "animate" else ["--no-plots"]))
     assert result.exit_code == 2, result.output

@@ -38,7 +38,7 @@ from .estimation import ekf_initial, process_noise
 from .kinematics import body_twist, wrap_angle
 from .missions import NominalPlan, plan
 from .profiles import PiecewiseProfile, plan_rest_to_rest
-from .reconfig import POLICIES, Policy, delay, replan, stop
+from .reconfig import POLICIES, Policy, delay, replan, replan_arrays, stop
 from .scenario import Scenario
 from .sensors import ObstacleMonitor
 
@@ -61,6 +61,8 @@ GOAL_TOLERANCE = 0.05
 MEASUREMENT_FAULT = "measurement"
 #: The name under which a robot that does not move blocks the way.
 STALL = "stall"
+#: What a look does with the reference (:meth:`Supervisor.decide`): keep it, stop it, re-plan it.
+KEEP, STOP, REPLAN = 0, 1, 2
 
 
 def schedule_profile(nominal: NominalPlan) -> PiecewiseProfile:
@@ -130,15 +132,18 @@ class Supervisor:
     Holds the reference's current progress profile ``progress`` (m along the path), whether it is
     ``stopped``, the obstacles blocking now (``active``) and the ``events`` so far, each
     ``(sample index, "blocked" | "clear", names)``. The simulator's lanes and the live executor are
-    both built on it.
+    both built on it. ``arrays``: :func:`~mecanum.reconfig.replan_arrays` of ``nominal``, when the
+    caller has them (many supervisors of one plan).
     """
 
-    def __init__(self, nominal: NominalPlan, monitor: ObstacleMonitor, policy: Policy, scenario: Scenario) -> None:
+    def __init__(self, nominal: NominalPlan, monitor: ObstacleMonitor, policy: Policy, scenario: Scenario,
+                 arrays=None) -> None:  # type: ignore[no-untyped-def]
         self.nominal = nominal
         self.monitor = monitor
         self.policy: Policy = policy
         self.limits = scenario.limits
         self.progress: PiecewiseProfile = nominal.progress
+        self._arrays = arrays  # the plan as the compiled re-planning reads it (replan_arrays), else built at the first re-plan
         self.stopped = False
         self.active: set[str] = set()
         self.events: list[tuple[int, str, tuple[str, ...]]] = []
@@ -152,19 +157,37 @@ class Supervisor:
         names = self.monitor.blocking(t, probe, s_ref)
         if reported:
             names = names + tuple(n for n in reported if n not in names)
-        changed = False
-        if names and not self.stopped:
+        action = self.decide(names)
+        if action == STOP:
             self.progress = stop(self.progress, t, self.limits)
-            self.stopped = changed = True
+        elif action == REPLAN:
+            if self._arrays is None and self.progress.jerks is None:
+                self._arrays = replan_arrays(self.nominal)
+            self.progress = replan(self.policy, self.progress, t, self.nominal, arrays=self._arrays)  # each mission's own limits
+        self.commit(k, names, action)  # after the re-plan: one that fails is tried again at the next look
+        return action != KEEP
+
+    def decide(self, names: tuple[str, ...]) -> int:
+        """What to do with the reference when ``names`` block the way: :data:`STOP` (it moves and
+        the way is blocked), :data:`REPLAN` (it is stopped and the way is clear) or :data:`KEEP`."""
+        if names and not self.stopped:
+            return STOP
+        if not names and self.stopped:
+            return REPLAN
+        return KEEP
+
+    def commit(self, k: int, names: tuple[str, ...], action: int) -> None:
+        """Record the look at sample ``k`` that saw ``names`` and took ``action``: the state and
+        the event ("blocked" when the way becomes blocked or new obstacles block it, "clear")."""
+        if action == STOP:
+            self.stopped = True
             self.events.append((k, "blocked", names))
+        elif action == REPLAN:
+            self.stopped = False
+            self.events.append((k, "clear", names))
         elif names and not set(names) <= self.active:
             self.events.append((k, "blocked", names))
-        elif not names and self.stopped:
-            self.progress = replan(self.policy, self.progress, t, self.nominal)  # each mission's own limits
-            self.stopped, changed = False, True
-            self.events.append((k, "clear", names))
         self.active = set(names)
-        return changed
 
 
 @dataclass(frozen=True, slots=True)

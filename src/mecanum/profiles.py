@@ -607,10 +607,11 @@ def _dist_scale(p0: float, v0: float, p1: float, v1: float, a: float, d: float) 
 
 def _forward(
     p0: float, v0: float, p1: float, v1: float, a: float, d: float, vmax: float
-) -> tuple[float, float, float, float] | None:
+) -> tuple[float, float, float, float]:
     """``(v_c, t1, tc, t3)`` of the time-optimal forward profile (p0, v0) → (p1, v1) on trusted floats
     (0 ≤ v0, v1 ≤ vmax): peak speed, then the durations of the change to v_c, the cruise and the
-    change to v1. ``None`` when no forward profile exists.
+    change to v1; v_c < 0 when no forward profile exists. (Plain floats: compiled as they are for
+    the compiled re-planning, :mod:`mecanum.kernel_replan`.)
 
     The peak is ``v_p = sqrt((2adΔp + d v0² + a v1²)/(a + d))`` capped at vmax. Feasible means
     ``v_p ≥ max(v0, v1)``, i.e. Δp at least the distance of the speed change v0 → v1; a Δp short of
@@ -629,7 +630,7 @@ def _forward(
     elif (vhi * vhi - vp2) * (a + d) / (2.0 * a * d) <= _FEAS_TOL * _dist_scale(p0, v0, p1, v1, a, d):
         vc = vhi
     else:
-        return None
+        return -1.0, 0.0, 0.0, 0.0
     if vc == 0.0:
         return 0.0, 0.0, 0.0, 0.0
     t1 = (vc - v0) / a if vc >= v0 else (v0 - vc) / d
@@ -640,10 +641,10 @@ def _forward(
 
 def _min_time_raw(p0: float, v0: float, p1: float, v1: float, a: float, d: float, vmax: float) -> float:
     """:func:`min_time` on trusted floats (0 ≤ v0, v1 ≤ vmax); ``inf`` when no forward profile exists."""
-    f = _forward(p0, v0, p1, v1, a, d, vmax)
-    if f is None:
+    vc, t1, tc, t3 = _forward(p0, v0, p1, v1, a, d, vmax)
+    if vc < 0.0:
         return _INF
-    return f[1] + f[2] + f[3]
+    return t1 + tc + t3
 
 
 def _max_time_raw(p0: float, v0: float, p1: float, v1: float, a: float, d: float) -> float:
@@ -679,25 +680,29 @@ def _forward_or_raise(
     p0: float, v0: float, p1: float, v1: float, limits: MotionLimits
 ) -> tuple[float, float, float, float]:
     f = _forward(p0, v0, p1, v1, limits.a_max, limits.d_max, limits.v_max)
-    if f is None:
-        raise InfeasibleProfileError(
-            f"cannot go from (p={p0:.12g}, v={v0:.12g}) to (p={p1:.12g}, v={v1:.12g}) moving forward: "
-            f"the distance {p1 - p0:.12g} m is too short for the speed change"
-        )
+    if f[0] < 0.0:
+        raise _no_forward(p0, v0, p1, v1)
     return f
 
 
-def _assemble(
-    t0: float, p0: float, v0: float, vc: float, v1: float, times: tuple[float, float, float],
-    t_end: float, p_end: float, limits: MotionLimits,
-) -> PiecewiseProfile:
-    """The profile v0 → vc (at a_max or d_max), cruise at vc, vc → v1, with the phase durations
-    ``times``, built from its knots in closed form and ending exactly at (t_end, p_end, v1).
+def _no_forward(p0: float, v0: float, p1: float, v1: float) -> InfeasibleProfileError:
+    return InfeasibleProfileError(
+        f"cannot go from (p={p0:.12g}, v={v0:.12g}) to (p={p1:.12g}, v={v1:.12g}) moving forward: "
+        f"the distance {p1 - p0:.12g} m is too short for the speed change"
+    )
+
+
+def _assemble_raw(
+    t0: float, p0: float, v0: float, vc: float, v1: float, t1: float, tc: float, t3: float,
+    t_end: float, p_end: float, a: float, d: float,
+) -> tuple[float, float, float, float, float, float, float]:
+    """The inner knots of the profile v0 → vc (at a or d), cruise at vc, vc → v1 with phase durations
+    (t1, tc, t3), ending at (t_end, p_end): ``(ta, tb, pa, pb, tc, acc1, acc3)`` — the two inner
+    knot times and positions, the cruise clamped to ≥ 0, the two speed changes' accelerations.
 
     The phases are clamped to fit: a cruise that would be negative is empty, and the knot times never
-    pass ``t_end``; what the target and the phases disagree by is rounding, left at the last knot."""
-    a, d = limits.a_max, limits.d_max
-    t1, tc, t3 = times
+    pass ``t_end``; what the target and the phases disagree by is rounding, left at the last knot.
+    (Plain floats: compiled as they are for :mod:`mecanum.kernel_replan`.)"""
     if tc < 0.0:
         tc = 0.0
     ta = t0 + t1
@@ -712,9 +717,21 @@ def _assemble(
         pb = p_end
         if pa > p_end:
             pa = p_end
+    return ta, tb, pa, pb, tc, (a if vc >= v0 else -d), (a if v1 >= vc else -d)
+
+
+def _assemble(
+    t0: float, p0: float, v0: float, vc: float, v1: float, times: tuple[float, float, float],
+    t_end: float, p_end: float, limits: MotionLimits,
+) -> PiecewiseProfile:
+    """The profile v0 → vc (at a_max or d_max), cruise at vc, vc → v1, with the phase durations
+    ``times``, built from its knots in closed form and ending exactly at (t_end, p_end, v1)
+    (:func:`_assemble_raw`)."""
+    t1, tc, t3 = times
+    ta, tb, pa, pb, tc, acc1, acc3 = _assemble_raw(t0, p0, v0, vc, v1, t1, tc, t3, t_end, p_end,
+                                                   limits.a_max, limits.d_max)
     return PiecewiseProfile._from_knots(
-        (t1, tc, t3), (a if vc >= v0 else -d, 0.0, a if v1 >= vc else -d),
-        [t0, ta, tb, t_end], [p0, pa, pb, p_end], [v0, vc, vc, v1],
+        (t1, tc, t3), (acc1, 0.0, acc3), [t0, ta, tb, t_end], [p0, pa, pb, p_end], [v0, vc, vc, v1],
     )
 
 
@@ -777,43 +794,66 @@ def fit_between(
     T = _check("duration", duration, nonnegative=True)
     t0 = _check("t0", t0)
     p0, v0, p1, v1 = _validated(p0, v0, p1, v1, limits)
-    vpk, t1, tc, t3 = _forward_or_raise(p0, v0, p1, v1, limits)
+    code, vc, t1, tc, t3, tmin, tmax = _fit_raw(t0, p0, v0, p1, v1, T, limits.a_max, limits.d_max, limits.v_max)
+    if code == -1:
+        raise _no_forward(p0, v0, p1, v1)
+    if code == -2:
+        raise InfeasibleProfileError(f"duration: {T:.12g} s is below the minimum {tmin:.12g} s")
+    if code == -3:
+        raise InfeasibleProfileError(f"duration: {T:.12g} s is above the maximum {tmax:.12g} s moving forward")
+    t_end = t0 + T
+    if code == 1:  # at rest, already there (to rounding): wait
+        return PiecewiseProfile._from_knots((T,), (0.0,), [t0, t_end], [p0, p1], [0.0, 0.0])
+    return _assemble(t0, p0, v0, vc, v1, (t1, tc, t3), t_end, p1, limits)
+
+
+def _phases(vc: float, v0: float, v1: float, a: float, d: float) -> tuple[float, float]:
+    """Durations (s) of the two speed changes v0 → vc → v1 at a or d."""
+    return (vc - v0) / a if vc >= v0 else (v0 - vc) / d, (v1 - vc) / a if v1 >= vc else (vc - v1) / d
+
+
+def _total(vc: float, dp: float, v0: float, v1: float, a: float, d: float) -> float:
+    """Duration (s) of the profile v0 → vc → v1 over dp (m) with cruise speed vc (inf for vc ≤ 0)."""
+    if vc <= 0:
+        return _INF
+    ta, tb = _phases(vc, v0, v1, a, d)
+    cruise = dp - 0.5 * (vc + v0) * ta - 0.5 * (vc + v1) * tb
+    return ta + tb + (cruise / vc if cruise > 0.0 else 0.0)
+
+
+def _fit_raw(
+    t0: float, p0: float, v0: float, p1: float, v1: float, T: float, a: float, d: float, vmax: float
+) -> tuple[int, float, float, float, float, float, float]:
+    """:func:`fit_between` on trusted floats: ``(code, vc, t1, tc, t3, tmin, tmax)``.
+
+    code 0: the phases (t1, tc, t3) at cruise speed vc (for :func:`_assemble_raw`); 1: at rest and
+    already there, wait T; −1: no forward profile; −2: T below the minimum tmin; −3: T above the
+    maximum tmax. (Plain floats: compiled as they are for :mod:`mecanum.kernel_replan`.)
+    """
+    vpk, t1, tc, t3 = _forward(p0, v0, p1, v1, a, d, vmax)
+    if vpk < 0.0:
+        return -1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     tmin = t1 + tc + t3  # as _min_time_raw computes it, so that re-planning agrees with this check
     slack = _time_slack(t0, T, tmin)
     if T < tmin - slack:
-        raise InfeasibleProfileError(f"duration: {T:.12g} s is below the minimum {tmin:.12g} s")
-    t_end = t0 + T
-    if vpk == 0.0:  # at rest, already there (to rounding): wait
-        if T == 0.0:
-            return PiecewiseProfile._from_knots((0.0,), (0.0,), [t0, t0], [p0, p1], [0.0, 0.0])
-        return PiecewiseProfile._from_knots((T,), (0.0,), [t0, t_end], [p0, p1], [0.0, 0.0])
+        return -2, 0.0, 0.0, 0.0, 0.0, tmin, 0.0
+    if vpk == 0.0:
+        return 1, 0.0, 0.0, T, 0.0, tmin, 0.0
     if T <= tmin:  # time-optimal, squeezed into T if T is short of tmin by rounding
-        return _assemble(t0, p0, v0, vpk, v1, (t1, T - t1 - t3, t3), t_end, p1, limits)
-    a, d = limits.a_max, limits.d_max
+        return 0, vpk, t1, T - t1 - t3, t3, tmin, 0.0
     tmax = _max_time_raw(p0, v0, p1, v1, a, d)
     if T > tmax + slack:
-        raise InfeasibleProfileError(f"duration: {T:.12g} s is above the maximum {tmax:.12g} s moving forward")
+        return -3, 0.0, 0.0, 0.0, 0.0, tmin, tmax
     c = 1 / (2 * a) + 1 / (2 * d)
     dp = p1 - p0
     vhi, vlo = max(v0, v1), min(v0, v1)
-
-    def phases(vc: float) -> tuple[float, float]:  # durations of the two speed changes
-        return (vc - v0) / a if vc >= v0 else (v0 - vc) / d, (v1 - vc) / a if v1 >= vc else (vc - v1) / d
-
-    def total(vc: float) -> float:
-        if vc <= 0:
-            return math.inf
-        ta, tb = phases(vc)
-        cruise = dp - 0.5 * (vc + v0) * ta - 0.5 * (vc + v1) * tb
-        return ta + tb + (cruise / vc if cruise > 0.0 else 0.0)
-
-    if T <= total(vhi):
+    if T <= _total(vhi, dp, v0, v1, a, d):
         # above both end speeds: c v² − (T + v0/a + v1/d) v + (Δp + v0²/(2a) + v1²/(2d)) = 0, smaller root
         B = T + v0 / a + v1 / d
         C = dp + v0 * v0 / (2 * a) + v1 * v1 / (2 * d)
-        vc = 2 * C / (B + math.sqrt(max(B * B - 4 * c * C, 0.0)))
+        vc = 2 * C / (B + _sqrt(max(B * B - 4 * c * C, 0.0)))
         vc = min(max(vc, vhi), vpk)
-    elif T <= total(vlo):  # total(0) is inf: with an end at rest this shape covers every longer time
+    elif T <= _total(vlo, dp, v0, v1, a, d):  # total(0) is inf: with an end at rest this shape covers every longer time
         # between the end speeds: the time is linear in 1/v_c
         if v0 >= v1:
             vc = (dp - (v0 * v0 - v1 * v1) / (2 * d)) / (T - (v0 - v1) / d)
@@ -824,13 +864,13 @@ def fit_between(
         # below both end speeds: c v² + (T − v0/d − v1/a) v − (Δp − v0²/(2d) − v1²/(2a)) = 0
         b = T - v0 / d - v1 / a
         C = dp - v0 * v0 / (2 * d) - v1 * v1 / (2 * a)
-        disc = math.sqrt(max(b * b + 4 * c * C, 0.0))
+        disc = _sqrt(max(b * b + 4 * c * C, 0.0))
         vc = 2 * C / (b + disc) if b > 0 else (disc - b) / (2 * c)
         vc = min(max(vc, 0.0), vlo)
     if vc < 0.0:
         vc = 0.0
-    ta, tb = phases(vc)  # vc = 0: stop, wait, start again — the wait takes up the spare time
-    return _assemble(t0, p0, v0, vc, v1, (ta, T - ta - tb, tb), t_end, p1, limits)
+    ta, tb = _phases(vc, v0, v1, a, d)  # vc = 0: stop, wait, start again — the wait takes up the spare time
+    return 0, vc, ta, T - ta - tb, tb, tmin, tmax
 
 
 # --- jerk-limited profiles through Ruckig, and the planning functions that serve both kinds -------

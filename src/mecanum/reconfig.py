@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .missions import NominalPlan
 from .profiles import (
+    InfeasibleProfileError,
     MotionLimits,
     PiecewiseProfile,
     ProfileError,
@@ -48,6 +49,7 @@ __all__ = [
     "stop",
     "replan",
     "earliest_rendezvous",
+    "replan_arrays",
     "chain",
 ]
 
@@ -55,6 +57,8 @@ Array = NDArray[np.float64]
 Policy = Literal["catch-up", "deadline", "none"]
 #: The reconfiguration policies, the paper's first.
 POLICIES: tuple[Policy, ...] = ("catch-up", "deadline", "none")
+#: The policies' codes in the compiled re-planning.
+_POLICY_CODE = {"catch-up": 0, "deadline": 1, "none": 2}
 
 #: Progress within which a position counts as a mission's goal, relative to the goal's (m).
 _AT_GOAL = 1e-9
@@ -87,9 +91,46 @@ def chain(pieces: list[PiecewiseProfile]) -> PiecewiseProfile:
 
 
 def stop(progress: PiecewiseProfile, t: float, limits: MotionLimits) -> PiecewiseProfile:
-    """``progress`` up to ``t`` (s), then a stop — at d_max, or jerk-limited — and rest (m along the path)."""
+    """``progress`` up to ``t`` (s), then a stop — at d_max, or jerk-limited — and rest (m along the path).
+
+    Trapezoids by the compiled :func:`mecanum.kernel_replan.stop_knots`; jerk-limited here (Ruckig)."""
+    if progress.jerks is None and not limits.jerk_limited:
+        t = float(t)
+        if not t >= progress.t0:
+            raise ProfileError(f"t: {t} is before the profile's start {progress.t0}")
+        from .kernel_replan import stop_knots  # numba is loaded on first use, not on import
+
+        out, dur = _buffers(progress.knots.t.shape[1] + 2)
+        m = stop_knots(progress.knots, np.array(progress.durations, dtype=float), t, limits.d_max, out, dur)
+        if m < 0:  # pragma: no cover - a bug, not an input problem
+            raise RuntimeError(f"stopping produced a discontinuous reference at t = {t:g} s")
+        return profile_from_knots(out, dur, m)
     s, v, a = progress.state3(t)
     return progress.splice(plan_stop(t, s, v, a, limits))
+
+
+def _buffers(capacity: int):  # type: ignore[no-untyped-def]
+    """An empty knots row of ``capacity`` knots and its phase durations, for the compiled planners."""
+    from .kernel import Knots
+
+    rows = np.empty((5, 1, capacity))
+    return Knots(rows[0], rows[1], rows[2], rows[3], rows[4], np.zeros(1, dtype=np.int64)), np.empty(capacity)
+
+
+def profile_from_knots(kn, dur: np.ndarray, m: int) -> PiecewiseProfile:  # type: ignore[no-untyped-def]
+    """The trapezoid profile whose m knots are in row 0 of ``kn`` (:class:`~mecanum.kernel.Knots`)
+    and its phase durations in ``dur`` (s): the compiled planners' results as profiles, their knots
+    kept as the loop reads them."""
+    from .kernel import Knots
+
+    kt, kp, kv = kn.t[0, :m].tolist(), kn.p[0, :m].tolist(), kn.v[0, :m].tolist()
+    new = PiecewiseProfile._from_knots(tuple(dur[: m - 1].tolist()), tuple(kn.a[0, : m - 1].tolist()), kt, kp, kv)
+    if m >= 2:  # a row without phases has two knots: PiecewiseProfile.knots builds that one
+        kn.a[0, m - 1] = 0.0
+        kn.j[0, :m] = 0.0
+        new.__dict__["knots"] = Knots(kn.t[:, :m], kn.p[:, :m], kn.v[:, :m], kn.a[:, :m], kn.j[:, :m],
+                                      np.array([m], dtype=np.int64))
+    return new
 
 
 def earliest_rendezvous(
@@ -116,58 +157,15 @@ def earliest_rendezvous(
     g(t) = t − t0 − min_time(t) while g is continuous, else by bisection.
     """
     a, d, vmax = limits.a_max, limits.d_max, limits.v_max
-    state = nominal.state
-
-    def probe(t: float) -> tuple[bool, float | None]:
-        p, w = state(t)
-        w = vmax if w > vmax else (w if w > 0.0 else 0.0)
-        tau = t - t0
-        tmin = _min_time_raw(s0, v0, p, w, a, d, vmax)
-        if tmin == math.inf:
-            return False, None
-        g = tau - tmin
-        slack = _ROUND_TOL * max(abs(t0), tau, tmin)
-        if g < -slack:
-            return False, g
-        if tau <= _max_time_raw(s0, v0, p, w, a, d) + slack:
-            return True, g
-        return False, None  # would arrive early and overtake: g says nothing about the boundary
-
     t_lo = max(t_lo, t0)
     if t_hi < t_lo:
         return None
     if limits.jerk_limited:
         return _rendezvous_by_bisection(t0, s0, v0, a0, nominal, t_lo, t_hi, limits, tol)
-    ok, g_hi = probe(t_hi)
-    if not ok:
-        return None
-    ok, g_lo = probe(t_lo)
-    if ok:
-        return t_lo
-    lo, hi, side = t_lo, t_hi, 0
-    for _ in range(200):
-        if hi - lo <= tol:
-            break
-        if g_lo is not None and g_hi is not None and g_hi > g_lo:
-            t = hi - g_hi * (hi - lo) / (g_hi - g_lo)
-            if not lo < t < hi:
-                t = 0.5 * (lo + hi)
-        else:
-            t = 0.5 * (lo + hi)
-        ok, g = probe(t)
-        if ok:
-            hi, g_hi = t, g
-            if g is not None and g <= _ROUND_TOL * max(abs(t0), t - t0):
-                break  # an exact, time-optimal rendezvous: τ = min_time to rounding
-            if side == 1 and g_lo is not None:
-                g_lo *= 0.5
-            side = 1
-        else:
-            lo, g_lo = t, g
-            if side == -1 and g_hi is not None:
-                g_hi *= 0.5
-            side = -1
-    return hi
+    from .kernel_replan import rendezvous  # numba is loaded on first use, not on import
+
+    found = rendezvous(float(t0), float(s0), float(v0), nominal.knots, float(t_lo), float(t_hi), a, d, vmax, float(tol))
+    return None if math.isnan(found) else float(found)
 
 
 def _rendezvous_by_bisection(
@@ -215,6 +213,7 @@ def replan(
     t: float,
     nominal: NominalPlan,
     limits: MotionLimits | None = None,
+    arrays=None,  # type: ignore[no-untyped-def]
 ) -> PiecewiseProfile:
     """``progress`` up to ``t`` (s), then the policy's new reference from the state there.
 
@@ -230,9 +229,73 @@ def replan(
     limits : MotionLimits, optional
         Limits of the new reference (default: each mission's planned limits, which include the
         wheel-speed limit for its direction).
+    arrays : ReplanArrays, optional
+        :func:`replan_arrays` of ``nominal``, built once by a caller that re-plans often.
+
+    Trapezoid references are re-planned by the compiled :func:`mecanum.kernel_replan.replan_knots`
+    (the same flow on knot arrays), jerk-limited ones here with Ruckig's pieces.
     """
     if policy not in POLICIES:
         raise ValueError(f"policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
+    if progress.jerks is None and not (nominal.limits if limits is None else limits).jerk_limited:
+        return _replan_compiled(policy, progress, t, nominal, limits, arrays)
+    return _replan_flow(policy, progress, t, nominal, limits)
+
+
+def replan_arrays(nominal: NominalPlan):  # type: ignore[no-untyped-def]
+    """The nominal plan as the compiled re-planning reads it
+    (:class:`mecanum.kernel_replan.ReplanArrays`), to build once and pass to :func:`replan`."""
+    from .kernel_replan import ReplanArrays  # numba is loaded on first use, not on import
+
+    ms = nominal.missions
+    return ReplanArrays(
+        nominal.progress.knots, np.array(nominal.progress.durations, dtype=float),
+        *(np.array(col, dtype=float) for col in zip(*(
+            (pm.planned_start, pm.planned_end, pm.s_end, pm.cruise_speed, pm.limits.a_max, pm.limits.d_max,
+             pm.limits.v_max) for pm in ms))),
+    )
+
+
+def _replan_compiled(
+    policy: Policy, progress: PiecewiseProfile, t: float, nominal: NominalPlan, limits: MotionLimits | None, arrays,
+) -> PiecewiseProfile:
+    """:func:`replan` of a trapezoid reference, by :func:`mecanum.kernel_replan.replan_knots`."""
+    from .kernel_replan import capacity, replan_knots
+
+    t = float(t)
+    if not t >= progress.t0:
+        raise ProfileError(f"t: {t} is before the profile's start {progress.t0}")
+    ms = replan_arrays(nominal) if arrays is None else arrays
+    cur = progress.knots
+    out, dur = _buffers(capacity(cur.t.shape[1], ms.nominal.t.shape[1], ms.s_end.size))
+    info = np.zeros(8)
+    override = np.full(3, np.nan) if limits is None else np.array([limits.a_max, limits.d_max, limits.v_max])
+    m = replan_knots(_POLICY_CODE[policy], cur, np.array(progress.durations, dtype=float), t, ms, override,
+                     out, dur, info)
+    if m < 0:
+        raise replan_error(m, info, t)
+    return profile_from_knots(out, dur, m)
+
+
+def replan_error(code: int, info: np.ndarray, t: float) -> Exception:
+    """The exception for a failed compiled re-plan at ``t`` (s): its code and request ``info``
+    (:func:`mecanum.kernel_replan.replan_knots`)."""
+    s0, v0, p1, v1, T, tmin, tmax = info[:7].tolist()
+    if code == -1:
+        return InfeasibleProfileError(
+            f"cannot go from (p={s0:.12g}, v={v0:.12g}) to (p={p1:.12g}, v={v1:.12g}) moving forward: "
+            f"the distance {p1 - s0:.12g} m is too short for the speed change")
+    if code == -2:
+        return InfeasibleProfileError(f"duration: {T:.12g} s is below the minimum {tmin:.12g} s")
+    if code == -3:
+        return InfeasibleProfileError(f"duration: {T:.12g} s is above the maximum {tmax:.12g} s moving forward")
+    return RuntimeError(f"re-planning produced a discontinuous reference at t = {t:g} s")  # pragma: no cover - a bug
+
+
+def _replan_flow(
+    policy: Policy, progress: PiecewiseProfile, t: float, nominal: NominalPlan, limits: MotionLimits | None,
+) -> PiecewiseProfile:
+    """:func:`replan` on profile objects: jerk-limited references (Ruckig's pieces)."""
     override = limits
     s, v, a = progress.state3(t)
     v = max(v, 0.0)

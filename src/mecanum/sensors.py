@@ -335,12 +335,17 @@ class ObstacleMonitor:
         bearing = abs(float(wrap_angle(math.atan2(dy, dx) - travel_direction)))
         return bearing <= self.sonar.field_of_view / 2 + math.asin(obstacle.radius / rho)
 
+    def scheduled(self, t: float) -> tuple[str, ...]:
+        """Names of the scripted blockages blocking the way at time ``t`` (s): the part of
+        :meth:`blocking` that depends on time only."""
+        return tuple(b.name for b in self.obstacles if isinstance(b, Blockage) and b.start <= t < b.end)
+
     def blocking(self, t: float, robot_xy: ArrayLike, s_ref: float) -> tuple[str, ...]:
         """Names of the obstacles that block the way at time ``t`` (s); empty when the way is clear.
 
         ``robot_xy`` is the robot's true position (m), ``s_ref`` the reference's progress (m).
         """
-        names = [b.name for b in self.blockages if b.start <= t < b.end]
+        names = list(self.scheduled(t))
         if s_ref >= self.path.length:
             return tuple(names)
         for c in self.circles:

@@ -44,7 +44,7 @@ from .kinematics import wrap_angle
 from .metrics import TrackingStatistics, moments_from_sums
 from .missions import NominalPlan, plan
 from .profiles import PiecewiseProfile, ProfileError
-from .reconfig import POLICIES, Policy
+from .reconfig import POLICIES, Policy, replan_arrays
 from .reference import Reference
 from .results import BatchResult, Contact, Event, RunFailure, RunFigures, SimulationResult, TraceExtras
 from .scenario import Scenario, ScenarioError
@@ -118,10 +118,9 @@ def _index(t: float, t0: float, ts: float) -> int:
 def last_index(progress: PiecewiseProfile, nominal: NominalPlan, t0: float, ts: float, n_cap: int, open_ended: bool) -> int:
     """The last sample of a run whose reference is ``progress``: ``n_cap`` for a run with a horizon
     or a reference that has not completed; else when it has and the plan's end time has come."""
-    if not open_ended or progress.p_end < nominal.path.length - 1e-9:
-        return n_cap
-    done = max(progress.first_time_at(nominal.path.length), nominal.end_time)
-    return min(_index(done, t0, ts), n_cap)
+    from .kernel_replan import last_index as compiled  # numba is loaded on first use, not on import
+
+    return int(compiled(progress.knots, nominal.path.length, nominal.end_time, t0, ts, n_cap, open_ended))
 
 
 def run_obstacles(scenario: Scenario, seed: int) -> tuple[Obstacle, ...]:
@@ -159,13 +158,13 @@ class _Lane:
 
     def __init__(
         self, index: int, obstacles: tuple[Obstacle, ...], scenario: Scenario, nominal: NominalPlan,
-        supervisor: Supervisor | None = None, extra_time: float = 0.0,
+        supervisor: Supervisor | None = None, extra_time: float = 0.0, arrays=None,  # type: ignore[no-untyped-def]
     ) -> None:
         ts, t0 = scenario.controller.sample_time, scenario.global_mission.start_time
         self.index = index
         self.runs: list[int] = []
         self.monitor = ObstacleMonitor(obstacles, scenario.sonar, nominal.path)
-        self.supervisor = Supervisor(nominal, self.monitor, scenario.policy, scenario) if supervisor is None else supervisor
+        self.supervisor = Supervisor(nominal, self.monitor, scenario.policy, scenario, arrays) if supervisor is None else supervisor
         transitions = {_index(t, t0, ts) for b in self.monitor.blockages for t in (b.start, b.end)}
         self.transitions = sorted(transitions | set(getattr(supervisor, "transitions", ())))
         self.windows = [(_index(c.appear, t0, ts), _index(c.disappear, t0, ts)) for c in self.monitor.circles]
@@ -226,7 +225,18 @@ class _Lane:
         on where its robots are, so its reference — stops and re-plans included — is known in
         advance: the looks at each transition are made in order here, and the lane then advances
         to its end in one kernel call. The kernel sees the same reference at every sample as when
-        the looks come between calls: a look at t changes the reference from t on only."""
+        the looks come between calls: a look at t changes the reference from t on only. A
+        trapezoid reference with its own supervisor is decided in one compiled call
+        (:func:`mecanum.kernel_replan.decide_lane`): the supervisor decides each look from the
+        blockages alone, the compiled code stops and re-plans."""
+        sup = self.supervisor
+        if isinstance(sup, Supervisor) and sup.progress.jerks is None and not sup.limits.jerk_limited:
+            self._decide_compiled(sup, nominal, scenario)
+        else:
+            self.decide_by_looks(nominal, scenario)
+
+    def decide_by_looks(self, nominal: NominalPlan, scenario: Scenario) -> None:
+        """:meth:`decide_ahead` one look at a time, through the supervisor's own :meth:`~Supervisor.look`."""
         ts, t0 = scenario.controller.sample_time, scenario.global_mission.start_time
         while self.live:
             self.look(t0 + ts * self.k, None, nominal, scenario)
@@ -236,6 +246,41 @@ class _Lane:
             self.k = self.next_check
         if self.failure is None:
             self.k = 0
+
+    def _decide_compiled(self, sup: Supervisor, nominal: NominalPlan, scenario: Scenario) -> None:
+        from .kernel_replan import capacity, decide_lane  # numba is loaded on first use, not on import
+        from .reconfig import _POLICY_CODE, _buffers, profile_from_knots, replan_error
+
+        ts, t0 = scenario.controller.sample_time, scenario.global_mission.start_time
+        looks = sorted({0, *self.transitions})
+        actions = []
+        for k in looks:  # the supervisor's decisions: they depend on the blockages only
+            names = self.monitor.scheduled(t0 + ts * k)
+            action = sup.decide(names)
+            sup.commit(k, names, action)
+            actions.append(action)
+        cur = sup.progress
+        if sup._arrays is None:
+            sup._arrays = replan_arrays(nominal)
+        ms = sup._arrays
+        changes = sum(1 for a in actions if a)
+        width = capacity(cur.knots.t.shape[1], ms.nominal.t.shape[1], ms.s_end.size) * (changes + 1)
+        (a_kn, a_dur), (b_kn, b_dur) = _buffers(width), _buffers(width)
+        info = np.zeros(8)
+        which, m, looked, n_end, code = decide_lane(
+            np.array(looks, dtype=np.int64), np.array(actions, dtype=np.int64), _POLICY_CODE[sup.policy],
+            cur.knots, np.array(cur.durations, dtype=float), ms, sup.limits.d_max, t0, ts, nominal.path.length,
+            nominal.end_time, self.n_cap, self.open_ended, a_kn, a_dur, b_kn, b_dur, info)
+        done = looks[looked - 1] if looked else -1
+        sup.events[:] = [e for e in sup.events if e[0] < done or (e[0] == done and code == 0)]
+        if code < 0:
+            self.k = done
+            self.failure = f"at t = {t0 + ts * done:.6g} s: {replan_error(code, info, t0 + ts * done)}"
+            return
+        sup.progress = profile_from_knots(a_kn if which == 0 else b_kn, a_dur if which == 0 else b_dur, m)
+        self.n_end = n_end
+        self.k = 0
+        self.next_check = n_end + 1
 
     def _touch(self, t: float, xy: np.ndarray) -> None:
         """Clearance to the geometric obstacles present at ``t`` (s) from the position ``xy`` (m)."""
@@ -329,6 +374,8 @@ def _engine(
     prm = loop_params(scenario)
     pa = plan_arrays(nominal, ts, scenario.goal_tolerance)
     runs = len(specs)
+    # the plan as the compiled re-planning reads it, once for every lane of a trapezoid reference
+    arrays = replan_arrays(nominal) if supervisor is None and nominal.progress.jerks is None else None
 
     lanes: list[_Lane] = []
     by_obstacles: dict[tuple[Obstacle, ...], _Lane] = {}
@@ -338,7 +385,7 @@ def _engine(
         shared = not any(isinstance(o, CircleObstacle) for o in obs)
         lane = by_obstacles.get(obs) if shared else None
         if lane is None:
-            lane = _Lane(len(lanes), obs, scenario, nominal, supervisor, extra_time)
+            lane = _Lane(len(lanes), obs, scenario, nominal, supervisor, extra_time, arrays)
             lanes.append(lane)
             if shared:
                 by_obstacles[obs] = lane

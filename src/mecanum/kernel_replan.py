@@ -1,0 +1,406 @@
+"""Compiled re-planning of trapezoid references (numba): the reconfiguration block's policies on knots.
+
+:func:`mecanum.reconfig.replan` and :func:`mecanum.reconfig.earliest_rendezvous` run here for
+trapezoid limits (jerk-limited profiles are planned by Ruckig, in Python). The flow is the one
+:mod:`mecanum.reconfig` documents — the reference up to t, then per mission: the earliest
+rendezvous with the nominal (catch-up), a fit to the mission's nominal end (deadline) or the
+planned shape shifted (none), else a minimum-time leg to the mission's goal — written on knot
+arrays (:class:`~mecanum.kernel.Knots`, one row) instead of profile objects.
+
+The equations are not written again: the trapezoid's closed forms of :mod:`mecanum.profiles`
+(:func:`~mecanum.profiles._forward`, ``_fit_raw``, ``_assemble_raw``, ``_min_time_raw``,
+``_max_time_raw``) are plain-float functions compiled here as they are, and the reference is
+evaluated by the compiled loop's own :func:`mecanum.kernel._profile`.
+
+Units: s, m, m/s, m/s² throughout.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from . import profiles
+from .kernel import Knots, _arrive, _profile
+
+__all__ = ["ReplanArrays", "ERRORS", "replan_knots", "rendezvous", "capacity"]
+
+#: Relative slack of the comparisons choosing between valid plans (reconfig._ROUND_TOL).
+_ROUND_TOL = 1e-14
+#: Progress within which a position counts as a mission's goal, relative to the goal's (reconfig._AT_GOAL).
+_AT_GOAL = 1e-9
+#: Relative gap (time, position, speed) allowed where two pieces of a reference meet (PiecewiseProfile.join).
+_JOIN_TOL = 1e-9
+
+#: What a failing :func:`replan_knots` code means (the info values name the request).
+ERRORS = {
+    -1: "no forward profile",
+    -2: "duration below the minimum",
+    -3: "duration above the maximum",
+    -4: "discontinuous reference",
+}
+
+
+def _compiled(fn: types.FunctionType, **callees: object):  # type: ignore[no-untyped-def]
+    """``fn`` (a plain-float function of :mod:`mecanum.profiles`) compiled by numba, the plain
+    functions it calls bound to their compiled versions: one source, run as Python there and
+    compiled here."""
+    scope = dict(fn.__globals__)
+    scope.update(callees)
+    clone = types.FunctionType(fn.__code__, scope, fn.__name__, fn.__defaults__, fn.__closure__)
+    clone.__qualname__, clone.__module__, clone.__doc__ = fn.__qualname__, fn.__module__, fn.__doc__
+    return njit(cache=True)(clone)
+
+
+_dist_scale = _compiled(profiles._dist_scale)
+_forward = _compiled(profiles._forward, _dist_scale=_dist_scale)
+_min_time_raw = _compiled(profiles._min_time_raw, _forward=_forward)
+_max_time_raw = _compiled(profiles._max_time_raw)
+_time_slack = _compiled(profiles._time_slack)
+_phases = _compiled(profiles._phases)
+_total = _compiled(profiles._total, _phases=_phases)
+_fit_raw = _compiled(profiles._fit_raw, _forward=_forward, _time_slack=_time_slack, _max_time_raw=_max_time_raw,
+                     _total=_total, _phases=_phases)
+_assemble_raw = _compiled(profiles._assemble_raw)
+
+
+class ReplanArrays(NamedTuple):
+    """A nominal plan as the compiled re-planning reads it (built once per plan).
+
+    ``nominal``: the plan's progress profile (knots, one row) and ``nominal_dur`` its phase
+    durations (s); per mission: planned start and end (s), goal progress ``s_end`` (m), planned
+    cruise speed (m/s) and its limits a_max, d_max (m/s²), v_max (m/s)."""
+
+    nominal: Knots
+    nominal_dur: np.ndarray
+    planned_start: np.ndarray
+    planned_end: np.ndarray
+    s_end: np.ndarray
+    cruise: np.ndarray
+    a_max: np.ndarray
+    d_max: np.ndarray
+    v_max: np.ndarray
+
+
+def capacity(current: int, nominal: int, missions: int) -> int:
+    """Knots a re-planned reference can need: the current one's up to t, a piece of at most three
+    phases per mission and one more, and the nominal's tail."""
+    return current + 2 + 3 * (missions + 1) + nominal + 1
+
+
+@njit(cache=True, inline="always")
+def _joins(kt: float, kp: float, kv: float, t: float, p: float, v: float) -> bool:  # pragma: no cover
+    """Whether a piece starting at (t, p, v) continues a reference ending at (kt, kp, kv)
+    (``PiecewiseProfile.join``'s rule)."""
+    return not (abs(t - kt) > _JOIN_TOL * max(1.0, abs(kt)) or abs(p - kp) > _JOIN_TOL * max(1.0, abs(kp))
+                or abs(v - kv) > _JOIN_TOL * max(1.0, abs(kv)))
+
+
+@njit(cache=True, inline="always")
+def _phase(out: Knots, dur: np.ndarray, m: int, d: float, acc: float, t: float, p: float, v: float) -> int:  # pragma: no cover
+    """Append to the m knots of ``out`` a phase of length d (s) and acceleration ``acc`` ending at
+    the knot (t, p, v); returns the number of knots."""
+    out.a[0, m - 1] = acc
+    dur[m - 1] = d
+    out.t[0, m], out.p[0, m], out.v[0, m], out.a[0, m], out.j[0, m] = t, p, v, 0.0, 0.0
+    return m + 1
+
+
+@njit(cache=True)
+def _head(cur: Knots, cur_dur: np.ndarray, t: float, p: float, v: float, out: Knots, dur: np.ndarray) -> int:  # pragma: no cover
+    """``PiecewiseProfile.head``: the profile (knots ``cur``, phase durations ``cur_dur``) up to t,
+    where its state is (p, v), into ``out``/``dur``; returns the number of knots."""
+    phases = cur_dur.size
+    lo, hi = 0, phases + 1  # bisect_left over the profile's knots
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if cur.t[0, mid] < t:
+            lo = mid + 1
+        else:
+            hi = mid
+    n = max(lo - 1, 0)
+    if n < phases:
+        m = n + 1
+    else:
+        m = phases + (1 if t > cur.t[0, phases] else 0)
+    for i in range(m):
+        out.t[0, i], out.p[0, i], out.v[0, i], out.a[0, i], out.j[0, i] = cur.t[0, i], cur.p[0, i], cur.v[0, i], cur.a[0, i], 0.0
+        dur[i] = cur_dur[i] if i < m - 1 else t - cur.t[0, i]
+    out.t[0, m], out.p[0, m], out.v[0, m], out.a[0, m], out.j[0, m] = t, p, v, 0.0, 0.0
+    return m + 1
+
+
+@njit(cache=True)
+def _tail(ref: Knots, ref_dur: np.ndarray, t: float, shift: float, out: Knots, dur: np.ndarray, m: int) -> int:  # pragma: no cover
+    """Append ``PiecewiseProfile.tail(t).shifted(shift)`` of the profile (``ref``, ``ref_dur``) to
+    the m knots of ``out``; returns the number of knots, or −4 when it does not continue them."""
+    p, v, a, _ = _profile(ref, 0, t, 0)
+    phases = ref_dur.size
+    lo, hi = 0, phases + 1  # bisect_right
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if t < ref.t[0, mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    i = max(lo, 1)
+    if not _joins(out.t[0, m - 1], out.p[0, m - 1], out.v[0, m - 1], t + shift, p, v):
+        return -4
+    if i >= phases + 1:
+        return m
+    m = _phase(out, dur, m, ref.t[0, i] - t, a, ref.t[0, i] + shift, ref.p[0, i], ref.v[0, i])
+    for q in range(i, phases):
+        m = _phase(out, dur, m, ref_dur[q], ref.a[0, q], ref.t[0, q + 1] + shift, ref.p[0, q + 1], ref.v[0, q + 1])
+    return m
+
+
+@njit(cache=True)
+def _piece(out: Knots, dur: np.ndarray, m: int, code: int, t0: float, p0: float, v0: float, vc: float,
+           v1: float, t1: float, tc: float, t3: float, t_end: float, p1: float, a: float, d: float) -> int:  # pragma: no cover
+    """Append the forward piece from (t0, p0, v0) to (t_end, p1, v1): a fitted or time-optimal
+    trapezoid (code 0: phases t1, tc, t3 at cruise speed vc) or a wait at rest (code 1); returns
+    the number of knots, or −4 when it does not continue them."""
+    if not _joins(out.t[0, m - 1], out.p[0, m - 1], out.v[0, m - 1], t0, p0, v0):
+        return -4
+    if code == 1:
+        return _phase(out, dur, m, t_end - t0, 0.0, t_end, p1, 0.0)
+    ta, tb, pa, pb, tc, acc1, acc3 = _assemble_raw(t0, p0, v0, vc, v1, t1, tc, t3, t_end, p1, a, d)
+    m = _phase(out, dur, m, t1, acc1, ta, pa, vc)
+    m = _phase(out, dur, m, tc, 0.0, tb, pb, vc)
+    return _phase(out, dur, m, t3, acc3, t_end, p1, v1)
+
+
+@njit(cache=True)
+def _to_goal(out: Knots, dur: np.ndarray, m: int, t: float, s: float, v: float, goal: float,
+             a: float, d: float, vmax: float, info: np.ndarray) -> int:  # pragma: no cover
+    """Append the minimum-time forward piece from (t, s, v) to rest at max(goal, s)
+    (``time_optimal``); returns the number of knots or an error code (see :data:`ERRORS`)."""
+    p1 = max(goal, s)
+    v = min(v, vmax)
+    vc, t1, tc, t3 = _forward(s, v, p1, 0.0, a, d, vmax)
+    if vc < 0.0:
+        info[0], info[1], info[2], info[3] = s, v, p1, 0.0
+        return -1
+    if vc == 0.0:  # at rest, there to rounding
+        return _piece(out, dur, m, 1, t, s, v, 0.0, 0.0, 0.0, 0.0, 0.0, t, p1, a, d)
+    return _piece(out, dur, m, 0, t, s, v, vc, 0.0, t1, tc, t3, t + (t1 + tc + t3), p1, a, d)
+
+
+@njit(cache=True)
+def _fit(out: Knots, dur: np.ndarray, m: int, t: float, s: float, v: float, p1: float, v1: float, T: float,
+         a: float, d: float, vmax: float, info: np.ndarray) -> int:  # pragma: no cover
+    """Append the forward piece from (t, s, v) to (p1, v1) lasting T (``fit_between``); returns
+    the number of knots or an error code (see :data:`ERRORS`)."""
+    v, v1 = min(v, vmax), min(v1, vmax)
+    T = max(T, 0.0)
+    code, vc, t1, tc, t3, tmin, tmax = _fit_raw(t, s, v, p1, v1, T, a, d, vmax)
+    if code < 0:
+        info[0], info[1], info[2], info[3], info[4], info[5], info[6] = s, v, p1, v1, T, tmin, tmax
+        return code
+    return _piece(out, dur, m, code, t, s, v, vc, v1, t1, tc, t3, t + T, p1, a, d)
+
+
+@njit(cache=True)
+def rendezvous(t0: float, s0: float, v0: float, ref: Knots, t_lo: float, t_hi: float, a: float, d: float,
+               vmax: float, tol: float) -> float:  # pragma: no cover
+    """:func:`mecanum.reconfig.earliest_rendezvous` for trapezoids: the earliest time in
+    [t_lo, t_hi] (s) at which a forward motion from (s0, v0) at t0 can be exactly in the state of
+    the profile ``ref`` (knots, one row); NaN when there is none."""
+    t_lo = max(t_lo, t0)
+    if t_hi < t_lo:
+        return math.nan
+    ok, g_hi, has_hi = _probe(t0, s0, v0, ref, t_hi, a, d, vmax)
+    if not ok:
+        return math.nan
+    ok, g_lo, has_lo = _probe(t0, s0, v0, ref, t_lo, a, d, vmax)
+    if ok:
+        return t_lo
+    lo, hi, side = t_lo, t_hi, 0
+    for _ in range(200):
+        if hi - lo <= tol:
+            break
+        if has_lo and has_hi and g_hi > g_lo:
+            t = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+            if not lo < t < hi:
+                t = 0.5 * (lo + hi)
+        else:
+            t = 0.5 * (lo + hi)
+        ok, g, has = _probe(t0, s0, v0, ref, t, a, d, vmax)
+        if ok:
+            hi, g_hi, has_hi = t, g, has
+            if has and g <= _ROUND_TOL * max(abs(t0), t - t0):
+                break  # an exact, time-optimal rendezvous: τ = min_time to rounding
+            if side == 1 and has_lo:
+                g_lo *= 0.5
+            side = 1
+        else:
+            lo, g_lo, has_lo = t, g, has
+            if side == -1 and has_hi:
+                g_hi *= 0.5
+            side = -1
+    return hi
+
+
+@njit(cache=True, inline="always")
+def _probe(t0: float, s0: float, v0: float, ref: Knots, t: float, a: float, d: float, vmax: float) -> tuple:  # pragma: no cover
+    """Whether the rendezvous at t is possible, and g = τ − min_time when it says where the boundary is."""
+    p, w, _, _ = _profile(ref, 0, t, 0)
+    w = vmax if w > vmax else (w if w > 0.0 else 0.0)
+    tau = t - t0
+    tmin = _min_time_raw(s0, v0, p, w, a, d, vmax)
+    if tmin == math.inf:
+        return False, 0.0, False
+    g = tau - tmin
+    slack = _ROUND_TOL * max(abs(t0), tau, tmin)
+    if g < -slack:
+        return False, g, True
+    if tau <= _max_time_raw(s0, v0, p, w, a, d) + slack:
+        return True, g, True
+    return False, 0.0, False  # would arrive early and overtake: g says nothing about the boundary
+
+
+@njit(cache=True)
+def _mission_at(ms: ReplanArrays, s: float, v: float) -> int:  # pragma: no cover
+    """The mission still to be completed at progress s (m) and speed v (m/s); −1 when all are done
+    (``reconfig._mission_at``)."""
+    for i in range(ms.s_end.size):
+        e = ms.s_end[i]
+        tol = _AT_GOAL * max(1.0, abs(e))
+        if s < e - tol or (v > 0.0 and s <= e + tol):
+            return i
+    return -1
+
+
+@njit(cache=True)
+def replan_knots(policy: int, cur: Knots, cur_dur: np.ndarray, t: float, ms: ReplanArrays, override: np.ndarray,
+                 out: Knots, dur: np.ndarray, info: np.ndarray) -> int:  # pragma: no cover
+    """:func:`mecanum.reconfig.replan` for trapezoids: the reference (knots ``cur``, durations
+    ``cur_dur``) up to t (s), then the policy's new reference (0 catch-up, 1 deadline, 2 none) into
+    ``out`` (one row of at least :func:`capacity` knots) and ``dur``. ``override`` (a_max, d_max,
+    v_max) replaces each mission's limits unless NaN. Returns the number of knots, or an error
+    code of :data:`ERRORS` (``info`` holds the failing request)."""
+    ref, ref_dur = ms.nominal, ms.nominal_dur
+    s, v, _, _ = _profile(cur, 0, t, 0)
+    m = _head(cur, cur_dur, t, s, v, out, dur)
+    v = max(v, 0.0)
+    i = _mission_at(ms, s, v)
+    mine = override[0] != override[0]  # NaN: each mission's own limits
+    while i >= 0:
+        a = ms.a_max[i] if mine else override[0]
+        d = ms.d_max[i] if mine else override[1]
+        vmax = ms.v_max[i] if mine else override[2]
+        v = min(v, vmax)
+        start, end = ms.planned_start[i], ms.planned_end[i]
+        if policy == 0:
+            t_star = rendezvous(t, s, v, ref, start, end, a, d, vmax, 1e-10)
+            if t_star == t_star:
+                p, w, _, _ = _profile(ref, 0, t_star, 0)
+                m = _fit(out, dur, m, t, s, v, p, min(max(w, 0.0), vmax), t_star - t, a, d, vmax, info)
+                return m if m < 0 else _tail(ref, ref_dur, t_star, 0.0, out, dur, m)
+        elif policy == 1:
+            available = max(end - t, 0.0)  # the clock can be a rounding past the end
+            goal = max(ms.s_end[i], s)
+            tmin = _min_time_raw(s, v, goal, 0.0, a, d, vmax)
+            on_time = t <= end + _ROUND_TOL * max(abs(t), 1.0)
+            if on_time and available >= tmin - _ROUND_TOL * max(abs(t), available, tmin):
+                m = _fit(out, dur, m, t, s, v, goal, 0.0, available, a, d, vmax, info)
+                return m if m < 0 else _tail(ref, ref_dur, end, 0.0, out, dur, m)
+        else:  # none: the planned shape, shifted
+            m = _to_goal(out, dur, m, t, s, v, ms.s_end[i], a, d, max(ms.cruise[i], v), info)
+            if m < 0:
+                return m
+            return _tail(ref, ref_dur, end, out.t[0, m - 1] - end, out, dur, m)
+        m = _to_goal(out, dur, m, t, s, v, ms.s_end[i], a, d, vmax, info)
+        if m < 0:
+            return m
+        t, s, v = out.t[0, m - 1], ms.s_end[i], 0.0
+        i = i + 1 if i + 1 < ms.s_end.size else -1
+    return m
+
+
+@njit(cache=True)
+def stop_knots(cur: Knots, cur_dur: np.ndarray, t: float, d_max: float, out: Knots, dur: np.ndarray) -> int:  # pragma: no cover
+    """:func:`mecanum.reconfig.stop` for trapezoids: the reference up to t (s), then braking at
+    d_max (m/s²) to rest, into ``out``/``dur``; returns the number of knots (−4: not continuous)."""
+    s, v, _, _ = _profile(cur, 0, t, 0)
+    m = _head(cur, cur_dur, t, s, v, out, dur)
+    w = max(v, 0.0)
+    if not _joins(out.t[0, m - 1], out.p[0, m - 1], out.v[0, m - 1], t, s, w):
+        return -4
+    d = w / d_max  # plan_stop: one phase at −d_max, its end integrated as PiecewiseProfile does
+    acc = -d_max
+    return _phase(out, dur, m, d, acc, t + d, s + w * d + 0.5 * acc * d * d + 0.0 * d * d * d / 6.0,
+                  w + acc * d + 0.5 * 0.0 * d * d)
+
+
+@njit(cache=True, inline="always")
+def _rows(kn: Knots, m: int) -> None:  # pragma: no cover
+    """Make the m knots of ``kn`` a row the loop reads: n = m, and a profile without phases gets
+    its knot twice (every row has a phase)."""
+    if m == 1:
+        kn.t[0, 1], kn.p[0, 1], kn.v[0, 1], kn.a[0, 1], kn.j[0, 1] = kn.t[0, 0], kn.p[0, 0], kn.v[0, 0], 0.0, 0.0
+    kn.n[0] = max(m, 2)
+
+
+@njit(cache=True)
+def last_index(kn: Knots, length: float, end_time: float, t0: float, ts: float, n_cap: int, open_ended: bool) -> int:  # pragma: no cover
+    """The last sample of a run whose reference has the knots ``kn`` (:func:`mecanum.simulation.last_index`):
+    ``n_cap`` with a horizon or a reference that has not completed the path (``length``, m); else
+    the first sample at or after both its arrival at the end and ``end_time`` (s)."""
+    n = kn.n[0]
+    if not open_ended or kn.p[0, n - 1] < length - 1e-9:
+        return n_cap
+    t, p, v, a, j = kn.t[0], kn.p[0], kn.v[0], kn.a[0], kn.j[0]
+    first, _ = _arrive(t, p, v, a, j, n, min(max(length, p[0]), p[n - 1]), 0)
+    done = max(first, end_time)
+    return min(max(int(math.ceil((done - t0) / ts - 1e-9)), 0), n_cap)
+
+
+@njit(cache=True)
+def decide_lane(looks: np.ndarray, actions: np.ndarray, policy: int, cur: Knots, cur_dur: np.ndarray,
+                ms: ReplanArrays, d_stop: float, t0: float, ts: float, length: float, end_time: float,
+                n_cap: int, open_ended: bool, a_kn: Knots, a_dur: np.ndarray, b_kn: Knots, b_dur: np.ndarray,
+                info: np.ndarray) -> tuple:  # pragma: no cover
+    """Every event of a lane whose way ahead depends on time only, at once: at each look sample
+    ``looks[i]`` (in order, while it is at most the lane's last sample) the supervisor's decided
+    ``actions[i]`` (0 keep, 1 stop braking at ``d_stop``, 2 re-plan with ``policy``) on the reference,
+    starting from ``cur``. Two buffers (``a_*``, ``b_*``, rows of the same width) take turns.
+
+    Returns ``(which, m, looked, n_end, code)``: the final reference is in buffer ``which`` (0: a,
+    1: b) with m knots; ``looked`` looks were made; its last sample ``n_end``; code < 0 when the
+    action of look ``looked − 1`` failed (see :data:`ERRORS`, ``info``)."""
+    m = cur.n[0]
+    phases = cur_dur.size
+    for c in range(m):
+        a_kn.t[0, c], a_kn.p[0, c], a_kn.v[0, c], a_kn.a[0, c], a_kn.j[0, c] = cur.t[0, c], cur.p[0, c], cur.v[0, c], cur.a[0, c], 0.0
+    for c in range(phases):
+        a_dur[c] = cur_dur[c]
+    m = phases + 1
+    _rows(a_kn, m)
+    which = 0
+    n_end = last_index(a_kn, length, end_time, t0, ts, n_cap, open_ended)
+    looked = 0
+    for i in range(looks.size):
+        k = looks[i]
+        if k > n_end:
+            break
+        looked = i + 1
+        act = actions[i]
+        if act == 0:
+            continue
+        t = t0 + ts * k
+        src, src_dur, dst, dst_dur = (a_kn, a_dur, b_kn, b_dur) if which == 0 else (b_kn, b_dur, a_kn, a_dur)
+        if act == 1:
+            m = stop_knots(src, src_dur[: m - 1], t, d_stop, dst, dst_dur)
+        else:
+            m = replan_knots(policy, src, src_dur[: m - 1], t, ms, np.full(3, np.nan), dst, dst_dur, info)
+        if m < 0:
+            return which, 0, looked, n_end, m
+        _rows(dst, m)
+        which = 1 - which
+        n_end = last_index(dst, length, end_time, t0, ts, n_cap, open_ended)
+    return which, m, looked, n_end, 0

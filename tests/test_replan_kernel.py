@@ -1,0 +1,146 @@
+"""The compiled re-planning (mecanum.kernel_replan) against the reconfiguration block on profile objects.
+
+The compiled flow and the flow on PiecewiseProfile objects (reconfig._replan_flow, which serves
+jerk-limited references) are held to each other knot for knot on random stops and re-plans; the
+rendezvous search to an independent plain-Python one (tests/oracles.py); a lane decided in one
+compiled call to the same lane decided look by look through the supervisor.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mecanum.missions import plan
+from mecanum.profiles import InfeasibleProfileError, MotionLimits, ProfileError, plan_stop
+from mecanum.reconfig import POLICIES, _replan_flow, earliest_rendezvous, replan, replan_arrays, stop
+from mecanum.scenario import load_scenario
+from mecanum.sensors import Blockage
+from mecanum.simulation import _Lane, resolve
+
+import oracles
+
+PAPER = load_scenario("paper")
+NOMINAL = plan(PAPER.global_mission, PAPER.limits, PAPER.geometry)
+T0, T_END = NOMINAL.progress.t0, NOMINAL.end_time
+
+
+def _same(a, b) -> None:
+    """Two trapezoid profiles equal knot for knot (to rounding)."""
+    for x, y in ((a._kt, b._kt), (a._kp, b._kp), (a._kv, b._kv), (a.accelerations, b.accelerations),
+                 (a.durations, b.durations)):
+        assert len(x) == len(y)
+        np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+
+
+def _stop_on_objects(progress, t, limits):
+    """reconfig.stop for a trapezoid on profile objects: the head, then plan_stop."""
+    s, v, a = progress.state3(t)
+    return progress.splice(plan_stop(t, s, v, a, limits))
+
+
+limits_st = st.one_of(st.none(), st.builds(MotionLimits, a_max=st.floats(0.2, 2.0), d_max=st.floats(0.2, 2.0),
+                                           v_max=st.floats(0.3, 2.0)))
+
+
+@settings(max_examples=120, deadline=None)
+@given(policy=st.sampled_from(POLICIES), events=st.lists(st.tuples(st.floats(0.0, 0.5), st.floats(0.0, 12.0)),
+                                                        min_size=1, max_size=4),
+       override=limits_st, at_knot=st.booleans())
+def test_compiled_stops_and_replans_are_the_flow_on_profiles(policy, events, override, at_knot):
+    arrays = replan_arrays(NOMINAL)
+    prog = NOMINAL.progress
+    t = T0
+    for frac, gap in events:
+        t = t + frac * (T_END - T0) / 2
+        if at_knot:  # a stop exactly at a knot of the reference
+            t = min((k for k in prog._kt if k >= t), default=t)
+        stopped = stop(prog, t, PAPER.limits)
+        _same(stopped, _stop_on_objects(prog, t, PAPER.limits))
+        t += gap
+        try:
+            want = _replan_flow(policy, stopped, t, NOMINAL, override)
+        except (ProfileError, RuntimeError) as exc:
+            with pytest.raises(type(exc)):
+                replan(policy, stopped, t, NOMINAL, override, arrays=arrays)
+            return
+        got = replan(policy, stopped, t, NOMINAL, override, arrays=arrays)
+        _same(got, want)
+        assert got.knots.n[0] == got.n_knots  # its knots as the loop reads them
+        np.testing.assert_array_equal(got.knots.t[0], np.array(got._kt))
+        prog = got
+
+
+@settings(max_examples=150, deadline=None)
+@given(frac=st.floats(0.0, 1.0), behind=st.floats(0.0, 30.0), v0=st.floats(0.0, 1.0), mission=st.integers(0, 2))
+def test_the_compiled_rendezvous_is_the_plain_search(frac, behind, v0, mission):
+    pm = NOMINAL.missions[mission]
+    t0 = pm.planned_start + frac * (pm.planned_end - pm.planned_start)
+    s0 = max(NOMINAL.progress.state(t0)[0] - behind, pm.s_end - NOMINAL.missions[mission].mission.distance)
+    v = v0 * pm.limits.v_max
+    got = earliest_rendezvous(t0, s0, v, NOMINAL.progress, pm.planned_start, pm.planned_end, pm.limits)
+    want = oracles.earliest_rendezvous(t0, s0, v, NOMINAL.progress, pm.planned_start, pm.planned_end, pm.limits)
+    assert (got is None) == (want is None)
+    if got is not None:
+        assert got == pytest.approx(want, abs=1e-12)
+
+
+def test_an_impossible_replan_is_refused_as_on_profiles():
+    """Braking too weak to reach the goal, and the nominal out of reach: both flows refuse it alike."""
+    weak = MotionLimits(a_max=1.0, d_max=1e-3, v_max=2.0)
+    pm = NOMINAL.missions[0]
+    t = pm.planned_end - 0.5  # the nominal brakes into its goal
+    with pytest.raises(InfeasibleProfileError) as on_objects:
+        _replan_flow("catch-up", NOMINAL.progress, t, NOMINAL, weak)
+    with pytest.raises(InfeasibleProfileError, match="moving forward") as compiled:
+        replan("catch-up", NOMINAL.progress, t, NOMINAL, weak)
+    assert str(compiled.value) == str(on_objects.value)
+    with pytest.raises(ProfileError, match="before the profile's start"):
+        replan("catch-up", NOMINAL.progress, T0 - 1.0, NOMINAL)
+
+
+blockages_st = st.lists(st.tuples(st.floats(0.0, 130.0), st.floats(0.01, 15.0)), min_size=0, max_size=5)
+
+
+@settings(max_examples=80, deadline=None)
+@given(policy=st.sampled_from(POLICIES), blocks=blockages_st, horizon=st.one_of(st.none(), st.floats(20.0, 150.0)))
+def test_a_lane_decided_at_once_is_the_lane_decided_look_by_look(policy, blocks, horizon):
+    obstacles = tuple(Blockage(t, d, f"b{i}") for i, (t, d) in enumerate(blocks))
+    sc = resolve(load_scenario("paper-clear").with_changes(obstacles=obstacles, horizon=horizon), 0, policy)
+    nominal = plan(sc.global_mission, sc.limits, sc.geometry)
+    at_once, by_looks = (_Lane(0, obstacles, sc, nominal) for _ in range(2))
+    at_once.decide_ahead(nominal, sc)
+    by_looks.decide_by_looks(nominal, sc)
+    assert at_once.failure == by_looks.failure
+    assert (at_once.k, at_once.n_end) == (by_looks.k, by_looks.n_end)
+    assert at_once.events == by_looks.events
+    _same(at_once.progress, by_looks.progress)
+    assert at_once.progress.knots.n[0] == at_once.progress.n_knots
+
+
+def test_the_lane_decided_at_once_is_used_and_its_runs_advance_in_one_call(monkeypatch):
+    """paper-random's lanes are decided in one compiled call each, then advance together once."""
+    import mecanum.kernel_replan as kernel_replan
+    import mecanum.simulation as simulation
+    from mecanum.simulation import simulate_batch
+
+    calls = {"decide": 0, "advance": 0}
+    real_decide, real_advance = kernel_replan.decide_lane, simulation.advance
+
+    def decide(*args):
+        calls["decide"] += 1
+        return real_decide(*args)
+
+    def advance(*args):
+        calls["advance"] += 1
+        return real_advance(*args)
+
+    monkeypatch.setattr(kernel_replan, "decide_lane", decide)
+    monkeypatch.setattr(simulation, "advance", advance)
+    batch = simulate_batch(load_scenario("paper-random"), range(20))
+    assert calls == {"decide": 20, "advance": 1}
+    assert math.isfinite(float(np.max(batch.lateness)))
