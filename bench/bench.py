@@ -50,6 +50,18 @@ def median_per_call(fn: Callable[[], object], calls: int, repeats: int) -> float
     return median_time(many, repeats) / calls
 
 
+def interleaved(fns: list[Callable[[], object]], repeats: int) -> list[float]:
+    """Median wall time (s) of each of ``fns``, called in turn ``repeats`` times: the ratios of
+    figures measured side by side, on a machine whose load moves during the run."""
+    times: list[list[float]] = [[] for _ in fns]
+    for _ in range(max(repeats, 1)):
+        for fn, out in zip(fns, times):
+            t = time.perf_counter()
+            fn()
+            out.append(time.perf_counter() - t)
+    return [statistics.median(t) for t in times]
+
+
 def kernel_share(sc, repeats: int) -> tuple[float, float]:
     """(whole ``simulate`` time, time inside the compiled loop) of one run, medians (s)."""
     inner = simulation.advance
@@ -104,12 +116,13 @@ def main() -> None:
     total, inside = kernel_share(paper, 3 * reps)
     rows.append(("simulate(paper), Ts = 0.01 s, 12,401 samples", f"{total * 1e3:.2f} ms", "≤ 2x its own kernel",
                  f"kernel {inside * 1e3:.2f} ms → {total / inside:.2f}x; {124.0 / total:,.0f}x real time"))
-    t_paper = median_time(lambda: simulation.simulate_batch(paper, range(runs), workers=1), reps) / runs
+    # 2. random obstacles: every run its own reference and events (the two batches interleaved, so
+    #    that the machine's load moves both alike)
+    t_paper, t_rand = (t / runs for t in interleaved(
+        [lambda: simulation.simulate_batch(paper, range(runs), workers=1),
+         lambda: simulation.simulate_batch(rand, range(runs), workers=1)], reps))
     rows.append(("  a batch run of the same (1 worker, per run)", f"{t_paper * 1e3:.2f} ms", "single ≤ 3x a batch run",
                  f"single run {total / t_paper:.2f}x a batch run"))
-
-    # 2. random obstacles: every run its own reference and events
-    t_rand = median_time(lambda: simulation.simulate_batch(rand, range(runs), workers=1), reps) / runs
     rows.append(("paper-random batch run (1 worker, per run)", f"{t_rand * 1e3:.2f} ms", "≤ 1.3x paper's",
                  f"{t_rand / t_paper:.2f}x a paper batch run"))
     t1000 = t_rand * 1000
@@ -118,17 +131,18 @@ def main() -> None:
     # 3. against the compute floor (same runs x steps, one thread)
     seeds = floor.run_seeds(runs)
     floor.floor_kernel_serial(2, 10, seeds[:2], 0.0, 0.0)
-    t_floor = median_time(lambda: floor.floor_kernel_serial(runs, 12401, seeds, 0.0, 0.0), reps) / runs
     clear = paper.with_changes(obstacles=())
-    t_clear = median_time(lambda: simulation.simulate_batch(clear, range(runs), workers=1), reps) / runs
+    t_floor, t_clear = (t / runs for t in interleaved(
+        [lambda: floor.floor_kernel_serial(runs, 12401, seeds, 0.0, 0.0),
+         lambda: simulation.simulate_batch(clear, range(runs), workers=1)], reps))
     rows.append(("paper-clear batch run vs the compute floor (1 thread)", f"{t_clear * 1e3:.2f} ms",
                  "≤ 1.5x the floor", f"floor {t_floor * 1e3:.2f} ms → {t_clear / t_floor:.2f}x "
                  f"({t_clear / 12401 * 1e9:.0f} vs {t_floor / 12401 * 1e9:.0f} ns per robot-step)"))
 
     # 4. threads: 2 workers against 1, on the same batch
     for name, sc in (("paper", paper), ("paper-random", rand)):
-        one = median_time(lambda: simulation.simulate_batch(sc, range(runs), workers=1), reps)
-        two = median_time(lambda: simulation.simulate_batch(sc, range(runs), workers=2), reps)
+        one, two = interleaved([lambda: simulation.simulate_batch(sc, range(runs), workers=1),
+                                lambda: simulation.simulate_batch(sc, range(runs), workers=2)], reps)
         rows.append((f"{runs:,} {name} runs, 2 workers", f"{two:.2f} s", "≥ 1.0x (≥ 1.6x idle)",
                      f"1 worker {one:.2f} s → {one / two:.2f}x"))
 

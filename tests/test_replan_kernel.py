@@ -70,8 +70,8 @@ def test_compiled_stops_and_replans_are_the_flow_on_profiles(policy, events, ove
             return
         got = replan(policy, stopped, t, NOMINAL, override, arrays=arrays)
         _same(got, want)
-        assert got.knots.n[0] == got.n_knots  # its knots as the loop reads them
-        np.testing.assert_array_equal(got.knots.t[0], np.array(got._kt))
+        np.testing.assert_array_equal(got.rows, np.array(got._knot_rows()))  # its knots as the loop reads them
+        assert got.knots.n[0] == got.n_knots
         prog = got
 
 
@@ -119,7 +119,7 @@ def test_a_lane_decided_at_once_is_the_lane_decided_look_by_look(policy, blocks,
     assert (at_once.k, at_once.n_end) == (by_looks.k, by_looks.n_end)
     assert at_once.events == by_looks.events
     _same(at_once.progress, by_looks.progress)
-    assert at_once.progress.knots.n[0] == at_once.progress.n_knots
+    np.testing.assert_array_equal(at_once.progress.rows, np.array(at_once.progress._knot_rows()))
 
 
 def test_the_lane_decided_at_once_is_used_and_its_runs_advance_in_one_call(monkeypatch):

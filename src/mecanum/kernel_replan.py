@@ -69,21 +69,24 @@ _assemble_raw = _compiled(profiles._assemble_raw)
 
 
 class ReplanArrays(NamedTuple):
-    """A nominal plan as the compiled re-planning reads it (built once per plan).
+    """A nominal plan as the compiled re-planning reads it (built once per plan, few arrays: a
+    compiled call unpacks each argument array on entry).
 
-    ``nominal``: the plan's progress profile (knots, one row) and ``nominal_dur`` its phase
-    durations (s); per mission: planned start and end (s), goal progress ``s_end`` (m), planned
-    cruise speed (m/s) and its limits a_max, d_max (m/s²), v_max (m/s)."""
+    ``nominal``: the plan's progress profile as knot rows (5, n) (``PiecewiseProfile.rows``) and
+    ``nominal_dur`` its phase durations (s); ``missions`` (7, M): per mission its planned start and
+    end (s), goal progress ``s_end`` (m), planned cruise speed (m/s) and its limits a_max, d_max
+    (m/s²), v_max (m/s)."""
 
-    nominal: Knots
+    nominal: np.ndarray
     nominal_dur: np.ndarray
-    planned_start: np.ndarray
-    planned_end: np.ndarray
-    s_end: np.ndarray
-    cruise: np.ndarray
-    a_max: np.ndarray
-    d_max: np.ndarray
-    v_max: np.ndarray
+    missions: np.ndarray
+
+
+@njit(cache=True, inline="always")
+def _knots(rows: np.ndarray, n: int) -> Knots:  # pragma: no cover
+    """Knots of one row on the first n columns of knot rows (at least 5, n) (times, positions,
+    speeds, accelerations, jerks)."""
+    return Knots(rows[0:1], rows[1:2], rows[2:3], rows[3:4], rows[4:5], np.full(1, n, dtype=np.int64))
 
 
 def capacity(current: int, nominal: int, missions: int) -> int:
@@ -205,11 +208,18 @@ def _fit(out: Knots, dur: np.ndarray, m: int, t: float, s: float, v: float, p1: 
 
 
 @njit(cache=True)
-def rendezvous(t0: float, s0: float, v0: float, ref: Knots, t_lo: float, t_hi: float, a: float, d: float,
+def rendezvous(t0: float, s0: float, v0: float, ref: np.ndarray, t_lo: float, t_hi: float, a: float, d: float,
                vmax: float, tol: float) -> float:  # pragma: no cover
     """:func:`mecanum.reconfig.earliest_rendezvous` for trapezoids: the earliest time in
     [t_lo, t_hi] (s) at which a forward motion from (s0, v0) at t0 can be exactly in the state of
-    the profile ``ref`` (knots, one row); NaN when there is none."""
+    the profile with knot rows ``ref`` (5, n); NaN when there is none."""
+    return rendezvous_on(t0, s0, v0, _knots(ref, ref.shape[1]), t_lo, t_hi, a, d, vmax, tol)
+
+
+@njit(cache=True)
+def rendezvous_on(t0: float, s0: float, v0: float, ref: Knots, t_lo: float, t_hi: float, a: float, d: float,
+                  vmax: float, tol: float) -> float:  # pragma: no cover
+    """:func:`rendezvous` on knots."""
     t_lo = max(t_lo, t0)
     if t_hi < t_lo:
         return math.nan
@@ -267,8 +277,8 @@ def _probe(t0: float, s0: float, v0: float, ref: Knots, t: float, a: float, d: f
 def _mission_at(ms: ReplanArrays, s: float, v: float) -> int:  # pragma: no cover
     """The mission still to be completed at progress s (m) and speed v (m/s); −1 when all are done
     (``reconfig._mission_at``)."""
-    for i in range(ms.s_end.size):
-        e = ms.s_end[i]
+    for i in range(ms.missions.shape[1]):
+        e = ms.missions[2, i]
         tol = _AT_GOAL * max(1.0, abs(e))
         if s < e - tol or (v > 0.0 and s <= e + tol):
             return i
@@ -276,56 +286,63 @@ def _mission_at(ms: ReplanArrays, s: float, v: float) -> int:  # pragma: no cove
 
 
 @njit(cache=True)
-def replan_knots(policy: int, cur: Knots, cur_dur: np.ndarray, t: float, ms: ReplanArrays, override: np.ndarray,
-                 out: Knots, dur: np.ndarray, info: np.ndarray) -> int:  # pragma: no cover
-    """:func:`mecanum.reconfig.replan` for trapezoids: the reference (knots ``cur``, durations
-    ``cur_dur``) up to t (s), then the policy's new reference (0 catch-up, 1 deadline, 2 none) into
-    ``out`` (one row of at least :func:`capacity` knots) and ``dur``. ``override`` (a_max, d_max,
-    v_max) replaces each mission's limits unless NaN. Returns the number of knots, or an error
-    code of :data:`ERRORS` (``info`` holds the failing request)."""
-    ref, ref_dur = ms.nominal, ms.nominal_dur
+def _replan(policy: int, cur: Knots, cur_dur: np.ndarray, t: float, ms: ReplanArrays, oa: float, od: float,
+            ov: float, out: Knots, dur: np.ndarray, info: np.ndarray) -> int:  # pragma: no cover
+    """:func:`replan_knots` on knots."""
+    ref, ref_dur, mis = _knots(ms.nominal, ms.nominal.shape[1]), ms.nominal_dur, ms.missions
     s, v, _, _ = _profile(cur, 0, t, 0)
     m = _head(cur, cur_dur, t, s, v, out, dur)
     v = max(v, 0.0)
     i = _mission_at(ms, s, v)
-    mine = override[0] != override[0]  # NaN: each mission's own limits
+    mine = oa != oa  # NaN: each mission's own limits
     while i >= 0:
-        a = ms.a_max[i] if mine else override[0]
-        d = ms.d_max[i] if mine else override[1]
-        vmax = ms.v_max[i] if mine else override[2]
+        a = mis[4, i] if mine else oa
+        d = mis[5, i] if mine else od
+        vmax = mis[6, i] if mine else ov
         v = min(v, vmax)
-        start, end = ms.planned_start[i], ms.planned_end[i]
+        start, end, goal = mis[0, i], mis[1, i], mis[2, i]
         if policy == 0:
-            t_star = rendezvous(t, s, v, ref, start, end, a, d, vmax, 1e-10)
+            t_star = rendezvous_on(t, s, v, ref, start, end, a, d, vmax, 1e-10)
             if t_star == t_star:
                 p, w, _, _ = _profile(ref, 0, t_star, 0)
                 m = _fit(out, dur, m, t, s, v, p, min(max(w, 0.0), vmax), t_star - t, a, d, vmax, info)
                 return m if m < 0 else _tail(ref, ref_dur, t_star, 0.0, out, dur, m)
         elif policy == 1:
             available = max(end - t, 0.0)  # the clock can be a rounding past the end
-            goal = max(ms.s_end[i], s)
-            tmin = _min_time_raw(s, v, goal, 0.0, a, d, vmax)
+            target = max(goal, s)
+            tmin = _min_time_raw(s, v, target, 0.0, a, d, vmax)
             on_time = t <= end + _ROUND_TOL * max(abs(t), 1.0)
             if on_time and available >= tmin - _ROUND_TOL * max(abs(t), available, tmin):
-                m = _fit(out, dur, m, t, s, v, goal, 0.0, available, a, d, vmax, info)
+                m = _fit(out, dur, m, t, s, v, target, 0.0, available, a, d, vmax, info)
                 return m if m < 0 else _tail(ref, ref_dur, end, 0.0, out, dur, m)
         else:  # none: the planned shape, shifted
-            m = _to_goal(out, dur, m, t, s, v, ms.s_end[i], a, d, max(ms.cruise[i], v), info)
+            m = _to_goal(out, dur, m, t, s, v, goal, a, d, max(mis[3, i], v), info)
             if m < 0:
                 return m
             return _tail(ref, ref_dur, end, out.t[0, m - 1] - end, out, dur, m)
-        m = _to_goal(out, dur, m, t, s, v, ms.s_end[i], a, d, vmax, info)
+        m = _to_goal(out, dur, m, t, s, v, goal, a, d, vmax, info)
         if m < 0:
             return m
-        t, s, v = out.t[0, m - 1], ms.s_end[i], 0.0
-        i = i + 1 if i + 1 < ms.s_end.size else -1
+        t, s, v = out.t[0, m - 1], goal, 0.0
+        i = i + 1 if i + 1 < mis.shape[1] else -1
     return m
 
 
 @njit(cache=True)
-def stop_knots(cur: Knots, cur_dur: np.ndarray, t: float, d_max: float, out: Knots, dur: np.ndarray) -> int:  # pragma: no cover
-    """:func:`mecanum.reconfig.stop` for trapezoids: the reference up to t (s), then braking at
-    d_max (m/s²) to rest, into ``out``/``dur``; returns the number of knots (−4: not continuous)."""
+def replan_knots(policy: int, cur: np.ndarray, cur_dur: np.ndarray, t: float, ms: ReplanArrays, a_max: float,
+                 d_max: float, v_max: float, out: np.ndarray, info: np.ndarray) -> int:  # pragma: no cover
+    """:func:`mecanum.reconfig.replan` for trapezoids: the reference (knot rows ``cur`` (5, n),
+    phase durations ``cur_dur``) up to t (s), then the policy's new reference (0 catch-up, 1
+    deadline, 2 none) into ``out`` (6, at least :func:`capacity`): knot rows 0–4, phase durations in
+    row 5. ``a_max``, ``d_max``, ``v_max`` replace each mission's limits unless NaN. Returns the
+    number of knots, or an error code of :data:`ERRORS` (``info`` holds the failing request)."""
+    return _replan(policy, _knots(cur, cur.shape[1]), cur_dur, t, ms, a_max, d_max, v_max,
+                   _knots(out, 0), out[5], info)
+
+
+@njit(cache=True)
+def _stop(cur: Knots, cur_dur: np.ndarray, t: float, d_max: float, out: Knots, dur: np.ndarray) -> int:  # pragma: no cover
+    """:func:`stop_knots` on knots."""
     s, v, _, _ = _profile(cur, 0, t, 0)
     m = _head(cur, cur_dur, t, s, v, out, dur)
     w = max(v, 0.0)
@@ -335,6 +352,14 @@ def stop_knots(cur: Knots, cur_dur: np.ndarray, t: float, d_max: float, out: Kno
     acc = -d_max
     return _phase(out, dur, m, d, acc, t + d, s + w * d + 0.5 * acc * d * d + 0.0 * d * d * d / 6.0,
                   w + acc * d + 0.5 * 0.0 * d * d)
+
+
+@njit(cache=True)
+def stop_knots(cur: np.ndarray, cur_dur: np.ndarray, t: float, d_max: float, out: np.ndarray) -> int:  # pragma: no cover
+    """:func:`mecanum.reconfig.stop` for trapezoids: the reference (knot rows ``cur``, durations
+    ``cur_dur``) up to t (s), then braking at d_max (m/s²) to rest, into ``out`` (6, capacity: knot
+    rows and durations, as :func:`replan_knots`); returns the number of knots (−4: not continuous)."""
+    return _stop(_knots(cur, cur.shape[1]), cur_dur, t, d_max, _knots(out, 0), out[5])
 
 
 @njit(cache=True, inline="always")
@@ -347,10 +372,8 @@ def _rows(kn: Knots, m: int) -> None:  # pragma: no cover
 
 
 @njit(cache=True)
-def last_index(kn: Knots, length: float, end_time: float, t0: float, ts: float, n_cap: int, open_ended: bool) -> int:  # pragma: no cover
-    """The last sample of a run whose reference has the knots ``kn`` (:func:`mecanum.simulation.last_index`):
-    ``n_cap`` with a horizon or a reference that has not completed the path (``length``, m); else
-    the first sample at or after both its arrival at the end and ``end_time`` (s)."""
+def _last(kn: Knots, length: float, end_time: float, t0: float, ts: float, n_cap: int, open_ended: bool) -> int:  # pragma: no cover
+    """:func:`last_index` on knots."""
     n = kn.n[0]
     if not open_ended or kn.p[0, n - 1] < length - 1e-9:
         return n_cap
@@ -361,29 +384,39 @@ def last_index(kn: Knots, length: float, end_time: float, t0: float, ts: float, 
 
 
 @njit(cache=True)
-def decide_lane(looks: np.ndarray, actions: np.ndarray, policy: int, cur: Knots, cur_dur: np.ndarray,
+def last_index(rows: np.ndarray, length: float, end_time: float, t0: float, ts: float, n_cap: int, open_ended: bool) -> int:  # pragma: no cover
+    """The last sample of a run whose reference has the knot rows ``rows`` (5, n)
+    (:func:`mecanum.simulation.last_index`): ``n_cap`` with a horizon or a reference that has not
+    completed the path (``length``, m); else the first sample at or after both its arrival at the
+    end and ``end_time`` (s), samples every ``ts`` from ``t0`` (s)."""
+    return _last(_knots(rows, rows.shape[1]), length, end_time, t0, ts, n_cap, open_ended)
+
+
+@njit(cache=True)
+def decide_lane(looks: np.ndarray, actions: np.ndarray, policy: int, cur: np.ndarray, cur_dur: np.ndarray,
                 ms: ReplanArrays, d_stop: float, t0: float, ts: float, length: float, end_time: float,
-                n_cap: int, open_ended: bool, a_kn: Knots, a_dur: np.ndarray, b_kn: Knots, b_dur: np.ndarray,
-                info: np.ndarray) -> tuple:  # pragma: no cover
+                n_cap: int, open_ended: bool, a_buf: np.ndarray, b_buf: np.ndarray, info: np.ndarray) -> tuple:  # pragma: no cover
     """Every event of a lane whose way ahead depends on time only, at once: at each look sample
     ``looks[i]`` (in order, while it is at most the lane's last sample) the supervisor's decided
     ``actions[i]`` (0 keep, 1 stop braking at ``d_stop``, 2 re-plan with ``policy``) on the reference,
-    starting from ``cur``. Two buffers (``a_*``, ``b_*``, rows of the same width) take turns.
+    starting from the knot rows ``cur`` (5, n) and durations ``cur_dur``. Two buffers (``a_buf``,
+    ``b_buf``, (6, W) as :func:`replan_knots`' ``out``) take turns.
 
     Returns ``(which, m, looked, n_end, code)``: the final reference is in buffer ``which`` (0: a,
     1: b) with m knots; ``looked`` looks were made; its last sample ``n_end``; code < 0 when the
     action of look ``looked − 1`` failed (see :data:`ERRORS`, ``info``)."""
-    m = cur.n[0]
+    a_kn, a_dur, b_kn, b_dur = _knots(a_buf, 0), a_buf[5], _knots(b_buf, 0), b_buf[5]
     phases = cur_dur.size
-    for c in range(m):
-        a_kn.t[0, c], a_kn.p[0, c], a_kn.v[0, c], a_kn.a[0, c], a_kn.j[0, c] = cur.t[0, c], cur.p[0, c], cur.v[0, c], cur.a[0, c], 0.0
+    for c in range(phases + 1):
+        a_kn.t[0, c], a_kn.p[0, c], a_kn.v[0, c], a_kn.a[0, c], a_kn.j[0, c] = cur[0, c], cur[1, c], cur[2, c], cur[3, c], 0.0
     for c in range(phases):
         a_dur[c] = cur_dur[c]
     m = phases + 1
     _rows(a_kn, m)
     which = 0
-    n_end = last_index(a_kn, length, end_time, t0, ts, n_cap, open_ended)
+    n_end = _last(a_kn, length, end_time, t0, ts, n_cap, open_ended)
     looked = 0
+    nan = math.nan
     for i in range(looks.size):
         k = looks[i]
         if k > n_end:
@@ -395,12 +428,12 @@ def decide_lane(looks: np.ndarray, actions: np.ndarray, policy: int, cur: Knots,
         t = t0 + ts * k
         src, src_dur, dst, dst_dur = (a_kn, a_dur, b_kn, b_dur) if which == 0 else (b_kn, b_dur, a_kn, a_dur)
         if act == 1:
-            m = stop_knots(src, src_dur[: m - 1], t, d_stop, dst, dst_dur)
+            m = _stop(src, src_dur[: m - 1], t, d_stop, dst, dst_dur)
         else:
-            m = replan_knots(policy, src, src_dur[: m - 1], t, ms, np.full(3, np.nan), dst, dst_dur, info)
+            m = _replan(policy, src, src_dur[: m - 1], t, ms, nan, nan, nan, dst, dst_dur, info)
         if m < 0:
             return which, 0, looked, n_end, m
         _rows(dst, m)
         which = 1 - which
-        n_end = last_index(dst, length, end_time, t0, ts, n_cap, open_ended)
+        n_end = _last(dst, length, end_time, t0, ts, n_cap, open_ended)
     return which, m, looked, n_end, 0

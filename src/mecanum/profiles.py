@@ -189,8 +189,14 @@ class PiecewiseProfile:
         (m/s), accelerations (m/s², the last one 0: constant speed after the end) and jerks (m/s³)."""
         from .kernel import Knots
 
-        rows = np.array(self._knot_rows(), dtype=float)  # (5, n): one allocation, five row views
+        rows = self.rows  # (5, n): one allocation, five row views
         return Knots(rows[0:1], rows[1:2], rows[2:3], rows[3:4], rows[4:5], np.array([rows.shape[1]], dtype=np.int64))
+
+    @cached_property
+    def rows(self) -> Array:
+        """:attr:`knots` as one (5, n) array: times (s), positions (m), speeds (m/s), accelerations
+        (m/s²) and jerks (m/s³) at the knots — what the compiled planners take."""
+        return np.array(self._knot_rows(), dtype=float)
 
     @property
     def n_knots(self) -> int:

@@ -100,36 +100,26 @@ def stop(progress: PiecewiseProfile, t: float, limits: MotionLimits) -> Piecewis
             raise ProfileError(f"t: {t} is before the profile's start {progress.t0}")
         from .kernel_replan import stop_knots  # numba is loaded on first use, not on import
 
-        out, dur = _buffers(progress.knots.t.shape[1] + 2)
-        m = stop_knots(progress.knots, np.array(progress.durations, dtype=float), t, limits.d_max, out, dur)
+        out = np.empty((6, progress.rows.shape[1] + 2))
+        m = stop_knots(progress.rows, np.array(progress.durations, dtype=float), t, limits.d_max, out)
         if m < 0:  # pragma: no cover - a bug, not an input problem
             raise RuntimeError(f"stopping produced a discontinuous reference at t = {t:g} s")
-        return profile_from_knots(out, dur, m)
+        return profile_from_knots(out, m)
     s, v, a = progress.state3(t)
     return progress.splice(plan_stop(t, s, v, a, limits))
 
 
-def _buffers(capacity: int):  # type: ignore[no-untyped-def]
-    """An empty knots row of ``capacity`` knots and its phase durations, for the compiled planners."""
-    from .kernel import Knots
-
-    rows = np.empty((5, 1, capacity))
-    return Knots(rows[0], rows[1], rows[2], rows[3], rows[4], np.zeros(1, dtype=np.int64)), np.empty(capacity)
-
-
-def profile_from_knots(kn, dur: np.ndarray, m: int) -> PiecewiseProfile:  # type: ignore[no-untyped-def]
-    """The trapezoid profile whose m knots are in row 0 of ``kn`` (:class:`~mecanum.kernel.Knots`)
-    and its phase durations in ``dur`` (s): the compiled planners' results as profiles, their knots
-    kept as the loop reads them."""
-    from .kernel import Knots
-
-    kt, kp, kv = kn.t[0, :m].tolist(), kn.p[0, :m].tolist(), kn.v[0, :m].tolist()
-    new = PiecewiseProfile._from_knots(tuple(dur[: m - 1].tolist()), tuple(kn.a[0, : m - 1].tolist()), kt, kp, kv)
-    if m >= 2:  # a row without phases has two knots: PiecewiseProfile.knots builds that one
-        kn.a[0, m - 1] = 0.0
-        kn.j[0, :m] = 0.0
-        new.__dict__["knots"] = Knots(kn.t[:, :m], kn.p[:, :m], kn.v[:, :m], kn.a[:, :m], kn.j[:, :m],
-                                      np.array([m], dtype=np.int64))
+def profile_from_knots(out: np.ndarray, m: int) -> PiecewiseProfile:
+    """The trapezoid profile whose m knots are in rows 0–4 of ``out`` (times, positions, speeds,
+    accelerations, jerks) and its phase durations in row 5 (s): the compiled planners' results as
+    profiles, their knot rows kept for the loop."""
+    kt, kp, kv = out[0, :m].tolist(), out[1, :m].tolist(), out[2, :m].tolist()
+    new = PiecewiseProfile._from_knots(tuple(out[5, : m - 1].tolist()), tuple(out[3, : m - 1].tolist()), kt, kp, kv)
+    if m >= 2:  # a row without phases has two knots: PiecewiseProfile.rows builds that one
+        rows = out[:5, :m].copy()
+        rows[3, m - 1] = 0.0
+        rows[4] = 0.0
+        new.__dict__["rows"] = rows
     return new
 
 
@@ -164,7 +154,7 @@ def earliest_rendezvous(
         return _rendezvous_by_bisection(t0, s0, v0, a0, nominal, t_lo, t_hi, limits, tol)
     from .kernel_replan import rendezvous  # numba is loaded on first use, not on import
 
-    found = rendezvous(float(t0), float(s0), float(v0), nominal.knots, float(t_lo), float(t_hi), a, d, vmax, float(tol))
+    found = rendezvous(float(t0), float(s0), float(v0), nominal.rows, float(t_lo), float(t_hi), a, d, vmax, float(tol))
     return None if math.isnan(found) else float(found)
 
 
@@ -247,12 +237,10 @@ def replan_arrays(nominal: NominalPlan):  # type: ignore[no-untyped-def]
     (:class:`mecanum.kernel_replan.ReplanArrays`), to build once and pass to :func:`replan`."""
     from .kernel_replan import ReplanArrays  # numba is loaded on first use, not on import
 
-    ms = nominal.missions
     return ReplanArrays(
-        nominal.progress.knots, np.array(nominal.progress.durations, dtype=float),
-        *(np.array(col, dtype=float) for col in zip(*(
-            (pm.planned_start, pm.planned_end, pm.s_end, pm.cruise_speed, pm.limits.a_max, pm.limits.d_max,
-             pm.limits.v_max) for pm in ms))),
+        nominal.progress.rows, np.array(nominal.progress.durations, dtype=float),
+        np.array([(pm.planned_start, pm.planned_end, pm.s_end, pm.cruise_speed, pm.limits.a_max, pm.limits.d_max,
+                   pm.limits.v_max) for pm in nominal.missions], dtype=float).T.copy(),
     )
 
 
@@ -266,15 +254,15 @@ def _replan_compiled(
     if not t >= progress.t0:
         raise ProfileError(f"t: {t} is before the profile's start {progress.t0}")
     ms = replan_arrays(nominal) if arrays is None else arrays
-    cur = progress.knots
-    out, dur = _buffers(capacity(cur.t.shape[1], ms.nominal.t.shape[1], ms.s_end.size))
+    cur = progress.rows
+    out = np.empty((6, capacity(cur.shape[1], ms.nominal.shape[1], ms.missions.shape[1])))
     info = np.zeros(8)
-    override = np.full(3, np.nan) if limits is None else np.array([limits.a_max, limits.d_max, limits.v_max])
-    m = replan_knots(_POLICY_CODE[policy], cur, np.array(progress.durations, dtype=float), t, ms, override,
-                     out, dur, info)
+    nan = math.nan
+    a, d, v = (nan, nan, nan) if limits is None else (limits.a_max, limits.d_max, limits.v_max)
+    m = replan_knots(_POLICY_CODE[policy], cur, np.array(progress.durations, dtype=float), t, ms, a, d, v, out, info)
     if m < 0:
         raise replan_error(m, info, t)
-    return profile_from_knots(out, dur, m)
+    return profile_from_knots(out, m)
 
 
 def replan_error(code: int, info: np.ndarray, t: float) -> Exception:

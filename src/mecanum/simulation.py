@@ -120,7 +120,7 @@ def last_index(progress: PiecewiseProfile, nominal: NominalPlan, t0: float, ts: 
     or a reference that has not completed; else when it has and the plan's end time has come."""
     from .kernel_replan import last_index as compiled  # numba is loaded on first use, not on import
 
-    return int(compiled(progress.knots, nominal.path.length, nominal.end_time, t0, ts, n_cap, open_ended))
+    return int(compiled(progress.rows, nominal.path.length, nominal.end_time, t0, ts, n_cap, open_ended))
 
 
 def run_obstacles(scenario: Scenario, seed: int) -> tuple[Obstacle, ...]:
@@ -249,7 +249,7 @@ class _Lane:
 
     def _decide_compiled(self, sup: Supervisor, nominal: NominalPlan, scenario: Scenario) -> None:
         from .kernel_replan import capacity, decide_lane  # numba is loaded on first use, not on import
-        from .reconfig import _POLICY_CODE, _buffers, profile_from_knots, replan_error
+        from .reconfig import _POLICY_CODE, profile_from_knots, replan_error
 
         ts, t0 = scenario.controller.sample_time, scenario.global_mission.start_time
         looks = sorted({0, *self.transitions})
@@ -264,20 +264,20 @@ class _Lane:
             sup._arrays = replan_arrays(nominal)
         ms = sup._arrays
         changes = sum(1 for a in actions if a)
-        width = capacity(cur.knots.t.shape[1], ms.nominal.t.shape[1], ms.s_end.size) * (changes + 1)
-        (a_kn, a_dur), (b_kn, b_dur) = _buffers(width), _buffers(width)
+        width = capacity(cur.rows.shape[1], ms.nominal.shape[1], ms.missions.shape[1]) * (changes + 1)
+        bufs = np.empty((2, 6, width))
         info = np.zeros(8)
         which, m, looked, n_end, code = decide_lane(
             np.array(looks, dtype=np.int64), np.array(actions, dtype=np.int64), _POLICY_CODE[sup.policy],
-            cur.knots, np.array(cur.durations, dtype=float), ms, sup.limits.d_max, t0, ts, nominal.path.length,
-            nominal.end_time, self.n_cap, self.open_ended, a_kn, a_dur, b_kn, b_dur, info)
+            cur.rows, np.array(cur.durations, dtype=float), ms, sup.limits.d_max, t0, ts, nominal.path.length,
+            nominal.end_time, self.n_cap, self.open_ended, bufs[0], bufs[1], info)
         done = looks[looked - 1] if looked else -1
         sup.events[:] = [e for e in sup.events if e[0] < done or (e[0] == done and code == 0)]
         if code < 0:
             self.k = done
             self.failure = f"at t = {t0 + ts * done:.6g} s: {replan_error(code, info, t0 + ts * done)}"
             return
-        sup.progress = profile_from_knots(a_kn if which == 0 else b_kn, a_dur if which == 0 else b_dur, m)
+        sup.progress = profile_from_knots(bufs[which], m)
         self.n_end = n_end
         self.k = 0
         self.next_check = n_end + 1
