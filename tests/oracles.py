@@ -166,60 +166,40 @@ def invert(profile, q, side):
     return t[k] + np.minimum(tau, length)
 
 
-def earliest_rendezvous(t0, s0, v0, nominal, t_lo, t_hi, limits, tol=1e-10):
-    """The earliest trapezoid rendezvous with ``nominal`` in [t_lo, t_hi] (s), in plain Python:
-    regula falsi (Illinois) on g(t) = t − t0 − min_time(t) where the rendezvous is feasible
-    (the search the compiled ``mecanum.kernel_replan.rendezvous`` makes, on profile objects)."""
+def earliest_rendezvous(t0, s0, v0, nominal, t_lo, t_hi, limits, tol=1e-12):
+    """The earliest trapezoid rendezvous with ``nominal`` in [t_lo, t_hi] (s), by plain bisection
+    on its definition: at t the robot, leaving (s0, v0) at t0, can be exactly in the nominal's state
+    (position, speed capped to [0, v_max]) when min_time ≤ t − t0 ≤ max_time to it (to rounding),
+    which holds from the earliest such t on. None when it does not hold at t_hi."""
     from mecanum.profiles import _max_time_raw, _min_time_raw
 
-    round_tol = 1e-14
     a, d, vmax = limits.a_max, limits.d_max, limits.v_max
 
-    def probe(t):
+    def feasible(t):
         p, w = nominal.state(t)
-        w = vmax if w > vmax else (w if w > 0.0 else 0.0)
+        w = min(max(w, 0.0), vmax)
         tau = t - t0
         tmin = _min_time_raw(s0, v0, p, w, a, d, vmax)
-        if tmin == math.inf:
-            return False, None
-        g = tau - tmin
-        slack = round_tol * max(abs(t0), tau, tmin)
-        if g < -slack:
-            return False, g
-        if tau <= _max_time_raw(s0, v0, p, w, a, d) + slack:
-            return True, g
-        return False, None
+        slack = 1e-14 * max(abs(t0), tau, tmin)
+        return tmin < math.inf and tmin - slack <= tau <= _max_time_raw(s0, v0, p, w, a, d) + slack
 
-    t_lo = max(t_lo, t0)
-    if t_hi < t_lo:
+    lo = max(t_lo, t0)
+    if t_hi < lo or not feasible(t_hi):
         return None
-    ok, g_hi = probe(t_hi)
-    if not ok:
-        return None
-    ok, g_lo = probe(t_lo)
-    if ok:
-        return t_lo
-    lo, hi, side = t_lo, t_hi, 0
-    for _ in range(200):
-        if hi - lo <= tol:
-            break
-        if g_lo is not None and g_hi is not None and g_hi > g_lo:
-            t = hi - g_hi * (hi - lo) / (g_hi - g_lo)
-            if not lo < t < hi:
-                t = 0.5 * (lo + hi)
-        else:
-            t = 0.5 * (lo + hi)
-        ok, g = probe(t)
-        if ok:
-            hi, g_hi = t, g
-            if g is not None and g <= round_tol * max(abs(t0), t - t0):
-                break
-            if side == 1 and g_lo is not None:
-                g_lo *= 0.5
-            side = 1
-        else:
-            lo, g_lo = t, g
-            if side == -1 and g_hi is not None:
-                g_hi *= 0.5
-            side = -1
+    if feasible(lo):
+        return lo
+    hi = t_hi
+    while hi - lo > tol and lo < 0.5 * (lo + hi) < hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
     return hi
+
+
+def rendezvous_gap(t0, s0, v0, nominal, t, limits):
+    """τ − min_time (s) of the rendezvous at t: 0 at the earliest one, unless the robot can ride
+    along the nominal over an interval (then it is 0 to rounding all along it)."""
+    from mecanum.profiles import _min_time_raw
+
+    p, w = nominal.state(t)
+    w = min(max(w, 0.0), limits.v_max)
+    return (t - t0) - _min_time_raw(s0, v0, p, w, limits.a_max, limits.d_max, limits.v_max)

@@ -2,7 +2,7 @@
 
 The compiled flow and the flow on PiecewiseProfile objects (reconfig._replan_flow, which serves
 jerk-limited references) are held to each other knot for knot on random stops and re-plans; the
-rendezvous search to an independent plain-Python one (tests/oracles.py); a lane decided in one
+rendezvous search to plain bisection on its definition (tests/oracles.py); a lane decided in one
 compiled call to the same lane decided look by look through the supervisor.
 """
 
@@ -85,8 +85,11 @@ def test_the_compiled_rendezvous_is_the_plain_search(frac, behind, v0, mission):
     got = earliest_rendezvous(t0, s0, v, NOMINAL.progress, pm.planned_start, pm.planned_end, pm.limits)
     want = oracles.earliest_rendezvous(t0, s0, v, NOMINAL.progress, pm.planned_start, pm.planned_end, pm.limits)
     assert (got is None) == (want is None)
-    if got is not None:
-        assert got == pytest.approx(want, abs=1e-12)
+    if got is not None and abs(got - want) > 2e-10:  # the compiled search narrows to 1e-10 s
+        # ill-conditioned: where the robot can ride along the nominal, τ − min_time is 0 to
+        # rounding over an interval, and either end of it is the earliest rendezvous to rounding
+        for t in (got, want):
+            assert abs(oracles.rendezvous_gap(t0, s0, v, NOMINAL.progress, t, pm.limits)) <= 1e-9
 
 
 def test_an_impossible_replan_is_refused_as_on_profiles():
