@@ -111,12 +111,14 @@ def _fail_replans(monkeypatch) -> None:
 
     real = kernel_replan.decide_lane
 
-    def decide(looks, actions, *args):
-        which, m, looked, n_end, code = real(looks, actions, *args)
+    def decide(looks, actions, *args):  # the looks up to the first re-plan, then that one fails
         first = np.flatnonzero(np.asarray(actions) == 2)
-        if first.size == 0 or looked <= first[0]:
-            return which, m, looked, n_end, code
-        return which, 0, int(first[0]) + 1, n_end, -2
+        if first.size:
+            j = int(first[0])
+            which, m, looked, n_end, code = real(looks[:j], actions[:j], *args)
+            if looked == j and looks[j] <= n_end:
+                return which, m, j + 1, n_end, -2
+        return real(looks, actions, *args)
 
     monkeypatch.setattr(executor, "replan", broken)
     monkeypatch.setattr(kernel_replan, "decide_lane", decide)

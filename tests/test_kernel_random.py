@@ -403,3 +403,11 @@ def test_public_api():
         "pcg64_states", "pcg64_states_from", "set_pcg64_state", "standard_normal",
     }
     assert PCG64_MULTIPLIER == 0x2360ED051FC65DA44385DF649FCCF645
+
+
+def test_the_loops_are_stamped_with_the_generator_they_compile():
+    """numba's cache follows only a function's own file: kernel.SOURCES must change with
+    kernel_random (compiled into the loops), so that the loops' cache does too."""
+    from mecanum import kernel
+
+    assert kernel.SOURCES == kernel.sources_fingerprint(), f"set kernel.SOURCES = {kernel.sources_fingerprint()!r}"

@@ -8,6 +8,7 @@ compiled call to the same lane decided look by look through the supervisor.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -16,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mecanum.missions import plan
-from mecanum.profiles import InfeasibleProfileError, MotionLimits, ProfileError, plan_stop
+from mecanum.profiles import InfeasibleProfileError, MotionLimits, PiecewiseProfile, ProfileError, plan_stop
 from mecanum.reconfig import POLICIES, _replan_flow, earliest_rendezvous, replan, replan_arrays, stop
 from mecanum.scenario import load_scenario
 from mecanum.sensors import Blockage
@@ -30,11 +31,11 @@ T0, T_END = NOMINAL.progress.t0, NOMINAL.end_time
 
 
 def _same(a, b) -> None:
-    """Two trapezoid profiles equal knot for knot (to rounding)."""
+    """Two trapezoid profiles equal knot for knot, bit for bit."""
     for x, y in ((a._kt, b._kt), (a._kp, b._kp), (a._kv, b._kv), (a.accelerations, b.accelerations),
                  (a.durations, b.durations)):
-        assert len(x) == len(y)
-        np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+        assert list(x) == list(y)
+    assert a.jerks == b.jerks
 
 
 def _stop_on_objects(progress, t, limits):
@@ -147,3 +148,66 @@ def test_the_lane_decided_at_once_is_used_and_its_runs_advance_in_one_call(monke
     batch = simulate_batch(load_scenario("paper-random"), range(20))
     assert calls == {"decide": 20, "advance": 1}
     assert math.isfinite(float(np.max(batch.lateness)))
+
+
+def test_the_compiled_code_is_stamped_with_the_sources_it_compiles_from_other_files():
+    """numba's cache follows only a function's own file: kernel_replan.SOURCES must change with the
+    profiles' closed forms and the kernel's evaluation it compiles, so that its cache does too."""
+    import mecanum.kernel_replan as kernel_replan
+
+    assert kernel_replan.SOURCES == kernel_replan.sources_fingerprint(), (
+        f"set kernel_replan.SOURCES = {kernel_replan.sources_fingerprint()!r}")
+
+
+def _weak_first_mission(**limits):
+    """paper-clear's plan with its first mission's own limits changed (stops brake at the robot's)."""
+    base = load_scenario("paper-clear")
+    nominal = plan(base.global_mission, base.limits, base.geometry)
+    pm = nominal.missions[0]
+    changed = dataclasses.replace(pm, limits=dataclasses.replace(pm.limits, **limits))
+    return base, pm, dataclasses.replace(nominal, missions=(changed,) + nominal.missions[1:])
+
+
+def test_a_lane_that_fails_ahead_fails_as_look_by_look():
+    """A re-plan the mission's own limits cannot satisfy (braking 20x weaker than the stop, into its
+    goal): the same failure, at the same sample, with the same reference up to it."""
+    base, pm, nominal = _weak_first_mission(d_max=PAPER.limits.d_max / 20)
+    sc = resolve(base.with_changes(obstacles=(Blockage(pm.planned_end - 4.0, 0.2, "b"),)), 0, "catch-up")
+    at_once, by_looks = (_Lane(0, sc.obstacles, sc, nominal) for _ in range(2))
+    at_once.decide_ahead(nominal, sc)
+    by_looks.decide_by_looks(nominal, sc)
+    assert at_once.failure is not None and "moving forward" in at_once.failure
+    assert at_once.failure == by_looks.failure
+    assert at_once.k == by_looks.k and at_once.events == by_looks.events
+    _same(at_once.progress, by_looks.progress)  # the stop, not the nominal
+
+
+def test_a_discontinuous_reference_is_raised_ahead_as_look_by_look():
+    """A mission whose own v_max is below the reference's speed cannot be re-planned continuously: a
+    bug-like error, raised by both ways of deciding a lane (not a run's failure)."""
+    base, pm, nominal = _weak_first_mission(v_max=0.3)
+    sc = resolve(base.with_changes(obstacles=(Blockage(pm.planned_end - 6.0, 0.2, "b"),)), 0, "catch-up")
+    for decide in ("decide_ahead", "decide_by_looks"):
+        with pytest.raises(RuntimeError, match="discontinuous"):
+            getattr(_Lane(0, sc.obstacles, sc, nominal), decide)(nominal, sc)
+
+
+def test_a_jerk_limited_nominal_is_replanned_with_its_jerks():
+    """A trapezoid reference against a jerk-limited plan goes through the flow on profiles (the
+    nominal's tail keeps its jerks)."""
+    nominal = plan(PAPER.global_mission, dataclasses.replace(PAPER.limits, j_max=2.0), PAPER.geometry)
+    trapezoid = stop(NOMINAL.progress, 20.0, PAPER.limits)
+    limits = MotionLimits(PAPER.limits.a_max, PAPER.limits.d_max, PAPER.limits.v_max)
+    for policy in POLICIES:
+        got = replan(policy, trapezoid, 25.0, nominal, limits)
+        assert got.jerks is not None
+        _same(got, _replan_flow(policy, trapezoid, 25.0, nominal, limits))
+
+
+def test_a_rendezvous_before_the_nominal_starts_holds_its_start_state():
+    """Before its start a profile is at its start position (PiecewiseProfile.state3); the search sees
+    the same."""
+    nominal = PiecewiseProfile(10.0, 5.0, 0.5, (10.0,), (0.0,))
+    limits = MotionLimits(1.0, 1.0, 1.0)
+    got = earliest_rendezvous(0.0, 0.0, 0.0, nominal, 0.0, 20.0, limits)
+    assert got == pytest.approx(oracles.earliest_rendezvous(0.0, 0.0, 0.0, nominal, 0.0, 20.0, limits), abs=2e-10)

@@ -143,7 +143,7 @@ class Supervisor:
         self.policy: Policy = policy
         self.limits = scenario.limits
         self.progress: PiecewiseProfile = nominal.progress
-        self._arrays = arrays  # the plan as the compiled re-planning reads it (replan_arrays), else built at the first re-plan
+        self.arrays = arrays  # the plan as the compiled re-planning reads it (replan_arrays), else built at the first re-plan
         self.stopped = False
         self.active: set[str] = set()
         self.events: list[tuple[int, str, tuple[str, ...]]] = []
@@ -161,9 +161,9 @@ class Supervisor:
         if action == STOP:
             self.progress = stop(self.progress, t, self.limits)
         elif action == REPLAN:
-            if self._arrays is None and self.progress.jerks is None:
-                self._arrays = replan_arrays(self.nominal)
-            self.progress = replan(self.policy, self.progress, t, self.nominal, arrays=self._arrays)  # each mission's own limits
+            if self.arrays is None and self.progress.jerks is None:
+                self.arrays = replan_arrays(self.nominal)
+            self.progress = replan(self.policy, self.progress, t, self.nominal, arrays=self.arrays)  # each mission's own limits
         self.commit(k, names, action)  # after the re-plan: one that fails is tried again at the next look
         return action != KEEP
 

@@ -56,6 +56,23 @@ __all__ = [
     "pair_clearance",
 ]
 
+#: Fingerprint of :mod:`mecanum.kernel_random`, whose generator is compiled into this module's loops
+#: (:func:`sources_fingerprint`): numba's cache of a function follows only the file it is defined
+#: in, so an edit there reaches the cached loops only when this file changes too —
+#: tests/test_kernel_random.py fails until this line is set to the new fingerprint.
+SOURCES = "46796a2a8a0e2ff6"
+
+
+def sources_fingerprint() -> str:
+    """A hash of the source of :mod:`mecanum.kernel_random` (compiled into the loops)."""
+    import hashlib
+    import inspect
+
+    from . import kernel_random
+
+    return hashlib.sha256(inspect.getsource(kernel_random).encode()).hexdigest()[:16]
+
+
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 

@@ -27,14 +27,10 @@ from numba import njit
 from . import profiles
 from .kernel import Knots, _arrive, _profile
 
-__all__ = ["ReplanArrays", "ERRORS", "replan_knots", "rendezvous", "capacity"]
+__all__ = ["ReplanArrays", "ERRORS", "capacity", "replan_knots", "stop_knots", "rendezvous", "last_index", "decide_lane"]
 
-#: Relative slack of the comparisons choosing between valid plans (reconfig._ROUND_TOL).
-_ROUND_TOL = 1e-14
-#: Progress within which a position counts as a mission's goal, relative to the goal's (reconfig._AT_GOAL).
-_AT_GOAL = 1e-9
-#: Relative gap (time, position, speed) allowed where two pieces of a reference meet (PiecewiseProfile.join).
-_JOIN_TOL = 1e-9
+_ROUND_TOL, _AT_GOAL, _JOIN_TOL, _RENDEZVOUS_TOL = (
+    profiles._ROUND_TOL, profiles._AT_GOAL, profiles._JOIN_TOL, profiles._RENDEZVOUS_TOL)
 
 #: What a failing :func:`replan_knots` code means (the info values name the request).
 ERRORS = {
@@ -43,6 +39,30 @@ ERRORS = {
     -3: "duration above the maximum",
     -4: "discontinuous reference",
 }
+
+
+#: Fingerprint of the code compiled into this module from other files (:func:`sources_fingerprint`).
+#: numba's cache of a function follows only the file it is defined in: an edit of profiles' closed
+#: forms or of the kernel's evaluation reaches this module's cached functions only when this file
+#: changes too — tests/test_replan_kernel.py fails until this line is set to the new fingerprint.
+SOURCES = "15ab4e1fb7f4ada1"
+
+
+def sources_fingerprint() -> str:
+    """A hash of the sources of the functions of other modules compiled into this one, and of the
+    constants they read."""
+    import hashlib
+    import inspect
+
+    from . import kernel
+
+    fns = [profiles._dist_scale, profiles._forward, profiles._min_time_raw, profiles._max_time_raw,
+           profiles._time_slack, profiles._phases, profiles._total, profiles._fit_raw, profiles._assemble_raw,
+           kernel._seek, kernel._profile, kernel._arrive, kernel._phase_time, kernel._cubic_time]
+    text = "\n".join(inspect.getsource(getattr(f, "py_func", f)) for f in fns)
+    text += repr((profiles._FEAS_TOL, profiles._ROUND_TOL, profiles._AT_GOAL, profiles._JOIN_TOL,
+                  profiles._RENDEZVOUS_TOL, profiles._INF))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _compiled(fn: types.FunctionType, **callees: object):  # type: ignore[no-untyped-def]
@@ -96,6 +116,17 @@ def capacity(current: int, nominal: int, missions: int) -> int:
 
 
 @njit(cache=True, inline="always")
+def _state(kn: Knots, t: float) -> tuple[float, float, float]:  # pragma: no cover
+    """``PiecewiseProfile.state3``: position (m), speed (m/s), acceleration (m/s²) of profile row 0
+    at t (s) — the loop's own evaluation, with the start state held before the start (the loop
+    extrapolates there at the start speed)."""
+    if t < kn.t[0, 0]:
+        return kn.p[0, 0], kn.v[0, 0], 0.0
+    p, v, a, _ = _profile(kn, 0, t, 0)
+    return p, v, a
+
+
+@njit(cache=True, inline="always")
 def _joins(kt: float, kp: float, kv: float, t: float, p: float, v: float) -> bool:  # pragma: no cover
     """Whether a piece starting at (t, p, v) continues a reference ending at (kt, kp, kv)
     (``PiecewiseProfile.join``'s rule)."""
@@ -141,7 +172,7 @@ def _head(cur: Knots, cur_dur: np.ndarray, t: float, p: float, v: float, out: Kn
 def _tail(ref: Knots, ref_dur: np.ndarray, t: float, shift: float, out: Knots, dur: np.ndarray, m: int) -> int:  # pragma: no cover
     """Append ``PiecewiseProfile.tail(t).shifted(shift)`` of the profile (``ref``, ``ref_dur``) to
     the m knots of ``out``; returns the number of knots, or −4 when it does not continue them."""
-    p, v, a, _ = _profile(ref, 0, t, 0)
+    p, v, a = _state(ref, t)
     phases = ref_dur.size
     lo, hi = 0, phases + 1  # bisect_right
     while lo < hi:
@@ -258,7 +289,7 @@ def rendezvous_on(t0: float, s0: float, v0: float, ref: Knots, t_lo: float, t_hi
 @njit(cache=True, inline="always")
 def _probe(t0: float, s0: float, v0: float, ref: Knots, t: float, a: float, d: float, vmax: float) -> tuple:  # pragma: no cover
     """Whether the rendezvous at t is possible, and g = τ − min_time when it says where the boundary is."""
-    p, w, _, _ = _profile(ref, 0, t, 0)
+    p, w, _ = _state(ref, t)
     w = vmax if w > vmax else (w if w > 0.0 else 0.0)
     tau = t - t0
     tmin = _min_time_raw(s0, v0, p, w, a, d, vmax)
@@ -290,7 +321,7 @@ def _replan(policy: int, cur: Knots, cur_dur: np.ndarray, t: float, ms: ReplanAr
             ov: float, out: Knots, dur: np.ndarray, info: np.ndarray) -> int:  # pragma: no cover
     """:func:`replan_knots` on knots."""
     ref, ref_dur, mis = _knots(ms.nominal, ms.nominal.shape[1]), ms.nominal_dur, ms.missions
-    s, v, _, _ = _profile(cur, 0, t, 0)
+    s, v, _ = _state(cur, t)
     m = _head(cur, cur_dur, t, s, v, out, dur)
     v = max(v, 0.0)
     i = _mission_at(ms, s, v)
@@ -302,9 +333,9 @@ def _replan(policy: int, cur: Knots, cur_dur: np.ndarray, t: float, ms: ReplanAr
         v = min(v, vmax)
         start, end, goal = mis[0, i], mis[1, i], mis[2, i]
         if policy == 0:
-            t_star = rendezvous_on(t, s, v, ref, start, end, a, d, vmax, 1e-10)
+            t_star = rendezvous_on(t, s, v, ref, start, end, a, d, vmax, _RENDEZVOUS_TOL)
             if t_star == t_star:
-                p, w, _, _ = _profile(ref, 0, t_star, 0)
+                p, w, _ = _state(ref, t_star)
                 m = _fit(out, dur, m, t, s, v, p, min(max(w, 0.0), vmax), t_star - t, a, d, vmax, info)
                 return m if m < 0 else _tail(ref, ref_dur, t_star, 0.0, out, dur, m)
         elif policy == 1:
@@ -343,7 +374,7 @@ def replan_knots(policy: int, cur: np.ndarray, cur_dur: np.ndarray, t: float, ms
 @njit(cache=True)
 def _stop(cur: Knots, cur_dur: np.ndarray, t: float, d_max: float, out: Knots, dur: np.ndarray) -> int:  # pragma: no cover
     """:func:`stop_knots` on knots."""
-    s, v, _, _ = _profile(cur, 0, t, 0)
+    s, v, _ = _state(cur, t)
     m = _head(cur, cur_dur, t, s, v, out, dur)
     w = max(v, 0.0)
     if not _joins(out.t[0, m - 1], out.p[0, m - 1], out.v[0, m - 1], t, s, w):
@@ -404,7 +435,8 @@ def decide_lane(looks: np.ndarray, actions: np.ndarray, policy: int, cur: np.nda
 
     Returns ``(which, m, looked, n_end, code)``: the final reference is in buffer ``which`` (0: a,
     1: b) with m knots; ``looked`` looks were made; its last sample ``n_end``; code < 0 when the
-    action of look ``looked − 1`` failed (see :data:`ERRORS`, ``info``)."""
+    action of look ``looked − 1`` failed (see :data:`ERRORS`, ``info``) — the reference is then the
+    one before that look."""
     a_kn, a_dur, b_kn, b_dur = _knots(a_buf, 0), a_buf[5], _knots(b_buf, 0), b_buf[5]
     phases = cur_dur.size
     for c in range(phases + 1):
@@ -413,6 +445,7 @@ def decide_lane(looks: np.ndarray, actions: np.ndarray, policy: int, cur: np.nda
         a_dur[c] = cur_dur[c]
     m = phases + 1
     _rows(a_kn, m)
+    good = m
     which = 0
     n_end = _last(a_kn, length, end_time, t0, ts, n_cap, open_ended)
     looked = 0
@@ -431,9 +464,10 @@ def decide_lane(looks: np.ndarray, actions: np.ndarray, policy: int, cur: np.nda
             m = _stop(src, src_dur[: m - 1], t, d_stop, dst, dst_dur)
         else:
             m = _replan(policy, src, src_dur[: m - 1], t, ms, nan, nan, nan, dst, dst_dur, info)
-        if m < 0:
-            return which, 0, looked, n_end, m
+        if m < 0:  # the reference stays the last good one, in buffer ``which``
+            return which, good, looked, n_end, m
         _rows(dst, m)
+        good = m
         which = 1 - which
         n_end = _last(dst, length, end_time, t0, ts, n_cap, open_ended)
     return which, m, looked, n_end, 0

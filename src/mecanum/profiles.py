@@ -65,6 +65,18 @@ if TYPE_CHECKING:  # numba is loaded on first use, not on import
 #: durations and, where known, the clock time it starts at (a duration t* − t is rounded relative to
 #: |t|). Rounding is ~1e-16 of these scales; a request off by more than ~1e-10 of them is refused.
 _FEAS_TOL = 1e-10
+#: Relative slack (to the clock time and the durations compared) of the comparisons that choose
+#: between two valid plans — is the rendezvous at t possible, is the deadline still reachable: a
+#: few dozen ulps, rounding only, so that the rendezvous found is the earliest one to rounding, not
+#: up to a tolerance. The planners refuse a request only beyond ``_FEAS_TOL`` ≫ this, so whatever is
+#: chosen there can be planned (reconfig, kernel_replan).
+_ROUND_TOL = 1e-14
+#: Progress within which a position counts as a mission's goal, relative to the goal's (m).
+_AT_GOAL = 1e-9
+#: Time (s) to which the earliest rendezvous is narrowed.
+_RENDEZVOUS_TOL = 1e-10
+#: Relative gap (time, position, speed) allowed where two pieces of a profile meet (:meth:`PiecewiseProfile.join`).
+_JOIN_TOL = 1e-9
 _INF = math.inf
 _sqrt = math.sqrt
 _new = object.__new__
@@ -367,7 +379,7 @@ class PiecewiseProfile:
         jerks = None if self.jerks is None else self.jerks[i - 1 : i] + self.jerks[i:]
         return PiecewiseProfile._from_knots(durations, accels, [t] + kt[i:], [p] + self._kp[i:], [v] + self._kv[i:], jerks)
 
-    def splice(self, other: PiecewiseProfile, *, tol: float = 1e-9) -> PiecewiseProfile:
+    def splice(self, other: PiecewiseProfile, *, tol: float = _JOIN_TOL) -> PiecewiseProfile:
         """This profile up to ``other.t0``, then ``other``; ``other`` must start from this profile's state.
 
         Raises :class:`ProfileError` when the position (m) or velocity (m/s) at the junction differ
@@ -376,7 +388,7 @@ class PiecewiseProfile:
         return PiecewiseProfile.join([self.head(other.t0), other], tol=tol)
 
     @classmethod
-    def join(cls, pieces: list[PiecewiseProfile], *, tol: float = 1e-9) -> PiecewiseProfile:
+    def join(cls, pieces: list[PiecewiseProfile], *, tol: float = _JOIN_TOL) -> PiecewiseProfile:
         """One profile from consecutive pieces, each starting when and where (m, m/s) the previous ends.
 
         Raises :class:`ProfileError` on a gap in time (s), position or velocity larger than ``tol``.

@@ -30,6 +30,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .missions import NominalPlan
 from .profiles import (
+    _AT_GOAL,
+    _RENDEZVOUS_TOL,
+    _ROUND_TOL,
     InfeasibleProfileError,
     MotionLimits,
     PiecewiseProfile,
@@ -60,14 +63,6 @@ POLICIES: tuple[Policy, ...] = ("catch-up", "deadline", "none")
 #: The policies' codes in the compiled re-planning.
 _POLICY_CODE = {"catch-up": 0, "deadline": 1, "none": 2}
 
-#: Progress within which a position counts as a mission's goal, relative to the goal's (m).
-_AT_GOAL = 1e-9
-#: Relative slack (to the clock time and the durations compared) of the comparisons that choose
-#: between two valid plans — is the rendezvous at t possible, is the deadline still reachable: a
-#: few dozen ulps, rounding only, so that the rendezvous found is the earliest one to rounding, not
-#: up to a tolerance. The planners refuse a request only beyond ``_FEAS_TOL`` ≫ this, so whatever is
-#: chosen here can be planned.
-_ROUND_TOL = 1e-14
 
 
 def delay(nominal: PiecewiseProfile, t: ArrayLike, progress: ArrayLike) -> Array:
@@ -132,7 +127,7 @@ def earliest_rendezvous(
     t_hi: float,
     limits: MotionLimits,
     *,
-    tol: float = 1e-10,
+    tol: float = _RENDEZVOUS_TOL,
     a0: float = 0.0,
 ) -> float | None:
     """Earliest time t in [t_lo, t_hi] (s) at which a forward motion from (s0, v0) at ``t0`` can be
@@ -227,7 +222,9 @@ def replan(
     """
     if policy not in POLICIES:
         raise ValueError(f"policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
-    if progress.jerks is None and not (nominal.limits if limits is None else limits).jerk_limited:
+    if progress.jerks is None and nominal.progress.jerks is None and not (
+        nominal.limits if limits is None else limits
+    ).jerk_limited:
         return _replan_compiled(policy, progress, t, nominal, limits, arrays)
     return _replan_flow(policy, progress, t, nominal, limits)
 
@@ -277,7 +274,8 @@ def replan_error(code: int, info: np.ndarray, t: float) -> Exception:
         return InfeasibleProfileError(f"duration: {T:.12g} s is below the minimum {tmin:.12g} s")
     if code == -3:
         return InfeasibleProfileError(f"duration: {T:.12g} s is above the maximum {tmax:.12g} s moving forward")
-    return RuntimeError(f"re-planning produced a discontinuous reference at t = {t:g} s")  # pragma: no cover - a bug
+    # an override v_max below the reference's speed at t, or a bug: not an input the engine makes
+    return RuntimeError(f"re-planning produced a discontinuous reference at t = {t:g} s")
 
 
 def _replan_flow(

@@ -224,8 +224,10 @@ class _Lane:
         Its way ahead depends on time only (scripted blockages, a fleet's decided references), not
         on where its robots are, so its reference — stops and re-plans included — is known in
         advance: the looks at each transition are made in order here, and the lane then advances
-        to its end in one kernel call. The kernel sees the same reference at every sample as when
-        the looks come between calls: a look at t changes the reference from t on only. A
+        to its end in one kernel call. A look at t changes the reference from t on only, so the
+        kernel sees the reference it would see with the looks between calls — to rounding at the
+        look's own time, which the command of the sample before it reads (decided ahead: the new
+        reference's start there; between calls: the old one's value there). A
         trapezoid reference with its own supervisor is decided in one compiled call
         (:func:`mecanum.kernel_replan.decide_lane`): the supervisor decides each look from the
         blockages alone, the compiled code stops and re-plans."""
@@ -260,9 +262,9 @@ class _Lane:
             sup.commit(k, names, action)
             actions.append(action)
         cur = sup.progress
-        if sup._arrays is None:
-            sup._arrays = replan_arrays(nominal)
-        ms = sup._arrays
+        if sup.arrays is None:
+            sup.arrays = replan_arrays(nominal)
+        ms = sup.arrays
         changes = sum(1 for a in actions if a)
         width = capacity(cur.rows.shape[1], ms.nominal.shape[1], ms.missions.shape[1]) * (changes + 1)
         bufs = np.empty((2, 6, width))
@@ -273,11 +275,14 @@ class _Lane:
             nominal.end_time, self.n_cap, self.open_ended, bufs[0], bufs[1], info)
         done = looks[looked - 1] if looked else -1
         sup.events[:] = [e for e in sup.events if e[0] < done or (e[0] == done and code == 0)]
+        sup.progress = profile_from_knots(bufs[which], m)  # on a failure: the reference before it
         if code < 0:
+            error = replan_error(code, info, t0 + ts * done)
+            if not isinstance(error, ProfileError):  # a discontinuity: as the supervisor's own look, raised
+                raise error
             self.k = done
-            self.failure = f"at t = {t0 + ts * done:.6g} s: {replan_error(code, info, t0 + ts * done)}"
+            self.failure = f"at t = {t0 + ts * done:.6g} s: {error}"
             return
-        sup.progress = profile_from_knots(bufs[which], m)
         self.n_end = n_end
         self.k = 0
         self.next_check = n_end + 1
