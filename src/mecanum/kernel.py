@@ -839,6 +839,36 @@ def _lane_at(pa: PlanArrays, ref: Knots, g: int, k: int, ci: int, kl: int, kr: i
     return s, v, d, ci, kl, kr, goal, done
 
 
+@njit(cache=True, inline="always")
+def _piece_end(pa: PlanArrays, ref: Knots, g: int, k: int, ci: int, kl: int, kr: int, goal: int, k1: int) -> int:  # pragma: no cover
+    """A prediction of the first sample after k (≤ k1) at which lane g's piece key changes: the
+    first sample at or after the reference's next knot, or at which the reference (in its current
+    phase, of constant acceleration) passes the nominal's next knot, the next goal or the path's
+    end. Only a prediction: :func:`_lane_candidates` checks it."""
+    t0, ts = pa.t0, pa.ts
+    n = ref.n[g]
+    t_i, p_i, v_i, a_i = ref.t[g, ci], ref.p[g, ci], ref.v[g, ci], ref.a[g, ci]
+    t_next = ref.t[g, ci + 1] if ci + 1 < n else math.inf
+    best = float(k1)
+    if t_next < math.inf:
+        best = min(best, math.ceil((t_next - t0) / ts - 1e-9))
+    nom = pa.nominal
+    n_n = nom.n[0]
+    marks = (nom.p[0, min(kl + 1, n_n - 1)], nom.p[0, min(kr + 1, n_n - 1)],
+             pa.s_end[goal] - 1e-9 if goal < pa.s_end.size else math.inf, pa.breaks[pa.breaks.size - 1] - 1e-9)
+    for x in marks:
+        dq = x - p_i
+        if dq <= 0.0 or not dq < math.inf or (v_i <= 0.0 and a_i <= 0.0):
+            continue
+        if a_i < 0.0 and v_i * v_i + 2.0 * a_i * dq < 0.0:
+            continue  # the phase stops short of it
+        root = math.sqrt(max(v_i * v_i + 2.0 * a_i * dq, 0.0))
+        tau = 2.0 * dq / (v_i + root)
+        if t_i + tau < t_next:
+            best = min(best, math.ceil((t_i + tau - t0) / ts - 1e-9))
+    return int(min(max(best, float(k + 1)), float(k1)))
+
+
 @njit(cache=True)
 def _lane_candidates(pa: PlanArrays, ref: Knots, lanes: LaneStats, g: int) -> None:  # pragma: no cover
     """The figures of :func:`_lane_every` for trapezoidal profiles (no jerk), from a few samples.
@@ -870,15 +900,26 @@ def _lane_candidates(pa: PlanArrays, ref: Knots, lanes: LaneStats, g: int) -> No
         if done_a:
             done = True
             break
-        # the piece's last sample b: double the step while the key holds, then bisect
-        lo, step, hi = k, 1, k1
-        while k + step < k1:
-            _, _, _, c2, l2, r2, g2, e2 = _lane_at(pa, ref, g, k + step, ci, kl, kr, ga)
+        # the piece's last sample b. The key (cursors, goals, done) only moves forward with k, so
+        # the piece is [k, b]: from the first sample its next change is predicted at (the next
+        # knot of the reference, or where the reference reaches the next nominal knot, goal or the
+        # end), checked at that sample and the one before, then at the last sample; when the
+        # prediction misses, bisection between what is known
+        lo, hi = k, k1  # lo in the piece, hi past it (or k1: not known)
+        guess = _piece_end(pa, ref, g, k, ci, kl, kr, ga, k1)
+        for c in (guess, guess - 1):
+            if lo < c < hi:
+                _, _, _, c2, l2, r2, g2, e2 = _lane_at(pa, ref, g, c, ci, kl, kr, ga)
+                if c2 != ci or l2 != kl or r2 != kr or g2 != ga or e2:
+                    hi = c
+                else:
+                    lo = c
+        if hi == k1 and lo < k1 - 1:  # no change found yet: is the last sample in the piece?
+            _, _, _, c2, l2, r2, g2, e2 = _lane_at(pa, ref, g, k1 - 1, ci, kl, kr, ga)
             if c2 != ci or l2 != kl or r2 != kr or g2 != ga or e2:
-                hi = k + step
-                break
-            lo = k + step
-            step *= 2
+                hi = k1 - 1
+            else:
+                lo = k1 - 1
         while hi - lo > 1:  # lo in the piece, hi past it (or k1)
             mid = (lo + hi) // 2
             _, _, _, c2, l2, r2, g2, e2 = _lane_at(pa, ref, g, mid, ci, kl, kr, ga)
