@@ -118,11 +118,19 @@ def main() -> None:
                  f"kernel {inside * 1e3:.2f} ms → {total / inside:.2f}x; {124.0 / total:,.0f}x real time"))
     # 2. random obstacles: every run its own reference and events (the two batches interleaved, so
     #    that the machine's load moves both alike)
-    t_paper, t_rand = (t / runs for t in interleaved(
-        [lambda: simulation.simulate_batch(paper, range(runs), workers=1),
-         lambda: simulation.simulate_batch(rand, range(runs), workers=1)], reps))
+    singles = 50 if not args.quick else 20
+
+    def single_runs() -> None:  # one result alive at a time, as a caller of simulate() would hold
+        for _ in range(singles):
+            simulation.simulate(paper)
+
+    t_single, t_paper, t_rand = interleaved(
+        [single_runs,
+         lambda: simulation.simulate_batch(paper, range(runs), workers=1),
+         lambda: simulation.simulate_batch(rand, range(runs), workers=1)], reps)
+    t_single, t_paper, t_rand = t_single / singles, t_paper / runs, t_rand / runs
     rows.append(("  a batch run of the same (1 worker, per run)", f"{t_paper * 1e3:.2f} ms", "single ≤ 3x a batch run",
-                 f"single run {total / t_paper:.2f}x a batch run"))
+                 f"single run ({t_single * 1e3:.2f} ms alongside) {t_single / t_paper:.2f}x a batch run"))
     rows.append(("paper-random batch run (1 worker, per run)", f"{t_rand * 1e3:.2f} ms", "≤ 1.3x paper's",
                  f"{t_rand / t_paper:.2f}x a paper batch run"))
     t1000 = t_rand * 1000
