@@ -38,7 +38,7 @@ from .estimation import ekf_initial, process_noise
 from .kinematics import body_twist, wrap_angle
 from .missions import NominalPlan, plan
 from .profiles import PiecewiseProfile, plan_rest_to_rest
-from .reconfig import POLICIES, Policy, delay, replan, replan_arrays, stop
+from .reconfig import POLICIES, Policy, compiled, delay, replan, replan_arrays, stop
 from .scenario import Scenario
 from .sensors import ObstacleMonitor
 
@@ -161,11 +161,16 @@ class Supervisor:
         if action == STOP:
             self.progress = stop(self.progress, t, self.limits)
         elif action == REPLAN:
-            if self.arrays is None and self.progress.jerks is None:
-                self.arrays = replan_arrays(self.nominal)
-            self.progress = replan(self.policy, self.progress, t, self.nominal, arrays=self.arrays)  # each mission's own limits
+            self.progress = replan(self.policy, self.progress, t, self.nominal, arrays=self.compiled_plan())  # each mission's own limits
         self.commit(k, names, action)  # after the re-plan: one that fails is tried again at the next look
         return action != KEEP
+
+    def compiled_plan(self):  # type: ignore[no-untyped-def]
+        """The plan as the compiled re-planning reads it (:func:`~mecanum.reconfig.replan_arrays`),
+        built at the first need; None when this reference is not re-planned compiled."""
+        if self.arrays is None and compiled(self.progress, self.nominal):
+            self.arrays = replan_arrays(self.nominal)
+        return self.arrays
 
     def decide(self, names: tuple[str, ...]) -> int:
         """What to do with the reference when ``names`` block the way: :data:`STOP` (it moves and

@@ -12,6 +12,10 @@ The equations are not written again: the trapezoid's closed forms of :mod:`mecan
 ``_max_time_raw``) are plain-float functions compiled here as they are, and the reference is
 evaluated by the compiled loop's own :func:`mecanum.kernel._profile`.
 
+A call that fails returns a negative code (−1 no forward profile, −2 a duration below the minimum,
+−3 above the maximum, −4 a discontinuous reference) and the failing request in ``info``;
+:func:`mecanum.reconfig.replan_error` turns them into the exception.
+
 Units: s, m, m/s, m/s² throughout.
 """
 
@@ -27,18 +31,10 @@ from numba import njit
 from . import profiles
 from .kernel import Knots, _arrive, _profile
 
-__all__ = ["ReplanArrays", "ERRORS", "capacity", "replan_knots", "stop_knots", "rendezvous", "last_index", "decide_lane"]
+__all__ = ["ReplanArrays", "capacity", "replan_knots", "stop_knots", "rendezvous", "last_index", "decide_lane"]
 
 _ROUND_TOL, _AT_GOAL, _JOIN_TOL, _RENDEZVOUS_TOL = (
     profiles._ROUND_TOL, profiles._AT_GOAL, profiles._JOIN_TOL, profiles._RENDEZVOUS_TOL)
-
-#: What a failing :func:`replan_knots` code means (the info values name the request).
-ERRORS = {
-    -1: "no forward profile",
-    -2: "duration below the minimum",
-    -3: "duration above the maximum",
-    -4: "discontinuous reference",
-}
 
 
 #: Fingerprint of the code compiled into this module from other files (:func:`sources_fingerprint`).
@@ -212,7 +208,7 @@ def _piece(out: Knots, dur: np.ndarray, m: int, code: int, t0: float, p0: float,
 def _to_goal(out: Knots, dur: np.ndarray, m: int, t: float, s: float, v: float, goal: float,
              a: float, d: float, vmax: float, info: np.ndarray) -> int:  # pragma: no cover
     """Append the minimum-time forward piece from (t, s, v) to rest at max(goal, s)
-    (``time_optimal``); returns the number of knots or an error code (see :data:`ERRORS`)."""
+    (``time_optimal``); returns the number of knots or an error code (see the module notes)."""
     p1 = max(goal, s)
     v = min(v, vmax)
     vc, t1, tc, t3 = _forward(s, v, p1, 0.0, a, d, vmax)
@@ -228,7 +224,7 @@ def _to_goal(out: Knots, dur: np.ndarray, m: int, t: float, s: float, v: float, 
 def _fit(out: Knots, dur: np.ndarray, m: int, t: float, s: float, v: float, p1: float, v1: float, T: float,
          a: float, d: float, vmax: float, info: np.ndarray) -> int:  # pragma: no cover
     """Append the forward piece from (t, s, v) to (p1, v1) lasting T (``fit_between``); returns
-    the number of knots or an error code (see :data:`ERRORS`)."""
+    the number of knots or an error code (see the module notes)."""
     v, v1 = min(v, vmax), min(v1, vmax)
     T = max(T, 0.0)
     code, vc, t1, tc, t3, tmin, tmax = _fit_raw(t, s, v, p1, v1, T, a, d, vmax)
@@ -366,7 +362,7 @@ def replan_knots(policy: int, cur: np.ndarray, cur_dur: np.ndarray, t: float, ms
     phase durations ``cur_dur``) up to t (s), then the policy's new reference (0 catch-up, 1
     deadline, 2 none) into ``out`` (6, at least :func:`capacity`): knot rows 0–4, phase durations in
     row 5. ``a_max``, ``d_max``, ``v_max`` replace each mission's limits unless NaN. Returns the
-    number of knots, or an error code of :data:`ERRORS` (``info`` holds the failing request)."""
+    number of knots, or an error code (see the module notes) (``info`` holds the failing request)."""
     return _replan(policy, _knots(cur, cur.shape[1]), cur_dur, t, ms, a_max, d_max, v_max,
                    _knots(out, 0), out[5], info)
 
@@ -435,7 +431,7 @@ def decide_lane(looks: np.ndarray, actions: np.ndarray, policy: int, cur: np.nda
 
     Returns ``(which, m, looked, n_end, code)``: the final reference is in buffer ``which`` (0: a,
     1: b) with m knots; ``looked`` looks were made; its last sample ``n_end``; code < 0 when the
-    action of look ``looked − 1`` failed (see :data:`ERRORS`, ``info``) — the reference is then the
+    action of look ``looked − 1`` failed (see the module notes, ``info``) — the reference is then the
     one before that look."""
     a_kn, a_dur, b_kn, b_dur = _knots(a_buf, 0), a_buf[5], _knots(b_buf, 0), b_buf[5]
     phases = cur_dur.size

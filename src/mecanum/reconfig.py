@@ -53,6 +53,7 @@ __all__ = [
     "replan",
     "earliest_rendezvous",
     "replan_arrays",
+    "compiled",
     "chain",
 ]
 
@@ -222,11 +223,16 @@ def replan(
     """
     if policy not in POLICIES:
         raise ValueError(f"policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
-    if progress.jerks is None and nominal.progress.jerks is None and not (
-        nominal.limits if limits is None else limits
-    ).jerk_limited:
+    if compiled(progress, nominal, limits):
         return _replan_compiled(policy, progress, t, nominal, limits, arrays)
     return _replan_flow(policy, progress, t, nominal, limits)
+
+
+def compiled(progress: PiecewiseProfile, nominal: NominalPlan, limits: MotionLimits | None = None) -> bool:
+    """Whether :func:`replan` of ``progress`` against ``nominal`` (with ``limits``, default the
+    missions') runs compiled: reference, nominal and limits all trapezoids."""
+    return progress.jerks is None and nominal.progress.jerks is None and not (
+        nominal.limits if limits is None else limits).jerk_limited
 
 
 def replan_arrays(nominal: NominalPlan):  # type: ignore[no-untyped-def]

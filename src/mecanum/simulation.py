@@ -44,7 +44,7 @@ from .kinematics import wrap_angle
 from .metrics import TrackingStatistics, moments_from_sums
 from .missions import NominalPlan, plan
 from .profiles import PiecewiseProfile, ProfileError
-from .reconfig import POLICIES, Policy, replan_arrays
+from .reconfig import POLICIES, Policy, compiled, replan_arrays
 from .reference import Reference
 from .results import BatchResult, Contact, Event, RunFailure, RunFigures, SimulationResult, TraceExtras
 from .scenario import Scenario, ScenarioError
@@ -232,7 +232,8 @@ class _Lane:
         (:func:`mecanum.kernel_replan.decide_lane`): the supervisor decides each look from the
         blockages alone, the compiled code stops and re-plans."""
         sup = self.supervisor
-        if isinstance(sup, Supervisor) and sup.progress.jerks is None and not sup.limits.jerk_limited:
+        # compiled re-plans (reference and plan trapezoids) and compiled stops (the robot's own limits)
+        if isinstance(sup, Supervisor) and compiled(sup.progress, nominal) and not sup.limits.jerk_limited:
             self._decide_compiled(sup, nominal, scenario)
         else:
             self.decide_by_looks(nominal, scenario)
@@ -262,9 +263,7 @@ class _Lane:
             sup.commit(k, names, action)
             actions.append(action)
         cur = sup.progress
-        if sup.arrays is None:
-            sup.arrays = replan_arrays(nominal)
-        ms = sup.arrays
+        ms = sup.compiled_plan()
         changes = sum(1 for a in actions if a)
         width = capacity(cur.rows.shape[1], ms.nominal.shape[1], ms.missions.shape[1]) * (changes + 1)
         bufs = np.empty((2, 6, width))
@@ -380,7 +379,7 @@ def _engine(
     pa = plan_arrays(nominal, ts, scenario.goal_tolerance)
     runs = len(specs)
     # the plan as the compiled re-planning reads it, once for every lane of a trapezoid reference
-    arrays = replan_arrays(nominal) if supervisor is None and nominal.progress.jerks is None else None
+    arrays = replan_arrays(nominal) if supervisor is None and compiled(nominal.progress, nominal) else None
 
     lanes: list[_Lane] = []
     by_obstacles: dict[tuple[Obstacle, ...], _Lane] = {}
