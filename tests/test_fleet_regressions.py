@@ -161,8 +161,12 @@ duration = 16.0
     path = tmp_path / "c.toml"
     path.write_text(text, encoding="utf-8")
     out = CliRunner().invoke(app, ["simulate", str(path), "--no-plots", "--out", str(tmp_path / "o")])
-    assert out.exit_code == 0 and "collision" in out.output
-    assert "Collision" in (tmp_path / "o" / "fleet_report.md").read_text(encoding="utf-8")
+    # a collision is a failure of the run: exit 1 naming the robots, the time and the cause (the
+    # references stayed apart: slip made A lag its reference), with the outputs written
+    assert out.exit_code == 1 and "collision: the footprints of A and B" in out.output
+    assert res.reference_clearance >= 0 and "tracking error exceeded the zone margin" in out.output
+    report = (tmp_path / "o" / "fleet_report.md").read_text(encoding="utf-8")
+    assert "The run failed" in report and "collision: the footprints of A and B" in report
     zero = parse_fleet(tomllib.loads(text.replace('name = "collide-slip"', 'name = "m0"\n[fleet]\nmargin = 0.0')))
     assert any(w.startswith("fleet.margin") for w in fleet_warnings(zero))
 

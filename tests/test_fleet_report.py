@@ -46,7 +46,7 @@ from mecanum.simulation import simulate
 
 SUMMARY_KEYS = {
     "robots", "global_mission", "policy", "seed", "footprint_radius", "min_separation", "min_separation_at",
-    "zones", "waits", "messages",
+    "zones", "waits", "messages", "unfinished", "failures",
 }
 ROBOT_KEYS = {"name", "lateness", "arrival_time", "nominal_end", "footprint_radius", "missions"}
 GLOBAL_KEYS = {"nominal_end", "arrival_time", "lateness", "on_time"}
@@ -517,7 +517,7 @@ def _batch(fleet: FleetResult, policy: str, rng: np.random.Generator, runs: int)
         lateness=late, completed=done, robot_lateness=rng.normal(0.0, 1.0, (runs, n)),
         robot_completed=np.ones((runs, n), dtype=bool), zone_wait=rng.exponential(1.0, (runs, n)),
         min_separation=rng.uniform(0.5, 2.0, runs), collision=rng.random(runs) < 0.2,
-        messages=rng.integers(0, 5, runs).astype(np.int64),
+        messages=rng.integers(0, 5, runs).astype(np.int64), deadlock=rng.random(runs) < 0.1,
     )
 
 
@@ -544,7 +544,7 @@ def test_batch_table_gives_each_policys_statistics(fleet2):
 def test_batch_table_of_an_empty_batch_says_so(fleet2):
     empty = _batch(fleet2, "none", np.random.default_rng(0), 0)
     line = FL.fleet_batch_table({"none": empty}).splitlines()[2]
-    assert line == "| none | 0 | — | — | — | — | 0 | 0 |"
+    assert line == "| none | 0 | — | — | — | — | 0 | 0 | 0 |"
 
 
 def test_the_facade_exports_files_and_figures():

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 from pathlib import Path
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import typer
@@ -416,9 +417,6 @@ def _separation_line(result: FleetResult) -> str:
     ra, rb = result.footprint_radius[result.names.index(a)], result.footprint_radius[result.names.index(b)]
     line = (f"min separation {result.min_separation:.3f} m ({a} and {b} at {t:.2f} s; "
             f"footprints r_{a} + r_{b} = {ra + rb:.3f} m)")
-    if _collided(result):
-        line += (f" — collision: two footprints overlapped by {-result.min_clearance:.3f} m (the tracking error "
-                 "exceeded the zone margin: raise [fleet] margin)")
     return line
 
 
@@ -429,9 +427,12 @@ def _report_run(console: Console, result: FleetResult) -> None:
     console.print(_robot_table(result))
     _plain(console, _global_line(result))
     if not result.completed:
-        _plain(console, "not completed: a robot's run ended (its horizon or sample budget) before its last goal; "
-                        "the lateness is a lower bound", "bold yellow")
-    _plain(console, _separation_line(result), "bold red" if _collided(result) else None)
+        _plain(console, "not completed (the lateness is a lower bound):", "bold yellow")
+        for name, why in result.unfinished[:MAX_WAITS]:
+            _plain(console, f"  {name}: {why}", "bold red" if name in result.deadlock else "yellow")
+        if len(result.unfinished) > MAX_WAITS:
+            _plain(console, f"  … and {len(result.unfinished) - MAX_WAITS} more (fleet_summary.json lists them all)")
+    _plain(console, _separation_line(result), "bold red" if result.collided else None)
     lost = sum(not math.isfinite(m.delivered) for m in result.messages)
     _plain(console, f"messages: {len(result.messages)} delay message(s) sent" + (f", {lost} lost" if lost else ""))
     if result.waits:
@@ -448,10 +449,21 @@ def _report_run(console: Console, result: FleetResult) -> None:
             _plain(console, f"{name}: {line}", "bold red")
 
 
-def _collided(result: FleetResult) -> bool:
-    if len(result.runs) < 2:
-        return False
-    return result.min_clearance < 0.0
+#: Exit code of a fleet command whose run(s) failed: a deadlock or a collision (outputs are written).
+EXIT_RUN_FAILED = 1
+
+
+def _fail_runs(err: Console, lines: Sequence[str], what: str = "the run failed") -> None:
+    """Say why the run(s) failed (a deadlock, a collision) and exit :data:`EXIT_RUN_FAILED`; the
+    outputs are written first, so they can be read."""
+    from .cli import _plain
+
+    _plain(err, f"{what}:", "bold red")
+    for line in lines[:MAX_WAITS]:
+        _plain(err, f"  {line}", "bold red")
+    if len(lines) > MAX_WAITS:
+        _plain(err, f"  … and {len(lines) - MAX_WAITS} more")
+    raise typer.Exit(EXIT_RUN_FAILED)
 
 
 def simulate_fleet_cmd(
@@ -480,6 +492,8 @@ def simulate_fleet_cmd(
 
         write_fleet_files(result, o.stage, plots=not no_plots)
     _wrote(console, out, o.written)
+    if result.failures:
+        _fail_runs(err, result.failures)
 
 
 # --- compare ----------------------------------------------------------------------------------
@@ -503,6 +517,7 @@ def compare_row(result: FleetResult) -> dict[str, Any]:
         "waits": len(result.waits),
         "messages": len(result.messages),
         "min_separation": float(result.min_separation) if math.isfinite(result.min_separation) else None,
+        "failures": list(result.failures),
     }
 
 
@@ -555,7 +570,7 @@ def compare_fleet_cmd(console: Console, err: Console, scenario: str, out: Path, 
             )
         console.print(table)
         for res in results:
-            if _collided(res):
+            if res.collided:
                 _plain(console, f"{res.policy}: {_separation_line(res)}", "bold red")
         from .report.files import write_json, write_text_atomic
 
@@ -563,6 +578,9 @@ def compare_fleet_cmd(console: Console, err: Console, scenario: str, out: Path, 
                                                "robots": list(fleet.names), "policies": rows})
         write_text_atomic(o.stage / "compare.md", _compare_markdown(fleet, rows))
     _wrote(console, out, o.written)
+    failed = [f"{res.policy}: {line}" for res in results for line in res.failures]
+    if failed:
+        _fail_runs(err, failed, "a policy's run failed")
 
 
 # --- montecarlo -------------------------------------------------------------------------------
@@ -632,6 +650,13 @@ def montecarlo_fleet_cmd(
         _print_batches(console, batches, tol, runs)
         _write_batches(o.stage, fleet, batches, tol, runs)
     _wrote(console, out, o.written)
+    import numpy as np
+
+    failed = [f"{p}: seed {int(b.seeds[k])}: " + ("deadlock" if b.deadlock[k] else "") +
+              (" and " if b.deadlock[k] and b.collision[k] else "") + ("collision" if b.collision[k] else "")
+              for p, b in batches.items() for k in np.flatnonzero(b.deadlock | b.collision).tolist()]
+    if failed:
+        _fail_runs(err, failed, f"{len(failed)} run(s) failed (simulate the seed to see why)")
 
 
 def _print_batches(console: Console, batches: dict[str, FleetBatchResult], tol: float, runs: int) -> None:
@@ -650,12 +675,14 @@ def _print_batches(console: Console, batches: dict[str, FleetBatchResult], tol: 
 
     table = Table(title=f"Monte Carlo — {runs} runs per policy, global mission on time ≤ {tol:g} s", title_justify="left",
                   box=box.SIMPLE_HEAD)
-    for col in ("policy", "runs", "on time", "mean late s", "p95 late s", "mean zone wait s", "collisions", "unfinished"):
+    for col in ("policy", "runs", "on time", "mean late s", "p95 late s", "mean zone wait s", "collisions", "deadlocks",
+                "unfinished"):
         table.add_column(col, justify="left" if col == "policy" else "right", no_wrap=True)
     for r in fleet_batch_rows(batches, tol):
         table.add_row(r["label"], str(r["runs"]), pct(r["on_time"]), num(r["mean_lateness"], "+.3f"),
                       num(r["p95_lateness"], "+.3f"), num(r["mean_zone_wait"], ".3f"),
-                      Text(str(r["collisions"]), "bold red" if r["collisions"] else ""), str(r["unfinished"]))
+                      Text(str(r["collisions"]), "bold red" if r["collisions"] else ""),
+                      Text(str(r["deadlocks"]), "bold red" if r["deadlocks"] else ""), str(r["unfinished"]))
     console.print(table)
     robots = Table(title="Per robot — its own missions on time / mean time held at dependencies (s)", title_justify="left",
                    box=box.SIMPLE_HEAD)
@@ -674,6 +701,9 @@ def _print_batches(console: Console, batches: dict[str, FleetBatchResult], tol: 
     hit = sum(int(b.collision.sum()) for b in batches.values())
     if hit:
         _plain(console, f"{hit} run(s) had two footprints overlapping", "bold red")
+    stuck = sum(int(b.deadlock.sum()) for b in batches.values())
+    if stuck:
+        _plain(console, f"{stuck} run(s) ended in a deadlock", "bold red")
 
 
 def _write_batches(stage: Path, fleet: FleetScenario, batches: dict[str, FleetBatchResult], tol: float, runs: int) -> None:
@@ -702,12 +732,13 @@ def _write_batches(stage: Path, fleet: FleetScenario, batches: dict[str, FleetBa
     write_text_atomic(stage / "montecarlo.md", "\n".join(lines) + "\n")
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(("policy", "seed", "lateness", "completed", "on_time", "min_separation", "collision", "messages", "zone_wait"))
+    w.writerow(("policy", "seed", "lateness", "completed", "on_time", "min_separation", "collision", "deadlock", "messages",
+                "zone_wait"))
     for p, b in batches.items():
         on = b.on_time(tol)
         for k in range(len(b)):
             w.writerow((p, int(b.seeds[k]), repr(float(b.lateness[k])), int(b.completed[k]), int(on[k]),
-                        repr(float(b.min_separation[k])), int(b.collision[k]), int(b.messages[k]),
+                        repr(float(b.min_separation[k])), int(b.collision[k]), int(b.deadlock[k]), int(b.messages[k]),
                         repr(float(b.zone_wait[k].sum()))))
     write_text_atomic(stage / "montecarlo_runs.csv", buf.getvalue())
 
@@ -753,7 +784,7 @@ def animate_fleet_cmd(
 
         from .report.fleet_animation import animate_fleet
 
-        if _collided(result):
+        if result.collided:
             _plain(console, _separation_line(result), "bold red")
         with Progress(TextColumn("rendering"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=err,
                       transient=True) as bar:

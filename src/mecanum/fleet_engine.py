@@ -200,10 +200,17 @@ class FleetDecisions:
     wait_time : ndarray
         Per robot, total time held at gates (s).
     deadlock : tuple of str
-        Robots still waiting when nothing else could happen (empty for an acyclic graph).
+        Robots held for ever: each waits for robots held in turn, none of whose runs ended (empty
+        for a fleet ``validate`` accepts; a failure of the run).
     deliveries : tuple of (float, float, int)
         Per message delivered: its delivery time (s), the wall time (s) spent acting on it (the
         re-plans of the robots it reached, their own messages sent), and how many robots re-planned.
+    last_sample : tuple of int
+        Per robot, the last sample (its own index) of its run: the tracking pass runs exactly this
+        far, so that no event is decided past the end of the run that tracks it.
+    unfinished : tuple of (str, str)
+        ``(robot, reason)`` for every robot that did not complete: its run ended at its horizon or
+        the sample budget, it was held at the end by such a run, or a deadlock.
     """
 
     specs: tuple[Scenario, ...]
@@ -217,6 +224,8 @@ class FleetDecisions:
     wait_time: np.ndarray
     deadlock: tuple[str, ...]
     deliveries: tuple[tuple[float, float, int], ...] = ()
+    last_sample: tuple[int, ...] = ()
+    unfinished: tuple[tuple[str, str], ...] = ()
 
 
 def _specs(fleet: FleetScenario, seed: int, policy: str) -> tuple[Scenario, ...]:
@@ -248,7 +257,9 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
     s_of = [e.s for e in ev]
     cross_pred: list[list[tuple[int, float]]] = [[] for _ in range(n)]
     cross_succ: list[list[int]] = [[] for _ in range(n)]
-    cross = np.flatnonzero(graph.edge_kind != _OWN)
+    # the edges a gate waits on: from another robot's events (a robot's own next visit of a zone it
+    # has just left comes after that exit by its own order: it never waits for itself)
+    cross = np.flatnonzero((graph.edge_kind != _OWN) & (graph.robot[graph.src] != graph.robot[graph.dst]))
     for u, v, lag in zip(graph.src[cross].tolist(), graph.dst[cross].tolist(), graph.lag[cross].tolist()):
         cross_pred[v].append((u, lag))
         cross_succ[u].append(v)
@@ -530,15 +541,15 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
             t_end = rb.t0 + rb.ts * rb.end(n_cap[rb.i])
             ok = (p.p_end >= q - _AT * np.maximum(1.0, np.abs(q))) & (t <= t_end + 1e-9)
             happened[rest] = np.where(ok, t, math.nan)
-    deadlock = []
     waits: list[Wait] = []
     for rb in robots:
         if rb.waiting is not None:
             g = rb.waiting
             waits_for = tuple(dict.fromkeys(robots[int(graph.robot[u])].name for u, _ in cross_pred[g]))
             rb.waits.append(Wait(rb.name, graph.labels[g], waits_for, rb.wait_since, math.nan))
-            deadlock.append(rb.name)
         waits.extend(rb.waits)
+    last = [rb.end(n_cap[rb.i]) for rb in robots]
+    deadlock, unfinished = _unfinished(robots, last, n_cap, cross_pred, happened, graph)
     wait_time = np.array([sum(w.until - w.since for w in rb.waits if math.isfinite(w.until)) for rb in robots])
     return FleetDecisions(
         specs=specs,
@@ -552,7 +563,62 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
         wait_time=wait_time,
         deadlock=tuple(deadlock),
         deliveries=tuple(deliveries),
+        last_sample=tuple(last),
+        unfinished=unfinished,
     )
+
+
+def _unfinished(robots: list[_Robot], last: list[int], n_cap: list[int], cross_pred: list[list[tuple[int, float]]],
+                happened: np.ndarray, graph: DependencyGraph) -> tuple[tuple[str, ...], tuple[tuple[str, str], ...]]:
+    """The robots that did not finish, and why: a run ended by its horizon or the sample budget;
+    a robot held at the end by such a run (directly or through robots held by it); or a deadlock —
+    a robot held by robots that are all held in turn, none of whose runs ended (nothing could ever
+    release them). Returns ``(deadlocked robots, ((robot, reason), …))`` in the fleet's order."""
+    def cut_reason(rb: _Robot) -> str:
+        t = rb.t0 + rb.ts * last[rb.i]
+        if rb.spec.horizon is not None and n_cap[rb.i] < rb.budget_k:
+            return f"its run ended at its horizon ({rb.spec.horizon:g} s) at t = {t:.2f} s"
+        return f"its run ended at the sample budget ({rb.spec.budget.max_samples} samples) at t = {t:.2f} s"
+
+    def blockers(rb: _Robot) -> list[int]:
+        g = rb.waiting
+        return sorted({int(graph.robot[u]) for u, _ in cross_pred[g] if math.isnan(happened[u])}) if g is not None else []
+
+    def finished(rb: _Robot) -> bool:  # its reference reached its last goal within its run
+        length = rb.nominal.path.length
+        return _node_time(rb.progress, length, False) <= rb.t0 + rb.ts * last[rb.i] + 1e-9
+
+    cut = {rb.i for rb in robots if rb.waiting is None and not finished(rb)}
+    held: dict[int, int] = {}  # waiting robot -> the robot it waits for whose run ended (or that is held so)
+    grew = True
+    while grew:
+        grew = False
+        for rb in robots:
+            if rb.waiting is not None and rb.i not in held:
+                by = next((b for b in blockers(rb) if b in cut or b in held), None)
+                if by is not None:
+                    held[rb.i] = by
+                    grew = True
+    reasons: list[tuple[str, str]] = []
+    deadlock: list[str] = []
+    for rb in robots:
+        if rb.i in cut:
+            reasons.append((rb.name, cut_reason(rb)))
+        elif rb.i in held:
+            root = held[rb.i]
+            while root in held:
+                root = held[root]
+            by = robots[held[rb.i]].name
+            why = (f"whose {cut_reason(robots[root])[4:]}" if root == held[rb.i]
+                   else f"held in turn by {robots[root].name}, whose {cut_reason(robots[root])[4:]}")
+            reasons.append((rb.name, f"held at {graph.labels[rb.waiting]} from t = {rb.wait_since:.2f} s "  # type: ignore[index]
+                                     f"by {by}, {why}"))
+        elif rb.waiting is not None:
+            deadlock.append(rb.name)
+            names = ", ".join(robots[b].name for b in blockers(rb))
+            reasons.append((rb.name, f"deadlock: held at {graph.labels[rb.waiting]} from t = {rb.wait_since:.2f} s "
+                                     f"for {names}, who are held in turn"))
+    return tuple(deadlock), tuple(reasons)
 
 
 _NO_PROBE = np.zeros(2)
@@ -628,7 +694,7 @@ def _track(fleet: FleetScenario, dec: FleetDecisions, workers: int = 1, record: 
     def one(i: int) -> SimulationResult:
         sp, nm = dec.specs[i], dec.plan.nominals[i]
         rep = _Replay(nm, dec.changes[i], list(dec.events[i]), sp.policy, sp.limits)
-        o = _engine([sp], nm, True, supervisor=rep, extra_time=float(dec.wait_time[i]),  # type: ignore[arg-type]
+        o = _engine([sp], nm, True, supervisor=rep, last_sample=dec.last_sample[i],  # type: ignore[arg-type]
                     record=record)
         if o.lanes[0].failure is not None:
             raise ProfileError(f"{fleet.robots[i].name}: re-planning failed {o.lanes[0].failure}")
@@ -673,9 +739,10 @@ def _zones(dec: FleetDecisions, names: Sequence[str]) -> tuple[ZoneRecord, ...]:
     return tuple(out)
 
 
-def _positions(runs: Sequence[SimulationResult]) -> tuple[np.ndarray, float, float]:
-    """Every robot's true position on the common clock, (n, N, 2) (m): parked at its start before
-    its first sample and at its last position after its last one; the clock's start and step (s)."""
+def _positions(runs: Sequence[SimulationResult], of: str = "state") -> tuple[np.ndarray, float, float]:
+    """Every robot's true position (``of="state"``) or reference position (``"reference_pose"``)
+    on the common clock, (n, N, 2) (m): parked at its start before its first sample and at its last
+    position after its last one; the clock's start and step (s)."""
     ts = runs[0].scenario.controller.sample_time
     T0 = min(float(r.time[0]) for r in runs)
     T1 = max(float(r.time[-1]) for r in runs)
@@ -683,7 +750,7 @@ def _positions(runs: Sequence[SimulationResult]) -> tuple[np.ndarray, float, flo
     pos = np.empty((len(runs), N, 2))
     for i, r in enumerate(runs):
         off = int(round((float(r.time[0]) - T0) / ts))
-        xy = r.state[:, :2]
+        xy = getattr(r, of)[:, :2]
         pos[i, :off] = xy[0]
         pos[i, off:off + len(xy)] = xy[: N - off]
         pos[i, off + len(xy):] = xy[-1]
@@ -694,17 +761,19 @@ def _positions(runs: Sequence[SimulationResult]) -> tuple[np.ndarray, float, flo
 _BLOCK = 64
 
 
-def separation(runs: Sequence[SimulationResult], radii: Sequence[float] | None = None) -> tuple[float, tuple[float, str, str]]:
+def separation(runs: Sequence[SimulationResult], radii: Sequence[float] | None = None,
+               of: str = "state") -> tuple[float, tuple[float, str, str]]:
     """Smallest centre-to-centre distance (m) of any two robots at any common sample, and where:
     ``(time in s, robot a, robot b)``. Robots are parked at their start before their first sample
     and at their last position after their last one. With ``radii`` (m, per robot), the smallest
-    clearance d − r_a − r_b instead (negative: the footprints overlapped). Exact
+    clearance d − r_a − r_b instead (negative: the footprints overlapped). ``of="reference_pose"``:
+    of their references instead of their true positions. Exact
     (:func:`mecanum.kernel.pair_clearance`: blocks of samples pruned by their bounding boxes)."""
     from .kernel import pair_clearance
 
     if len(runs) < 2:
         return math.inf, (math.nan, "", "")
-    pos, T0, ts = _positions(runs)
+    pos, T0, ts = _positions(runs, of)
     rad = np.zeros(len(runs)) if radii is None else np.asarray(radii, dtype=float)
     best, k, a, b = pair_clearance(pos, rad, _BLOCK)
     names = [r.scenario.name for r in runs]
@@ -764,13 +833,15 @@ def simulate_fleet(
     sep, where = separation(named)
     radii = [float(r) for r in dec.plan.radii]
     clear = sep - 2 * radii[0] if len(set(radii)) == 1 else separation(named, radii)[0]
+    ref_clear = separation(named, [r + 0.5 * fleet.margin for r in radii], "reference_pose")[0]
     for w in dec.waits:
         _log.info("%s waits at %s for %s from t = %.2f s to %.2f s", w.robot, w.gate, ", ".join(w.waits_for),
                   w.since, w.until)
-    if dec.deadlock:
-        _log.warning("deadlock: %s still waiting", ", ".join(dec.deadlock))
+    for name, why in dec.unfinished:
+        (_log.warning if name in dec.deadlock else _log.info)("%s did not finish: %s", name, why)
     if clear < 0:
-        _log.warning("collision: the footprints of two robots overlapped by %.3f m", -clear)
+        _log.warning("collision: the footprints of %s and %s overlapped by %.3f m at t = %.2f s", where[1], where[2],
+                     -clear, where[0])
     return FleetResult(
         scenario=replace(fleet, seed=seed, policy=policy),
         policy=policy,
@@ -783,6 +854,9 @@ def simulate_fleet(
         min_separation_at=where,
         min_clearance=clear,
         nominal_end=max(float(nm.missions[-1].nominal_end) for nm in dec.plan.nominals),
+        reference_clearance=ref_clear,
+        deadlock=dec.deadlock,
+        unfinished=dec.unfinished,
     )
 
 
@@ -808,18 +882,19 @@ def simulate_fleet_batch(
         except ProfileError as exc:
             failures.append(RunFailure(int(s), str(exc)))
         else:
-            touch = bool(res.min_clearance < 0.0)
+            touch = res.collided
             wait = np.zeros(len(fleet.robots))
             for w in res.waits:
                 if math.isfinite(w.until):
                     wait[fleet.names.index(w.robot)] += w.until - w.since
             rows.append((res.lateness, res.completed, [r.figures.lateness for r in res.runs],
-                         [r.figures.completed for r in res.runs], wait, res.min_separation, touch, len(res.messages)))
+                         [r.figures.completed for r in res.runs], wait, res.min_separation, touch, len(res.messages),
+                         bool(res.deadlock)))
             ok.append(int(s))
         if progress is not None:
             progress(j + 1, len(seeds))
     n = len(fleet.robots)
-    col = list(zip(*rows)) if rows else [[]] * 8
+    col = list(zip(*rows)) if rows else [[]] * 9
     return FleetBatchResult(
         scenario=fleet,
         policy=policy,
@@ -833,5 +908,6 @@ def simulate_fleet_batch(
         min_separation=np.array(col[5], dtype=float),
         collision=np.array(col[6], dtype=bool),
         messages=np.array(col[7], dtype=np.int64),
+        deadlock=np.array(col[8], dtype=bool),
         failures=tuple(failures),
     )

@@ -366,10 +366,28 @@ def _routes(fleet: FleetScenario) -> tuple[tuple[NominalPlan, ...], tuple[Route,
     return nominals, routes, radii
 
 
+def hold_distance(nominal: NominalPlan, sample_time: float) -> float:
+    """How far short of a zone's entry (m) a robot held at it may stop.
+
+    The engine decides a gate at the last sample from which braking still ends before it
+    (docs/fleet.md), so a robot held there stops at most the distance its stopping point
+    s + v²/(2 d_max) moves in one sample before the gate: at most Ts · v_max (1 + a_max / d_max)
+    with trapezoids; doubled here for jerk-limited braking and rounding. Pieces of its route closer
+    than this are one visit (:func:`~mecanum.fleet.conflict_zones`' ``join``): a robot held at a
+    zone's entry has always left the zone before it.
+    """
+    lims = [nominal.limits, *(m.limits for m in nominal.missions)]
+    v = max(lim.v_max for lim in lims)
+    a = max(lim.a_max for lim in lims)
+    d = min(lim.d_max for lim in lims)
+    return 2.0 * sample_time * v * (1.0 + a / d)
+
+
 def _zones_and_graph(
-    fleet: FleetScenario, routes: tuple[Route, ...], radii: np.ndarray
+    fleet: FleetScenario, routes: tuple[Route, ...], radii: np.ndarray, nominals: tuple[NominalPlan, ...]
 ) -> tuple[tuple[Zone, ...], DependencyGraph]:
-    zones = conflict_zones(routes, radii, fleet.margin, fleet.zones) if len(routes) > 1 or fleet.zones else ()
+    join = [hold_distance(nm, r.scenario.controller.sample_time) for nm, r in zip(nominals, fleet.robots)]
+    zones = conflict_zones(routes, radii, fleet.margin, fleet.zones, join) if len(routes) > 1 or fleet.zones else ()
     zones = _gated_order(routes, tuple(zones), fleet.handoffs)
     return tuple(zones), build_graph(routes, zones, fleet.handoffs)
 
@@ -408,7 +426,7 @@ def plan_fleet(fleet: FleetScenario) -> FleetPlan:
     robot or mission) or :class:`~mecanum.fleet.ZoneError`.
     """
     nominals, routes, radii = _routes(fleet)
-    zones, graph = _zones_and_graph(fleet, routes, radii)
+    zones, graph = _zones_and_graph(fleet, routes, radii, nominals)
     return FleetPlan(nominals, routes, radii, zones, graph)
 
 
@@ -436,7 +454,7 @@ def checked_plan(fleet: FleetScenario) -> tuple[list[str], FleetPlan | None]:
         )
     found: FleetPlan | None = None
     try:
-        zones, graph = _zones_and_graph(fleet, routes, radii)
+        zones, graph = _zones_and_graph(fleet, routes, radii, nominals)
         found = FleetPlan(nominals, routes, radii, zones, graph)
     except GraphError as exc:
         text = str(exc)

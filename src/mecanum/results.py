@@ -632,6 +632,10 @@ class Message:
     delivered: float
 
 
+#: Rounding (m) allowed in the references' clearance before it counts as a coordination failure.
+COORDINATION_TOL = 1e-6
+
+
 @dataclass(frozen=True, slots=True)
 class FleetResult:
     """One fleet run.
@@ -658,6 +662,16 @@ class FleetResult:
         Smallest d − r_a − r_b over pairs and samples (m): negative when two footprints overlapped.
     nominal_end : float
         The global mission's nominal end: the latest robot's (s).
+    reference_clearance : float
+        Smallest d − (r_a + r_b + margin) of the robots' *references* over pairs and samples (m):
+        ≥ 0 when the gates kept the zones exclusive (up to rounding); negative, a coordination
+        failure — a collision of the robots with it is not the tracking error's doing.
+    deadlock : tuple of str
+        Robots held for ever at a gate by robots held in turn (a failure of the run; never for a
+        fleet ``validate`` accepts).
+    unfinished : tuple of (str, str)
+        ``(robot, reason)`` per robot that did not complete its missions: its run ended at its
+        horizon or the sample budget, it was held by such a run, or a deadlock.
     """
 
     scenario: FleetScenario
@@ -671,11 +685,33 @@ class FleetResult:
     min_separation_at: tuple[float, str, str]
     nominal_end: float
     min_clearance: float = math.inf
+    reference_clearance: float = math.inf
+    deadlock: tuple[str, ...] = ()
+    unfinished: tuple[tuple[str, str], ...] = ()
 
     @property
     def names(self) -> tuple[str, ...]:
         """The robots' names, in order."""
         return self.scenario.names
+
+    @property
+    def collided(self) -> bool:
+        """Whether two robots' footprints overlapped at some sample (centre distance < r_a + r_b)."""
+        return len(self.runs) > 1 and self.min_clearance < 0.0
+
+    @property
+    def failures(self) -> tuple[str, ...]:
+        """What makes the run a failure, one line each (empty when none): a deadlock (the robots,
+        their gates and since when), a collision (the robots, the time, the overlap and its cause)."""
+        out = [f"{name}: {why}" for name, why in self.unfinished if name in self.deadlock]
+        if self.collided:
+            t, a, b = self.min_separation_at
+            cause = ("their references came closer than the zones allow: a coordination failure"
+                     if self.reference_clearance < -COORDINATION_TOL else
+                     "their references stayed apart: the tracking error exceeded the zone margin (raise [fleet] margin)")
+            out.append(f"collision: the footprints of {a} and {b} overlapped by {-self.min_clearance:.3f} m at "
+                       f"t = {t:.2f} s; {cause}")
+        return tuple(out)
 
     def robot(self, name: str) -> SimulationResult:
         """The run of the robot named ``name``."""
@@ -729,6 +765,8 @@ class FleetBatchResult:
         Whether two footprints overlapped (centre distance < r_a + r_b) at some sample.
     messages : ndarray of int, shape (R,)
         Delay messages sent.
+    deadlock : ndarray of bool, shape (R,)
+        Whether robots were held for ever (a failure of the run, as a collision is).
     failures : tuple of RunFailure
     """
 
@@ -744,6 +782,7 @@ class FleetBatchResult:
     min_separation: Array
     collision: NDArray[np.bool_]
     messages: NDArray[np.int64]
+    deadlock: NDArray[np.bool_]
     failures: tuple[RunFailure, ...] = ()
 
     def __len__(self) -> int:

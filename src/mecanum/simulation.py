@@ -158,7 +158,7 @@ class _Lane:
 
     def __init__(
         self, index: int, obstacles: tuple[Obstacle, ...], scenario: Scenario, nominal: NominalPlan,
-        supervisor: Supervisor | None = None, extra_time: float = 0.0, arrays=None,  # type: ignore[no-untyped-def]
+        supervisor: Supervisor | None = None, last_sample: int | None = None, arrays=None,  # type: ignore[no-untyped-def]
     ) -> None:
         ts, t0 = scenario.controller.sample_time, scenario.global_mission.start_time
         self.index = index
@@ -172,14 +172,19 @@ class _Lane:
         self.footprint = scenario.geometry.footprint_radius
         self.min_clearance = math.inf
         self.contacts: dict[str, list[float]] = {}  # name -> [first contact time (s), deepest overlap (m)]
-        if scenario.horizon is not None:
-            cap_time, self.open_ended = scenario.horizon, False
+        self.open_ended = scenario.horizon is None
+        if last_sample is not None:  # decided by the caller (a fleet robot: the deciding pass's end)
+            self.n_cap = max(int(last_sample), 1)
         else:
-            span = nominal.end_time - t0
-            blocked = sum(o.duration if isinstance(o, Blockage) else o.disappear - o.appear for o in obstacles)
-            cap_time, self.open_ended = span + blocked + extra_time + max(60.0, 0.5 * span), True
+            if scenario.horizon is not None:
+                cap_time = scenario.horizon
+            else:
+                span = nominal.end_time - t0
+                blocked = sum(o.duration if isinstance(o, Blockage) else o.disappear - o.appear for o in obstacles)
+                cap_time = span + blocked + max(60.0, 0.5 * span)
+            self.n_cap = max(_index(t0 + cap_time, t0, ts), 1)
         # the sample budget bounds every run (memory, time): a run that would be longer is cut there
-        self.n_cap = min(max(_index(t0 + cap_time, t0, ts), 1), scenario.budget.max_samples - 1)
+        self.n_cap = min(self.n_cap, scenario.budget.max_samples - 1)
         self.k = 0
         self.next_check = 0
         self.n_end = self._last_index(nominal, t0, ts)
@@ -363,14 +368,15 @@ def _grow(trace: Trace, n: int) -> Trace:
 
 def _engine(
     specs: Sequence[Scenario], nominal: NominalPlan, store: bool,
-    supervisor: Supervisor | None = None, extra_time: float = 0.0, record: str = "all",
+    supervisor: Supervisor | None = None, last_sample: int | None = None, record: str = "all",
 ) -> _Output:
     """Simulate resolved runs (all of one scenario, differing in seed and obstacles) in the calling
     thread; the compiled loop runs without the GIL, so several calls run in parallel threads.
 
     A ``supervisor`` given (one run only) acts on the way ahead instead of the lane's own — the
     fleet engine replays a robot's decided references this way, at the sample indices listed in its
-    ``transitions``; ``extra_time`` (s) lengthens an open-ended run's cap by the time it will wait;
+    ``transitions``; ``last_sample`` (its own sample index) is then the run's cap, as the caller
+    decided it (the fleet's deciding pass), instead of the horizon or the open-ended bound;
     ``record="pose"`` stores only :data:`POSE_FIELDS` of the trace."""
     scenario = specs[0]
     ts = scenario.controller.sample_time
@@ -389,7 +395,7 @@ def _engine(
         shared = not any(isinstance(o, CircleObstacle) for o in obs)
         lane = by_obstacles.get(obs) if shared else None
         if lane is None:
-            lane = _Lane(len(lanes), obs, scenario, nominal, supervisor, extra_time, arrays)
+            lane = _Lane(len(lanes), obs, scenario, nominal, supervisor, last_sample, arrays)
             lanes.append(lane)
             if shared:
                 by_obstacles[obs] = lane

@@ -477,6 +477,7 @@ def conflict_zones(
     radii: ArrayLike,
     margin: float = 0.0,
     user_zones: Sequence[DiscZone | PolygonZone] = (),
+    join: ArrayLike = 0.0,
 ) -> tuple[Zone, ...]:
     """The exclusive zones of a fleet, their visits in nominal order.
 
@@ -491,6 +492,11 @@ def conflict_zones(
     user_zones : sequence of DiscZone or PolygonZone
         Zones given by the user; each route's interval is where its footprint (inflated by the
         margin) meets the shape.
+    join : array_like, shape (n,) or scalar
+        Per route (m, ≥ 0): pieces of one route closer than this along it are one run — one visit,
+        held across the gap, and one zone. The fleet passes the distance short of a gate at which a
+        robot held there may stop (:func:`mecanum.fleet_scenario.hold_distance`), so that a robot
+        held at a zone's entry never still holds the zone it has just passed.
 
     Returns
     -------
@@ -505,6 +511,10 @@ def conflict_zones(
     if len(set(names)) != len(names):
         raise ZoneError("routes: robot names must be unique")
     rad = _as_radii(routes, radii)
+    gap = np.broadcast_to(np.asarray(join, dtype=float), (len(routes),)).copy()
+    if not np.all(np.isfinite(gap)) or np.any(gap < 0):
+        raise ZoneError("join: distances must be finite and ≥ 0 (m)")
+    gap = np.maximum(gap, TOUCH)
     p0, p1, owner, s0 = _segments(routes)
 
     # hits: (robot, s_lo, s_hi, hit id); a hit is one piece of evidence of a zone
@@ -557,14 +567,15 @@ def conflict_zones(
         lo[m] = _snap(lo[m], route.breaks)
         hi[m] = _snap(hi[m], route.breaks)
 
-    # on each route, pieces that overlap or touch are one run; a run joins the hits it holds
+    # on each route, pieces that overlap or touch (closer than its join distance) are one run; a run
+    # joins the hits it holds
     order = np.lexsort((lo, robot))
     robot, lo, hi, hid = robot[order], lo[order], hi[order], hid[order]
     # one running maximum over all routes: each route's progress shifted past the previous ones'
     offset = np.concatenate(([0.0], np.cumsum([r.length + 1.0 for r in routes])))[robot]
     reach = np.maximum.accumulate(hi + offset)
     new_run = np.ones(robot.size, dtype=bool)
-    new_run[1:] = (lo[1:] + offset[1:] > reach[:-1] + TOUCH) | (robot[1:] != robot[:-1])
+    new_run[1:] = (lo[1:] + offset[1:] > reach[:-1] + gap[robot[1:]]) | (robot[1:] != robot[:-1])
     run = np.cumsum(new_run) - 1
     run_start = np.flatnonzero(new_run)
 

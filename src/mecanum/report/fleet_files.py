@@ -114,7 +114,9 @@ def fleet_summary(result: FleetResult) -> dict[str, Any]:
     """The fleet run as a JSON-ready dict (times in s, distances in m; see docs/fleet.md,
     "Figures and outputs"): ``robots``, ``global_mission``, ``policy``, ``seed``,
     ``footprint_radius`` (the largest), ``min_separation``, ``min_separation_at``, ``zones``,
-    ``waits``, ``messages``. NaN is written as null, an infinity as ``"inf"`` (:func:`json_time`)."""
+    ``waits``, ``messages``, ``unfinished`` (per robot that did not complete: ``robot``, ``reason``),
+    ``failures`` (a deadlock or a collision, one line each: the run failed). NaN is written as null,
+    an infinity as ``"inf"`` (:func:`json_time`)."""
     robots = []
     for name, run, radius in zip(result.names, result.runs, result.footprint_radius):
         robots.append(
@@ -141,6 +143,8 @@ def fleet_summary(result: FleetResult) -> dict[str, Any]:
         "footprint_radius": float(max(result.footprint_radius)) if result.footprint_radius else None,
         "min_separation": json_time(result.min_separation),
         "min_separation_at": {"time": json_time(t_sep), "robots": [r for r in (a, b) if r]},
+        "unfinished": [{"robot": name, "reason": why} for name, why in result.unfinished],
+        "failures": list(result.failures),
         "zones": [
             {
                 "name": z.name,
@@ -325,12 +329,14 @@ def fleet_report_markdown(result: FleetResult, figures: Mapping[str, str | Path]
     if len(result.runs) > 1:
         t_sep, a, b = result.min_separation_at
         lines += [
-            (f"Smallest centre distance of two robots: {result.min_separation:.3f} m "
-             f"({md_text(a)} and {md_text(b)} at {_t(t_sep)} s)."
-             + (f" **Collision**: two footprints overlapped by {-result.min_clearance:.3f} m (the tracking error "
-                "exceeded the zone margin)." if result.min_clearance < 0 else "")),
+            f"Smallest centre distance of two robots: {result.min_separation:.3f} m "
+            f"({md_text(a)} and {md_text(b)} at {_t(t_sep)} s).",
             "",
         ]
+    if result.unfinished:
+        lines += ["**Not completed:**", ""] + [f"- {md_text(name)}: {md_text(why)}" for name, why in result.unfinished] + [""]
+    if result.failures:
+        lines += ["**The run failed:**", ""] + [f"- {md_text(line)}" for line in result.failures] + [""]
     lines += [
         "## Robots",
         "",
@@ -390,8 +396,8 @@ def fleet_batch_rows(batches: Mapping[str, FleetBatchResult], tolerance: float |
     """Per label (e.g. policy): ``runs``, ``on_time`` (share of runs whose global mission was on
     time), ``mean_lateness`` and ``p95_lateness`` (s, over all runs: an unfinished run counts with
     its lower bound), ``mean_zone_wait`` (s, time one robot was held at dependencies, averaged over
-    runs and robots), ``collisions`` (runs in which two footprints overlapped), ``unfinished``;
-    None for a statistic of no runs."""
+    runs and robots), ``collisions`` (runs in which two footprints overlapped), ``deadlocks`` (runs
+    in which robots were held for ever), ``unfinished``; None for a statistic of no runs."""
     from ..metrics import ON_TIME_TOLERANCE
 
     tol = ON_TIME_TOLERANCE if tolerance is None else tolerance
@@ -410,6 +416,7 @@ def fleet_batch_rows(batches: Mapping[str, FleetBatchResult], tolerance: float |
                 "p95_lateness": float(np.percentile(late, 95.0)) if n else None,
                 "mean_zone_wait": float(np.mean(wait)) if wait.size else None,
                 "collisions": int(np.count_nonzero(b.collision)),
+                "deadlocks": int(np.count_nonzero(b.deadlock)),
                 "unfinished": int(n - np.count_nonzero(b.completed)),
             }
         )
@@ -418,17 +425,19 @@ def fleet_batch_rows(batches: Mapping[str, FleetBatchResult], tolerance: float |
 
 def fleet_batch_table(batches: Mapping[str, FleetBatchResult], tolerance: float | None = None) -> str:
     """A Markdown table of fleet batches, one row per label (policy): runs, on-time probability
-    (%), mean and 95th-percentile lateness (s), mean zone wait per robot (s), runs with a collision
-    and unfinished runs (see :func:`fleet_batch_rows`); ends with a newline."""
+    (%), mean and 95th-percentile lateness (s), mean zone wait per robot (s), runs with a collision,
+    with a deadlock, and unfinished runs (see :func:`fleet_batch_rows`); ends with a newline."""
     lines = [
-        "| policy | runs | on time (%) | mean lateness (s) | p95 lateness (s) | mean zone wait (s) | collisions | unfinished |",
-        "|---|---|---|---|---|---|---|---|",
+        "| policy | runs | on time (%) | mean lateness (s) | p95 lateness (s) | mean zone wait (s) | collisions | "
+        "deadlocks | unfinished |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in fleet_batch_rows(batches, tolerance):
         pct = None if r["on_time"] is None else 100.0 * r["on_time"]
         lines.append(
             f"| {md_text(r['label'])} | {r['runs']} | {_f(pct, '.1f')} | {_f(r['mean_lateness'], '+.3f')} | "
-            f"{_f(r['p95_lateness'], '+.3f')} | {_f(r['mean_zone_wait'], '.3f')} | {r['collisions']} | {r['unfinished']} |"
+            f"{_f(r['p95_lateness'], '+.3f')} | {_f(r['mean_zone_wait'], '.3f')} | {r['collisions']} | {r['deadlocks']} | "
+            f"{r['unfinished']} |"
         )
     return "\n".join(lines) + "\n"
 
