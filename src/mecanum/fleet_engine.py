@@ -363,7 +363,9 @@ def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: Fl
 
     def act(rb: _Robot, K: int, reported: tuple[str, ...]) -> bool:
         k = K - rb.offset
-        changed = rb.sup.look(k, time_of(K), _NO_PROBE, reported)
+        # the robot's own clock, as its lane's (t0 + k Ts): the fleet's T0 + K Ts can round below a
+        # blockage's end at the sample it ends, and the robot would stay stopped for ever
+        changed = rb.sup.look(k, rb.t0 + rb.ts * k, _NO_PROBE, reported)
         if changed:
             rb.changes[k] = rb.sup.progress
         return changed
@@ -588,7 +590,9 @@ def _unfinished(robots: list[_Robot], last: list[int], n_cap: list[int], cross_p
         length = rb.nominal.path.length
         return _node_time(rb.progress, length, False) <= rb.t0 + rb.ts * last[rb.i] + 1e-9
 
-    cut = {rb.i for rb in robots if rb.waiting is None and not finished(rb)}
+    # a run that ended before the robot finished: moving, or held at a gate that opened only after
+    # its own run's end (every predecessor happened, within its own run)
+    cut = {rb.i for rb in robots if (rb.waiting is None and not finished(rb)) or (rb.waiting is not None and not blockers(rb))}
     held: dict[int, int] = {}  # waiting robot -> the robot it waits for whose run ended (or that is held so)
     grew = True
     while grew:
@@ -603,7 +607,8 @@ def _unfinished(robots: list[_Robot], last: list[int], n_cap: list[int], cross_p
     deadlock: list[str] = []
     for rb in robots:
         if rb.i in cut:
-            reasons.append((rb.name, cut_reason(rb)))
+            held_at = f" while held at {graph.labels[rb.waiting]} (from t = {rb.wait_since:.2f} s)" if rb.waiting is not None else ""
+            reasons.append((rb.name, cut_reason(rb) + held_at))
         elif rb.i in held:
             root = held[rb.i]
             while root in held:
@@ -709,7 +714,8 @@ def _track(fleet: FleetScenario, dec: FleetDecisions, workers: int = 1, record: 
 
 def _zones(dec: FleetDecisions, names: Sequence[str]) -> tuple[ZoneRecord, ...]:
     """The zones as they happened: each visit's entry (first time at s_enter) and exit (last time at
-    s_exit) on its robot's final reference, computed per robot at once."""
+    s_exit) on its robot's final reference, computed per robot at once; NaN past the end of the
+    robot's run (a reference beyond it was never tracked, nor gated)."""
     zones = dec.plan.zones
     by_robot: dict[int, list[tuple[int, int]]] = {}
     for zi, z in enumerate(zones):
@@ -724,8 +730,10 @@ def _zones(dec: FleetDecisions, names: Sequence[str]) -> tuple[ZoneRecord, ...]:
         first = p.time_at(s_in)[0]
         last = p.time_at(s_out)[1]
         tol = _AT * np.maximum(1.0, np.abs(s_out))
-        first = np.where(p.p_end >= s_in - _AT * np.maximum(1.0, np.abs(s_in)), first, np.nan)
-        last = np.where(p.p_end >= s_out - tol, last, np.nan)
+        sp = dec.specs[r]
+        t_end = sp.global_mission.start_time + sp.controller.sample_time * dec.last_sample[r] + 1e-9
+        first = np.where((p.p_end >= s_in - _AT * np.maximum(1.0, np.abs(s_in))) & (first <= t_end), first, np.nan)
+        last = np.where((p.p_end >= s_out - tol) & (last <= t_end), last, np.nan)
         for key, v, a, b in zip(keys, vs, first.tolist(), last.tolist()):
             times[key] = (a, math.inf if math.isinf(v.nominal_exit) else (b if math.isfinite(b) else math.nan))
     out = []

@@ -51,6 +51,9 @@ def _finite(name: str, value: float, *, positive: bool = False, nonnegative: boo
 
 #: Longest blockage (s): the scenario's range for a blockage's duration; random draws are cut to it.
 MAX_BLOCKAGE_DURATION = 1e7
+#: Times (s) this close below a blockage's start or end count as at it: sample times t0 + k Ts round
+#: (by ~1e-12 s at t ≈ 1e4 s), and the sample a blockage starts or ends on is ceil((t − t0)/Ts − 1e-9).
+TIME_TOL = 1e-9
 
 @dataclass(frozen=True, slots=True)
 class PoseSensor:
@@ -337,8 +340,11 @@ class ObstacleMonitor:
 
     def scheduled(self, t: float) -> tuple[str, ...]:
         """Names of the scripted blockages blocking the way at time ``t`` (s): the part of
-        :meth:`blocking` that depends on time only."""
-        return tuple(b.name for b in self.obstacles if isinstance(b, Blockage) and b.start <= t < b.end)
+        :meth:`blocking` that depends on time only. A blockage holds over [start, end) to
+        :data:`TIME_TOL`: a sample time t0 + k Ts that rounds just below its end (a late start time,
+        1e4 s) is already clear — the sample its end falls on is where the way is looked at again."""
+        return tuple(b.name for b in self.obstacles
+                     if isinstance(b, Blockage) and b.start - TIME_TOL <= t < b.end - TIME_TOL)
 
     def blocking(self, t: float, robot_xy: ArrayLike, s_ref: float) -> tuple[str, ...]:
         """Names of the obstacles that block the way at time ``t`` (s); empty when the way is clear.
