@@ -52,8 +52,9 @@ def _robot(name: str, points: list[tuple[float, float]], factor: float, start_ti
 
 def fleet_document(robots: list[dict[str, Any]], *, policy: str = "shared", margin: float = 0.2,
                    latency: float = 0.0, loss: float = 0.0, horizon: float | None = None,
-                   name: str = "generated") -> dict[str, Any]:
-    """The fleet document of ``robots`` (as :func:`grid` and :func:`walk` make them)."""
+                   jerk: float | None = None, name: str = "generated") -> dict[str, Any]:
+    """The fleet document of ``robots`` (as :func:`grid` and :func:`walk` make them); ``jerk``
+    (m/s³): jerk-limited profiles for every robot."""
     doc: dict[str, Any] = {
         "name": name, "seed": 0, "robot": dict(ROBOT), "noise": dict(NOISE),
         "fleet": {"policy": policy, "margin": margin, "message_latency": latency, "message_loss": loss},
@@ -61,6 +62,9 @@ def fleet_document(robots: list[dict[str, Any]], *, policy: str = "shared", marg
     }
     if horizon is not None:
         doc["horizon"] = float(horizon)
+    if jerk is not None:
+        doc["profile"] = "jerk-limited"
+        doc["robot"]["j_max"] = float(jerk)
     return doc
 
 

@@ -75,6 +75,7 @@ fleet_settings = st.fixed_dictionaries({
     "policy": st.sampled_from(POLICIES),
     "latency": st.sampled_from([0.0, 0.5, 3.0]),
     "loss": st.sampled_from([0.0, 0.3, 1.0]),
+    "jerk": st.sampled_from([None, None, None, 2.0]),  # jerk-limited references now and then
 })
 
 
