@@ -236,3 +236,33 @@ def test_a_late_start_time_does_not_leave_a_blockage_in_force_past_its_end():
         run = res.runs[0]
         assert res.completed and [e.kind for e in run.events] == ["blocked", "clear"], (start, run.events)
         assert np.isfinite(run.figures.arrival_times[-1])
+
+
+def test_a_deadlock_fails_simulate_compare_and_montecarlo_naming_it(tmp_path, monkeypatch):
+    # no fleet validate accepts deadlocks any more, so one is planted in the engine's result: the
+    # commands still write their outputs, say who is held where since when, count it, and exit 1
+    import dataclasses
+
+    import mecanum.fleet_engine as FE
+
+    real = FE.simulate_fleet
+
+    def stuck(fleet, **kw):
+        res = real(fleet, **kw)
+        why = "deadlock: held at zone 0 enter (c0) from t = 12.00 s for r0, who are held in turn"
+        return dataclasses.replace(res, deadlock=("c0",), unfinished=(("c0", why),))
+
+    monkeypatch.setattr(FE, "simulate_fleet", stuck)
+    path = tmp_path / "g.toml"
+    path.write_text(dump_fleet(parse_fleet(grid(1, 1, legs=1))), encoding="utf-8")
+    runner = CliRunner()
+    out = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(tmp_path / "s")])
+    assert out.exit_code == 1 and "c0: deadlock: held at zone 0 enter (c0) from t = 12.00 s" in out.output
+    summary = json.loads((tmp_path / "s" / "fleet_summary.json").read_text(encoding="utf-8"))
+    assert summary["failures"] == ["c0: deadlock: held at zone 0 enter (c0) from t = 12.00 s for r0, who are held in turn"]
+    out = runner.invoke(app, ["compare", str(path), "--no-plots", "--out", str(tmp_path / "c")])
+    assert out.exit_code == 1 and "none: c0: deadlock" in out.output
+    out = runner.invoke(app, ["montecarlo", str(path), "--runs", "2", "--no-plots", "--out", str(tmp_path / "m")])
+    assert out.exit_code == 1 and "seed 0: deadlock" in out.output
+    doc = json.loads((tmp_path / "m" / "montecarlo.json").read_text(encoding="utf-8"))
+    assert [p["deadlocks"] for p in doc["policies"]] == [2, 2, 2]
