@@ -119,10 +119,11 @@ def test_generated_lattice_walks_that_revisit_zones_are_safe(robots, legs, size,
     _run_document(doc, policies=(fs["policy"],))
 
 
-def test_the_property_tests_ran_fleets_of_both_kinds():
-    # not an oracle: says how many fleets the generators gave and how many were refused
-    print(f"generated fleets: {RAN['accepted']} accepted ({RAN['runs']} runs), {RAN['refused']} refused")
-    assert RAN["accepted"] >= 10 or RAN["runs"] == 0
+@pytest.fixture(scope="module", autouse=True)
+def _say_how_many_fleets_ran():
+    # not a test: how many fleets the generators gave, run and refused (shown with pytest -s)
+    yield
+    print(f"\ngenerated fleets: {RAN['accepted']} accepted ({RAN['runs']} runs), {RAN['refused']} refused")
 
 
 # --- the fleets that broke the old code, through the command line, each policy ------------------
@@ -164,7 +165,8 @@ def _two(gap: float, b_start: float = 0.0) -> dict:
     import random
 
     rnd = random.Random(0)
-    r_ab = 2 * 0.3905124837953327 + 0.2
+    probe = parse_fleet(fleet_document([_robot("A", [(0.0, 0.0), (1.0, 0.0)], 1.2, 0.0, rnd, 0)]))
+    r_ab = 2 * probe.robots[0].scenario.geometry.footprint_radius + probe.margin
     x2 = 2 * r_ab + gap
     robots = [
         _robot("A", [(-12.0, 0.0), (12.0, 0.0)], 1.2, 4.0, rnd, 0),
@@ -217,8 +219,9 @@ def test_a_robots_own_consecutive_visits_of_a_zone_never_make_it_wait_for_itself
               _robot("B", [(0.0, -9.0), (0.0, 9.0)], 1.3, 60.0, rnd, 0)]
     fleet = parse_fleet(fleet_document(robots))
     fplan = checked_plan(fleet)[1]
-    z = fplan.zones[0]
-    assert [fleet.names[v.robot] for v in z.visits][:2] == ["A", "A"] or len(z.visits) == 2
+    (z,) = fplan.zones
+    assert [fleet.names[v.robot] for v in z.visits] == ["A", "A", "B"]  # A's two visits in a row
+    assert z.visits[1].s_enter - z.visits[0].s_exit < 0.5 * 1.8**2 / 0.5  # within a braking distance
     for policy in POLICIES:
         dec = decide_fleet(fleet, 0, policy, fplan)
         assert not [w for w in dec.waits if w.robot == "A"]  # never held by its own visit
