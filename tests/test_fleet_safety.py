@@ -136,9 +136,13 @@ LATE = dict(robots=7, legs=7, size=5, lattice=4.0, seed=22, start_spread=100.0, 
 #: A 10 × 10 grid with blockages: a blockage's end rounded below its sample, the robot stayed stopped,
 #: everyone behind it waited until the sample budget (deadlock-like, exit 0).
 ROUNDED = dict(rows=10, cols=10, legs=2, spacing=3.0, blockages=2)
+#: The smallest fleet the generators found that broke the old engine: two crossing robots, one with a
+#: blockage whose end rounded below its sample (it never re-planned; the other waited for ever).
+SMALLEST = dict(rows=1, cols=1, legs=1, spacing=3.0, seed=39262, start_spread=0.0, blockages=1)
 
 
-@pytest.mark.parametrize("make, kw", [(walk, PARKED), (walk, LATE), (grid, ROUNDED)], ids=["parked", "late", "rounded"])
+@pytest.mark.parametrize("make, kw", [(walk, PARKED), (walk, LATE), (grid, ROUNDED), (grid, SMALLEST)],
+                         ids=["parked", "late", "rounded", "smallest"])
 @pytest.mark.parametrize("policy", POLICIES)
 def test_fleets_that_broke_run_through_the_cli(tmp_path, make, kw, policy):
     doc = make(**kw, policy=policy)
