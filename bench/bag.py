@@ -21,10 +21,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from mecanum.report.bag import BagOptions, bag_messages, write_bag
 from mecanum.report.files import write_trajectory_csv
-from mecanum.scenario import load_scenario
-from mecanum.simulation import simulate
+from mecanum.ros2.bag import BagOptions, bag_messages, write_bag
+from mecanum.scenario.files import load_scenario
+from mecanum.sim.simulate import simulate
 
 TARGET = 1.0  # s
 

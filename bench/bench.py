@@ -29,14 +29,15 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import floor  # noqa: E402
-from floor import median_time  # noqa: E402
 import planner  # noqa: E402
+from floor import median_time  # noqa: E402
 
-import mecanum.simulation as simulation  # noqa: E402
-from mecanum.control import FeedbackLinearizingController  # noqa: E402
-from mecanum.missions import plan  # noqa: E402
-from mecanum.reconfig import replan, stop  # noqa: E402
-from mecanum.scenario import load_scenario  # noqa: E402
+import mecanum.sim.lanes as lanes  # noqa: E402
+import mecanum.sim.simulate as simulation  # noqa: E402
+from mecanum.model.control import FeedbackLinearizingController  # noqa: E402
+from mecanum.model.missions import plan  # noqa: E402
+from mecanum.reconfig.policies import replan, stop  # noqa: E402
+from mecanum.scenario.files import load_scenario  # noqa: E402
 
 Row = tuple[str, str, str, str]
 
@@ -64,7 +65,7 @@ def interleaved(fns: list[Callable[[], object]], repeats: int) -> list[float]:
 
 def kernel_share(sc, repeats: int) -> tuple[float, float]:
     """(whole ``simulate`` time, time inside the compiled loop) of one run, medians (s)."""
-    inner = simulation.advance
+    inner = lanes.advance
     spent = [0.0]
 
     def timed(*args):
@@ -72,7 +73,7 @@ def kernel_share(sc, repeats: int) -> tuple[float, float]:
         inner(*args)
         spent[0] += time.perf_counter() - t
 
-    simulation.advance = timed
+    lanes.advance = timed
     try:
         totals, kernels = [], []
         for _ in range(repeats):
@@ -82,7 +83,7 @@ def kernel_share(sc, repeats: int) -> tuple[float, float]:
             totals.append(time.perf_counter() - t)
             kernels.append(spent[0])
     finally:
-        simulation.advance = inner
+        lanes.advance = inner
     return statistics.median(totals), statistics.median(kernels)
 
 
@@ -90,8 +91,8 @@ def peak_memory(runs: int, block: int) -> float:
     """Peak resident memory (MiB) of a process running ``montecarlo paper-random`` (one worker)."""
     code = (
         "import resource, sys\n"
-        "from mecanum.scenario import load_scenario\n"
-        "from mecanum.simulation import simulate_batch\n"
+        "from mecanum.scenario.spec import load_scenario\n"
+        "from mecanum.sim.simulate import simulate_batch\n"
         f"simulate_batch(load_scenario('paper-random'), range({runs}), block={block})\n"
         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
     )
@@ -162,7 +163,7 @@ def main() -> None:
 
     # 6. δ of a reference against the nominal, per sample (the lane and trace passes' inner loop),
     #    and the lane pass of paper-random from a few samples per piece against every sample
-    from mecanum import kernel
+    import mecanum.kernel.loop as kernel
 
     nom_paper = plan(paper.global_mission, paper.limits, paper.geometry)
     tt = np.arange(12401) * paper.controller.sample_time

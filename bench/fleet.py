@@ -30,10 +30,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from floor import median_time  # noqa: E402 - the benchmarks' one timing helper
 
-from mecanum.fleet_engine import _track, decide_fleet, simulate_fleet, simulate_fleet_batch
-from mecanum.fleet_scenario import load_fleet, plan_fleet
-from mecanum.sensors import Blockage
-from mecanum.simulation import simulate
+from mecanum.fleet.scenario import load_fleet, plan_fleet
+from mecanum.fleet.tracking import _track, simulate_fleet, simulate_fleet_batch
+from mecanum.fleet.coordinator import decide_fleet
+from mecanum.model.sensors import Blockage
+from mecanum.sim.simulate import simulate
 
 
 def main() -> None:

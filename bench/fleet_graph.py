@@ -27,7 +27,17 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from floor import median_time  # noqa: E402 - the benchmarks' one timing helper
 
-from mecanum.fleet import DelayMessage, GraphError, Handoff, LinearTiming, Route, build_graph, conflict_zones, propagate, release
+from mecanum.fleet import (
+    DelayMessage,
+    GraphError,
+    Handoff,
+    LinearTiming,
+    Route,
+    build_graph,
+    conflict_zones,
+    propagate,
+    release,
+)
 
 
 def home(k: int) -> np.ndarray:

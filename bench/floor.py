@@ -4,7 +4,7 @@
 1,000 runs x 12,401 steps with all of numba's threads and with one, and its normal draws alone. ``rows()`` gives the
 same rows to ``bench/bench.py``, so the benchmark can print "our batch costs X x the floor".
 
-Per robot-step the floor does what :func:`mecanum.kernel._track` does for the paper's settings
+Per robot-step the floor does what :func:`mecanum.kernel.loop._track` does for the paper's settings
 (exact discretisation, no wheel-speed limit, no estimator, no slip, no wheel noise, nothing stored):
 
 1. three standard normals drawn in the kernel: xoshiro256+ and Marsaglia & Tsang's 256-layer

@@ -21,11 +21,11 @@ import sys
 from pathlib import Path
 
 from mecanum.fleet import Handoff
-from mecanum.fleet_scenario import FleetRobot, FleetScenario, dump_fleet, fleet_problems, plan_fleet
-from mecanum.missions import GlobalMission, Mission
-from mecanum.profiles import MotionLimits, plan_t_min
-from mecanum.scenario import parse_scenario
-from mecanum.sensors import Blockage, RandomBlockages
+from mecanum.fleet.scenario import FleetRobot, FleetScenario, dump_fleet, fleet_problems, plan_fleet
+from mecanum.model.missions import GlobalMission, Mission
+from mecanum.model.profiles import MotionLimits, plan_t_min
+from mecanum.model.sensors import Blockage, RandomBlockages
+from mecanum.scenario.schema import parse_scenario
 
 OUT = Path(__file__).resolve().parent.parent / "src" / "mecanum" / "scenarios"
 

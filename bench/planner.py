@@ -27,7 +27,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mecanum.profiles import MotionLimits, PiecewiseProfile, TrapezoidPlanner, cruise_speed, rest_to_rest, t_min
+from mecanum.model.profiles import MotionLimits, PiecewiseProfile, TrapezoidPlanner, cruise_speed, rest_to_rest, t_min
 
 __all__ = ["problems", "rows"]
 

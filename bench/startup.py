@@ -37,7 +37,7 @@ CSV_SHAPE = (12_401, 20)
 def _mecanum() -> list[str]:
     """How to start the command line: the ``mecanum`` script beside this interpreter, else ``python -c``."""
     script = shutil.which("mecanum", path=os.path.dirname(sys.executable)) or shutil.which("mecanum")
-    return [script] if script else [sys.executable, "-c", "from mecanum.cli import main; main()"]
+    return [script] if script else [sys.executable, "-c", "from mecanum.cli.app import main; main()"]
 
 
 def _run(argv: Sequence[str]) -> tuple[float, float]:
@@ -68,7 +68,7 @@ def imports_numba(code: str) -> bool:
 
 def _cli_code(*args: str) -> str:
     return (
-        f"import sys\nsys.argv = ['mecanum', *{list(args)!r}]\nfrom mecanum.cli import main\n"
+        f"import sys\nsys.argv = ['mecanum', *{list(args)!r}]\nfrom mecanum.cli.app import main\n"
         "try:\n    main()\nexcept SystemExit:\n    pass"
     )
 

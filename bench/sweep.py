@@ -39,8 +39,8 @@ sys.path.insert(0, str(HERE))
 from floor import median_time  # noqa: E402
 
 from mecanum import sweep as sw  # noqa: E402
-from mecanum.scenario import load_scenario  # noqa: E402
-from mecanum.simulation import simulate_batch  # noqa: E402
+from mecanum.scenario.files import load_scenario  # noqa: E402
+from mecanum.sim.simulate import simulate_batch  # noqa: E402
 
 
 def _same(a, b) -> bool:

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
-from mecanum.scenario import Scenario, load_scenario
-from mecanum.sensors import PoseSensor
+from mecanum.model.sensors import PoseSensor
+from mecanum.scenario.files import load_scenario
+from mecanum.scenario.spec import Scenario
 
 settings.register_profile("default", max_examples=200, deadline=None)
 settings.load_profile("default")

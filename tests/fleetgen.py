@@ -22,7 +22,7 @@ import math
 import random
 from typing import Any
 
-from mecanum.profiles import MotionLimits, plan_t_min
+from mecanum.model.profiles import MotionLimits, plan_t_min
 
 ROBOT = {"wheel_radius": 0.1, "lx": 0.25, "ly": 0.30, "a_max": 0.5, "d_max": 0.5, "v_max": 1.8}
 LIMITS = MotionLimits(ROBOT["a_max"], ROBOT["d_max"], ROBOT["v_max"])

@@ -1,7 +1,7 @@
 """Independent numpy implementations of the compiled equations, for the tests only (oracles).
 
 The package computes the control law, the SE(2) step and logarithm and the EKF once, compiled, in
-``mecanum.kernel``; these are the same equations written again from docs/DESIGN in plain numpy, so
+``mecanum.kernel.loop``; these are the same equations written again from docs/DESIGN in plain numpy, so
 the tests can hold the compiled code to them.
 """
 
@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from mecanum.estimation import EstimatorParams, process_noise
-from mecanum.kinematics import (
+from mecanum.model.estimation import EstimatorParams, process_noise
+from mecanum.model.kinematics import (
     MecanumGeometry,
     body_jacobian,
     body_jacobian_pinv,
@@ -171,7 +171,8 @@ def earliest_rendezvous(t0, s0, v0, nominal, t_lo, t_hi, limits, tol=1e-12):
     on its definition: at t the robot, leaving (s0, v0) at t0, can be exactly in the nominal's state
     (position, speed capped to [0, v_max]) when min_time ≤ t − t0 ≤ max_time to it (to rounding),
     which holds from the earliest such t on. None when it does not hold at t_hi."""
-    from mecanum.profiles import _max_time_raw, _min_time_raw
+    from mecanum.kernel.trapezoid import max_time_raw as _max_time_raw
+    from mecanum.kernel.trapezoid import min_time_raw as _min_time_raw
 
     a, d, vmax = limits.a_max, limits.d_max, limits.v_max
 
@@ -198,7 +199,7 @@ def earliest_rendezvous(t0, s0, v0, nominal, t_lo, t_hi, limits, tol=1e-12):
 def rendezvous_gap(t0, s0, v0, nominal, t, limits):
     """τ − min_time (s) of the rendezvous at t: 0 at the earliest one, unless the robot can ride
     along the nominal over an interval (then it is 0 to rounding all along it)."""
-    from mecanum.profiles import _min_time_raw
+    from mecanum.kernel.trapezoid import min_time_raw as _min_time_raw
 
     p, w = nominal.state(t)
     w = min(max(w, 0.0), limits.v_max)

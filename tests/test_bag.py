@@ -1,4 +1,4 @@
-"""rosbag2 / MCAP export (issue 13, part 2): ``simulate --bag`` and :mod:`mecanum.report.bag`.
+"""rosbag2 / MCAP export (issue 13, part 2): ``simulate --bag`` and :mod:`mecanum.ros2.bag`.
 
 The bag is read back with rosbags and with Foxglove's ``mcap`` + ``mcap-ros2-support``; its numbers
 are held to trajectory.csv and to the result; the CDR written from numpy to rosbags' serialiser;
@@ -22,13 +22,12 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from mecanum.cli import app
-from mecanum.kinematics import ActuationModel, body_twist, se2_exp_step
-from mecanum.report import bag as bagmod
-from mecanum.report.bag import (
+import mecanum.ros2.bag as bagmod
+from mecanum.cli.app import app
+from mecanum.model.kinematics import ActuationModel, body_twist, se2_exp_step
+from mecanum.report.outputs import COMMIT_PREFIX, STAGE_PREFIX, OutputFolder, read_manifest, recover
+from mecanum.ros2.bag import (
     BAG_DIR,
-    ROS_JOINT_NAMES,
-    ROS_WHEEL_ORDER,
     TOPICS,
     BagOptions,
     bag_messages,
@@ -36,9 +35,9 @@ from mecanum.report.bag import (
     topic_name,
     write_bag,
 )
-from mecanum.report.outputs import COMMIT_PREFIX, STAGE_PREFIX, OutputFolder, read_manifest, recover
-from mecanum.scenario import load_scenario
-from mecanum.simulation import simulate
+from mecanum.ros2.conventions import JOINT_NAMES, ROS2_FROM_OURS
+from mecanum.scenario.files import load_scenario
+from mecanum.sim.simulate import simulate
 
 rosbags = pytest.importorskip("rosbags")
 from rosbags.highlevel import AnyReader  # noqa: E402
@@ -144,12 +143,12 @@ def test_other_topics_equal_trajectory_csv(cli_run, read_back):
 
 def test_joint_states_use_ros2_controllers_names_and_order(cli_run, read_back):
     traj = _csv(cli_run / "trajectory.csv")
-    assert ROS_JOINT_NAMES == ("front_left_wheel_joint", "front_right_wheel_joint", "rear_right_wheel_joint", "rear_left_wheel_joint")
+    assert JOINT_NAMES == ("front_left_wheel_joint", "front_right_wheel_joint", "rear_right_wheel_joint", "rear_left_wheel_joint")
     js = read_back["/joint_states"]
-    assert {tuple(m.name) for _, m in js} == {ROS_JOINT_NAMES}
+    assert {tuple(m.name) for _, m in js} == {JOINT_NAMES}
     column = {"front_left": "w_fl", "front_right": "w_fr", "rear_left": "w_rl", "rear_right": "w_rr"}
     vel = np.array([m.velocity for _, m in js])
-    for i, name in enumerate(ROS_JOINT_NAMES):
+    for i, name in enumerate(JOINT_NAMES):
         np.testing.assert_allclose(vel[:, i], traj[column[name.removesuffix("_wheel_joint")]], atol=1e-12, rtol=0)
     # position: the wheel angle, ∫ω dt with ω held over each sample
     pos = np.array([m.position for _, m in js])
@@ -160,7 +159,7 @@ def test_joint_states_use_ros2_controllers_names_and_order(cli_run, read_back):
 
 def test_wheel_order_mapping_is_a_permutation_swapping_the_rear_wheels():
     ours = ("FL", "FR", "RL", "RR")
-    assert tuple(ours[i] for i in ROS_WHEEL_ORDER) == ("FL", "FR", "RR", "RL")
+    assert tuple(ours[i] for i in ROS2_FROM_OURS) == ("FL", "FR", "RR", "RL")
 
 
 def test_twists_are_body_frame_and_odom_twist_moves_the_pose(paper_result, read_back):
@@ -289,7 +288,7 @@ def _independent(topic: str, r, k: int, opts: BagOptions, twist_true: np.ndarray
         tr = T["geometry_msgs/msg/Transform"](V3(p[0], p[1], 0.0), Q(0.0, 0.0, math.sin(p[2] / 2), math.cos(p[2] / 2)))
         return T["tf2_msgs/msg/TFMessage"]([T["geometry_msgs/msg/TransformStamped"](hdr, opts.base_frame, tr)])
     if topic == "joint_states":
-        w = r.wheel_speeds[k][list(ROS_WHEEL_ORDER)]
+        w = r.wheel_speeds[k][list(ROS2_FROM_OURS)]
         return T["sensor_msgs/msg/JointState"](
             Header(hdr.stamp, ""), list(opts.joint_names), np.ascontiguousarray(angle[k]), np.ascontiguousarray(w), np.zeros(0)
         )
@@ -311,7 +310,7 @@ def test_cdr_from_numpy_equals_rosbags_serialiser_byte_for_byte(paper_result, op
     assert set(rows) == {t for t, _ in FIXED}
     odom = [TYPESTORE.deserialize_cdr(rows["odom"][k].tobytes(), "nav_msgs/msg/Odometry") for k in range(len(r.time))]
     twist_true = np.array([[m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.angular.z] for m in odom])
-    angle = np.vstack([np.zeros(4), np.cumsum(r.wheel_speeds[:-1][:, list(ROS_WHEEL_ORDER)] * np.diff(r.time)[:, None], axis=0)])
+    angle = np.vstack([np.zeros(4), np.cumsum(r.wheel_speeds[:-1][:, list(ROS2_FROM_OURS)] * np.diff(r.time)[:, None], axis=0)])
     rng = np.random.default_rng(7)
     samples = sorted({0, len(r.time) - 1, *rng.integers(0, len(r.time), 40).tolist()})
     for topic, msgtype in FIXED:
@@ -400,8 +399,8 @@ def test_write_bag_refuses_an_existing_path(paper_result, tmp_path):
 def test_importing_the_writer_and_validate_do_not_load_rosbags():
     code = (
         "import sys\n"
-        "import mecanum.report.bag\n"
-        "from mecanum.cli import main\n"
+        "import mecanum.ros2.bag\n"
+        "from mecanum.cli.app import main\n"
         "sys.argv = ['mecanum', 'validate', 'paper']\n"
         "try:\n    main()\nexcept SystemExit as e:\n    assert e.code in (0, None), e.code\n"
         "assert not [m for m in sys.modules if m.startswith('rosbags')], 'rosbags loaded'\n"

@@ -6,16 +6,18 @@ import json
 import math
 
 import numpy as np
+import oracles
 import pytest
 from typer.testing import CliRunner
 
-from mecanum.cli import app
-import oracles
-from mecanum.control import ControllerParams
-from mecanum.kinematics import MecanumGeometry, body_jacobian, wrap_angle
-from mecanum.scenario import ScenarioError, load_scenario, parse_scenario
-from mecanum.sensors import Blockage, RandomBlockages
-from mecanum.simulation import resolve, run_obstacles, simulate, simulate_batch
+from mecanum.cli.app import app
+from mecanum.model.control import ControllerParams
+from mecanum.model.kinematics import MecanumGeometry, body_jacobian, wrap_angle
+from mecanum.model.sensors import Blockage, RandomBlockages
+from mecanum.scenario.files import load_scenario
+from mecanum.scenario.problems import ScenarioError
+from mecanum.scenario.schema import parse_scenario
+from mecanum.sim.simulate import resolve, run_obstacles, simulate, simulate_batch
 
 runner = CliRunner()
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from mecanum.cli import app
-from mecanum.metrics import PAPER_TABLE2
+from mecanum.cli.app import app
+from mecanum.model.metrics import PAPER_TABLE2
 from mecanum.report import TRAJECTORY_COLUMNS
 
 runner = CliRunner()
@@ -176,7 +176,7 @@ def test_scenarios_show_prints_a_loadable_file(tmp_path):
     assert result.exit_code == 0
     path = tmp_path / "mine.toml"
     path.write_text(result.output, encoding="utf-8")
-    from mecanum.scenario import load_scenario
+    from mecanum.scenario.files import load_scenario
 
     assert load_scenario(path) == load_scenario("fab-bay")
     assert runner.invoke(app, ["scenarios", "--show", "nope"]).exit_code == 2
@@ -267,8 +267,8 @@ def test_a_failed_run_keeps_the_previous_files(tmp_path, monkeypatch):
 
 @pytest.fixture(scope="module")
 def paper_run():
-    from mecanum.scenario import load_scenario
-    from mecanum.simulation import simulate
+    from mecanum.scenario.files import load_scenario
+    from mecanum.sim.simulate import simulate
 
     return simulate(load_scenario("paper"))
 
@@ -322,8 +322,8 @@ def test_float_formatter_round_trips_awkward_doubles():
 
 def test_montecarlo_csv_has_integer_seeds_and_exact_numbers(tmp_path):
     from mecanum.report.files import write_montecarlo
-    from mecanum.scenario import load_scenario
-    from mecanum.simulation import simulate_batch
+    from mecanum.scenario.files import load_scenario
+    from mecanum.sim.simulate import simulate_batch
 
     batch = simulate_batch(load_scenario("paper-random").with_changes(horizon=40.0), [3, 4, 5])
     _, path = write_montecarlo(batch, tmp_path, 0.1)
@@ -353,7 +353,7 @@ def _fresh(code: str) -> list[str]:
 
 def test_import_mecanum_and_help_load_no_heavy_package():
     assert _fresh("import mecanum")[0] == "[]"
-    cli = "sys.argv = ['mecanum', '--help']\nfrom mecanum.cli import main\ntry:\n    main()\nexcept SystemExit:\n    pass"
+    cli = "sys.argv = ['mecanum', '--help']\nfrom mecanum.cli.app import main\ntry:\n    main()\nexcept SystemExit:\n    pass"
     assert _fresh(cli)[0] == "[]"
     assert _every_public_name_resolves()
 
@@ -373,7 +373,7 @@ def test_simulate_does_not_import_scipy_linalg_nor_matplotlib(tmp_path):
 
     probe = (
         f"import sys, json\nsys.argv = ['mecanum', 'simulate', 'paper-clear', '--no-plots', '--out', {str(tmp_path / 'o')!r}]\n"
-        "from mecanum.cli import main\ntry:\n    main()\nexcept SystemExit:\n    pass\n"
+        "from mecanum.cli.app import main\ntry:\n    main()\nexcept SystemExit:\n    pass\n"
         "seen = {m: m in sys.modules for m in ('numba', 'matplotlib', 'numba.np.arraymath', 'scipy.linalg')}\n"
         "import numpy as np, numba, importlib.util\n"
         "x = np.arange(6.0).reshape(2, 3)\n"
@@ -387,8 +387,8 @@ def test_simulate_does_not_import_scipy_linalg_nor_matplotlib(tmp_path):
     assert seen == {"numba": True, "matplotlib": False, "numba.np.arraymath": False, "scipy.linalg": False,
                     "compiles": True, "blas_as_installed": True}
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
-    from mecanum.scenario import load_scenario
-    from mecanum.simulation import simulate
+    from mecanum.scenario.files import load_scenario
+    from mecanum.sim.simulate import simulate
 
     library = simulate(load_scenario("paper-clear"))
     assert (summary["samples"], summary["effort"]) == (library.time.size, library.figures.effort)
@@ -396,8 +396,8 @@ def test_simulate_does_not_import_scipy_linalg_nor_matplotlib(tmp_path):
 
 
 def test_tolerance_default_shown_in_help_is_the_library_default():
-    from mecanum.cli import TOLERANCE_DEFAULT_TEXT
-    from mecanum.metrics import ON_TIME_TOLERANCE
+    from mecanum.cli.app import TOLERANCE_DEFAULT_TEXT
+    from mecanum.model.metrics import ON_TIME_TOLERANCE
 
     assert float(TOLERANCE_DEFAULT_TEXT) == ON_TIME_TOLERANCE
     result = runner.invoke(app, ["montecarlo", "--help"])

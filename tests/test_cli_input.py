@@ -8,8 +8,9 @@ from importlib import resources
 import pytest
 from typer.testing import CliRunner
 
-from mecanum.cli import app
-from mecanum.scenario import builtin_scenarios, dump_scenario, parse_scenario
+from mecanum.cli.app import app
+from mecanum.scenario.files import builtin_scenarios, dump_scenario
+from mecanum.scenario.schema import parse_scenario
 
 runner = CliRunner()
 COMMANDS = ["validate", "plan", "simulate", "compare"]
@@ -144,7 +145,7 @@ def test_plan_marks_infeasible_missions_and_strict_exits_1(tmp_path):
     result = runner.invoke(app, ["plan", path])
     assert result.exit_code == 0
     sc = parse_scenario(doc)
-    from mecanum.missions import plan
+    from mecanum.model.missions import plan
 
     late = plan(sc.global_mission, sc.limits).missions[0]
     assert f"INFEASIBLE: +{late.planned_end - late.nominal_end:.2f} s late" in result.output
@@ -186,7 +187,6 @@ def test_interrupted_write_leaves_no_partial_file(tmp_path, monkeypatch):
 
 
 from hypothesis import HealthCheck, given, settings  # noqa: E402
-
 from tests_support_mutations import mutated  # noqa: E402
 
 

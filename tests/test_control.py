@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from oracles import velocity_command
 
-from mecanum.control import ControllerError, ControllerParams, FeedbackLinearizingController
-from mecanum.kinematics import MecanumGeometry, body_jacobian, se2_exp_step, wrap_angle
-from mecanum.missions import GlobalMission, Mission
-from mecanum.simulation import simulate
+from mecanum.model.control import ControllerError, ControllerParams, FeedbackLinearizingController
+from mecanum.model.kinematics import MecanumGeometry, body_jacobian, se2_exp_step, wrap_angle
+from mecanum.model.missions import GlobalMission, Mission
+from mecanum.sim.simulate import simulate
 
 GEOM = MecanumGeometry(0.1, 0.25, 0.3)
 

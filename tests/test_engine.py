@@ -13,14 +13,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from mecanum import kernel
-from mecanum.cli import app
-from mecanum.kinematics import MecanumGeometry
-from mecanum.missions import plan
-from mecanum.profiles import ProfileError
-from mecanum.reconfig import delay
-from mecanum.scenario import dump_scenario, load_scenario
-from mecanum.simulation import plan_arrays, profile_knots, resolve, simulate, simulate_batch
+import mecanum.kernel.loop as kernel
+from mecanum.cli.app import app
+from mecanum.model.kinematics import MecanumGeometry
+from mecanum.model.missions import plan, plan_arrays
+from mecanum.model.profiles import ProfileError
+from mecanum.reconfig.policies import delay
+from mecanum.scenario.files import dump_scenario, load_scenario
+from mecanum.sim.lanes import profile_knots
+from mecanum.sim.simulate import resolve, simulate, simulate_batch
 
 runner = CliRunner()
 
@@ -102,9 +103,9 @@ def test_wheel_limited_scenario_through_the_cli(wheel_limited, tmp_path):
 def _fail_replans(monkeypatch) -> None:
     """Make every re-plan fail with "cannot go forward (injected)": the supervisor's own (looks
     between kernel calls) and the compiled lane decisions' (reported at the lane's first re-plan)."""
-    import mecanum.executor as executor
-    import mecanum.kernel_replan as kernel_replan
-    import mecanum.reconfig as reconfig
+    import mecanum.kernel.replan as kernel_replan
+    import mecanum.reconfig.policies as reconfig
+    import mecanum.reconfig.supervisor as supervisor
 
     def broken(*args, **kwargs):
         raise ProfileError("cannot go forward (injected)")
@@ -120,7 +121,7 @@ def _fail_replans(monkeypatch) -> None:
                 return which, m, j + 1, n_end, -2
         return real(looks, actions, *args)
 
-    monkeypatch.setattr(executor, "replan", broken)
+    monkeypatch.setattr(supervisor, "replan", broken)
     monkeypatch.setattr(kernel_replan, "decide_lane", decide)
     monkeypatch.setattr(reconfig, "replan_error", lambda code, info, t: ProfileError("cannot go forward (injected)"))
 
@@ -193,7 +194,7 @@ def test_lane_figures_from_few_samples_equal_those_of_every_sample(blockages, po
     """The reference's figures (max δ, final δ, arrivals, peak speed) come from a few samples per
     piece of the reference (kernel._lane_candidates); against the every-sample definition on the
     stored trace: equal, the maximum δ to rounding."""
-    from mecanum.sensors import Blockage
+    from mecanum.model.sensors import Blockage
 
     obstacles = tuple(Blockage(t, d, f"b{i}") for i, (t, d) in enumerate(blockages))
     sc = load_scenario("paper").with_changes(obstacles=obstacles, policy=policy)
@@ -270,7 +271,7 @@ def test_long_horizons_do_not_allocate_ahead():
 
 def test_the_wheel_limit_of_the_loop_is_inf_without_a_limit():
     sc = load_scenario("paper")
-    from mecanum.simulation import loop_params
+    from mecanum.sim.lanes import loop_params
 
     assert loop_params(sc).law.wmax == math.inf
     limited = loop_params(sc.with_changes(geometry=MecanumGeometry(0.1, 0.25, 0.3, 12.0)))
@@ -282,7 +283,9 @@ def test_compiled_profile_evaluation_and_inversion_equal_the_numpy_oracle(jerk):
     """PiecewiseProfile.sample/time_at (compiled) against an independent numpy implementation, on the
     nominal of fab-bay (stations where the plan waits) and on a stop-and-re-plan reference."""
     import oracles
-    from mecanum.reconfig import replan as replan_, stop as stop_
+
+    from mecanum.reconfig.policies import replan as replan_
+    from mecanum.reconfig.policies import stop as stop_
 
     sc = load_scenario("fab-bay")
     limits = replace(sc.limits, j_max=jerk)
@@ -339,7 +342,7 @@ def test_a_run_that_cannot_be_completed_is_an_error_not_a_traceback(monkeypatch,
 
 def _disc_ahead(gap: float, radius: float = 0.3, at: float = 10.0):
     """paper-clear with a disc appearing at ``at`` s, ``gap`` m (edge) ahead of the robot then."""
-    from mecanum.sensors import CircleObstacle
+    from mecanum.model.sensors import CircleObstacle
 
     sc = load_scenario("paper-clear").with_changes(horizon=20.0)
     free = simulate(sc)
@@ -377,8 +380,8 @@ def test_no_contact_when_the_disc_is_seen_far_enough_ahead():
 
 def _short_first_mission(jerk: bool = False):
     """Two missions, the first shorter than its t_min (30 m in 15 s at 1.8 m/s, 0.5 m/s²)."""
-    from mecanum.missions import GlobalMission, Mission
-    from mecanum.sensors import PoseSensor
+    from mecanum.model.missions import GlobalMission, Mission
+    from mecanum.model.sensors import PoseSensor
 
     sc = load_scenario("paper-clear")
     m1 = Mission.along((0.0, 0.0), 0.0, 30.0, 15.0, name="short")
@@ -405,7 +408,7 @@ def test_delay_shows_the_lateness_of_a_mission_shorter_than_its_t_min(jerk):
 
 
 def test_the_schedule_is_the_plan_where_the_plan_keeps_it():
-    from mecanum.simulation import schedule_profile
+    from mecanum.model.missions import schedule_profile
 
     nominal = plan(load_scenario("paper").global_mission, load_scenario("paper").limits)
     assert schedule_profile(nominal) is nominal.progress
@@ -422,7 +425,7 @@ def test_the_robots_own_arrival_equals_the_stored_trajectory():
     heads for it or the next one (the last from then on); the first such sample within tolerance."""
     from dataclasses import replace as dc_replace
 
-    from mecanum.executor import GOAL_TOLERANCE
+    from mecanum.model.missions import GOAL_TOLERANCE
 
     lagging = load_scenario("paper-clear")
     lagging = lagging.with_changes(geometry=dc_replace(lagging.geometry, max_wheel_speed=9.8), horizon=400.0)

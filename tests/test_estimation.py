@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import tomllib
+
 import numpy as np
 import pytest
-
-from mecanum.estimation import EstimatorError, EstimatorParams, ekf_initial
 from oracles import ekf_predict, ekf_update
-from mecanum.kinematics import ActuationModel
-from mecanum.scenario import ScenarioError, dump_scenario, load_scenario, parse_scenario
-from mecanum.simulation import simulate, simulate_batch
 
-import tomllib
+from mecanum.model.estimation import EstimatorError, EstimatorParams, ekf_initial
+from mecanum.model.kinematics import ActuationModel
+from mecanum.scenario.files import dump_scenario, load_scenario
+from mecanum.scenario.problems import ScenarioError
+from mecanum.scenario.schema import parse_scenario
+from mecanum.sim.simulate import simulate, simulate_batch
 
 
 @pytest.mark.parametrize("slip_std,act", [(0.0, ActuationModel()), (0.05, ActuationModel(0.05, 0.02))])

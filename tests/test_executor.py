@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mecanum.estimation import EstimatorParams
 from mecanum.executor import MEASUREMENT_FAULT, STALL, MissionExecutor
-from mecanum.scenario import load_scenario
-from mecanum.simulation import simulate
+from mecanum.model.estimation import EstimatorParams
+from mecanum.scenario.files import load_scenario
+from mecanum.sim.simulate import simulate
 
 
 def _replay(sc, res, *, sonar: bool = False):
@@ -125,7 +125,7 @@ def test_bad_options_are_named():
 def test_a_robot_that_follows_is_never_stalled_at_stations_or_corners(name):
     """Closed loop with a stand-in robot (exact SE(2) step of the commanded twist): stall detection
     on, the mission completes with the scenario's own events only."""
-    from mecanum.kinematics import se2_exp_step
+    from mecanum.model.kinematics import se2_exp_step
 
     sc = load_scenario(name)
     ex = MissionExecutor(sc, stall_time=1.0, stall_distance=0.3)

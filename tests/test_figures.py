@@ -8,12 +8,12 @@ from matplotlib.figure import Figure
 from PIL import Image
 from typer.testing import CliRunner
 
-from mecanum.cli import app
+from mecanum.cli.app import app
 from mecanum.report import figures as F
 from mecanum.report.animation import animate
 from mecanum.report.markdown import report_markdown
-from mecanum.scenario import load_scenario
-from mecanum.simulation import simulate
+from mecanum.scenario.files import load_scenario
+from mecanum.sim.simulate import simulate
 
 runner = CliRunner()
 
@@ -117,7 +117,7 @@ def test_path_wheels_errors_and_velocity_figures(run):
 
 
 def test_wheel_limit_line_is_drawn_when_set(run):
-    from mecanum.kinematics import MecanumGeometry
+    from mecanum.model.kinematics import MecanumGeometry
 
     limited = simulate(run.scenario.with_changes(geometry=MecanumGeometry(0.1, 0.25, 0.3, 15.0), horizon=5.0))
     fig = F.wheels_figure(limited)
@@ -192,7 +192,7 @@ def test_cli_animate(tmp_path):
 def test_montecarlo_legend_uses_the_batch_on_time_rule():
     """A horizon that cuts every run: lateness is only a lower bound (0 s here), so no run is on
     time — the summary, the batch's rule and the figure's legend must all say 0 %."""
-    from mecanum.simulation import simulate_batch
+    from mecanum.sim.simulate import simulate_batch
 
     batch = simulate_batch(load_scenario("paper").with_changes(horizon=30.0), [0, 1, 2, 3])
     tolerance = 0.1
@@ -209,7 +209,7 @@ def test_montecarlo_legend_uses_the_batch_on_time_rule():
 
 
 def test_montecarlo_legend_matches_the_summary_when_runs_finish():
-    from mecanum.simulation import simulate_batch
+    from mecanum.sim.simulate import simulate_batch
 
     batch = simulate_batch(load_scenario("paper-random"), [0, 1, 2, 3, 4])
     tolerance = 0.1

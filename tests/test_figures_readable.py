@@ -16,13 +16,13 @@ from matplotlib.patches import Wedge
 from matplotlib.quiver import Quiver
 from matplotlib.text import Annotation, Text
 
-from mecanum.kinematics import MecanumGeometry
-from mecanum.missions import GlobalMission, Mission
+from mecanum.model.kinematics import MecanumGeometry
+from mecanum.model.missions import GlobalMission, Mission
+from mecanum.model.sensors import Blockage, CircleObstacle
 from mecanum.report import figures as F
 from mecanum.report.animation import frame_figure
-from mecanum.scenario import load_scenario
-from mecanum.sensors import Blockage, CircleObstacle
-from mecanum.simulation import simulate, simulate_batch
+from mecanum.scenario.files import load_scenario
+from mecanum.sim.simulate import simulate, simulate_batch
 
 DPI = 50  # small: the checks are made in pixels of the figure as drawn, at any dpi
 STATIONS = ((0.0, 0.0), (3.0, 0.0), (3.0, 1.5))

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from mecanum.cli import app
-from mecanum.fleet_scenario import FLEET_POLICIES, builtin_fleets, load_fleet, plan_fleet
-from mecanum.report.fleet_files import FLEET_OUTPUTS
+from mecanum.cli.app import app
+from mecanum.fleet.scenario import FLEET_POLICIES, builtin_fleets, load_fleet, plan_fleet
+from mecanum.report.fleet.files import FLEET_OUTPUTS
 
 runner = CliRunner()
 
@@ -190,7 +190,7 @@ def test_plan_jerk_changes_every_robots_t_min(tiny):
     fleet = load_fleet(tiny)
     from dataclasses import replace
 
-    from mecanum.missions import plan
+    from mecanum.model.missions import plan
 
     for r in fleet.robots:
         sc = r.scenario
@@ -489,8 +489,8 @@ def test_animate_refusals_leave_nothing(tmp_path, tiny):
 
 
 def test_the_frame_marks_who_waits_for_whom():
-    from mecanum.fleet_engine import simulate_fleet
-    from mecanum.report.fleet_animation import WAIT_COLOR, fleet_frame_figure, waiting_at
+    from mecanum.fleet.tracking import simulate_fleet
+    from mecanum.report.fleet.animation import WAIT_COLOR, fleet_frame_figure, waiting_at
 
     result = simulate_fleet(load_fleet("fleet-handoff"))
     w = result.waits[0]

@@ -11,13 +11,14 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mecanum.fleet import GraphError, start_conflicts
-from mecanum.fleet_engine import decide_fleet, separation, simulate_fleet
-from mecanum.fleet_scenario import FleetRobot, FleetScenario, plan_fleet, robot_seed
-from mecanum.missions import GlobalMission, Mission
-from mecanum.profiles import t_min
-from mecanum.scenario import load_scenario
-from mecanum.sensors import Blockage
-from mecanum.simulation import simulate
+from mecanum.fleet.scenario import FleetRobot, FleetScenario, plan_fleet, robot_seed
+from mecanum.fleet.tracking import separation, simulate_fleet
+from mecanum.fleet.coordinator import decide_fleet
+from mecanum.model.missions import GlobalMission, Mission
+from mecanum.model.profiles import t_min
+from mecanum.model.sensors import Blockage
+from mecanum.scenario.files import load_scenario
+from mecanum.sim.simulate import simulate
 
 PAPER = load_scenario("paper")
 
@@ -130,6 +131,18 @@ def test_a_fleet_of_one_is_the_single_robot_run_bit_for_bit(name, seed, policy, 
     assert robot_seed(seed, 0) == seed
 
 
+@pytest.mark.parametrize("basis", ["reference", "robot"])
+@pytest.mark.parametrize("goal_tolerance, tolerance", [(0.05, 0.1), (0.05, 0.0), (2.0, 0.0), (1e-4, 0.1)])
+def test_a_fleet_of_one_is_on_time_as_its_robot_on_the_robots_own_basis(basis, goal_tolerance, tolerance):
+    """FleetResult.on_time judges each robot on its scenario's on_time_basis, as SimulationResult.on_time."""
+    sc = load_scenario("paper").with_changes(name="A", on_time_basis=basis, goal_tolerance=goal_tolerance)
+    res = simulate_fleet(FleetScenario("one", (FleetRobot("A", sc),), policy="independent"), seed=3)
+    single = simulate(sc, seed=3)
+    assert res.on_time(tolerance) == single.on_time(tolerance)
+    for other in ("reference", "robot"):
+        assert res.on_time(tolerance, basis=other) == single.on_time(tolerance, basis=other)
+
+
 def test_zero_delay_keeps_the_nominal_schedule():
     # three robots whose nominal plans cross at different times: nothing waits, nobody re-plans
     a = _robot("A", [((0.0, 0.0), 0.0, 30.0, 40.0)])
@@ -226,7 +239,7 @@ def test_separation_search_equals_all_pairs_on_many_robots():
 
 @pytest.mark.parametrize("name", ["fleet-handoff", "fab-fleet"])
 def test_sharing_delays_never_makes_the_builtin_fleets_later(name):
-    from mecanum.fleet_scenario import load_fleet
+    from mecanum.fleet.scenario import load_fleet
 
     fleet = load_fleet(name)
     fp = plan_fleet(fleet)
@@ -241,8 +254,8 @@ def test_sharing_delays_never_makes_the_builtin_fleets_later(name):
 
 
 def test_the_threads_that_track_the_robots_change_nothing():
-    from mecanum.fleet_engine import simulate_fleet_batch
-    from mecanum.fleet_scenario import load_fleet
+    from mecanum.fleet.scenario import load_fleet
+    from mecanum.fleet.tracking import simulate_fleet_batch
 
     fleet = load_fleet("fab-fleet")
     one = simulate_fleet(fleet, seed=3, workers=1)
@@ -255,7 +268,7 @@ def test_the_threads_that_track_the_robots_change_nothing():
 
 
 def test_recording_only_the_pose_keeps_every_figure_and_the_pose_bit_for_bit():
-    from mecanum.fleet_scenario import load_fleet
+    from mecanum.fleet.scenario import load_fleet
 
     fleet = load_fleet("fleet-handoff")
     lean = simulate_fleet(fleet, record="pose")

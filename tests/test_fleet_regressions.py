@@ -8,10 +8,10 @@ import tomllib
 import pytest
 from typer.testing import CliRunner
 
-from mecanum.cli import app
-from mecanum.fleet_engine import simulate_fleet
-from mecanum.fleet_scenario import checked_plan, fleet_warnings, parse_fleet
-from mecanum.scenario import ScenarioError
+from mecanum.cli.app import app
+from mecanum.fleet.scenario import checked_plan, fleet_warnings, parse_fleet
+from mecanum.fleet.tracking import simulate_fleet
+from mecanum.scenario.problems import ScenarioError
 
 HDR = """
 [robot]

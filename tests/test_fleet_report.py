@@ -22,27 +22,21 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.legend import Legend
 from matplotlib.text import Annotation, Text
 
+import mecanum.report.fleet.figures as FF
+import mecanum.report.fleet.files as FL
+import mecanum.report.fleet.outputs as FO
 from mecanum.fleet import DiscZone
-from mecanum.fleet_scenario import FleetRobot, FleetScenario
-from mecanum.metrics import on_time
-from mecanum.missions import GlobalMission, Mission
+from mecanum.fleet.results import FleetBatchResult, FleetResult, Message, Wait, ZoneRecord, ZoneVisit
+from mecanum.fleet.scenario import FleetRobot, FleetScenario
+from mecanum.model.metrics import on_time
+from mecanum.model.missions import GlobalMission, Mission
+from mecanum.model.sensors import Blockage
 from mecanum.report import files as F
-from mecanum.report import fleet_figures as FF
-from mecanum.report import fleet_files as FL
 from mecanum.report.csvtext import csv_text, sample_times_text
 from mecanum.report.markdown import md_text
 from mecanum.report.outputs import read_manifest
-from mecanum.results import (
-    FleetBatchResult,
-    FleetResult,
-    Message,
-    Wait,
-    ZoneRecord,
-    ZoneVisit,
-)
-from mecanum.scenario import load_scenario
-from mecanum.sensors import Blockage
-from mecanum.simulation import simulate
+from mecanum.scenario.files import load_scenario
+from mecanum.sim.simulate import simulate
 
 SUMMARY_KEYS = {
     "robots", "global_mission", "policy", "seed", "footprint_radius", "min_separation", "min_separation_at",
@@ -124,7 +118,7 @@ def make_fleet(n: int, names: tuple[str, ...] | None = None) -> FleetResult:
         zones.append(ZoneRecord("zone 2", (ZoneVisit(names[0], 3.0, 3.5, math.nan, math.nan, 4.0, 5.0),)))
         gate_open = visits[0].exit
         waits.append(Wait(names[1], f"zone 0 enter ({names[1]})", (names[0],), gate_open - 1.0, gate_open))
-        waits.append(Wait(names[1], f"{names[1]}.mission 2 start", (names[0],), float(r1.time[-1]) - 2.0, math.nan))
+        waits.append(Wait(names[1], f"{names[1]}.mission 2 start", (names[0],), float(r1.time[-1]) - 2.0, math.nan, "hand-off"))
         messages.append(Message(2.5, names[1], 1.2, f"zone 0 enter ({names[1]})", 2.6))
         messages.append(Message(3.0, names[1], 1.4, f"{names[1]}.mission 2 start", math.nan))
     for i in range(2, n, 4):  # more waits and messages in big fleets
@@ -478,7 +472,7 @@ def test_report_has_a_row_per_robot_with_its_waits_and_messages(fleet2):
 
 def test_outputs_appear_together_with_a_manifest_and_replace_the_previous_run(fleet2, tmp_path):
     out = tmp_path / "out"
-    written = FL.write_fleet_outputs(fleet2, out)
+    written = FO.write_fleet_outputs(fleet2, out)
     assert sorted(written) == sorted(FL.FLEET_OUTPUTS)
     manifest = read_manifest(out, "simulate")
     assert sorted(f["name"] for f in manifest["files"]) == sorted(FL.FLEET_OUTPUTS)
@@ -488,7 +482,7 @@ def test_outputs_appear_together_with_a_manifest_and_replace_the_previous_run(fl
     for stem in FL.FLEET_FIGURE_NAMES:
         assert f"]({stem}.png)" in report
     assert _strict((out / FL.FLEET_SUMMARY).read_text(encoding="utf-8")) == _strict(F.dumps_json(FL.fleet_summary(fleet2)))
-    again = FL.write_fleet_outputs(fleet2, out, plots=False)  # no figures: last run's are removed
+    again = FO.write_fleet_outputs(fleet2, out, plots=False)  # no figures: last run's are removed
     assert sorted(again) == sorted([FL.FLEET_SUMMARY, FL.FLEET_TRAJECTORY, FL.FLEET_REPORT])
     assert sorted(p.name for p in out.iterdir()) == sorted(again + ["simulate.manifest.json"])
     assert "## Figures" not in (out / FL.FLEET_REPORT).read_text(encoding="utf-8")
@@ -496,15 +490,15 @@ def test_outputs_appear_together_with_a_manifest_and_replace_the_previous_run(fl
 
 def test_outputs_leave_the_folder_as_it_was_when_writing_fails(fleet2, tmp_path, monkeypatch):
     out = tmp_path / "out"
-    FL.write_fleet_outputs(fleet2, out, plots=False)
+    FO.write_fleet_outputs(fleet2, out, plots=False)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
 
     def broken(*args, **kwargs):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(FL, "write_fleet_report", broken)
+    monkeypatch.setattr(FO, "write_fleet_report", broken)  # as the outputs module calls it
     with pytest.raises(RuntimeError):
-        FL.write_fleet_outputs(make_fleet(1), out, plots=False)
+        FO.write_fleet_outputs(make_fleet(1), out, plots=False)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
@@ -550,7 +544,7 @@ def test_batch_table_of_an_empty_batch_says_so(fleet2):
 def test_the_facade_exports_files_and_figures():
     from mecanum.report import fleet
 
-    assert fleet.write_fleet_outputs is FL.write_fleet_outputs
+    assert fleet.write_fleet_outputs is FO.write_fleet_outputs
     assert fleet.gantt_figure is FF.gantt_figure
     assert set(fleet.__all__) <= set(dir(fleet))
     assert set(fleet._FIGURES) <= set(fleet.__all__)
@@ -559,7 +553,7 @@ def test_the_facade_exports_files_and_figures():
 def test_a_run_of_the_fleet_engine_goes_through_every_writer(tmp_path):
     """A real fleet run (A blocked before a crossing, B waits for it, C behind B, the shared policy
     telling the delays): every writer takes it; the files hold its values."""
-    from mecanum.fleet_engine import simulate_fleet
+    from mecanum.fleet.tracking import simulate_fleet
 
     paper = load_scenario("paper")
 
@@ -573,7 +567,7 @@ def test_a_run_of_the_fleet_engine_goes_through_every_writer(tmp_path):
     ), policy="independent", message_latency=0.5)
     res = simulate_fleet(fleet)
     assert res.zones and res.waits
-    written = FL.write_fleet_outputs(res, tmp_path)
+    written = FO.write_fleet_outputs(res, tmp_path)
     assert sorted(written) == sorted(FL.FLEET_OUTPUTS)
     doc = _strict((tmp_path / FL.FLEET_SUMMARY).read_text(encoding="utf-8"))
     assert [w["waits_for"] for w in doc["waits"]] == [list(w.waits_for) for w in res.waits]

@@ -11,16 +11,17 @@ import os
 
 import numpy as np
 import pytest
+from fleetgen import POLICIES, fleet_document, grid, walk
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from fleetgen import POLICIES, fleet_document, grid, walk
-from mecanum.cli import app
-from mecanum.fleet_engine import decide_fleet, simulate_fleet
-from mecanum.fleet_scenario import checked_plan, dump_fleet, hold_distance, parse_fleet
-from mecanum.results import COORDINATION_TOL
-from mecanum.scenario import ScenarioError
+from mecanum.cli.app import app
+from mecanum.fleet.results import COORDINATION_TOL
+from mecanum.fleet.scenario import checked_plan, dump_fleet, hold_distance, parse_fleet
+from mecanum.fleet.tracking import simulate_fleet
+from mecanum.fleet.coordinator import decide_fleet
+from mecanum.scenario.problems import ScenarioError
 
 #: Fleets per property test (bounded for CI; MECANUM_FLEET_EXAMPLES=2000 for a long hunt).
 SETTINGS = settings(max_examples=int(os.environ.get("MECANUM_FLEET_EXAMPLES", "30")), deadline=None,
@@ -165,8 +166,9 @@ def test_fleets_that_broke_run_through_the_cli(tmp_path, make, kw, policy):
 def _two(gap: float, b_start: float = 0.0) -> dict:
     """A runs east along y = 0 past two crossings (x = 0 and x = 2R + gap): B runs north at x = 0,
     C at the other; all three cross at the same time (B and C first)."""
-    from fleetgen import _robot
     import random
+
+    from fleetgen import _robot
 
     rnd = random.Random(0)
     probe = parse_fleet(fleet_document([_robot("A", [(0.0, 0.0), (1.0, 0.0)], 1.2, 0.0, rnd, 0)]))
@@ -215,8 +217,9 @@ def test_a_robot_held_at_a_gate_stops_within_the_hold_distance_of_it():
 def test_a_robots_own_consecutive_visits_of_a_zone_never_make_it_wait_for_itself():
     # A goes east through B's crossing and comes straight back through it (an out-and-back leg that
     # turns 1 m past the crossing): its two visits are consecutive in the zone's order
-    from fleetgen import _robot
     import random
+
+    from fleetgen import _robot
 
     rnd = random.Random(0)
     robots = [_robot("A", [(-12.0, 0.0), (2.2, 0.0), (-12.0, 0.0)], 1.2, 0.0, rnd, 0),
@@ -250,7 +253,7 @@ def test_a_deadlock_fails_simulate_compare_and_montecarlo_naming_it(tmp_path, mo
     # commands still write their outputs, say who is held where since when, count it, and exit 1
     import dataclasses
 
-    import mecanum.fleet_engine as FE
+    import mecanum.fleet.tracking as FE
 
     real = FE.simulate_fleet
 

@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mecanum.fleet import DiscZone, Handoff, PolygonZone
-from mecanum.fleet_scenario import (
+from mecanum.fleet.scenario import (
     FleetRobot,
     FleetScenario,
     as_fleet,
@@ -31,9 +31,12 @@ from mecanum.fleet_scenario import (
     plan_fleet,
     robot_seed,
 )
-from mecanum.profiles import plan_t_min
-from mecanum.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario, parse_scenario
-from mecanum.sensors import Blockage
+from mecanum.model.profiles import plan_t_min
+from mecanum.model.sensors import Blockage
+from mecanum.scenario.files import builtin_scenarios, load_scenario
+from mecanum.scenario.problems import ScenarioError
+from mecanum.scenario.schema import parse_scenario
+from mecanum.scenario.spec import Scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -376,7 +379,7 @@ def test_the_object_checks_itself():
         with pytest.raises(ScenarioError) as err:
             fleet.with_changes(**change)
         assert [p.split(":")[0] for p in err.value.problems] == [field], (change, err.value.problems)
-    from mecanum.sensors import CircleObstacle
+    from mecanum.model.sensors import CircleObstacle
 
     disc = b.scenario.with_changes(obstacles=(CircleObstacle((1.0, 1.0), 0.5, 0.0, 5.0, "cart"),))
     with pytest.raises(ScenarioError) as err:

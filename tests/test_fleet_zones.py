@@ -313,8 +313,8 @@ def test_linear_timing_first_and_last_times_with_rests():
 
 
 def test_route_from_a_nominal_plan_uses_its_path_profile_and_missions():
-    from mecanum.missions import GlobalMission, Mission, plan
-    from mecanum.profiles import MotionLimits
+    from mecanum.model.missions import GlobalMission, Mission, plan
+    from mecanum.model.profiles import MotionLimits
 
     gm = GlobalMission((Mission((0, 0), (40, 0), 35.0), Mission((40, 0), (40, 20), 30.0)))
     nominal = plan(gm, MotionLimits(0.5, 0.5, 1.8))

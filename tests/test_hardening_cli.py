@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from mecanum.cli import app
+from mecanum.cli.app import app
 
 runner = CliRunner()
 
@@ -168,8 +168,8 @@ def _texts(fig):
 
 def test_no_user_text_is_parsed_as_math_in_any_figure(tmp_path):
     from mecanum.report.figures import FIGURES, compare_figure, montecarlo_figure, save_figure
-    from mecanum.scenario import load_scenario
-    from mecanum.simulation import simulate, simulate_batch
+    from mecanum.scenario.files import load_scenario
+    from mecanum.sim.simulate import simulate, simulate_batch
 
     long = "L" * 150
     sc = load_scenario(str(_scenario(tmp_path, name=MATH + long, mission=MATH + long)))
@@ -222,7 +222,7 @@ def test_report_markdown_escapes_user_text(tmp_path):
 @pytest.fixture
 def no_simulation(monkeypatch):
     """Any simulation, figure or planning beyond the option checks fails the test."""
-    import mecanum.simulation as simulation
+    import mecanum.sim.simulate as simulation
 
     def boom(*a, **k):
         raise AssertionError("work started before the options were checked")
@@ -305,7 +305,7 @@ def test_compare_with_slow_wheels_never_uses_a_zero_wheel_limit(tmp_path):
 
 
 def test_wheel_limit_is_80_percent_to_two_digits():
-    from mecanum.cli import _wheel_limit
+    from mecanum.cli.app import _wheel_limit
 
     assert _wheel_limit(0.05) == pytest.approx(0.04)
     assert _wheel_limit(0.0123) == pytest.approx(0.0098)
@@ -461,8 +461,8 @@ def test_figure_names_known_without_matplotlib_are_the_figures():
 
 def test_gif_frames_are_written_while_rendering(tmp_path):
     from mecanum.report.animation import FrameBudgetError, animate
-    from mecanum.scenario import load_scenario
-    from mecanum.simulation import simulate
+    from mecanum.scenario.files import load_scenario
+    from mecanum.sim.simulate import simulate
 
     run = simulate(load_scenario("paper-clear"))
     sizes = []
@@ -504,8 +504,8 @@ def test_gif_frames_show_the_run(tmp_path):
 
 
 def test_a_contact_is_said_in_the_console_report_and_summary(tmp_path):
-    from mecanum.scenario import load_scenario
-    from mecanum.simulation import simulate
+    from mecanum.scenario.files import load_scenario
+    from mecanum.sim.simulate import simulate
 
     path = _scenario(tmp_path, circle="disc")
     run = simulate(load_scenario(str(path)))
@@ -527,12 +527,12 @@ def test_a_contact_is_said_in_the_console_report_and_summary(tmp_path):
 
 
 def test_montecarlo_counts_the_runs_with_contact(tmp_path):
-    from mecanum.results import BatchResult
+    from mecanum.sim.results import BatchResult
 
     if "min_clearance" not in BatchResult.__dataclass_fields__:
         pytest.skip("the engine does not record BatchResult.min_clearance yet")
-    from mecanum.scenario import load_scenario
-    from mecanum.simulation import simulate
+    from mecanum.scenario.files import load_scenario
+    from mecanum.sim.simulate import simulate
 
     path = _scenario(tmp_path, circle="disc")
     out = tmp_path / "o"

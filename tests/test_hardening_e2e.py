@@ -24,7 +24,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from mecanum.cli import app
+from mecanum.cli.app import app
 
 ADDRESS_SPACE = 4 << 30  # bytes
 RUN_FILES = {"summary.json", "trajectory.csv", "report.md", "simulate.manifest.json"}
@@ -252,8 +252,9 @@ def test_a_run_whose_random_draw_breaks_the_budget_is_an_error_naming_it_in_ever
     doc["random_obstacles"].update(rate=0.1, distribution="lognormal", mean=100.0, sigma=4.0)
     path = tmp_path / "logn.toml"
     path.write_text(_dump(doc), encoding="utf-8")
-    from mecanum.scenario import ScenarioError, load_scenario
-    from mecanum.simulation import resolve
+    from mecanum.scenario.files import load_scenario
+    from mecanum.scenario.problems import ScenarioError
+    from mecanum.sim.simulate import resolve
 
     sc = load_scenario(path)
     bad = None
@@ -319,7 +320,7 @@ def test_a_run_cut_by_its_horizon_says_it_is_not_completed(tmp_path):
 
 
 def test_a_mission_built_in_python_refuses_a_bool_duration():
-    from mecanum.missions import Mission, MissionError
+    from mecanum.model.missions import Mission, MissionError
 
     with pytest.raises(MissionError, match="duration"):
         Mission((0.0, 0.0), (40.0, 0.0), True)

@@ -11,11 +11,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from oracles import command as oracle_command
 
-from mecanum.control import ControllerParams, FeedbackLinearizingController
-from mecanum.estimation import EstimatorError, EstimatorParams, ekf_initial, process_noise
-from mecanum.kinematics import MecanumGeometry
-from mecanum.missions import GlobalMission, Mission, MissionError, plan
-from mecanum.profiles import (
+from mecanum.model.control import ControllerParams, FeedbackLinearizingController
+from mecanum.model.estimation import EstimatorError, EstimatorParams, ekf_initial, process_noise
+from mecanum.model.kinematics import MecanumGeometry
+from mecanum.model.missions import GlobalMission, Mission, MissionError, plan
+from mecanum.model.profiles import (
     InfeasibleProfileError,
     MotionLimits,
     ProfileError,
@@ -32,7 +32,7 @@ from mecanum.profiles import (
     t_min,
     time_optimal,
 )
-from mecanum.reconfig import POLICIES, replan, stop
+from mecanum.reconfig.policies import POLICIES, replan, stop
 
 
 def log_uniform(lo: float, hi: float) -> st.SearchStrategy[float]:
@@ -156,7 +156,7 @@ def test_closed_form_jerk_rest_to_rest_agrees_with_ruckig(a, d, v, j, D, stretch
 
 
 def PiecewiseProfileFrom(durations, accels, jerks):
-    from mecanum.profiles import PiecewiseProfile
+    from mecanum.model.profiles import PiecewiseProfile
 
     return PiecewiseProfile(0.0, 0.0, 0.0, durations, accels, jerks)
 
@@ -239,7 +239,7 @@ def test_stop_and_replan_at_the_range_ends(D, T, lim, start_time):
     ],
 )
 def test_simulate_at_the_corners(paper, geometry, limits, ts, distance, duration):
-    from mecanum.simulation import simulate
+    from mecanum.sim.simulate import simulate
 
     horizon = 200 * ts  # a few hundred samples
     gm = GlobalMission((Mission((0.0, 0.0), (distance, 0.0), duration, final_heading=1.0),))

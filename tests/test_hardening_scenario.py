@@ -18,19 +18,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from mecanum.cli import app
-from mecanum.scenario import (
-    RANGES,
-    SEED_MAX,
-    Budget,
-    ScenarioError,
-    dump_scenario,
-    estimate_run,
-    load_scenario,
-    parse_scenario,
-    scenario_warnings,
-    seed_problems,
-)
+from mecanum.cli.app import app
+from mecanum.scenario.files import dump_scenario, load_scenario
+from mecanum.scenario.problems import RANGES, SEED_MAX, ScenarioError, seed_problems
+from mecanum.scenario.schema import parse_scenario
+from mecanum.scenario.spec import Budget, estimate_run, scenario_warnings
 
 runner = CliRunner()
 #: A problem line starts with a field path: ``robot.v_max``, ``missions[0].goal[1]``, ``(document)``.
@@ -370,7 +362,7 @@ def test_python_scenarios_are_checked_like_files(changes, field):
 
 
 def test_with_changes_equals_replace_and_checks_cross_rules():
-    from mecanum.profiles import MotionLimits
+    from mecanum.model.profiles import MotionLimits
 
     sc = load_scenario("fab-bay")
     assert sc.with_changes(seed=7, policy="none") == dataclasses.replace(sc, seed=7, policy="none")
@@ -382,7 +374,7 @@ def test_with_changes_equals_replace_and_checks_cross_rules():
 
 
 def test_resolve_keeps_a_drawn_obstacle_after_the_horizon():
-    from mecanum.simulation import resolve
+    from mecanum.sim.simulate import resolve
 
     sc = load_scenario("paper-random").with_changes(horizon=5.0)
     runs = [resolve(sc, seed) for seed in range(20)]
@@ -525,7 +517,7 @@ def test_user_text_is_repeated_verbatim():
 def test_warnings_for_a_disc_on_a_start_or_a_goal():
     sc = load_scenario("paper")
     assert scenario_warnings(sc) == []
-    from mecanum.sensors import CircleObstacle
+    from mecanum.model.sensors import CircleObstacle
 
     on_start = CircleObstacle((0.5, 0.0), 1.0, 0.0, 10.0, "cart")
     on_goal = CircleObstacle((40.0, 20.0), 1.0, 50.0, 200.0, "person")

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import math
 
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mecanum.missions import plan
-from mecanum.profiles import (
+from mecanum.model.missions import plan
+from mecanum.model.profiles import (
     InfeasibleProfileError,
     MotionLimits,
     exact_feasible,
@@ -20,10 +19,12 @@ from mecanum.profiles import (
     plan_rest_to_rest,
     plan_t_min,
 )
-from mecanum.reconfig import POLICIES, earliest_rendezvous, replan, stop
-from mecanum.scenario import ScenarioError, load_scenario, parse_scenario
-from mecanum.sensors import PoseSensor
-from mecanum.simulation import simulate
+from mecanum.model.sensors import PoseSensor
+from mecanum.reconfig.policies import POLICIES, earliest_rendezvous, replan, stop
+from mecanum.scenario.files import load_scenario
+from mecanum.scenario.problems import ScenarioError
+from mecanum.scenario.schema import parse_scenario
+from mecanum.sim.simulate import simulate
 
 jlims = st.builds(
     MotionLimits, st.floats(0.1, 3.0), st.floats(0.1, 3.0), st.floats(0.2, 3.0), st.floats(0.1, 5.0)
@@ -156,7 +157,7 @@ def test_scenario_profile_key():
 
 
 def test_circle_obstacle_with_jerk_limits_keeps_the_safety_distance():
-    from mecanum.sensors import CircleObstacle, Sonar
+    from mecanum.model.sensors import CircleObstacle, Sonar
 
     sc = load_scenario("paper")
     lim = MotionLimits(0.5, 0.5, 1.8, 0.3)

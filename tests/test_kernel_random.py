@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mecanum import kernel_random as kr
-from mecanum.kernel_random import (
+import mecanum.kernel.random as kr
+from mecanum.kernel.random import (
     PCG64_MULTIPLIER,
     fill_standard_normal,
     next_double,
@@ -408,6 +408,6 @@ def test_public_api():
 def test_the_loops_are_stamped_with_the_generator_they_compile():
     """numba's cache follows only a function's own file: kernel.SOURCES must change with
     kernel_random (compiled into the loops), so that the loops' cache does too."""
-    from mecanum import kernel
+    import mecanum.kernel.loop as kernel
 
     assert kernel.SOURCES == kernel.sources_fingerprint(), f"set kernel.SOURCES = {kernel.sources_fingerprint()!r}"

@@ -5,13 +5,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from oracles import se2_exp, se2_log
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from oracles import se2_exp, se2_log
 from scipy.integrate import solve_ivp
 
-from mecanum.kinematics import (
+from mecanum.model.kinematics import (
     B,
     B_pinv,
     MecanumGeometry,

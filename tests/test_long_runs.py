@@ -6,11 +6,11 @@ import tracemalloc
 
 import numpy as np
 
-from mecanum.missions import GlobalMission, Mission
+from mecanum.model.missions import GlobalMission, Mission
 from mecanum.report import files
 from mecanum.report.csvtext import csv_text, sample_times_text
-from mecanum.scenario import load_scenario
-from mecanum.simulation import simulate
+from mecanum.scenario.files import load_scenario
+from mecanum.sim.simulate import simulate
 
 
 def _long(duration: float):
@@ -55,8 +55,8 @@ def test_a_run_whose_draws_exceed_the_sample_budget_is_reported_and_the_batch_go
     the budget), the other runs are exactly those of an unlimited batch, none over the budget."""
     from dataclasses import replace as dc_replace
 
-    from mecanum.scenario import estimate_run
-    from mecanum.simulation import simulate_batch
+    from mecanum.scenario.spec import estimate_run
+    from mecanum.sim.simulate import simulate_batch
 
     sc = load_scenario("paper-random")
     sc = sc.with_changes(random_obstacles=dc_replace(sc.random_obstacles, distribution="lognormal", sigma=3.0))
@@ -86,7 +86,7 @@ def _shuttle(missions: int, samples: int):
 
 
 def test_memory_per_sample_does_not_grow_with_the_number_of_missions():
-    from mecanum.simulation import simulate as run
+    from mecanum.sim.simulate import simulate as run
 
     peaks = {}
     for missions in (2, 1000):

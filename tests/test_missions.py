@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mecanum.missions import GlobalMission, GlobalPath, Mission, MissionError, plan
-from mecanum.profiles import MotionLimits, t_min
-from mecanum.reference import nominal_reference
+from mecanum.model.missions import GlobalMission, GlobalPath, Mission, MissionError, plan
+from mecanum.model.profiles import MotionLimits, t_min
+from mecanum.model.reference import nominal_reference
 
 LIM = MotionLimits(0.5, 0.5, 1.8)
 

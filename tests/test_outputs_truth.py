@@ -9,9 +9,9 @@ import logging
 import pytest
 from typer.testing import CliRunner
 
-from mecanum.cli import app
-from mecanum.scenario import load_scenario
-from mecanum.simulation import simulate
+from mecanum.cli.app import app
+from mecanum.scenario.files import load_scenario
+from mecanum.sim.simulate import simulate
 
 runner = CliRunner()
 
@@ -76,7 +76,7 @@ def test_event_delays_are_never_round_off_and_one_word_says_not_compensated(tmp_
     sc = load_scenario("paper")
     long = sc.with_changes(obstacles=(replace(sc.obstacles[0]), replace(sc.obstacles[1], duration=60.0)))
     path = tmp_path / "late.toml"
-    from mecanum.scenario import dump_scenario
+    from mecanum.scenario.files import dump_scenario
 
     path.write_text(dump_scenario(long), encoding="utf-8")
     out = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(tmp_path / "o")])
@@ -88,7 +88,7 @@ def test_event_delays_are_never_round_off_and_one_word_says_not_compensated(tmp_
 
 def test_a_scenario_without_description_has_no_dangling_dash(tmp_path):
     sc = load_scenario("paper").with_changes(description="")
-    from mecanum.scenario import dump_scenario
+    from mecanum.scenario.files import dump_scenario
 
     path = tmp_path / "nodesc.toml"
     path.write_text(dump_scenario(sc), encoding="utf-8")
@@ -117,7 +117,7 @@ def test_trajectory_has_the_saturation_flag_and_the_estimate_with_units_in_the_s
             flag = np.array([int(r[cols.index("saturated")]) for r in rows[1:]])
             np.testing.assert_array_equal(flag, (run.saturation < 1.0).astype(int))
         else:
-            from mecanum.estimation import EstimatorParams
+            from mecanum.model.estimation import EstimatorParams
 
             est = np.array([[float(v) for v in r[-3:]] for r in rows[1:]])
             kal = simulate(load_scenario("paper").with_changes(estimator=EstimatorParams(kind="kalman")))
@@ -157,7 +157,7 @@ def test_on_time_judged_on_the_robots_own_arrival_when_the_scenario_says_so(tmp_
 
     import numpy as np
 
-    from mecanum.simulation import simulate_batch
+    from mecanum.sim.simulate import simulate_batch
 
     sc = load_scenario("paper-clear")
     lag = sc.with_changes(geometry=replace(sc.geometry, max_wheel_speed=11.5), horizon=400.0)
@@ -173,7 +173,7 @@ def test_on_time_judged_on_the_robots_own_arrival_when_the_scenario_says_so(tmp_
     assert batch.on_time(basis="reference").all()
     assert not batch.on_time().any()  # the scenario's basis: the robot
     assert batch.summary()["on_time_basis"] == "robot"
-    from mecanum.scenario import dump_scenario
+    from mecanum.scenario.files import dump_scenario
 
     path = tmp_path / "robot.toml"
     path.write_text(dump_scenario(robot), encoding="utf-8")

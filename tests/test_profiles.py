@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from ruckig import InputParameter, Result, Ruckig, Trajectory
 
-from mecanum.profiles import (
+from mecanum.model.profiles import (
     InfeasibleProfileError,
     MotionLimits,
     PiecewiseProfile,
@@ -355,7 +355,7 @@ def test_fit_between_can_stop_wait_and_go():
 
 
 def test_jerk_limited_requests_that_cannot_be_met_raise():
-    from mecanum.profiles import exact_feasible, plan_between, plan_rest_to_rest, plan_t_min
+    from mecanum.model.profiles import exact_feasible, plan_between, plan_rest_to_rest, plan_t_min
 
     smooth = MotionLimits(0.5, 0.5, 1.8, 0.5)
     with pytest.raises(InfeasibleProfileError, match="below t_min"):
@@ -415,7 +415,7 @@ def _check_valid(prof, lim, p1, v1, duration=None):
 )
 def test_braking_to_rest_over_exactly_the_stopping_distance_is_feasible(lim, p0, f0, k, stretch):
     """p1 − p0 = v0²/(2d) up to a few ulps of p1: every planner succeeds and ends at rest at p1."""
-    from mecanum.profiles import plan_between, plan_min_time
+    from mecanum.model.profiles import plan_between, plan_min_time
 
     v0 = f0 * lim.v_max
     p1 = _ulps(p0 + v0 * v0 / (2 * lim.d_max), k)
@@ -452,7 +452,7 @@ def test_speeding_up_over_exactly_the_distance_of_the_speed_change_is_feasible(l
 @given(lim=lims, p0=st.floats(-1e4, 1e4), f0=st.floats(1e-3, 1.0), short=st.floats(1e-9, 1e-3))
 def test_stopping_short_by_more_than_rounding_is_still_infeasible(lim, p0, f0, short):
     """Short of the stopping distance by ≥ 1e-9 of the scale (positions, stopping distance): refused."""
-    from mecanum.profiles import plan_min_time
+    from mecanum.model.profiles import plan_min_time
 
     v0 = f0 * lim.v_max
     need = v0 * v0 / (2 * lim.d_max)
@@ -487,7 +487,7 @@ def test_a_duration_a_few_ulps_below_t_min_is_t_min(lim, D, k):
 
 @given(lim=lims, D=st.one_of(st.floats(0.0, 1e3), st.just(0.0)), stretch=st.floats(1.0, 10.0))
 def test_public_functions_agree_bit_for_bit_with_the_planner(lim, D, stretch):
-    from mecanum.profiles import TrapezoidPlanner
+    from mecanum.model.profiles import TrapezoidPlanner
 
     planner = TrapezoidPlanner(lim)
     tm, *_ = planner.plan(D)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer.main
 
-from mecanum.cli import app
+from mecanum.cli.app import app
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 

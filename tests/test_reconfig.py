@@ -10,12 +10,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
-from mecanum.missions import plan
-from mecanum.profiles import InfeasibleProfileError, MotionLimits, PiecewiseProfile, min_time, rest_to_rest
-from mecanum.reconfig import POLICIES, delay, earliest_rendezvous, replan, stop
-from mecanum.scenario import load_scenario
-from mecanum.sensors import Blockage, CircleObstacle, PoseSensor, Sonar
-from mecanum.simulation import simulate
+from mecanum.model.missions import plan
+from mecanum.model.profiles import InfeasibleProfileError, MotionLimits, PiecewiseProfile, min_time, rest_to_rest
+from mecanum.model.sensors import Blockage, CircleObstacle, PoseSensor, Sonar
+from mecanum.reconfig.policies import POLICIES, delay, earliest_rendezvous, replan, stop
+from mecanum.scenario.files import load_scenario
+from mecanum.sim.simulate import simulate
 
 
 @pytest.fixture(scope="module")
@@ -106,7 +106,7 @@ def _ruckig_min_time(s0, v0, p, w, lim):
 def _reachable(v0, w, tau, lim):
     """[shortest, longest] distance (m) a forward motion can cover in exactly tau (s) from speed v0 to w.
 
-    Computed independently of mecanum.profiles: the longest accelerates then brakes (with a cruise at
+    Computed independently of mecanum.model.profiles: the longest accelerates then brakes (with a cruise at
     v_max if needed), the shortest brakes then accelerates (resting at 0 if there is time to spare).
     """
     a, d, vm = lim.a_max, lim.d_max, lim.v_max
@@ -281,9 +281,11 @@ def test_circle_obstacle_on_the_path_keeps_the_safety_distance(paper_obstacles, 
 
 
 def test_scenario_rejects_a_sonar_too_short_for_circle_obstacles():
-    from mecanum.scenario import ScenarioError, parse_scenario
     import tomllib
     from importlib import resources
+
+    from mecanum.scenario.problems import ScenarioError
+    from mecanum.scenario.schema import parse_scenario
 
     doc = tomllib.loads(resources.files("mecanum").joinpath("scenarios").joinpath("paper.toml").read_text("utf-8"))
     doc["obstacles"] = [{"kind": "circle", "center": [20.0, 0.0], "radius": 0.5, "appear": 0.0, "disappear": 40.0}]
@@ -361,8 +363,8 @@ def test_replan_from_a_reference_braking_to_rest_exactly_at_a_mission_goal(polic
     """The reference brakes at d_max to rest at a mission's goal — on time, or late by ``late`` s, when
     catch-up finds no rendezvous and must go to the goal in minimum time: a distance left equal to the
     stopping distance up to rounding. Every policy re-plans, within the limits, ending at the goal."""
-    from mecanum.missions import GlobalMission, Mission
-    from mecanum.profiles import t_min
+    from mecanum.model.missions import GlobalMission, Mission
+    from mecanum.model.profiles import t_min
 
     x, missions = start, []
     for D, stretch in legs:

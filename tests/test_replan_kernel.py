@@ -1,4 +1,4 @@
-"""The compiled re-planning (mecanum.kernel_replan) against the reconfiguration block on profile objects.
+"""The compiled re-planning (mecanum.kernel.replan) against the reconfiguration block on profile objects.
 
 The compiled flow and the flow on PiecewiseProfile objects (reconfig._replan_flow, which serves
 jerk-limited references) are held to each other knot for knot on random stops and re-plans; the
@@ -12,18 +12,18 @@ import dataclasses
 import math
 
 import numpy as np
+import oracles
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mecanum.missions import plan
-from mecanum.profiles import InfeasibleProfileError, MotionLimits, PiecewiseProfile, ProfileError, plan_stop
-from mecanum.reconfig import POLICIES, _replan_flow, earliest_rendezvous, replan, replan_arrays, stop
-from mecanum.scenario import load_scenario
-from mecanum.sensors import Blockage
-from mecanum.simulation import _Lane, resolve
-
-import oracles
+from mecanum.model.missions import plan
+from mecanum.model.profiles import InfeasibleProfileError, MotionLimits, PiecewiseProfile, ProfileError, plan_stop
+from mecanum.model.sensors import Blockage
+from mecanum.reconfig.policies import POLICIES, _replan_flow, earliest_rendezvous, replan, replan_arrays, stop
+from mecanum.scenario.files import load_scenario
+from mecanum.sim.lanes import _Lane
+from mecanum.sim.simulate import resolve
 
 PAPER = load_scenario("paper")
 NOMINAL = plan(PAPER.global_mission, PAPER.limits, PAPER.geometry)
@@ -128,12 +128,12 @@ def test_a_lane_decided_at_once_is_the_lane_decided_look_by_look(policy, blocks,
 
 def test_the_lane_decided_at_once_is_used_and_its_runs_advance_in_one_call(monkeypatch):
     """paper-random's lanes are decided in one compiled call each, then advance together once."""
-    import mecanum.kernel_replan as kernel_replan
-    import mecanum.simulation as simulation
-    from mecanum.simulation import simulate_batch
+    import mecanum.kernel.replan as kernel_replan
+    import mecanum.sim.lanes as lanes
+    from mecanum.sim.simulate import simulate_batch
 
     calls = {"decide": 0, "advance": 0}
-    real_decide, real_advance = kernel_replan.decide_lane, simulation.advance
+    real_decide, real_advance = kernel_replan.decide_lane, lanes.advance
 
     def decide(*args):
         calls["decide"] += 1
@@ -144,7 +144,7 @@ def test_the_lane_decided_at_once_is_used_and_its_runs_advance_in_one_call(monke
         return real_advance(*args)
 
     monkeypatch.setattr(kernel_replan, "decide_lane", decide)
-    monkeypatch.setattr(simulation, "advance", advance)
+    monkeypatch.setattr(lanes, "advance", advance)
     batch = simulate_batch(load_scenario("paper-random"), range(20))
     assert calls == {"decide": 20, "advance": 1}
     assert math.isfinite(float(np.max(batch.lateness)))
@@ -153,7 +153,7 @@ def test_the_lane_decided_at_once_is_used_and_its_runs_advance_in_one_call(monke
 def test_the_compiled_code_is_stamped_with_the_sources_it_compiles_from_other_files():
     """numba's cache follows only a function's own file: kernel_replan.SOURCES must change with the
     profiles' closed forms and the kernel's evaluation it compiles, so that its cache does too."""
-    import mecanum.kernel_replan as kernel_replan
+    import mecanum.kernel.replan as kernel_replan
 
     assert kernel_replan.SOURCES == kernel_replan.sources_fingerprint(), (
         f"set kernel_replan.SOURCES = {kernel_replan.sources_fingerprint()!r}")

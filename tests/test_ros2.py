@@ -26,12 +26,12 @@ from hypothesis import strategies as st
 
 pytest.importorskip("cyclonedds")
 
-from mecanum.kinematics import body_jacobian_pinv  # noqa: E402
-from mecanum.ros2.nodes import BridgeConfig, domain_id, topic_name  # noqa: E402
-from mecanum.ros2.params import JOINT_NAMES, to_ros2_order  # noqa: E402
+from mecanum.model.kinematics import body_jacobian_pinv  # noqa: E402
 from mecanum.ros2 import types as T  # noqa: E402
-from mecanum.scenario import load_scenario  # noqa: E402
-from mecanum.simulation import simulate  # noqa: E402
+from mecanum.ros2.nodes import BridgeConfig, domain_id, topic_name  # noqa: E402
+from mecanum.ros2.conventions import JOINT_NAMES, to_ros2_order  # noqa: E402
+from mecanum.scenario.files import load_scenario  # noqa: E402
+from mecanum.sim.simulate import simulate  # noqa: E402
 
 CYCLONE_LO = (
     "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"

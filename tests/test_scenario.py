@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from mecanum.scenario import ScenarioError, builtin_scenarios, dump_scenario, load_scenario, parse_scenario
 from tests_support_mutations import mutated
+
+from mecanum.scenario.files import builtin_scenarios, dump_scenario, load_scenario
+from mecanum.scenario.problems import ScenarioError
+from mecanum.scenario.schema import parse_scenario
 
 
 def _doc(name: str = "paper") -> dict:

@@ -5,13 +5,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import oracles
 import pytest
 from scipy.integrate import solve_ivp
 
-import oracles
-from mecanum.kinematics import body_twist
-from mecanum.metrics import PAPER_TABLE2
-from mecanum.simulation import simulate, simulate_batch
+from mecanum.model.kinematics import body_twist
+from mecanum.model.metrics import PAPER_TABLE2
+from mecanum.sim.simulate import simulate, simulate_batch
 
 
 @pytest.fixture(scope="module")

@@ -21,10 +21,12 @@ pytest.importorskip("distributed")
 xr = pytest.importorskip("xarray")
 
 from mecanum import sweep as sw  # noqa: E402
-from mecanum.cli import app  # noqa: E402
-from mecanum.results import BatchResult  # noqa: E402
-from mecanum.scenario import ScenarioError, dump_scenario, load_scenario, parse_scenario  # noqa: E402
-from mecanum.simulation import simulate_batch  # noqa: E402
+from mecanum.cli.app import app  # noqa: E402
+from mecanum.scenario.files import dump_scenario, load_scenario  # noqa: E402
+from mecanum.scenario.problems import ScenarioError
+from mecanum.scenario.schema import parse_scenario
+from mecanum.sim.results import BatchResult  # noqa: E402
+from mecanum.sim.simulate import simulate_batch  # noqa: E402
 
 runner = CliRunner()
 
@@ -210,7 +212,7 @@ def test_a_point_that_raises_fails_alone(tiny, monkeypatch):
     """In-process workers (threads) see the patched simulate_batch: v_max 1.2 raises, the rest runs."""
     from distributed import Client, LocalCluster
 
-    import mecanum.simulation as simulation
+    import mecanum.sim.simulate as simulation
 
     real = simulation.simulate_batch
 
@@ -323,7 +325,7 @@ def test_cli_failed_points_exit_0_when_one_succeeds_and_2_when_none(tiny_file, t
     """Through --scheduler of an in-process cluster (threads see the patched simulate_batch)."""
     from distributed import LocalCluster
 
-    import mecanum.simulation as simulation
+    import mecanum.sim.simulate as simulation
 
     real = simulation.simulate_batch
 
@@ -419,13 +421,13 @@ def test_batch_to_xarray_and_dataframe(tiny):
 
 
 def test_results_does_not_import_xarray_at_import():
-    code = "import sys, mecanum.results, mecanum.sweep; print('xarray' in sys.modules, 'distributed' in sys.modules)"
+    code = "import sys, mecanum.sim.results, mecanum.sweep; print('xarray' in sys.modules, 'distributed' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True).stdout
     assert out.split() == ["False", "False"]
 
 
 def test_block_default_shown_by_the_cli_is_the_library_default():
-    from mecanum import sweep_cli
+    import mecanum.cli.sweep as sweep_cli
 
     assert sweep_cli.BLOCK_DEFAULT == sw.DEFAULT_BLOCK
 

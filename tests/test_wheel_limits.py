@@ -9,14 +9,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mecanum.control import FeedbackLinearizingController
-from mecanum.kinematics import MecanumGeometry, inverse_kinematics, max_path_speed
-from mecanum.missions import GlobalMission, Mission, plan
-from mecanum.profiles import MotionLimits
-from mecanum.reconfig import replan, stop
-from mecanum.reference import nominal_reference
-from mecanum.sensors import Blockage
-from mecanum.simulation import simulate
+from mecanum.model.control import FeedbackLinearizingController
+from mecanum.model.kinematics import MecanumGeometry, inverse_kinematics, max_path_speed
+from mecanum.model.missions import GlobalMission, Mission, plan
+from mecanum.model.profiles import MotionLimits
+from mecanum.model.reference import nominal_reference
+from mecanum.model.sensors import Blockage
+from mecanum.reconfig.policies import replan, stop
+from mecanum.sim.simulate import simulate
 
 LIM = MotionLimits(0.5, 0.5, 1.8)
 
@@ -103,10 +103,10 @@ def test_planning_headroom_lowers_each_missions_speed_and_leaves_the_controller_
     limit is linear in ω_max); at a tight limit less of the run saturates and the robot tracks."""
     from dataclasses import replace as dc_replace
 
-    from mecanum.kinematics import max_path_speed
-    from mecanum.missions import plan
-    from mecanum.scenario import load_scenario
-    from mecanum.simulation import simulate
+    from mecanum.model.kinematics import max_path_speed
+    from mecanum.model.missions import plan
+    from mecanum.scenario.files import load_scenario
+    from mecanum.sim.simulate import simulate
 
     sc = load_scenario("paper-clear")
     runs = {}
@@ -127,8 +127,8 @@ def test_planning_headroom_lowers_each_missions_speed_and_leaves_the_controller_
 def test_planning_headroom_through_the_file_and_the_cli(tmp_path):
     from typer.testing import CliRunner
 
-    from mecanum.cli import app
-    from mecanum.scenario import dump_scenario, load_scenario
+    from mecanum.cli.app import app
+    from mecanum.scenario.files import dump_scenario, load_scenario
 
     sc = load_scenario("paper-clear")
     text = dump_scenario(sc).replace("[robot]\n", "[robot]\nmax_wheel_speed = 9.8\nplanning_headroom = 0.6\n", 1)

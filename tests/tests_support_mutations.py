@@ -8,7 +8,7 @@ from importlib import resources
 
 from hypothesis import strategies as st
 
-from mecanum.scenario import builtin_scenarios
+from mecanum.scenario.files import builtin_scenarios
 
 
 def _doc(name: str = "paper") -> dict:

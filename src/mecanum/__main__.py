@@ -1,5 +1,5 @@
 """``python -m mecanum``: the command-line tool (same as the ``mecanum`` command)."""
 
-from .cli import main
+from mecanum.cli.app import main
 
 main()

@@ -14,7 +14,7 @@ Each step: look at the way ahead (the scenario's scripted blockages and discs, o
 reports, a measurement fault, a robot that does not move) — stop the reference when it is blocked,
 re-plan it with the policy when it is clear (:class:`Supervisor`, the same object the simulator's
 lanes use) — then evaluate the reference at t and t + Ts from its knots and command through the
-compiled controller step :func:`mecanum.kernel.controller_step`, which the simulator's closed loop
+compiled controller step :func:`mecanum.kernel.loop.controller_step`, which the simulator's closed loop
 runs too. So fed the simulator's measurements, the executor gives the simulator's commands (tested
 to 1e-9).
 
@@ -33,166 +33,30 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .control import FeedbackLinearizingController
-from .estimation import ekf_initial, process_noise
-from .kinematics import body_twist, wrap_angle
-from .missions import NominalPlan, plan
-from .profiles import PiecewiseProfile, plan_rest_to_rest
-from .reconfig import POLICIES, Policy, compiled, delay, replan, replan_arrays, stop
-from .scenario import Scenario
-from .sensors import ObstacleMonitor
+from mecanum.model.control import FeedbackLinearizingController
+from mecanum.model.estimation import ekf_initial, process_noise
+from mecanum.model.kinematics import body_twist, wrap_angle
+from mecanum.model.missions import plan, plan_arrays, schedule_profile
+from mecanum.model.profiles import PiecewiseProfile
+from mecanum.model.sensors import ObstacleMonitor
+from mecanum.reconfig.policies import Policy, delay, policy_problem
+from mecanum.reconfig.supervisor import Supervisor
+from mecanum.scenario.spec import Scenario
 
 __all__ = [
-    "GOAL_TOLERANCE",
     "MEASUREMENT_FAULT",
     "STALL",
-    "Supervisor",
     "MissionExecutor",
     "ExecutorStep",
-    "schedule_profile",
-    "plan_arrays",
 ]
 
 Array = NDArray[np.float64]
 
-#: Distance (m) from a goal within which the robot itself has arrived there (default).
-GOAL_TOLERANCE = 0.05
 #: The name under which a bad or stale measurement blocks the way.
 MEASUREMENT_FAULT = "measurement"
 #: The name under which a robot that does not move blocks the way.
 STALL = "stall"
-#: What a look does with the reference (:meth:`Supervisor.decide`): keep it, stop it, re-plan it.
-KEEP, STOP, REPLAN = 0, 1, 2
 
-
-def schedule_profile(nominal: NominalPlan) -> PiecewiseProfile:
-    """The progress (m) the schedule asks for, against which δ(t) is measured: each mission's planned
-    profile stretched in time onto its nominal window [nominal start, nominal end] (s).
-
-    Where the plan keeps the schedule (every feasible mission started on time) this is the plan's own
-    progress profile. A mission shorter than its t_min, or one that starts late and is fitted to end on
-    time, is planned outside its window; stretched onto it, its lateness shows in δ: at its goal δ is
-    the planned end − the nominal end (docs/assumptions.md, "δ is measured against the schedule").
-    """
-    missions = nominal.missions
-    if all(pm.planned_start == pm.nominal_start and pm.planned_end == pm.nominal_end for pm in missions):
-        return nominal.progress
-    start = float(nominal.global_mission.start_time)
-    durations: list[float] = []
-    accels: list[float] = []
-    jerks: list[float] = []
-    clock = start
-    for pm in missions:
-        if pm.nominal_start > clock:  # the schedule waits at the station
-            durations.append(pm.nominal_start - clock)
-            accels.append(0.0)
-            jerks.append(0.0)
-        run = pm.planned_end - pm.planned_start
-        prof = plan_rest_to_rest(pm.mission.distance, pm.limits, run)
-        c = (pm.nominal_end - pm.nominal_start) / run  # time stretch: t' = c t, a' = a / c², j' = j / c³
-        durations.extend(d * c for d in prof.durations)
-        accels.extend(a / (c * c) for a in prof.accelerations)
-        jerks.extend(j / (c * c * c) for j in (prof.jerks or (0.0,) * len(prof.durations)))
-        clock = pm.nominal_end
-    jerk_limited = nominal.progress.jerks is not None
-    return PiecewiseProfile(start, 0.0, 0.0, tuple(durations), tuple(accels), tuple(jerks) if jerk_limited else None)
-
-
-def plan_arrays(nominal: NominalPlan, sample_time: float, goal_tolerance: float = GOAL_TOLERANCE):
-    """The path and nominal plan as the kernel's :class:`~mecanum.kernel.PlanArrays`, sampled every
-    ``sample_time`` (s) from the global mission's start; δ is measured against
-    :func:`schedule_profile`; the robot has arrived at a goal within ``goal_tolerance`` (m) of it."""
-    from .kernel import PlanArrays  # numba is loaded on first use, not on import
-
-    path, prog = nominal.path, schedule_profile(nominal)
-    goals = np.array([m.goal for m in nominal.global_mission.missions], dtype=float).reshape(-1, 2)
-    return PlanArrays(
-        breaks=np.ascontiguousarray(path.breaks, dtype=float),
-        px=np.ascontiguousarray(path.points[:, 0]),
-        py=np.ascontiguousarray(path.points[:, 1]),
-        ux=np.ascontiguousarray(path._dirs[:, 0]),
-        uy=np.ascontiguousarray(path._dirs[:, 1]),
-        h=np.ascontiguousarray(path.headings, dtype=float),
-        dh=np.ascontiguousarray(path._dtheta_ds),
-        s_end=np.array([pm.s_end for pm in nominal.missions]),
-        gx=np.ascontiguousarray(goals[:, 0]),
-        gy=np.ascontiguousarray(goals[:, 1]),
-        goal_tol2=float(goal_tolerance) ** 2,
-        nominal=prog.knots,
-        rests=prog.rests_at_end,
-        t0=float(nominal.global_mission.start_time),
-        ts=float(sample_time),
-    )
-
-
-class Supervisor:
-    """Acts on the way ahead (the reconfiguration block of Fig. 3): stops the reference when the way
-    is blocked, re-plans it with the policy when it is clear again.
-
-    Holds the reference's current progress profile ``progress`` (m along the path), whether it is
-    ``stopped``, the obstacles blocking now (``active``) and the ``events`` so far, each
-    ``(sample index, "blocked" | "clear", names)``. The simulator's lanes and the live executor are
-    both built on it. ``arrays``: :func:`~mecanum.reconfig.replan_arrays` of ``nominal``, when the
-    caller has them (many supervisors of one plan).
-    """
-
-    def __init__(self, nominal: NominalPlan, monitor: ObstacleMonitor, policy: Policy, scenario: Scenario,
-                 arrays=None) -> None:  # type: ignore[no-untyped-def]
-        self.nominal = nominal
-        self.monitor = monitor
-        self.policy: Policy = policy
-        self.limits = scenario.limits
-        self.progress: PiecewiseProfile = nominal.progress
-        self.arrays = arrays  # the plan as the compiled re-planning reads it (replan_arrays), else built at the first re-plan
-        self.stopped = False
-        self.active: set[str] = set()
-        self.events: list[tuple[int, str, tuple[str, ...]]] = []
-
-    def look(self, k: int, t: float, probe: ArrayLike, reported: Sequence[str] = ()) -> bool:
-        """Act on the way ahead at sample ``k`` (time ``t``, s), seen from ``probe`` (the position
-        the sonar sees from, m), with the obstacles ``reported`` by the caller; returns whether the
-        reference changed. Raises :class:`~mecanum.profiles.ProfileError` when a re-plan is
-        impossible within the limits."""
-        s_ref = self.progress.state(t)[0]
-        names = self.monitor.blocking(t, probe, s_ref)
-        if reported:
-            names = names + tuple(n for n in reported if n not in names)
-        action = self.decide(names)
-        if action == STOP:
-            self.progress = stop(self.progress, t, self.limits)
-        elif action == REPLAN:
-            self.progress = replan(self.policy, self.progress, t, self.nominal, arrays=self.compiled_plan())  # each mission's own limits
-        self.commit(k, names, action)  # after the re-plan: one that fails is tried again at the next look
-        return action != KEEP
-
-    def compiled_plan(self):  # type: ignore[no-untyped-def]
-        """The plan as the compiled re-planning reads it (:func:`~mecanum.reconfig.replan_arrays`),
-        built at the first need; None when this reference is not re-planned compiled."""
-        if self.arrays is None and compiled(self.progress, self.nominal):
-            self.arrays = replan_arrays(self.nominal)
-        return self.arrays
-
-    def decide(self, names: tuple[str, ...]) -> int:
-        """What to do with the reference when ``names`` block the way: :data:`STOP` (it moves and
-        the way is blocked), :data:`REPLAN` (it is stopped and the way is clear) or :data:`KEEP`."""
-        if names and not self.stopped:
-            return STOP
-        if not names and self.stopped:
-            return REPLAN
-        return KEEP
-
-    def commit(self, k: int, names: tuple[str, ...], action: int) -> None:
-        """Record the look at sample ``k`` that saw ``names`` and took ``action``: the state and
-        the event ("blocked" when the way becomes blocked or new obstacles block it, "clear")."""
-        if action == STOP:
-            self.stopped = True
-            self.events.append((k, "blocked", names))
-        elif action == REPLAN:
-            self.stopped = False
-            self.events.append((k, "clear", names))
-        elif names and not set(names) <= self.active:
-            self.events.append((k, "blocked", names))
-        self.active = set(names)
 
 
 @dataclass(frozen=True, slots=True)
@@ -276,15 +140,15 @@ class MissionExecutor:
         stall_distance: float = 0.5,
     ) -> None:
         policy = scenario.policy if policy is None else policy
-        if policy not in POLICIES:
-            raise ValueError(f"policy: must be one of {', '.join(POLICIES)}, got {policy!r}")
+        if (problem := policy_problem(policy)) is not None:
+            raise ValueError(f"policy: {problem}, got {policy!r}")
         ts = float(scenario.controller.sample_time)
         for name, value in (("max_age", max_age), ("stall_time", stall_time)):
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: must be a finite number > 0 (s), got {value!r}")
         if not (math.isfinite(stall_distance) and stall_distance > 0):
             raise ValueError(f"stall_distance: must be a finite number > 0 (m), got {stall_distance!r}")
-        from .kernel import FilterParams  # numba is loaded on first use, not on import
+        from mecanum.kernel.loop import FilterParams  # numba is loaded on first use, not on import
 
         self.scenario = scenario
         self.policy: Policy = policy
@@ -302,7 +166,7 @@ class MissionExecutor:
         start[2] = wrap_angle(start[2])
         self._xh, self._P = ekf_initial(start, est)
         self.supervisor = Supervisor(self.nominal, ObstacleMonitor(scenario.obstacles, scenario.sonar, self.nominal.path),
-                                     policy, scenario)
+                                     policy, scenario.limits)
         self.ts, self.t0 = ts, float(scenario.global_mission.start_time)
         self.max_age = 3.0 * ts if max_age is None else float(max_age)
         self.stall_time, self.stall_distance = stall_time, float(stall_distance)
@@ -335,7 +199,7 @@ class MissionExecutor:
         return self._done and t >= self.nominal.end_time and not self.supervisor.stopped
 
     def _reference(self, t: float) -> tuple[Array, float, float]:
-        from .kernel import path_pose, profile_at
+        from mecanum.kernel.loop import path_pose, profile_at
 
         s, v, _, _ = profile_at(self._knots, 0, t, 0)
         x, y, th, _ = path_pose(self._pa, s, 0)
@@ -388,7 +252,7 @@ class MissionExecutor:
         sonar_position : array_like (2,), optional
             Where the scenario's discs are seen from (m); default the measured position.
         """
-        from .kernel import controller_step
+        from mecanum.kernel.loop import controller_step
 
         k = self.k
         t = self.t0 + self.ts * k

@@ -2,8 +2,8 @@
 
 A sweep is a scenario, one or more grid axes (a scenario field path and the values it takes) and a
 number of runs per grid point. Each point is the scenario with the point's values set *in its
-document* (:func:`apply_point`: the canonical TOML of :func:`mecanum.scenario.dump_scenario`, the
-keys set, then :func:`mecanum.scenario.parse_scenario`), so every point gets exactly the validation
+document* (:func:`apply_point`: the canonical TOML of :func:`mecanum.scenario.files.dump_scenario`, the
+keys set, then :func:`mecanum.scenario.schema.parse_scenario`), so every point gets exactly the validation
 of a scenario file. A point's runs use the seeds ``seed, seed + 1, …, seed + runs − 1`` (``seed``
 the point's scenario seed), as ``mecanum montecarlo`` does, and are split into blocks: one Dask task
 per (point, block), with the seeds as explicit task arguments and a key unique to the pair. A point's
@@ -16,8 +16,8 @@ not split values). Keys are the scenario file's field paths, as ``mecanum valida
 ``policy``, ``robot.v_max``, ``random_obstacles.rate``, ``controller.poles``, ``estimator`` (also
 ``estimator.kind``), ``kalman.wheel_speed_std``, ``profile``, ``robot.j_max``, ``missions[1].duration``.
 
-Per point the figures are those of :meth:`mecanum.results.BatchResult.summary` (one implementation
-of the on-time rule and the statistics, in :mod:`mecanum.metrics`); :func:`sweep_dataset` lays them
+Per point the figures are those of :meth:`mecanum.sim.results.BatchResult.summary` (one implementation
+of the on-time rule and the statistics, in :mod:`mecanum.model.metrics`); :func:`sweep_dataset` lays them
 out on the grid. Dask and xarray are imported inside the functions that need them (the ``sweep``
 extra).
 """
@@ -39,9 +39,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .metrics import ON_TIME_TOLERANCE
-from .results import BatchResult, RunFailure
-from .scenario import Scenario, ScenarioError, dump_scenario, parse_scenario
+from mecanum.model.metrics import ON_TIME_TOLERANCE
+from mecanum.scenario.files import dump_scenario
+from mecanum.scenario.problems import ScenarioError
+from mecanum.scenario.schema import parse_scenario
+from mecanum.scenario.spec import Scenario
+from mecanum.sim.results import BatchResult, RunFailure
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -355,7 +358,7 @@ def run_block(scenario: Scenario, seeds: Sequence[int]) -> BatchResult | _BlockE
     """Simulate one block of runs (the Dask task): ``simulate_batch(scenario, seeds)`` with the
     scenario's policy, one thread, as ``mecanum montecarlo`` calls it. An error raised by the
     scenario (``ScenarioError``, ``ValueError``) comes back as its reason instead of a traceback."""
-    from .simulation import simulate_batch
+    from mecanum.sim.simulate import simulate_batch
 
     try:
         return simulate_batch(scenario, list(seeds), policy=scenario.policy, workers=1, block=_ENGINE_BLOCK)
@@ -366,7 +369,7 @@ def run_block(scenario: Scenario, seeds: Sequence[int]) -> BatchResult | _BlockE
 def warm_worker(scenarios: Sequence[Scenario]) -> int:
     """Load the compiled loop (numba's on-disk cache) in this process by simulating a few samples of
     each scenario; returns how many warmed. Errors are left to the real tasks to report."""
-    from .simulation import simulate_batch
+    from mecanum.sim.simulate import simulate_batch
 
     done = 0
     for sc in scenarios:

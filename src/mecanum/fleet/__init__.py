@@ -1,12 +1,14 @@
-"""Fleets: conflict zones from the robots' paths and the dependency graph that orders them.
+"""Fleets: many robots, one global mission, exclusive zones and the dependency graph that orders them.
 
-The pure core the fleet engine stands on (docs/fleet.md): :mod:`~mecanum.fleet.zones` derives the
-exclusive zones and their nominal order of visits; :mod:`~mecanum.fleet.graph` builds the
-dependency graph of events (own sequence, hand-offs, zone order), checks it acyclic and propagates
-delays through it (release times as longest paths, slack).
+The pure core (docs/fleet.md), exported here: :mod:`~mecanum.fleet.zones` derives the exclusive
+zones and their nominal order of visits; :mod:`~mecanum.fleet.graph` builds the dependency graph of
+events (own sequence, hand-offs, zone order), checks it acyclic and propagates delays through it.
+Above it: :mod:`~mecanum.fleet.scenario` (fleet files and ``plan_fleet``),
+:mod:`~mecanum.fleet.coordinator` (the deciding pass), :mod:`~mecanum.fleet.tracking` (the tracking
+pass, ``simulate_fleet``) and :mod:`~mecanum.fleet.results`.
 """
 
-from .graph import (
+from mecanum.fleet.graph import (
     DelayMessage,
     DependencyGraph,
     GraphError,
@@ -18,7 +20,7 @@ from .graph import (
     propagate,
     release,
 )
-from .zones import (
+from mecanum.fleet.zones import (
     DiscZone,
     LinearTiming,
     PolygonZone,

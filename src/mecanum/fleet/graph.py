@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .zones import TOUCH, Route, Zone
+from mecanum.fleet.zones import TOUCH, Route, Zone
 
 __all__ = [
     "GraphError",

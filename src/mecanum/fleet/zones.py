@@ -53,7 +53,7 @@ class ZoneError(ValueError):
 class Timing(Protocol):
     """Nominal timing of a route: progress s (m) → first and last times (s) at s (non-decreasing).
 
-    :class:`mecanum.profiles.PiecewiseProfile` is one (its ``time_at``); :class:`LinearTiming` another.
+    :class:`mecanum.model.profiles.PiecewiseProfile` is one (its ``time_at``); :class:`LinearTiming` another.
     """
 
     def time_at(self, position: ArrayLike) -> tuple[Array, Array]: ...
@@ -162,7 +162,7 @@ class Route:
 
     @classmethod
     def from_plan(cls, name: str, plan: object) -> Route:
-        """The route of a :class:`mecanum.missions.NominalPlan`: its path, progress profile and missions."""
+        """The route of a :class:`mecanum.model.missions.NominalPlan`: its path, progress profile and missions."""
         path = plan.path  # type: ignore[attr-defined]
         stops = np.array([m.s_end for m in plan.missions], dtype=float)  # type: ignore[attr-defined]
         return cls(name, np.asarray(path.points), plan.progress, stops)  # type: ignore[attr-defined]
@@ -495,7 +495,7 @@ def conflict_zones(
     join : array_like, shape (n,) or scalar
         Per route (m, ≥ 0): pieces of one route closer than this along it are one run — one visit,
         held across the gap, and one zone. The fleet passes the distance short of a gate at which a
-        robot held there may stop (:func:`mecanum.fleet_scenario.hold_distance`), so that a robot
+        robot held there may stop (:func:`mecanum.fleet.scenario.hold_distance`), so that a robot
         held at a zone's entry never still holds the zone it has just passed.
 
     Returns

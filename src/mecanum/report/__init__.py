@@ -35,7 +35,7 @@ _EXPORTS: dict[str, str] = {
 __all__ = sorted(_EXPORTS)
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
-    from .files import (
+    from mecanum.report.files import (
         TRAJECTORY_COLUMNS,
         compare_row,
         dumps_json,
@@ -46,7 +46,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
         write_text_atomic,
         write_trajectory_csv,
     )
-    from .tables import compare_table, mission_table, montecarlo_table, obstacle_table, plan_table, table2
+    from mecanum.report.tables import compare_table, mission_table, montecarlo_table, obstacle_table, plan_table, table2
 
 
 def __getattr__(name: str) -> Any:

@@ -15,13 +15,13 @@ from typing import IO, TYPE_CHECKING
 
 import numpy as np
 
-from ..sensors import CircleObstacle
-from .outputs import atomic_file
+from mecanum.model.sensors import CircleObstacle
+from mecanum.report.outputs import atomic_file
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from ..simulation import SimulationResult
+    from mecanum.sim.simulate import SimulationResult
 
 __all__ = ["MAX_FRAMES", "FrameBudgetError", "frame_count", "frame_times", "frame_figure", "animate"]
 
@@ -53,7 +53,7 @@ def frame_times(result: SimulationResult, fps: float, speed: float) -> np.ndarra
     return result.time[0] + np.arange(n) * (speed / fps)
 
 
-class _GifStream:
+class GifStream:
     """Writes a GIF one frame at a time: the header with the first frame, then each frame with its
     own palette (local colour table), the trailer at :meth:`close`. Holds one frame at a time."""
 
@@ -92,7 +92,7 @@ def _scene(result: SimulationResult, width: int, height: int, view: float) -> tu
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle, Polygon, Wedge
 
-    from .figures import NOMINAL, REF, ROBOT, _names, blocked_intervals, user_text
+    from mecanum.report.figures import NOMINAL, REF, ROBOT, _names, blocked_intervals, user_text
 
     geom = result.scenario.geometry
     half_len, half_wid = geom.ly + geom.wheel_radius, geom.lx + 0.6 * geom.wheel_radius
@@ -241,7 +241,7 @@ def animate(
 
     target = Path(path)
     with atomic_file(target) as fh:
-        gif = _GifStream(fh, fps)
+        gif = GifStream(fh, fps)
         for i in range(len(times)):
             draw(float(times[i]))
             fig.canvas.draw()

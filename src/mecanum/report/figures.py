@@ -18,13 +18,13 @@ from matplotlib.patches import Circle
 from matplotlib.text import Text
 from matplotlib.ticker import MaxNLocator
 
-from ..metrics import PAPER_TABLE2
-from ..profiles import plan_rest_to_rest
-from ..sensors import CircleObstacle
-from .outputs import atomic_file
+from mecanum.model.metrics import PAPER_TABLE2
+from mecanum.model.profiles import plan_rest_to_rest
+from mecanum.model.sensors import CircleObstacle
+from mecanum.report.outputs import atomic_file
 
 if TYPE_CHECKING:
-    from ..simulation import BatchResult, SimulationResult
+    from mecanum.sim.simulate import BatchResult, SimulationResult
 
 __all__ = [
     "FIGURES",
@@ -389,7 +389,7 @@ def delay_figure(result: SimulationResult) -> Figure:
 
 def _reference_wheel_speeds(result: SimulationResult) -> np.ndarray:
     """Wheel speeds (rad/s, shape (N+1, 4)) the reference alone asks for: B⁺(θ_ref) Ẏ_ref."""
-    from ..kinematics import inverse_kinematics
+    from mecanum.model.kinematics import inverse_kinematics
 
     return inverse_kinematics(result.scenario.geometry, result.reference_pose[:, 2], result.reference_velocity)
 

@@ -17,12 +17,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..metrics import ON_TIME_TOLERANCE, PAPER_TABLE2
-from .outputs import atomic_file
+from mecanum.model.metrics import ON_TIME_TOLERANCE, PAPER_TABLE2
+from mecanum.report.outputs import atomic_file
 
 if TYPE_CHECKING:
-    from ..scenario import Scenario
-    from ..simulation import BatchResult, SimulationResult
+    from mecanum.scenario.spec import Scenario
+    from mecanum.sim.simulate import BatchResult, SimulationResult
 
 __all__ = [
     "FIGURE_NAMES",
@@ -91,7 +91,7 @@ FIGURE_NAMES = (
 
 def contacts(result: SimulationResult) -> list[dict[str, Any]]:
     """The geometric obstacles the robot touched, in order of first contact (the engine's record,
-    :class:`mecanum.results.Contact`): ``obstacle`` (name), ``time`` (s, first sample of the contact)
+    :class:`mecanum.sim.results.Contact`): ``obstacle`` (name), ``time`` (s, first sample of the contact)
     and ``depth`` (m, the deepest overlap of the robot's footprint — the disc of radius
     √(l_x² + l_y²) about its centre — with the obstacle's disc)."""
     return [{"obstacle": c.obstacle, "time": float(c.time), "depth": float(c.depth)} for c in result.figures.contacts]
@@ -129,7 +129,8 @@ def run_options(scenario: Scenario) -> dict[str, Any]:
     }
 
 
-def _num(x: float | None) -> float | None:
+def json_number(x: float | None) -> float | None:
+    """A figure as summary.json writes it: a float, or None (JSON null) when missing or not finite."""
     return None if x is None or not math.isfinite(x) else float(x)
 
 
@@ -232,7 +233,7 @@ def summary(result: SimulationResult) -> dict[str, Any]:
             {"time": e.time, "kind": e.kind, "obstacles": list(e.obstacles), "progress": e.progress, "delay": e.delay}
             for e in result.events
         ],
-        "min_clearance": _num(float(np.min(result.clearance))),
+        "min_clearance": json_number(float(np.min(result.clearance))),
         "contacts": contacts(result),
         "peak_speed": result.peak_speed,
         "effort": result.effort,
@@ -307,7 +308,7 @@ def write_trajectory_csv(result: SimulationResult, path: str | Path) -> Path:
     Times are printed as t0 + k·Ts exactly (``123.99``, not the float sum ``123.99000000000001``);
     every other number is the shortest decimal that parses back to the float64 of the result.
     """
-    from .csvtext import sample_times_text
+    from mecanum.report.csvtext import sample_times_text
 
     time = np.asarray(result.time, dtype=float)
     n = time.size
@@ -345,7 +346,7 @@ def _write_csv_blocks(
 ) -> Path:
     """A CSV of ``rows`` rows under ``header``, written atomically block by block: ``columns(a, b)``
     gives the columns of rows a … b−1."""
-    from .csvtext import csv_rows
+    from mecanum.report.csvtext import csv_rows
 
     target = Path(path)
     with atomic_file(target) as fh:

@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import re
-
-from ..metrics import PAPER_TABLE2
-from .files import contact_lines, write_text_atomic
+from mecanum.model.metrics import PAPER_TABLE2
+from mecanum.report.files import contact_lines, write_text_atomic
 
 if TYPE_CHECKING:
-    from ..simulation import SimulationResult
+    from mecanum.sim.simulate import SimulationResult
 
 __all__ = ["md_text", "report_markdown", "write_report"]
 

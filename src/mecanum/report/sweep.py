@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .outputs import atomic_file
+from mecanum.report.outputs import atomic_file
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -54,7 +54,7 @@ def _cell(value: Any) -> str:
 def write_sweep_csv(ds: xr.Dataset, path: str | Path) -> Path:
     """One row per grid point (:func:`mecanum.sweep.sweep_rows`); empty cells where a failed point has
     no figure."""
-    from ..sweep import sweep_rows
+    from mecanum.sweep import sweep_rows
 
     header, rows = sweep_rows(ds)
     buf = io.StringIO()

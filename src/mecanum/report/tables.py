@@ -8,11 +8,11 @@ from rich import box
 from rich.table import Table
 from rich.text import Text
 
-from ..metrics import PAPER_TABLE2
+from mecanum.model.metrics import PAPER_TABLE2
 
 if TYPE_CHECKING:
-    from ..missions import NominalPlan
-    from ..simulation import BatchResult, SimulationResult
+    from mecanum.model.missions import NominalPlan
+    from mecanum.sim.simulate import BatchResult, SimulationResult
 
 __all__ = ["user_cell", "mission_table", "plan_table", "obstacle_table", "compare_table", "table2", "montecarlo_table"]
 
@@ -155,9 +155,8 @@ def montecarlo_table(batch: BatchResult, stats: dict[str, Any]) -> Table:
             f"{label} p50 / p90 / p99 / max",
             f"{q['p50']:.3f} / {q['p90']:.3f} / {q['p99']:.3f} / {q['max']:.3f} s",
         )
-    from .files import contact_count
-
-    from ..sensors import CircleObstacle
+    from mecanum.model.sensors import CircleObstacle
+    from mecanum.report.files import contact_count
 
     hit = contact_count(batch)
     if hit or any(isinstance(o, CircleObstacle) for o in batch.scenario.obstacles):

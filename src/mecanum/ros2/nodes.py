@@ -24,11 +24,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..executor import ExecutorStep, MissionExecutor
-from ..kinematics import body_jacobian, body_jacobian_pinv, se2_exp_step, wheel_limit_scale, wrap_angle
-from ..missions import plan
-from ..scenario import Scenario
-from .params import JOINT_NAMES, to_ros2_order
+from mecanum.executor import ExecutorStep, MissionExecutor
+from mecanum.model.kinematics import body_jacobian, body_jacobian_pinv, se2_exp_step, wheel_limit_scale, wrap_angle
+from mecanum.model.missions import plan
+from mecanum.ros2.conventions import JOINT_NAMES, to_ros2_order
+from mecanum.scenario.spec import Scenario
 
 __all__ = ["BridgeConfig", "DriveRun", "SimRun", "topic_name", "domain_id", "run_drive", "run_sim"]
 
@@ -112,7 +112,7 @@ class _Node:
         return DataWriter(self.dp, Topic(self.dp, self.cfg.topic(which), kind), qos=qos)
 
     def reader(self, which: str, kind: type, best_effort: bool = False):
-        from cyclonedds.core import ReadCondition, SampleState, ViewState, InstanceState, WaitSet
+        from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
         from cyclonedds.sub import DataReader
         from cyclonedds.topic import Topic
 
@@ -158,8 +158,19 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
     it, covariance W; the twist field is the body twist last applied) and ``/clock``; move with the
     received body twist (m/s, m/s, rad/s) scaled within the wheel-speed limit, slip and wheel noise
     of the scenario, by the exact SE(2) step over Ts. ``duration`` (s of simulated time) bounds it."""
-    from .types import Clock, Header, Odometry, Point, Pose, PoseWithCovariance, Twist, TwistWithCovariance, Vector3
-    from .types import time_msg, yaw_quaternion
+    from mecanum.ros2.types import (
+        Clock,
+        Header,
+        Odometry,
+        Point,
+        Pose,
+        PoseWithCovariance,
+        Twist,
+        TwistWithCovariance,
+        Vector3,
+        time_msg,
+        yaw_quaternion,
+    )
 
     geom, act = scenario.geometry, scenario.actuation
     ts = float(scenario.controller.sample_time)
@@ -290,7 +301,7 @@ class DriveRun:
 
 def _path_msg(ex: MissionExecutor, t: float, spacing: float = 0.5):
     """The reference from ``t`` (s) to its end, a pose every ``spacing`` s, as nav_msgs/Path."""
-    from .types import Header, Path, Point, Pose, PoseStamped, time_msg, yaw_quaternion
+    from mecanum.ros2.types import Header, Path, Point, Pose, PoseStamped, time_msg, yaw_quaternion
 
     prof = ex.reference_profile
     end = max(float(prof.t_end), t)
@@ -311,8 +322,17 @@ def run_drive(executor: MissionExecutor, cfg: BridgeConfig, *, should_stop: Call
     ``delay`` (δ, s), ``joint_commands`` (rad/s, ros2_controllers' order FL, FR, RR, RL) and, at the
     start and at each stop or re-plan, ``plan``. Ends when the mission is done (then a zero twist),
     after ``cfg.wait`` s without odom, or at ``max_samples``."""
-    from .types import Float64, Float64MultiArray, MultiArrayDimension, MultiArrayLayout, Odometry, Twist, Vector3
-    from .types import quaternion_yaw, seconds
+    from mecanum.ros2.types import (
+        Float64,
+        Float64MultiArray,
+        MultiArrayDimension,
+        MultiArrayLayout,
+        Odometry,
+        Twist,
+        Vector3,
+        quaternion_yaw,
+        seconds,
+    )
 
     ex = executor
     node = _Node(cfg)

@@ -4,29 +4,16 @@ order at the ROS 2 boundary.
 ros2_controllers orders the wheels front-left, front-right, rear-right, rear-left; mecanum orders
 them FL, FR, RL, RR (the paper's eq. (4)). Both use the same kinematics
 (ω_FL = (vx − vy − l ωz)/R, ω_FR = (vx + vy + l ωz)/R, ω_RL = (vx + vy − l ωz)/R,
-ω_RR = (vx − vy + l ωz)/R with l = lx + ly), so only the order changes: :data:`ROS2_FROM_OURS`.
+ω_RR = (vx − vy + l ωz)/R with l = lx + ly), so only the order changes: :data:`mecanum.ros2.conventions.ROS2_FROM_OURS`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 
-from ..scenario import Scenario
+from mecanum.ros2.conventions import JOINT_NAMES
+from mecanum.scenario.spec import Scenario
 
-__all__ = ["ROS2_FROM_OURS", "JOINT_NAMES", "to_ros2_order", "controller_yaml"]
-
-#: ros2_controllers' wheel i is ours ROS2_FROM_OURS[i]: (FL, FR, RR, RL) ← (FL, FR, RL, RR).
-ROS2_FROM_OURS = (0, 1, 3, 2)
-#: Joint names in ros2_controllers' order (front_left, front_right, rear_right, rear_left).
-JOINT_NAMES = ("front_left_wheel_joint", "front_right_wheel_joint", "rear_right_wheel_joint", "rear_left_wheel_joint")
-
-
-def to_ros2_order(wheel_speeds: Sequence[float]) -> list[float]:
-    """Wheel speeds (rad/s) in our order FL, FR, RL, RR → ros2_controllers' FL, FR, RR, RL."""
-    if len(wheel_speeds) != 4:
-        raise ValueError(f"wheel_speeds: need 4 values (FL, FR, RL, RR), got {len(wheel_speeds)}")
-    return [float(wheel_speeds[i]) for i in ROS2_FROM_OURS]
-
+__all__ = ["controller_yaml"]
 
 def _f(x: float) -> str:
     return repr(float(x))

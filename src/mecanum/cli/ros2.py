@@ -1,0 +1,172 @@
+"""``mecanum ros2``: the DDS bridge's commands ``drive``, ``sim`` and ``params`` (registered on
+:data:`mecanum.cli.app.app`). cyclonedds (``pip install 'mecanum[ros]'``) is imported when ``drive`` or
+``sim`` runs; ``params`` needs nothing beyond the scenario. Exit codes: 0 done; 1 ``sim`` got no
+command; 2 bad input, cyclonedds missing, or ``drive`` stopped before the mission ended (no odom
+for --wait s; nothing is left in --out)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+__all__ = ["ros2_app", "DRIVE_FILES"]
+
+ros2_app = typer.Typer(help="ROS 2 bridge over DDS (cyclonedds): drive a robot, simulate one, print the controller YAML.",
+                       no_args_is_help=True, add_completion=False)
+#: The files ``mecanum ros2 drive`` writes into ``--out`` (with ``ros2-drive.manifest.json``).
+DRIVE_FILES = ("summary.json", "trajectory.csv")
+
+ScenarioArg = Annotated[str, typer.Argument(help="Scenario file (TOML) or built-in name.", show_default=True)]
+NamespaceOption = Annotated[str, typer.Option("--namespace", help="ROS namespace of the topics (e.g. /robot1).")]
+DomainOption = Annotated[Optional[int], typer.Option("--domain", help="DDS domain (default: ROS_DOMAIN_ID, else 0).")]
+RealTimeOption = Annotated[bool, typer.Option("--real-time", help="Run on the wall clock (Ts) instead of simulation time.")]
+WaitOption = Annotated[float, typer.Option("--wait", help="Seconds to wait for the other node.")]
+CmdVelOption = Annotated[str, typer.Option("--cmd-vel", help="Command topic (geometry_msgs/Twist, body frame).")]
+OdomOption = Annotated[str, typer.Option("--odom", help="Odometry topic (nav_msgs/Odometry).")]
+
+
+def _config(err, namespace: str, domain: int | None, real_time: bool, wait: float, **names):
+    from mecanum.cli.common import fail
+    from mecanum.ros2.nodes import BridgeConfig, domain_id
+
+    if domain is not None and not 0 <= domain <= 232:
+        fail(err, f"--domain: must be an integer 0-232, got {domain}")
+    if domain is None:
+        try:
+            domain = domain_id()
+        except ValueError as exc:
+            fail(err, str(exc))
+    if not wait > 0:
+        fail(err, f"--wait: must be > 0 (s), got {wait}")
+    for option, value in names.items():
+        if not value or any(c.isspace() for c in value):
+            fail(err, f"--{option.replace('_', '-')}: must be a topic name without spaces, got {value!r}")
+    return BridgeConfig(namespace=namespace, domain=domain, real_time=real_time, wait=wait, **names)
+
+
+def _need_dds(err) -> None:
+    import importlib.util
+
+    from mecanum.cli.common import fail
+
+    if importlib.util.find_spec("cyclonedds") is None:
+        fail(err, "ros2: needs the cyclonedds package: pip install 'mecanum[ros]'")
+
+
+@ros2_app.command("params")
+def params_cmd(scenario: ScenarioArg = "paper") -> None:
+    """Print the ros2_controllers mecanum_drive_controller YAML for the scenario's robot
+    (wheels_radius R_w in m, sum_of_robot_center_projection_on_X_Y_axis = lx + ly in m, joints FL, FR, RR, RL)."""
+    from mecanum.cli.common import load_checked, make_console
+    from mecanum.ros2.params import controller_yaml
+
+    err = make_console(stderr=True)
+    sc = load_checked(err, scenario, None, None, False)
+    typer.echo(controller_yaml(sc), nl=False)
+
+
+@ros2_app.command("sim")
+def sim_cmd(
+    scenario: ScenarioArg = "paper",
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Noise seed (default: the scenario's).")] = None,
+    duration: Annotated[Optional[float], typer.Option("--duration", help="Stop after this many s of simulated time.")] = None,
+    idle: Annotated[float, typer.Option("--idle", help="Stop when no cmd_vel came for this many s (after the first).")] = 2.0,
+    namespace: NamespaceOption = "",
+    domain: DomainOption = None,
+    real_time: RealTimeOption = False,
+    wait: WaitOption = 30.0,
+    cmd_vel: CmdVelOption = "cmd_vel",
+    odom: OdomOption = "odom",
+) -> None:
+    """A simulated robot: subscribes cmd_vel, integrates the exact SE(2) model, publishes odom (the
+    scenario's noise W, same stream as simulate) and /clock; one sample per command (simulation time)
+    or every Ts (--real-time). Ends after --duration s, or --idle s without a command."""
+    from mecanum.cli.common import check_seed, fail, load_checked, make_console, plain
+
+    err, console = make_console(stderr=True), make_console()
+    _need_dds(err)
+    if duration is not None and not duration > 0:
+        fail(err, f"--duration: must be > 0 (s), got {duration}")
+    if not idle > 0:
+        fail(err, f"--idle: must be > 0 (s), got {idle}")
+    check_seed(err, seed)
+    sc = load_checked(err, scenario, None, None, False)
+    cfg = _config(err, namespace, domain, real_time, wait, cmd_vel=cmd_vel, odom=odom)
+    from dataclasses import replace
+
+    from mecanum.ros2.nodes import run_sim
+
+    cfg = replace(cfg, idle=idle)
+    run = run_sim(sc, cfg, seed=seed, duration=duration)
+    plain(console, f"ros2 sim: {len(run.times)} samples, {run.commands} commands, ended: {run.reason} "
+           f"(domain {cfg.domain}, {cfg.topic('cmd_vel')} → {cfg.topic('odom')})")
+    if run.states:
+        x, y, th = (float(v) for v in run.states[-1])
+        plain(console, f"final pose at {run.times[-1]:.2f} s: x {x!r} m, y {y!r} m, theta {th!r} rad")
+    if run.commands == 0:
+        plain(err, f"ros2 sim: no command on {cfg.topic('cmd_vel')} within {wait:g} s", "red")
+        raise typer.Exit(1)
+
+
+@ros2_app.command("drive")
+def drive_cmd(
+    scenario: ScenarioArg = "paper",
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("mecanum-out"),
+    policy: Annotated[Optional[str], typer.Option("--policy", help="catch-up, deadline or none (default: the scenario's).")] = None,
+    namespace: NamespaceOption = "",
+    domain: DomainOption = None,
+    real_time: RealTimeOption = False,
+    wait: WaitOption = 30.0,
+    cmd_vel: CmdVelOption = "cmd_vel",
+    odom: OdomOption = "odom",
+) -> None:
+    """The live executor as a ROS 2 node: subscribes odom, publishes cmd_vel, delay, plan and
+    joint_commands; writes summary.json and trajectory.csv into --out when the mission ends (exit 0)."""
+    from mecanum.cli.common import fail, load_checked, make_console, output_folder, plain, wrote
+
+    err, console = make_console(stderr=True), make_console()
+    _need_dds(err)
+    sc = load_checked(err, scenario, None, policy, False)
+    cfg = _config(err, namespace, domain, real_time, wait, cmd_vel=cmd_vel, odom=odom)
+    from mecanum.executor import MissionExecutor
+    from mecanum.ros2.nodes import run_drive
+
+    ex = MissionExecutor(sc)
+    with output_folder(err, out, "ros2-drive", DRIVE_FILES) as o:
+        run = run_drive(ex, cfg)
+        if not run.done:
+            fail(err, f"ros2 drive: mission not done after {len(run.steps)} samples: {run.reason}")
+        _write(o.stage, sc, ex, run)
+        for name, arrival in zip((pm.mission.name for pm in ex.nominal.missions), run.arrivals):
+            plain(console, f"{name}: arrival {arrival:.2f} s" if arrival is not None else f"{name}: not reached")
+        plain(console, f"ros2 drive: done at {run.steps[-1].time:.2f} s, delay {ex.delay:+.3f} s, {run.plans} plans")
+    wrote(console, out, o.written)
+
+
+def _write(stage: Path, sc, ex, run) -> None:
+    """summary.json (missions with arrivals, s) and trajectory.csv (one row per step) of a drive run."""
+    import numpy as np
+
+    from mecanum.report.files import write_json, write_text_atomic
+
+    missions = [
+        {"name": pm.mission.name, "goal": list(pm.mission.goal), "nominal_end": pm.nominal_end,
+         "arrival_time": a, "delay_at_arrival": None if a is None else a - pm.nominal_end}
+        for pm, a in zip(ex.nominal.missions, run.arrivals)
+    ]
+    doc = {
+        "scenario": sc.name, "source": "ros2 drive", "sample_time": ex.ts, "samples": len(run.steps),
+        "missions": missions, "final_delay": ex.delay, "max_delay": max((s.delay for s in run.steps), default=0.0),
+        "events": [{"time": t, "kind": kind, "obstacles": list(names)} for t, kind, names in ex.events],
+        "invalid_measurements": sum(not s.valid for s in run.steps), "plans": run.plans,
+    }
+    write_json(stage / "summary.json", doc)
+    cols = "time,x_meas,y_meas,theta_meas,x_ref,y_ref,theta_ref,delay,vx_cmd,vy_cmd,wz_cmd,u_fl,u_fr,u_rl,u_rr,valid"
+    lines = [cols]
+    for s, m in zip(run.steps, run.measured):
+        vals = [s.time, *m, *s.reference, s.delay, *s.twist, *s.wheel_speeds]
+        lines.append(",".join(repr(float(v)) for v in vals) + ("," + str(int(s.valid))))
+    write_text_atomic(stage / "trajectory.csv", "\n".join(lines) + "\n")
+    del np

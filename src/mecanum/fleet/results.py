@@ -1,0 +1,285 @@
+"""What a fleet run returns: typed result objects (the report layer reads only these).
+
+* :class:`FleetResult` — one fleet run: a :class:`~mecanum.sim.results.SimulationResult` per robot,
+  the zone visits (:class:`ZoneRecord`, :class:`ZoneVisit`), the waits at dependencies
+  (:class:`Wait`), the delay messages (:class:`Message`), the separation and what failed;
+* :class:`FleetBatchResult` — the figures of many fleet runs, one row per run.
+
+Times in s, distances in m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mecanum.fleet.scenario import FleetScenario
+from mecanum.model.metrics import ON_TIME_TOLERANCE, on_time
+from mecanum.sim.results import RunFailure, SimulationResult
+
+#: What a robot waited at (:attr:`Wait.kind`).
+WaitKind = Literal["zone", "hand-off"]
+
+__all__ = ["WaitKind", "ZoneVisit", "ZoneRecord", "Wait", "Message", "COORDINATION_TOL", "FleetResult", "FleetBatchResult"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class ZoneVisit:
+    """One robot's visit of an exclusive zone, as it happened.
+
+    Attributes
+    ----------
+    robot : str
+    s_enter, s_exit : float
+        Progress along the robot's path over which it holds the zone (m).
+    enter, exit : float
+        When its reference reached ``s_enter`` (first time) and left ``s_exit`` (last time), s;
+        NaN when it never did within the run, ``inf`` for an exit of a robot that ends its route
+        inside the zone.
+    nominal_enter, nominal_exit : float
+        The same in the nominal schedule (s).
+    """
+
+    robot: str
+    s_enter: float
+    s_exit: float
+    enter: float
+    exit: float
+    nominal_enter: float
+    nominal_exit: float
+
+
+@dataclass(frozen=True, slots=True)
+class ZoneRecord:
+    """An exclusive zone and its visits in the graph's order (the nominal order).
+
+    Attributes
+    ----------
+    name : str
+    visits : tuple of ZoneVisit
+    sources : tuple of str
+        The user zones merged into it (empty for a zone found from the paths only).
+    """
+
+    name: str
+    visits: tuple[ZoneVisit, ...]
+    sources: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class Wait:
+    """A robot held at a dependency (its reference stopped before it) because a predecessor had
+    not happened.
+
+    Attributes
+    ----------
+    robot : str
+    gate : str
+        The event it waited to do (a graph label, e.g. ``"zone 2 enter (B)"``, ``"B.mission 2 start"``).
+    waits_for : tuple of str
+        The robots whose events it waited for.
+    since, until : float
+        When it started to brake for the gate, and when the gate opened (s; NaN if never).
+    kind : {"zone", "hand-off"}
+        What the gate is: a zone's entry, or the start of one of the robot's missions that waits
+        for another robot's arrival.
+    """
+
+    robot: str
+    gate: str
+    waits_for: tuple[str, ...]
+    since: float
+    until: float
+    kind: WaitKind = "zone"
+
+
+@dataclass(frozen=True, slots=True)
+class Message:
+    """A delay message: at ``time`` (s), ``robot`` predicts it will be ``delay`` (s) late at
+    ``event`` (a graph label); ``delivered`` is when the others receive it (s; NaN when lost)."""
+
+    time: float
+    robot: str
+    delay: float
+    event: str
+    delivered: float
+
+
+#: Rounding (m) allowed in the references' clearance before it counts as a coordination failure.
+COORDINATION_TOL = 1e-6
+
+
+@dataclass(frozen=True, slots=True)
+class FleetResult:
+    """One fleet run.
+
+    Attributes
+    ----------
+    scenario : FleetScenario
+        The fleet as run (its ``seed`` and ``policy`` those of the run).
+    policy : {"none", "independent", "shared"}
+    runs : tuple of SimulationResult
+        One per robot, in the fleet's order: its samples, its events (waits at dependencies appear
+        as blockages named by their gate), its figures. ``runs[i].scenario`` is robot i's own resolved
+        scenario.
+    zones : tuple of ZoneRecord
+    waits : tuple of Wait
+    messages : tuple of Message
+    footprint_radius : tuple of float
+        Per robot (m).
+    min_separation : float
+        Smallest centre-to-centre distance of any two robots at any common sample (m); inf for one robot.
+    min_separation_at : tuple
+        ``(time in s, robot a, robot b)`` where it was reached (``(nan, "", "")`` for one robot).
+    min_clearance : float
+        Smallest d − r_a − r_b over pairs and samples (m): negative when two footprints overlapped.
+    nominal_end : float
+        The global mission's nominal end: the latest robot's (s).
+    reference_clearance : float
+        Smallest d − (r_a + r_b + margin) of the robots' *references* over pairs and samples (m):
+        ≥ 0 when the gates kept the zones exclusive (up to rounding); negative, a coordination
+        failure — a collision of the robots with it is not the tracking error's doing.
+    deadlock : tuple of str
+        Robots held for ever at a gate by robots held in turn (a failure of the run; never for a
+        fleet ``validate`` accepts).
+    unfinished : tuple of (str, str)
+        ``(robot, reason)`` per robot that did not complete its missions: its run ended at its
+        horizon or the sample budget, it was held by such a run, or a deadlock.
+    """
+
+    scenario: FleetScenario
+    policy: str
+    runs: tuple[SimulationResult, ...]
+    zones: tuple[ZoneRecord, ...]
+    waits: tuple[Wait, ...]
+    messages: tuple[Message, ...]
+    footprint_radius: tuple[float, ...]
+    min_separation: float
+    min_separation_at: tuple[float, str, str]
+    nominal_end: float
+    min_clearance: float = math.inf
+    reference_clearance: float = math.inf
+    deadlock: tuple[str, ...] = ()
+    unfinished: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The robots' names, in order."""
+        return self.scenario.names
+
+    @property
+    def collided(self) -> bool:
+        """Whether two robots' footprints overlapped at some sample (centre distance < r_a + r_b)."""
+        return len(self.runs) > 1 and self.min_clearance < 0.0
+
+    @property
+    def failures(self) -> tuple[str, ...]:
+        """What makes the run a failure, one line each (empty when none): a deadlock (the robots,
+        their gates and since when), a collision (the robots, the time, the overlap and its cause)."""
+        out = [f"{name}: {why}" for name, why in self.unfinished if name in self.deadlock]
+        if self.collided:
+            t, a, b = self.min_separation_at
+            cause = ("their references came closer than the zones allow: a coordination failure"
+                     if self.reference_clearance < -COORDINATION_TOL else
+                     "their references stayed apart: the tracking error exceeded the zone margin (raise [fleet] margin)")
+            out.append(f"collision: the footprints of {a} and {b} overlapped by {-self.min_clearance:.3f} m at "
+                       f"t = {t:.2f} s; {cause}")
+        return tuple(out)
+
+    def robot(self, name: str) -> SimulationResult:
+        """The run of the robot named ``name``."""
+        return self.runs[self.names.index(name)]
+
+    @property
+    def completed(self) -> bool:
+        """Whether every robot completed its missions."""
+        return all(r.completed for r in self.runs)
+
+    @property
+    def arrival_time(self) -> float:
+        """When the last robot's reference reached its last goal (s); NaN if one never did."""
+        ends = [r.figures.arrival_times[-1] for r in self.runs]
+        return float(max(ends)) if all(np.isfinite(ends)) else float("nan")
+
+    @property
+    def lateness(self) -> float:
+        """Global mission: arrival − nominal end (s), or for an uncompleted fleet the lower bound of
+        its latest robot; may be negative when every robot is early."""
+        if self.completed:
+            return self.arrival_time - self.nominal_end
+        return max(r.figures.lateness + r.figures.nominal_ends[-1] for r in self.runs) - self.nominal_end
+
+    def on_time(self, tolerance: float = ON_TIME_TOLERANCE, basis: str | None = None) -> bool:
+        """Whether the global mission is on time (the package's one rule): its last arrival at most
+        ``tolerance`` (s) after its nominal end, each robot's arrival judged on ``basis``
+        ("reference" or "robot", as :meth:`SimulationResult.on_time`; default each robot's own
+        scenario's ``on_time_basis``)."""
+        bases = [r.scenario.on_time_basis if basis is None else basis for r in self.runs]
+        if all(b == "reference" for b in bases):
+            return bool(on_time(self.completed, self.lateness, tolerance))
+        ends = [r.figures.robot_arrival_times[-1] if b == "robot" else r.figures.arrival_times[-1]
+                for r, b in zip(self.runs, bases)]
+        arrived = bool(all(np.isfinite(ends)))  # a robot that never arrived (on its basis) is never on time
+        return bool(on_time(arrived, float(max(ends)) - self.nominal_end if arrived else math.inf, tolerance))
+
+
+@dataclass(frozen=True, slots=True)
+class FleetBatchResult:
+    """Many fleet runs (one per seed) under one policy: one row per run.
+
+    Attributes
+    ----------
+    scenario : FleetScenario
+    policy : str
+    seeds : ndarray of int, shape (R,)
+    robots : tuple of str
+    lateness : ndarray, shape (R,)
+        Global-mission lateness (s).
+    completed : ndarray of bool, shape (R,)
+    robot_lateness : ndarray, shape (R, n)
+        Per robot (s).
+    robot_completed : ndarray of bool, shape (R, n)
+    zone_wait : ndarray, shape (R, n)
+        Total time each robot was held at dependencies (s).
+    min_separation : ndarray, shape (R,)
+        Smallest centre distance of any pair (m).
+    collision : ndarray of bool, shape (R,)
+        Whether two footprints overlapped (centre distance < r_a + r_b) at some sample.
+    messages : ndarray of int, shape (R,)
+        Delay messages sent.
+    deadlock : ndarray of bool, shape (R,)
+        Whether robots were held for ever (a failure of the run, as a collision is).
+    failures : tuple of RunFailure
+    """
+
+    scenario: FleetScenario
+    policy: str
+    seeds: NDArray[np.int64]
+    robots: tuple[str, ...]
+    lateness: Array
+    completed: NDArray[np.bool_]
+    robot_lateness: Array
+    robot_completed: NDArray[np.bool_]
+    zone_wait: Array
+    min_separation: Array
+    collision: NDArray[np.bool_]
+    messages: NDArray[np.int64]
+    deadlock: NDArray[np.bool_]
+    failures: tuple[RunFailure, ...] = ()
+
+    def __len__(self) -> int:
+        return int(self.seeds.size)
+
+    def on_time(self, tolerance: float = ON_TIME_TOLERANCE) -> NDArray[np.bool_]:
+        """(R,) whether each run's global mission is on time."""
+        return on_time(self.completed, self.lateness, tolerance)
+
+    def robots_on_time(self, tolerance: float = ON_TIME_TOLERANCE) -> NDArray[np.bool_]:
+        """(R, n) whether each robot's own missions ended on time."""
+        return on_time(self.robot_completed, self.robot_lateness, tolerance)
