@@ -30,9 +30,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from floor import median_time  # noqa: E402 - the benchmarks' one timing helper
 
-from mecanum.fleet.scenario import load_fleet, plan_fleet
-from mecanum.fleet.tracking import _track, simulate_fleet, simulate_fleet_batch
 from mecanum.fleet.coordinator import decide_fleet
+from mecanum.fleet.scenario import plan_fleet
+from mecanum.fleet.schema import load_fleet
+from mecanum.fleet.tracking import _track, simulate_fleet, simulate_fleet_batch
 from mecanum.model.sensors import Blockage
 from mecanum.sim.simulate import simulate
 

@@ -21,7 +21,8 @@ import sys
 from pathlib import Path
 
 from mecanum.fleet import Handoff
-from mecanum.fleet.scenario import FleetRobot, FleetScenario, dump_fleet, fleet_problems, plan_fleet
+from mecanum.fleet.scenario import FleetRobot, FleetScenario, fleet_problems, plan_fleet
+from mecanum.fleet.schema import dump_fleet
 from mecanum.model.missions import GlobalMission, Mission
 from mecanum.model.profiles import MotionLimits, plan_t_min
 from mecanum.model.sensors import Blockage, RandomBlockages

@@ -391,7 +391,7 @@ def test_simulate_does_not_import_scipy_linalg_nor_matplotlib(tmp_path):
     from mecanum.sim.simulate import simulate
 
     library = simulate(load_scenario("paper-clear"))
-    assert (summary["samples"], summary["effort"]) == (library.time.size, library.figures.effort)
+    assert (summary["samples"], summary["effort"]) == (library.time.size, library.outcome.effort)
     assert (tmp_path / "o" / "trajectory.csv").exists()
 
 

@@ -182,7 +182,7 @@ def test_delays_in_the_loop_equal_the_numpy_definition():
     done = np.nonzero(res.progress >= res.plan.path.length - 1e-9)[0]
     ref[done[0]:] = ref[done[0]]  # frozen once the global mission is done
     np.testing.assert_allclose(res.delay, ref, atol=1e-9)
-    assert res.final_delay == res.delay[-1] and res.figures.max_delay == res.delay.max()
+    assert res.final_delay == res.delay[-1] and res.outcome.max_delay == res.delay.max()
 
 
 @settings(max_examples=12, deadline=None)
@@ -199,7 +199,7 @@ def test_lane_figures_from_few_samples_equal_those_of_every_sample(blockages, po
     obstacles = tuple(Blockage(t, d, f"b{i}") for i, (t, d) in enumerate(blockages))
     sc = load_scenario("paper").with_changes(obstacles=obstacles, policy=policy)
     res = simulate(sc)
-    f = res.figures
+    f = res.outcome
     assert f.final_delay == res.delay[-1]
     assert f.max_delay == pytest.approx(float(res.delay.max()), abs=1e-12)
     rv = res.reference_velocity
@@ -243,14 +243,14 @@ def test_batch_equals_single_runs_exactly_whatever_the_threads():
             single = simulate(sc, seed=seed)
             for name in ("state", "measurement", "wheel_speeds", "delay", "robot_delay", "reference_pose"):
                 np.testing.assert_array_equal(getattr(run, name), getattr(single, name), err_msg=name)
-            assert run.figures == single.figures
+            assert run.outcome == single.outcome
 
 
 def test_lane_figures_equal_the_stored_samples():
     """The loop's own figures (sums, arrivals, peak speed, effort) against the stored samples."""
     res = simulate(load_scenario("paper"), seed=4)
     e = np.abs(res.errors())
-    f = res.figures
+    f = res.outcome
     np.testing.assert_allclose(f.tracking.mean_abs, e.mean(axis=0), rtol=1e-12)
     np.testing.assert_allclose(f.tracking.std_abs, e.std(axis=0, ddof=1), rtol=1e-6)
     np.testing.assert_allclose(f.tracking.max_abs, e.max(axis=0), rtol=1e-12)
@@ -356,23 +356,23 @@ def test_contact_with_a_disc_is_found_and_equals_the_stored_clearance():
     sc = _disc_ahead(0.05)  # appears under the robot's footprint: it cannot stop in time
     res = simulate(sc)
     foot = sc.geometry.footprint_radius
-    assert res.figures.min_clearance == pytest.approx(float(np.min(res.clearance)), abs=0.0)
+    assert res.outcome.min_clearance == pytest.approx(float(np.min(res.clearance)), abs=0.0)
     inside = res.clearance < foot
-    assert inside.any() and res.figures.contacts
-    first = res.figures.contacts[0]
+    assert inside.any() and res.outcome.contacts
+    first = res.outcome.contacts[0]
     assert first.obstacle == "pillar"
     assert first.time == pytest.approx(float(res.time[np.argmax(inside)]), abs=1e-9)
     assert first.depth == pytest.approx(foot - float(np.min(res.clearance)), rel=1e-12)
     batch = simulate_batch(sc, [sc.seed, sc.seed + 1])
-    assert batch.contact[0] and batch.min_clearance[0] == res.figures.min_clearance
+    assert batch.contact[0] and batch.min_clearance[0] == res.outcome.min_clearance
 
 
 def test_no_contact_when_the_disc_is_seen_far_enough_ahead():
     sc = _disc_ahead(4.0)
     res = simulate(sc)
     assert res.events, "the sonar must see the disc"
-    assert not res.figures.contacts and res.figures.min_clearance == float(np.min(res.clearance))
-    assert res.figures.min_clearance > sc.geometry.footprint_radius
+    assert not res.outcome.contacts and res.outcome.min_clearance == float(np.min(res.clearance))
+    assert res.outcome.min_clearance > sc.geometry.footprint_radius
     assert not simulate_batch(sc, [sc.seed]).contact.any()
     free = simulate_batch(load_scenario("paper-clear"), [0])
     assert free.min_clearance[0] == math.inf and not free.contact[0]
@@ -401,7 +401,7 @@ def test_delay_shows_the_lateness_of_a_mission_shorter_than_its_t_min(jerk):
     k = int(np.argmax(res.progress >= pm.s_end - 1e-9))  # the reference reaches the first goal
     ts = sc.controller.sample_time
     assert res.delay[k] == pytest.approx(pm.planned_end - pm.nominal_end, abs=ts)
-    assert res.figures.max_delay == pytest.approx(pm.planned_end - pm.nominal_end, abs=ts)
+    assert res.outcome.max_delay == pytest.approx(pm.planned_end - pm.nominal_end, abs=ts)
     assert res.delay[0] == pytest.approx(0.0, abs=1e-9)  # late only as time goes by
     assert np.all(np.diff(res.delay[: k + 1]) >= -1e-9)  # the deficit grows through the mission
     assert res.delays_at_arrival()[0] == pytest.approx(pm.planned_end - pm.nominal_end, abs=ts)
@@ -439,11 +439,11 @@ def test_the_robots_own_arrival_equals_the_stored_trajectory():
             open_ = (reached == j) | (reached == j + 1) | ((j == nm - 1) & (reached == nm))
             hits = np.nonzero(open_ & (d <= GOAL_TOLERANCE))[0]
             want = float(res.time[hits[0]]) if hits.size else math.nan
-            got = res.figures.robot_arrival_times[j]
+            got = res.outcome.robot_arrival_times[j]
             assert (math.isnan(want) and math.isnan(got)) or got == want, (sc.name, j, got, want)
         batch = simulate_batch(sc, [sc.seed])
-        np.testing.assert_array_equal(batch.robot_arrival_times[0], res.figures.robot_arrival_times)
-    assert math.isfinite(res.figures.robot_arrival_times[-1])  # the lagging robot ends at its last goal
+        np.testing.assert_array_equal(batch.robot_arrival_times[0], res.outcome.robot_arrival_times)
+    assert math.isfinite(res.outcome.robot_arrival_times[-1])  # the lagging robot ends at its last goal
 
 
 def test_a_robot_that_lags_arrives_after_its_reference():
@@ -451,10 +451,10 @@ def test_a_robot_that_lags_arrives_after_its_reference():
     sc = load_scenario("paper-clear")
     slow = sc.with_changes(geometry=replace(sc.geometry, max_wheel_speed=10.0))
     res = simulate(slow, policy="none")
-    ref, robot = res.figures.arrival_times[0], res.figures.robot_arrival_times[0]
+    ref, robot = res.outcome.arrival_times[0], res.outcome.robot_arrival_times[0]
     assert math.isnan(robot) or robot > ref + 0.1
     k = int(np.argmax(res.time >= ref))
     goal = res.plan.global_mission.missions[0].goal
     assert math.hypot(res.state[k, 0] - goal[0], res.state[k, 1] - goal[1]) > 1.0  # metres behind
     ok = simulate(sc)
-    assert abs(ok.figures.robot_arrival_times[0] - ok.figures.arrival_times[0]) < 1.0  # keeps up: close
+    assert abs(ok.outcome.robot_arrival_times[0] - ok.outcome.arrival_times[0]) < 1.0  # keeps up: close

@@ -12,7 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from mecanum.cli.app import app
-from mecanum.fleet.scenario import FLEET_POLICIES, builtin_fleets, load_fleet, plan_fleet
+from mecanum.fleet.scenario import FLEET_POLICIES, plan_fleet
+from mecanum.fleet.schema import builtin_fleets, load_fleet
 from mecanum.report.fleet.files import FLEET_OUTPUTS
 
 runner = CliRunner()

@@ -11,9 +11,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mecanum.fleet import GraphError, start_conflicts
+from mecanum.fleet.coordinator import decide_fleet
 from mecanum.fleet.scenario import FleetRobot, FleetScenario, plan_fleet, robot_seed
 from mecanum.fleet.tracking import separation, simulate_fleet
-from mecanum.fleet.coordinator import decide_fleet
 from mecanum.model.missions import GlobalMission, Mission
 from mecanum.model.profiles import t_min
 from mecanum.model.sensors import Blockage
@@ -90,7 +90,7 @@ def test_random_delays_keep_zones_exclusive_apart_ordered_and_live(data, n):
     res = simulate_fleet(fleet, fplan=fp)
     ts, T0 = _clock(res.runs)
     # no deadlock: every robot finishes
-    assert res.completed, [r.figures.lateness for r in res.runs]
+    assert res.completed, [r.outcome.lateness for r in res.runs]
     for z, zr in zip(fp.zones, res.zones):
         held = [_held(res.runs[v.robot], v.s_enter, v.s_exit, ts, T0) for v in z.visits]
         for a in range(len(held)):
@@ -126,7 +126,7 @@ def test_a_fleet_of_one_is_the_single_robot_run_bit_for_bit(name, seed, policy, 
                   "reference_pose", "nominal_pose"):
         assert np.array_equal(getattr(run, field), getattr(single, field)), field
     assert run.events == single.events
-    assert run.figures == single.figures
+    assert run.outcome == single.outcome
     assert res.lateness == single.lateness
     assert robot_seed(seed, 0) == seed
 
@@ -184,7 +184,7 @@ def test_the_shared_policy_lets_the_dependent_pass_without_stopping():
     late = {}
     for policy in ("none", "independent", "shared"):
         res = simulate_fleet(FleetScenario("wait", (a, b), policy=policy))
-        late[policy] = [r.figures.lateness for r in res.runs]
+        late[policy] = [r.outcome.lateness for r in res.runs]
         if policy == "shared":
             assert res.messages and res.messages[0].robot == "A"
             assert not res.waits  # B slowed down early instead of stopping at the zone
@@ -239,7 +239,7 @@ def test_separation_search_equals_all_pairs_on_many_robots():
 
 @pytest.mark.parametrize("name", ["fleet-handoff", "fab-fleet"])
 def test_sharing_delays_never_makes_the_builtin_fleets_later(name):
-    from mecanum.fleet.scenario import load_fleet
+    from mecanum.fleet.schema import load_fleet
 
     fleet = load_fleet(name)
     fp = plan_fleet(fleet)
@@ -254,21 +254,21 @@ def test_sharing_delays_never_makes_the_builtin_fleets_later(name):
 
 
 def test_the_threads_that_track_the_robots_change_nothing():
-    from mecanum.fleet.scenario import load_fleet
+    from mecanum.fleet.schema import load_fleet
     from mecanum.fleet.tracking import simulate_fleet_batch
 
     fleet = load_fleet("fab-fleet")
     one = simulate_fleet(fleet, seed=3, workers=1)
     two = simulate_fleet(fleet, seed=3, workers=2)
     for a, b in zip(one.runs, two.runs):
-        assert np.array_equal(a.state, b.state) and a.figures == b.figures
+        assert np.array_equal(a.state, b.state) and a.outcome == b.outcome
     b1 = simulate_fleet_batch(fleet, [1, 2], policy="shared", workers=1)
     b2 = simulate_fleet_batch(fleet, [1, 2], policy="shared", workers=2)
     assert np.array_equal(b1.robot_lateness, b2.robot_lateness) and np.array_equal(b1.zone_wait, b2.zone_wait)
 
 
 def test_recording_only_the_pose_keeps_every_figure_and_the_pose_bit_for_bit():
-    from mecanum.fleet.scenario import load_fleet
+    from mecanum.fleet.schema import load_fleet
 
     fleet = load_fleet("fleet-handoff")
     lean = simulate_fleet(fleet, record="pose")
@@ -277,7 +277,7 @@ def test_recording_only_the_pose_keeps_every_figure_and_the_pose_bit_for_bit():
         # the nominal pose and the robot's δ are computed from the kept pose when read
         for field in ("time", "state", "progress", "reference_pose", "delay", "clearance", "nominal_pose", "robot_delay"):
             assert np.array_equal(getattr(a, field), getattr(b, field)), field
-        assert a.figures == b.figures and a.events == b.events
+        assert a.outcome == b.outcome and a.events == b.events
         for field in ("measurement", "wheel_speeds", "saturation", "reference_velocity"):
             kept = getattr(b, field)
             assert getattr(a, field).shape == kept.shape and np.all(np.isnan(getattr(a, field))), field

@@ -9,7 +9,8 @@ import pytest
 from typer.testing import CliRunner
 
 from mecanum.cli.app import app
-from mecanum.fleet.scenario import checked_plan, fleet_warnings, parse_fleet
+from mecanum.fleet.scenario import checked_plan, fleet_warnings
+from mecanum.fleet.schema import parse_fleet
 from mecanum.fleet.tracking import simulate_fleet
 from mecanum.scenario.problems import ScenarioError
 
@@ -63,7 +64,7 @@ duration = 12.0
         b = res.robot("B")
         # the hand-off: A's second mission leaves only once B's first has arrived
         leave = a.time[(a.progress > 16.5 + 1e-6)][0]
-        assert leave >= b.figures.arrival_times[0] - 1e-9
+        assert leave >= b.outcome.arrival_times[0] - 1e-9
 
 
 def test_jerk_limited_routes_that_start_inside_a_zone_plan():
@@ -102,7 +103,7 @@ duration = 10.0
     fleet = _fleet(body)
     res = simulate_fleet(fleet)
     run = res.runs[0]
-    assert res.nominal_end == run.figures.nominal_ends[-1] == 10.0
+    assert res.nominal_end == run.outcome.nominal_ends[-1] == 10.0
     assert res.lateness == pytest.approx(run.lateness, abs=1e-12) and res.lateness > 4.0
     assert not res.on_time()
 

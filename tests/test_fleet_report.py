@@ -394,7 +394,7 @@ def test_gantt_has_a_row_per_robot_and_draws_the_actual_missions(drawn):
     for run, i in zip(fleet.runs, range(len(fleet.runs))):
         mine = sorted((p for p in solid if abs(p.get_y() + p.get_height() / 2 - i) < 1e-9), key=lambda p: p.get_x())
         ends = [p.get_x() + p.get_width() for p in mine]
-        np.testing.assert_allclose(ends, run.figures.arrival_times, atol=1e-9)
+        np.testing.assert_allclose(ends, run.outcome.arrival_times, atol=1e-9)
         assert mine[0].get_x() == float(run.time[0])  # the first mission leaves at the run's start
     hatched = [p for p in ax.patches if p.get_hatch()]
     assert len(hatched) == len(fleet.waits)

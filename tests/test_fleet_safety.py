@@ -17,10 +17,11 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from mecanum.cli.app import app
-from mecanum.fleet.results import COORDINATION_TOL
-from mecanum.fleet.scenario import checked_plan, dump_fleet, hold_distance, parse_fleet
-from mecanum.fleet.tracking import simulate_fleet
 from mecanum.fleet.coordinator import decide_fleet
+from mecanum.fleet.results import COORDINATION_TOL
+from mecanum.fleet.scenario import checked_plan, hold_distance
+from mecanum.fleet.schema import dump_fleet, parse_fleet
+from mecanum.fleet.tracking import simulate_fleet
 from mecanum.scenario.problems import ScenarioError
 
 #: Fleets per property test (bounded for CI; MECANUM_FLEET_EXAMPLES=2000 for a long hunt).
@@ -245,7 +246,7 @@ def test_a_late_start_time_does_not_leave_a_blockage_in_force_past_its_end():
         res = simulate_fleet(parse_fleet(fleet_document([robot])))
         run = res.runs[0]
         assert res.completed and [e.kind for e in run.events] == ["blocked", "clear"], (start, run.events)
-        assert np.isfinite(run.figures.arrival_times[-1])
+        assert np.isfinite(run.outcome.arrival_times[-1])
 
 
 def test_a_deadlock_fails_simulate_compare_and_montecarlo_naming_it(tmp_path, monkeypatch):

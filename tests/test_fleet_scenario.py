@@ -20,22 +20,17 @@ from mecanum.fleet.scenario import (
     FleetRobot,
     FleetScenario,
     as_fleet,
-    builtin_fleets,
-    dump_fleet,
     fleet_problems,
     fleet_warnings,
-    is_fleet_document,
-    load_any,
-    load_fleet,
-    parse_fleet,
     plan_fleet,
     robot_seed,
 )
+from mecanum.fleet.schema import builtin_fleets, dump_fleet, load_any, load_fleet, parse_fleet
 from mecanum.model.profiles import plan_t_min
 from mecanum.model.sensors import Blockage
 from mecanum.scenario.files import builtin_scenarios, load_scenario
 from mecanum.scenario.problems import ScenarioError
-from mecanum.scenario.schema import parse_scenario
+from mecanum.scenario.schema import is_fleet_document, parse_scenario
 from mecanum.scenario.spec import Scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -235,6 +230,22 @@ def test_refusals_name_their_fields_all_in_one_round():
                   "robots[0].robot.v_max", "robots[1].missions[0].after", "robots[1].missions[0].duration"):
         assert field in heads, (field, problems)
     assert "above the maximum of [0, 10] m" in problems[heads.index("fleet.margin")]
+
+
+def test_the_fleet_table_speaks_as_the_single_robot_schema():
+    """[fleet] and [[fleet.zones]] go through the single-robot schema's types and messages: a
+    misspelt key gets its suggestion, a top-level key under [fleet] the TOML hint, and a zone's
+    value problems come with its shape problems in one round."""
+    doc = _two()
+    doc["fleet"] = {**doc.get("fleet", {}), "margn": 0.3, "seed": 4,
+                    "zones": [{"name": "z", "center": [1.0, 2.0, 3.0]}, {"name": "w", "radius": 1.0, "vertices": [[0, 0]]}]}
+    problems = _problems(doc)
+    assert "fleet.margn: unknown key, did you mean 'margin'?" in problems
+    assert any(p.startswith("fleet.seed: unknown key, but 'seed' is a top-level key") for p in problems)
+    assert "fleet.zones[0].center: needs 2 values (x, y), got 3" in problems
+    assert "fleet.zones[0].radius: required key is missing (with center)" in problems
+    assert any(p.startswith("fleet.zones[1].vertices: needs 3 to 1000 points") for p in problems)
+    assert any(p.startswith("fleet.zones[1].vertices: give center and radius") for p in problems)
 
 
 def test_a_shared_table_problem_is_reported_once_on_the_shared_table():

@@ -539,7 +539,7 @@ def test_montecarlo_counts_the_runs_with_contact(tmp_path):
     result = runner.invoke(app, ["montecarlo", str(path), "--runs", "3", "--no-plots", "--out", str(out)])
     assert result.exit_code == 0, result.output
     sc = load_scenario(str(path))
-    expected = sum(bool(simulate(sc, seed=s).figures.contacts) for s in (1, 2, 3))
+    expected = sum(bool(simulate(sc, seed=s).outcome.contacts) for s in (1, 2, 3))
     assert expected == 3
     assert json.loads((out / "montecarlo.json").read_text())["runs_with_contact"] == expected
     assert f"{expected} of 3 runs had contact with an obstacle" in result.output

@@ -162,7 +162,7 @@ def test_on_time_judged_on_the_robots_own_arrival_when_the_scenario_says_so(tmp_
     sc = load_scenario("paper-clear")
     lag = sc.with_changes(geometry=replace(sc.geometry, max_wheel_speed=11.5), horizon=400.0)
     ref = simulate(lag, policy="none")
-    assert ref.on_time() and np.isfinite(ref.figures.robot_arrival_times[-1])
+    assert ref.on_time() and np.isfinite(ref.outcome.robot_arrival_times[-1])
     assert ref.robot_lateness > ref.lateness + 1.0  # premise: the robot arrives well after its reference
     assert not ref.on_time(basis="robot")
     robot = lag.with_changes(on_time_basis="robot")

@@ -28,8 +28,8 @@ pytest.importorskip("cyclonedds")
 
 from mecanum.model.kinematics import body_jacobian_pinv  # noqa: E402
 from mecanum.ros2 import types as T  # noqa: E402
-from mecanum.ros2.nodes import BridgeConfig, domain_id, topic_name  # noqa: E402
 from mecanum.ros2.conventions import JOINT_NAMES, to_ros2_order  # noqa: E402
+from mecanum.ros2.nodes import BridgeConfig, domain_id, topic_name  # noqa: E402
 from mecanum.scenario.files import load_scenario  # noqa: E402
 from mecanum.sim.simulate import simulate  # noqa: E402
 

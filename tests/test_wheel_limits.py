@@ -119,9 +119,9 @@ def test_planning_headroom_lowers_each_missions_speed_and_leaves_the_controller_
             cap = max_path_speed(s2.geometry, m.direction, path.headings[i], path.headings[i + 1], m.distance)
             assert pm.limits.v_max == pytest.approx(min(s2.limits.v_max, h * cap), rel=1e-12)
         runs[h] = simulate(s2)
-    assert runs[0.6].figures.saturated_fraction < runs[1.0].figures.saturated_fraction - 0.2
-    assert runs[0.6].figures.tracking.mean_abs[0] < runs[1.0].figures.tracking.mean_abs[0] / 10
-    assert not math.isnan(runs[0.6].figures.robot_arrival_times[-1])  # the robot itself arrives
+    assert runs[0.6].outcome.saturated_fraction < runs[1.0].outcome.saturated_fraction - 0.2
+    assert runs[0.6].outcome.tracking.mean_abs[0] < runs[1.0].outcome.tracking.mean_abs[0] / 10
+    assert not math.isnan(runs[0.6].outcome.robot_arrival_times[-1])  # the robot itself arrives
 
 
 def test_planning_headroom_through_the_file_and_the_cli(tmp_path):

@@ -43,8 +43,8 @@ _EXPORTS: dict[str, str] = {
     "SimulationResult": "sim.results",
     "Sonar": "model.sensors",
     "cruise_speed": "model.profiles",
-    "load_any": "fleet.scenario",
-    "load_fleet": "fleet.scenario",
+    "load_any": "fleet.schema",
+    "load_fleet": "fleet.schema",
     "load_scenario": "scenario.files",
     "nominal_reference": "model.reference",
     "plan": "model.missions",
@@ -62,7 +62,8 @@ __all__ = sorted(_EXPORTS)
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from mecanum.executor import MissionExecutor
     from mecanum.fleet.results import FleetBatchResult, FleetResult
-    from mecanum.fleet.scenario import FleetScenario, load_any, load_fleet
+    from mecanum.fleet.scenario import FleetScenario
+    from mecanum.fleet.schema import load_any, load_fleet
     from mecanum.fleet.tracking import simulate_fleet, simulate_fleet_batch
     from mecanum.model.control import ControllerParams, FeedbackLinearizingController
     from mecanum.model.kinematics import MecanumGeometry

@@ -113,7 +113,8 @@ def load_fleet_checked(
         problem = None if value is None else RANGES[key].problem(value)
         if problem is not None:
             fail(err, f"{option}: {problem}")
-    from mecanum.fleet.scenario import checked_plan, fleet_warnings, load_fleet
+    from mecanum.fleet.scenario import checked_plan, fleet_warnings
+    from mecanum.fleet.schema import load_fleet
 
     try:
         fleet = load_fleet(scenario)
@@ -221,7 +222,8 @@ def validate_fleet(scenario: str) -> None:
     """``mecanum validate`` on a fleet: every problem one line each (exit 2), the warnings, then
     ``ok: <name> (robots, missions, zones, hand-offs)``."""
     from mecanum.cli.common import EXIT_BAD_INPUT
-    from mecanum.fleet.scenario import checked_plan, fleet_warnings, load_fleet
+    from mecanum.fleet.scenario import checked_plan, fleet_warnings
+    from mecanum.fleet.schema import load_fleet
     from mecanum.scenario.problems import ScenarioError
 
     try:
@@ -391,11 +393,11 @@ def _robot_table(result: FleetResult) -> Table:
         table.add_column(col, justify="left" if col == "robot" else "right", no_wrap=True)
     waited = _waited(result)
     for name, run in zip(result.names, result.runs):
-        arrival = run.figures.arrival_times[-1]
+        arrival = run.outcome.arrival_times[-1]
         table.add_row(
             user_cell(name), str(len(run.plan.missions)), f"{run.plan.missions[-1].nominal_end:.2f}",
             f"{arrival:.2f}" if math.isfinite(arrival) else "—",
-            ("≥ " if not run.completed else "") + f"{run.lateness:+.3f}", f"{run.figures.max_delay:.3f}",
+            ("≥ " if not run.completed else "") + f"{run.lateness:+.3f}", f"{run.outcome.max_delay:.3f}",
             str(sum(w.robot == name for w in result.waits)), f"{waited[name]:.2f}",
             str(sum(m.robot == name for m in result.messages)),
         )

@@ -89,39 +89,10 @@ def sweep_cmd(
     sc = load_checked(err, scenario, seed, policy, False)
     if not grid:
         fail(err, "--grid: give at least one KEY=V1,V2,... (e.g. --grid robot.v_max=1.2,1.8)")
-    missing = []
-    for module in ("distributed", "xarray", "h5netcdf", "h5py"):
-        try:
-            __import__(module)
-        except ImportError:
-            missing.append(module)
-    if missing:
-        fail(err, f"mecanum sweep needs the sweep extra (pip install 'mecanum[sweep]'); missing: {', '.join(missing)}")
-    from mecanum.scenario.problems import ScenarioError
-    from mecanum.sweep import (
-        CACHE_FOLDER,
-        expand_grid,
-        grid_dimension,
-        parse_grid,
-        pending,
-        run_sweep,
-        sweep_dataset,
-        value_label,
-    )
+    _need_the_sweep_extra(err)
+    from mecanum.sweep import CACHE_FOLDER, pending, run_sweep, sweep_dataset
 
-    axes, problems = [], []
-    for option in grid:
-        try:
-            axes.append(parse_grid(option))
-        except ScenarioError as exc:
-            problems += exc.problems
-    if not problems:
-        try:
-            points = expand_grid(sc, axes, runs)
-        except ScenarioError as exc:
-            problems += exc.problems
-    if problems:
-        fail(err, "\n  ".join(["the grid is invalid:"] + problems))
+    axes, points = _grid_points(err, sc, grid, runs)
     if tolerance is None:
         from mecanum.model.metrics import ON_TIME_TOLERANCE
 
@@ -132,8 +103,6 @@ def sweep_cmd(
         stage = o.stage
         from distributed import Client, LocalCluster
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-        from rich.table import Table
-        from rich.text import Text
 
         from mecanum.report.sweep import write_sweep
 
@@ -193,27 +162,75 @@ def sweep_cmd(
             f"{len(points)} grid point(s) × {runs} run(s) on {where}"
             + (f"; {resumed} point(s) resumed from {out / CACHE_FOLDER}" if resumed else ""),
         )
-        table = Table(title="sweep")
-        for a in axes:
-            table.add_column(Text(a.key))
-        for name in ("runs", "failed", "P(on time) [95 %]", "lateness p50 (s)", "p90 (s)", "max (s)"):
-            table.add_column(name, justify="right")
-        for point, outcome in zip(points, outcomes):
-            cells = [value_label(v) for v in point.values]
-            if outcome.ok:
-                sel = dict(zip([grid_dimension(a.key) for a in axes], point.index))
-                lo = float(ds["on_time_low"].isel(sel))
-                hi = float(ds["on_time_high"].isel(sel))
-                s = outcome.summary
-                cells += [
-                    str(outcome.runs), str(outcome.failed), f"{s['on_time']:.3f} [{lo:.3f}, {hi:.3f}]",
-                    f"{s['lateness']['p50']:.3f}", f"{s['lateness']['p90']:.3f}", f"{s['lateness']['max']:.3f}",
-                ]
-            else:
-                cells += ["0", str(outcome.failed), "failed", "", "", ""]
-            table.add_row(*(Text(c) for c in cells))  # literal: values may hold brackets
-        console.print(table)
+        console.print(_sweep_table(axes, points, outcomes, ds))
         write_sweep(ds, stage, plots=not no_plots)
     wrote(console, out, o.written)
     failed = len(outcomes) - len(good)
     plain(console, f"point files in {out / CACHE_FOLDER}/" + (f"; {failed} grid point(s) failed" if failed else ""))
+
+
+def _need_the_sweep_extra(err) -> None:  # type: ignore[no-untyped-def]
+    """Exit 2 naming the missing modules unless the sweep extra is installed."""
+    from mecanum.cli.common import fail
+
+    missing = []
+    for module in ("distributed", "xarray", "h5netcdf", "h5py"):
+        try:
+            __import__(module)
+        except ImportError:
+            missing.append(module)
+    if missing:
+        fail(err, f"mecanum sweep needs the sweep extra (pip install 'mecanum[sweep]'); missing: {', '.join(missing)}")
+
+
+def _grid_points(err, sc, grid: list[str], runs: int):  # type: ignore[no-untyped-def]
+    """The ``--grid`` axes and every grid point of ``runs`` runs of ``sc``; exit 2 listing every
+    problem of the grid (its keys, its values, the scenarios they make) before anything runs."""
+    from mecanum.cli.common import fail
+    from mecanum.scenario.problems import ScenarioError
+    from mecanum.sweep import expand_grid, parse_grid
+
+    axes, problems, points = [], [], []
+    for option in grid:
+        try:
+            axes.append(parse_grid(option))
+        except ScenarioError as exc:
+            problems += exc.problems
+    if not problems:
+        try:
+            points = expand_grid(sc, axes, runs)
+        except ScenarioError as exc:
+            problems += exc.problems
+    if problems:
+        fail(err, "\n  ".join(["the grid is invalid:"] + problems))
+    return axes, points
+
+
+def _sweep_table(axes, points, outcomes, ds):  # type: ignore[no-untyped-def]
+    """The console table of a sweep: per grid point its values, runs, failures, P(on time) with its
+    95 % Wilson interval and the lateness percentiles (s)."""
+    from rich.table import Table
+    from rich.text import Text
+
+    from mecanum.sweep import grid_dimension, value_label
+
+    table = Table(title="sweep")
+    for a in axes:
+        table.add_column(Text(a.key))
+    for name in ("runs", "failed", "P(on time) [95 %]", "lateness p50 (s)", "p90 (s)", "max (s)"):
+        table.add_column(name, justify="right")
+    for point, outcome in zip(points, outcomes):
+        cells = [value_label(v) for v in point.values]
+        if outcome.ok:
+            sel = dict(zip([grid_dimension(a.key) for a in axes], point.index))
+            lo = float(ds["on_time_low"].isel(sel))
+            hi = float(ds["on_time_high"].isel(sel))
+            s = outcome.summary
+            cells += [
+                str(outcome.runs), str(outcome.failed), f"{s['on_time']:.3f} [{lo:.3f}, {hi:.3f}]",
+                f"{s['lateness']['p50']:.3f}", f"{s['lateness']['p90']:.3f}", f"{s['lateness']['max']:.3f}",
+            ]
+        else:
+            cells += ["0", str(outcome.failed), "failed", "", "", ""]
+        table.add_row(*(Text(c) for c in cells))  # literal: values may hold brackets
+    return table

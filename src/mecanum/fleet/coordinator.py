@@ -29,7 +29,15 @@ import numpy as np
 from mecanum.fleet import DependencyGraph
 from mecanum.fleet.graph import EDGE_KINDS
 from mecanum.fleet.results import Message, Wait, WaitKind
-from mecanum.fleet.scenario import FleetPlan, FleetPolicy, FleetScenario, fleet_policy_problem, plan_fleet, robot_seed
+from mecanum.fleet.scenario import (
+    FleetPlan,
+    FleetPolicy,
+    FleetScenario,
+    fleet_policy_problem,
+    plan_fleet,
+    robot_policy,
+    robot_seed,
+)
 from mecanum.model.missions import NominalPlan
 from mecanum.model.profiles import InfeasibleProfileError, PiecewiseProfile, ProfileError, fit_between, plan_stop
 from mecanum.model.sensors import ObstacleMonitor
@@ -46,10 +54,6 @@ _OWN = EDGE_KINDS.index("own")
 
 #: Position tolerance (m, relative to max(1, |s|)) of "the reference is at the gate".
 _AT = 1e-9
-
-
-def _robot_policy(policy: str) -> str:
-    return "none" if policy == "none" else "catch-up"
 
 
 def _reached(p: PiecewiseProfile, s: float) -> bool:
@@ -181,7 +185,7 @@ def _specs(fleet: FleetScenario, seed: int, policy: str) -> tuple[Scenario, ...]
         sc = r.scenario
         if fleet.horizon is not None and sc.horizon != fleet.horizon:
             sc = sc.with_changes(horizon=fleet.horizon)
-        specs.append(resolve(sc, robot_seed(seed, i), _robot_policy(policy)))  # type: ignore[arg-type]
+        specs.append(resolve(sc, robot_seed(seed, i), robot_policy(policy)))  # type: ignore[arg-type]
     return tuple(specs)
 
 

@@ -204,7 +204,7 @@ class FleetResult:
     @property
     def arrival_time(self) -> float:
         """When the last robot's reference reached its last goal (s); NaN if one never did."""
-        ends = [r.figures.arrival_times[-1] for r in self.runs]
+        ends = [r.outcome.arrival_times[-1] for r in self.runs]
         return float(max(ends)) if all(np.isfinite(ends)) else float("nan")
 
     @property
@@ -213,7 +213,7 @@ class FleetResult:
         its latest robot; may be negative when every robot is early."""
         if self.completed:
             return self.arrival_time - self.nominal_end
-        return max(r.figures.lateness + r.figures.nominal_ends[-1] for r in self.runs) - self.nominal_end
+        return max(r.outcome.lateness + r.outcome.nominal_ends[-1] for r in self.runs) - self.nominal_end
 
     def on_time(self, tolerance: float = ON_TIME_TOLERANCE, basis: str | None = None) -> bool:
         """Whether the global mission is on time (the package's one rule): its last arrival at most
@@ -223,7 +223,7 @@ class FleetResult:
         bases = [r.scenario.on_time_basis if basis is None else basis for r in self.runs]
         if all(b == "reference" for b in bases):
             return bool(on_time(self.completed, self.lateness, tolerance))
-        ends = [r.figures.robot_arrival_times[-1] if b == "robot" else r.figures.arrival_times[-1]
+        ends = [r.outcome.robot_arrival_times[-1] if b == "robot" else r.outcome.arrival_times[-1]
                 for r, b in zip(self.runs, bases)]
         arrived = bool(all(np.isfinite(ends)))  # a robot that never arrived (on its basis) is never on time
         return bool(on_time(arrived, float(max(ends)) - self.nominal_end if arrived else math.inf, tolerance))

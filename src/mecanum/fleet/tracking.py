@@ -51,7 +51,7 @@ from mecanum.fleet.scenario import FleetPlan, FleetPolicy, FleetScenario, fleet_
 from mecanum.model.missions import NominalPlan
 from mecanum.model.profiles import PiecewiseProfile, ProfileError
 from mecanum.reconfig.supervisor import LookEvent
-from mecanum.sim.lanes import lane_figures, lane_result, run_lanes
+from mecanum.sim.lanes import lane_outcomes, lane_result, run_lanes
 from mecanum.sim.results import RunFailure, SimulationResult
 
 __all__ = ["Replay", "simulate_fleet", "simulate_fleet_batch", "separation"]
@@ -91,7 +91,7 @@ def _track(fleet: FleetScenario, dec: FleetDecisions, workers: int = 1, record: 
                     record=record)
         if o.lanes[0].failure is not None:
             raise ProfileError(f"{fleet.robots[i].name}: re-planning failed {o.lanes[0].failure}")
-        return lane_result(o, lane_figures(o), 0)
+        return lane_result(o, lane_outcomes(o), 0)
 
     n = len(dec.specs)
     if workers <= 1 or n == 1:
@@ -199,7 +199,7 @@ def simulate_fleet(
         progress and pose and δ — what the fleet's outputs and figures use, 64 bytes a sample; the
         run's other arrays (measurement, estimate, wheel speeds, saturation, reference velocity,
         nominal pose, the robot's own δ) then read NaN. ``"all"``: everything, as a single run (216
-        bytes a sample). The figures (``runs[i].figures``) are the same either way.
+        bytes a sample). The figures (``runs[i].outcome``) are the same either way.
 
     Returns
     -------
@@ -283,8 +283,8 @@ def simulate_fleet_batch(
             for w in res.waits:
                 if math.isfinite(w.until):
                     wait[fleet.names.index(w.robot)] += w.until - w.since
-            rows.append((res.lateness, res.completed, [r.figures.lateness for r in res.runs],
-                         [r.figures.completed for r in res.runs], wait, res.min_separation, touch, len(res.messages),
+            rows.append((res.lateness, res.completed, [r.outcome.lateness for r in res.runs],
+                         [r.outcome.completed for r in res.runs], wait, res.min_separation, touch, len(res.messages),
                          bool(res.deadlock)))
             ok.append(int(s))
         if progress is not None:

@@ -472,6 +472,24 @@ def _snap(s: Array, breaks: Array) -> Array:
     return np.where(np.abs(near - s) <= TOUCH, near, s)
 
 
+def _components(n: int, ea: NDArray[np.intp], eb: NDArray[np.intp]) -> NDArray[np.intp]:
+    """The connected components of ``n`` nodes joined by the edges ``ea[k]–eb[k]``: per node the
+    smallest node of its component. Roots hooked to the smaller root, then full pointer jumping
+    (Shiloach–Vishkin style), vectorised; O(log n) rounds."""
+    label = np.arange(n, dtype=np.intp)
+    while True:
+        la, lb = label[ea], label[eb]
+        differ = la != lb
+        if not np.any(differ):
+            return label
+        np.minimum.at(label, np.maximum(la[differ], lb[differ]), np.minimum(la[differ], lb[differ]))
+        while True:
+            nxt = label[label]
+            if np.array_equal(nxt, label):
+                break
+            label = nxt
+
+
 def conflict_zones(
     routes: Sequence[Route],
     radii: ArrayLike,
@@ -580,22 +598,8 @@ def conflict_zones(
     run_start = np.flatnonzero(new_run)
 
     # zones = connected components of the hits, joined by the runs they share: every piece is an
-    # edge (its hit, the first hit of its run); roots hooked to the smaller root, then full pointer
-    # jumping (Shiloach–Vishkin style), vectorised; O(log n) rounds
-    ea = hid
-    eb = hid[run_start][run]
-    label = np.arange(n_hits, dtype=np.intp)
-    while True:
-        la, lb = label[ea], label[eb]
-        differ = la != lb
-        if not np.any(differ):
-            break
-        np.minimum.at(label, np.maximum(la[differ], lb[differ]), np.minimum(la[differ], lb[differ]))
-        while True:
-            nxt = label[label]
-            if np.array_equal(nxt, label):
-                break
-            label = nxt
+    # edge (its hit, the first hit of its run)
+    label = _components(n_hits, hid, hid[run_start][run])
 
     # a visit: one run of one robot (its hull); each run lies in exactly one component
     r_lo = np.minimum.reduceat(lo, run_start)

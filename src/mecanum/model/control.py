@@ -29,7 +29,7 @@ from mecanum.model.kinematics import MecanumGeometry
 if TYPE_CHECKING:  # numba is loaded on first use, not on import
     from mecanum.kernel.loop import ControlLaw
 
-__all__ = ["ControllerError", "ControllerParams", "Command", "FeedbackLinearizingController"]
+__all__ = ["ControllerError", "ControllerParams", "Command", "FeedbackLinearizingController", "pole_problem"]
 
 Array = NDArray[np.float64]
 Discretization = Literal["exact", "paper"]
@@ -38,6 +38,14 @@ Discretization = Literal["exact", "paper"]
 class ControllerError(ValueError):
     """Invalid controller parameters."""
 
+
+def pole_problem(pole: float, sample_time: float) -> str | None:
+    """Why a pole (rad/s, < 0) is unstable at ``sample_time`` (s) — the sampled error
+    ``e_{k+1} = (1 + p Ts) e_k`` grows unless ``|1 + p Ts| < 1`` — or None: the one stability check."""
+    if abs(1.0 + pole * sample_time) < 1.0:
+        return None
+    return (f"{pole:g} rad/s is unstable with sample_time {sample_time:g} s "
+            f"(|1 + p Ts| = {abs(1.0 + pole * sample_time):.3g} >= 1; need p > {-2.0 / sample_time:g})")
 
 @dataclass(frozen=True, slots=True)
 class ControllerParams:
@@ -67,11 +75,8 @@ class ControllerParams:
         for axis, p in zip(("x", "y", "theta"), poles):
             if not math.isfinite(p) or p >= 0:
                 raise ControllerError(f"poles.{axis}: must be a finite number < 0 (rad/s), got {p!r}")
-            if abs(1.0 + p * ts) >= 1.0:
-                raise ControllerError(
-                    f"poles.{axis}: {p:g} rad/s is unstable with sample_time {ts:g} s "
-                    f"(|1 + p Ts| = {abs(1.0 + p * ts):.3g} >= 1; need p > {-2.0 / ts:g})"
-                )
+            if (problem := pole_problem(p, ts)) is not None:
+                raise ControllerError(f"poles.{axis}: {problem}")
         object.__setattr__(self, "poles", poles)
         if self.discretization not in ("exact", "paper"):
             raise ControllerError(

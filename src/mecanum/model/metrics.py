@@ -24,6 +24,7 @@ __all__ = [
     "control_effort",
     "DELAY_TOLERANCE",
     "ON_TIME_TOLERANCE",
+    "missions_on_time",
     "summarize_runs",
     "on_time",
     "statistics_from_sums",
@@ -109,6 +110,13 @@ def on_time(completed: ArrayLike, lateness: ArrayLike, tolerance: float = ON_TIM
     """Whether a global mission is on time: completed within its horizon and at most ``tolerance``
     (s) late (``lateness`` in s). The one on-time rule of the package; shapes broadcast."""
     return np.asarray(completed, dtype=bool) & (np.asarray(lateness, dtype=float) <= tolerance)
+
+
+def missions_on_time(delays: ArrayLike, tolerance: float = ON_TIME_TOLERANCE) -> NDArray[np.bool_]:
+    """Whether each mission is on time: it arrived (its delay at arrival, s, is not NaN) at most
+    ``tolerance`` (s) after its nominal end. The one per-mission rule of the package."""
+    with np.errstate(invalid="ignore"):
+        return np.asarray(delays, dtype=float) <= tolerance  # NaN (never arrived) compares False
 
 
 @dataclass(frozen=True, slots=True)
@@ -221,8 +229,7 @@ def summarize_runs(
     runs = late.size
     if runs == 0:
         raise ValueError("need at least one run")
-    with np.errstate(invalid="ignore"):
-        missions = np.where(np.isnan(arrival), False, arrival <= tolerance)
+    missions = missions_on_time(arrival, tolerance)
     completed = ~np.isnan(arrival[:, -1]) if arrival.ndim == 2 and arrival.shape[1] else np.ones(runs, bool)
 
     def pct(x: np.ndarray) -> dict[str, float]:

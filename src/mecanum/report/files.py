@@ -94,7 +94,7 @@ def contacts(result: SimulationResult) -> list[dict[str, Any]]:
     :class:`mecanum.sim.results.Contact`): ``obstacle`` (name), ``time`` (s, first sample of the contact)
     and ``depth`` (m, the deepest overlap of the robot's footprint — the disc of radius
     √(l_x² + l_y²) about its centre — with the obstacle's disc)."""
-    return [{"obstacle": c.obstacle, "time": float(c.time), "depth": float(c.depth)} for c in result.figures.contacts]
+    return [{"obstacle": c.obstacle, "time": float(c.time), "depth": float(c.depth)} for c in result.outcome.contacts]
 
 
 def contact_lines(result: SimulationResult, name: Callable[[str], str] = str) -> list[str]:
@@ -184,7 +184,7 @@ def summary(result: SimulationResult) -> dict[str, Any]:
         "scenario": sc.name,
         "options": run_options(sc),
         "trajectory_units": {c: TRAJECTORY_UNITS[c] for c in trajectory_columns(result)},
-        "saturated_fraction": result.figures.saturated_fraction,
+        "saturated_fraction": result.outcome.saturated_fraction,
         "policy": result.policy,
         "seed": sc.seed,
         "sample_time": sc.controller.sample_time,
@@ -249,7 +249,7 @@ def compare_row(result: SimulationResult, label: str | None = None) -> dict[str,
         "estimator": result.scenario.estimator.kind,
         "max_wheel_speed": result.scenario.geometry.max_wheel_speed,
         "j_max": result.scenario.limits.j_max,
-        "saturated_fraction": result.figures.saturated_fraction,
+        "saturated_fraction": result.outcome.saturated_fraction,
         "final_delay": result.final_delay,
         "max_delay": float(np.max(result.delay)),
         "nominal_end": result.plan.missions[-1].nominal_end,

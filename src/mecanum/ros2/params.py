@@ -9,7 +9,6 @@ them FL, FR, RL, RR (the paper's eq. (4)). Both use the same kinematics
 
 from __future__ import annotations
 
-
 from mecanum.ros2.conventions import JOINT_NAMES
 from mecanum.scenario.spec import Scenario
 

@@ -185,7 +185,7 @@ def load_scenario(source: str | Path = "paper") -> Scenario:
 
     Raises :class:`ScenarioError` on a missing file, a file over :data:`MAX_FILE_BYTES`, unreadable or
     malformed TOML, or invalid content. A UTF-8 byte order mark at the start is ignored. A fleet
-    file (``[[robots]]``) is refused: load it with :func:`mecanum.fleet.scenario.load_fleet`.
+    file (``[[robots]]``) is refused: load it with :func:`mecanum.fleet.schema.load_fleet`.
     """
     document, label = read_document(source)
     return parse_scenario(document, label)

@@ -3,7 +3,7 @@ offending field), the agreed ranges of every kind of field (:data:`RANGES`, :cla
 text and seed checks, and :func:`echo`, the one way a user's value is repeated in a message.
 
 Shared by the scenario's own checks (:mod:`mecanum.scenario.spec`), its file schema
-(:mod:`mecanum.scenario.schema`), fleet files (:mod:`mecanum.fleet.scenario`) and the command line
+(:mod:`mecanum.scenario.schema`), fleet files (:mod:`mecanum.fleet.schema`) and the command line
 (:mod:`mecanum.cli.common`): standard library only, so the command line imports it at no cost.
 """
 

@@ -27,14 +27,14 @@ from pydantic import (
     model_validator,
 )
 
-from mecanum.model.control import ControllerParams
+from mecanum.model.control import ControllerParams, pole_problem
 from mecanum.model.estimation import EstimatorParams
 from mecanum.model.kinematics import PLANNING_HEADROOM, ActuationModel, MecanumGeometry
 from mecanum.model.missions import GOAL_TOLERANCE, GlobalMission, Mission, MissionError
 from mecanum.model.profiles import MotionLimits
 from mecanum.model.sensors import Blockage, CircleObstacle, PoseSensor, RandomBlockages, Sonar
 from mecanum.reconfig.policies import Policy
-from mecanum.scenario.problems import ECHO_CHARS, RANGES, TEXT_MAX, ScenarioError, _control, echo
+from mecanum.scenario.problems import ECHO_CHARS, RANGES, TEXT_MAX, Range, ScenarioError, _control, echo
 from mecanum.scenario.spec import (
     _CHECKS,
     _UNKNOWN,
@@ -48,6 +48,8 @@ from mecanum.scenario.spec import (
 )
 
 __all__ = [
+    "pydantic_problems",
+    "ranged",
     "MAX_DEPTH",
     "FLEET_KEYS",
     "is_fleet_document",
@@ -55,8 +57,13 @@ __all__ = [
 ]
 
 
+def ranged(rng: Range) -> Any:
+    """The pydantic type of a number in the range ``rng`` (strict: a bool or a string is not a number)."""
+    return Annotated[float, Field(strict=True, allow_inf_nan=False), AfterValidator(rng.check)]
+
+
 def _ranged_type(kind: str) -> Any:
-    return Annotated[float, Field(strict=True, allow_inf_nan=False), AfterValidator(RANGES[kind].check)]
+    return ranged(RANGES[kind])
 
 
 def _count(n: int, what: str) -> Any:
@@ -74,11 +81,8 @@ def _pole(value: float, info: ValidationInfo) -> float:
     """A pole in its range, then stable for the section's sample time (when that is valid)."""
     RANGES["pole"].check(value)
     ts = info.data.get("sample_time")
-    if ts is not None and abs(1.0 + value * ts) >= 1.0:
-        raise ValueError(
-            f"{value:g} rad/s is unstable with sample_time {ts:g} s "
-            f"(|1 + p Ts| = {abs(1.0 + value * ts):.3g} >= 1; need p > {-2.0 / ts:g})"
-        )
+    if ts is not None and (problem := pole_problem(value, ts)) is not None:
+        raise ValueError(problem)
     return value
 
 
@@ -463,7 +467,7 @@ def _loc(loc: tuple[object, ...]) -> str:
     return out
 
 
-def _suggest(loc: tuple[object, ...]) -> str:
+def _suggest(loc: tuple[object, ...], keys: dict[str, tuple[str, ...]]) -> str:
     """``, did you mean 'x'?`` for an unknown key, when a known key of that table is close; a hint
     when a top-level key landed in a table (in TOML a key after ``[table]`` belongs to that table)."""
     key = str(loc[-1])
@@ -473,8 +477,8 @@ def _suggest(loc: tuple[object, ...]) -> str:
     table = parents[-1] if parents else ""
     if table == "obstacles":
         table = "blockage"
-    candidates = _KEYS.get(table, ())
-    if table and key in _KEYS[""]:
+    candidates = keys.get(table, ())
+    if table and key in keys.get("", ()):
         return (
             f", but '{key}' is a top-level key: in TOML every key after a [table] header belongs to that "
             "table, so put top-level keys before the first [table]"
@@ -527,10 +531,15 @@ def _numeric(text: str) -> bool:
     return len(text) <= ECHO_CHARS and math.isfinite(value)
 
 
-def _pydantic_problems(err: ValidationError) -> list[str]:
+def pydantic_problems(err: ValidationError, prefix: tuple[object, ...] = (),
+                      keys: dict[str, tuple[str, ...]] | None = None) -> list[str]:
+    """A pydantic error as our problems, one line each naming the field path (``prefix`` + the
+    error's location): plain wording, the value echoed, ``did you mean`` for an unknown key among
+    ``keys`` (table name → its keys, ``""`` the top level; default the scenario file's)."""
+    keys = _KEYS if keys is None else keys
     problems = []
     for e in err.errors():
-        loc = tuple(e["loc"])
+        loc = tuple(prefix) + tuple(e["loc"])
         path = _loc(loc)
         given = e.get("input")
         if e["type"] == "value_error":
@@ -546,7 +555,7 @@ def _pydantic_problems(err: ValidationError) -> list[str]:
         ctx = {k: (f"{v:g}" if isinstance(v, (int, float)) else v) for k, v in e.get("ctx", {}).items()}
         got = f", got {echo(given)}" if "input" in e else ""
         if e["type"] == "extra_forbidden":
-            msg = "unknown key" + _suggest(loc)
+            msg = "unknown key" + _suggest(loc, keys)
         elif e["type"] == "missing":
             msg = "required key is missing"
         elif e["type"] == "float_type" and isinstance(given, int) and not isinstance(given, bool):
@@ -760,7 +769,7 @@ def parse_scenario(document: dict[str, object], source: str = "") -> Scenario:
     if is_fleet_document(document):
         raise ScenarioError(
             ["(document): a fleet scenario ([[robots]] or [fleet]), not a single-robot one: load it with "
-             "mecanum.fleet.scenario.load_fleet (or load_any)"],
+             "mecanum.fleet.schema.load_fleet (or load_any)"],
             source,
         )
     raw = document.get("obstacles")
@@ -775,7 +784,7 @@ def parse_scenario(document: dict[str, object], source: str = "") -> Scenario:
     try:
         doc = _Scenario.model_validate(document)
     except ValidationError as err:
-        problems += _pydantic_problems(err)
+        problems += pydantic_problems(err)
         problems += [p for p in _partial(document, err) if p not in problems]
         raise ScenarioError(problems, source) from None
     try:
@@ -787,7 +796,7 @@ def parse_scenario(document: dict[str, object], source: str = "") -> Scenario:
     return sc
 
 
-#: Top-level keys that make a document a fleet scenario (see :mod:`mecanum.fleet.scenario`).
+#: Top-level keys that make a document a fleet scenario (see :mod:`mecanum.fleet.schema`).
 FLEET_KEYS = ("robots", "fleet")
 
 

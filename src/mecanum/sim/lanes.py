@@ -5,7 +5,7 @@ and the fleet's tracking pass: it builds the frozen loop parameters once (:func:
 groups runs into lanes (:class:`_Lane`), and between events (a blockage starts, the way clears, a
 :class:`~mecanum.reconfig.supervisor.Lookout` changes the reference) stops or re-plans a lane's
 reference — changing only its knots — while every lane's runs advance on their own to their lane's
-next event. :func:`lane_figures` and :func:`lane_result` turn its :class:`LaneOutput` into figures
+next event. :func:`lane_outcomes` and :func:`lane_result` turn its :class:`LaneOutput` into figures
 and :class:`~mecanum.sim.results.SimulationResult` objects.
 
 Times in s (sample k at t0 + k Ts, :func:`sample_index`), positions in m.
@@ -46,9 +46,9 @@ from mecanum.model.sensors import Blockage, CircleObstacle, Obstacle, ObstacleMo
 from mecanum.reconfig.policies import compiled, replan_arrays
 from mecanum.reconfig.supervisor import Lookout, Supervisor
 from mecanum.scenario.spec import Scenario
-from mecanum.sim.results import Contact, Event, RunFigures, SimulationResult, TraceExtras
+from mecanum.sim.results import Contact, Event, RunOutcome, SimulationResult, TraceExtras
 
-__all__ = ["POSE_FIELDS", "LaneOutput", "run_lanes", "lane_figures", "lane_result", "loop_params", "profile_knots",
+__all__ = ["POSE_FIELDS", "LaneOutput", "run_lanes", "lane_outcomes", "lane_result", "loop_params", "profile_knots",
            "sample_index", "last_index"]
 
 _log = logging.getLogger(__name__)
@@ -413,7 +413,7 @@ def run_lanes(
     return LaneOutput(nominal, pa, tuple(specs), tuple(lanes), lane_of, state, stats, trace)
 
 
-def lane_figures(out: LaneOutput) -> dict[str, np.ndarray]:
+def lane_outcomes(out: LaneOutput) -> dict[str, np.ndarray]:
     """Per-run figures from the kernel's accumulators and the lanes' pass (arrays over runs)."""
     nominal_ends = np.array([pm.nominal_end for pm in out.nominal.missions])
     acc, rec = out.state.acc, out.stats.rec[out.lane_of]
@@ -447,11 +447,11 @@ def lane_figures(out: LaneOutput) -> dict[str, np.ndarray]:
     }
 
 
-def _run_figures(out: LaneOutput, figs: dict[str, np.ndarray], r: int) -> RunFigures:
-    """Row r of :func:`lane_figures` as one run's :class:`RunFigures`."""
+def _run_outcome(out: LaneOutput, figs: dict[str, np.ndarray], r: int) -> RunOutcome:
+    """Row r of :func:`lane_outcomes` as one run's :class:`RunOutcome`."""
     acc = out.state.acc[r]
     lane = out.lanes[int(out.lane_of[r])]
-    return RunFigures(
+    return RunOutcome(
         tracking=TrackingStatistics(
             tuple(float(v) for v in figs["mean_abs"][r]), tuple(float(v) for v in figs["std_abs"][r]),
             tuple(float(v) for v in figs["max_abs"][r]), int(figs["samples"][r]),
@@ -512,7 +512,7 @@ def lane_result(out: LaneOutput, figs: dict[str, np.ndarray], r: int) -> Simulat
             Event(float(time[k]), kind, names, float(progress[k]), _clean(float(delays[k])))
             for k, kind, names in lane.events
         ),
-        figures=_run_figures(out, figs, r),
+        outcome=_run_outcome(out, figs, r),
     )
 
 

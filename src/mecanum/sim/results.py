@@ -1,9 +1,9 @@
 """What a simulation returns: typed result objects (the report layer reads only these).
 
 * :class:`Event` — a change of the way ahead during a run (blocked, clear).
-* :class:`RunFigures` — one run's figures, computed by the compiled loop in the same pass as the run
+* :class:`RunOutcome` — what came out of one run (arrivals, lateness, δ, Table 2, effort), computed by the compiled loop in the same pass as the run
   (Table-2 sums, arrivals, delay, peak speed, effort): no stored samples are needed for them.
-* :class:`SimulationResult` — one run with every sample stored, and its :class:`RunFigures`.
+* :class:`SimulationResult` — one run with every sample stored, and its :class:`RunOutcome`.
 * :class:`BatchResult` — the figures of many runs, one row per run.
 
 A fleet run's results (:mod:`mecanum.fleet.results`) hold one :class:`SimulationResult` per robot.
@@ -23,6 +23,7 @@ from mecanum.model.metrics import (
     ON_TIME_TOLERANCE,
     ObstacleDelay,
     TrackingStatistics,
+    missions_on_time,
     obstacle_delays,
     on_time,
     summarize_runs,
@@ -36,7 +37,7 @@ from mecanum.scenario.spec import Scenario
 __all__ = [
     "Event",
     "Contact",
-    "RunFigures",
+    "RunOutcome",
     "SimulationResult",
     "TraceExtras",
     "BatchResult",
@@ -101,8 +102,9 @@ class RunFailure:
 
 
 @dataclass(frozen=True, slots=True)
-class RunFigures:
-    """One run's figures, from the compiled loop's accumulators and its reference's own pass.
+class RunOutcome:
+    """What came out of one run — its figures — from the compiled loop's accumulators and its
+    reference's own pass.
 
     Attributes
     ----------
@@ -234,8 +236,9 @@ class SimulationResult:
         Distance from the robot centre to the nearest present geometric obstacle's edge (m); inf
         when none is present.
     events : tuple of Event
-    figures : RunFigures
-        The run's figures, computed by the loop itself.
+    outcome : RunOutcome
+        What came out of the run (arrivals, lateness, δ, Table 2, effort, contacts), computed by
+        the loop itself.
     """
 
     scenario: Scenario
@@ -254,7 +257,7 @@ class SimulationResult:
     delay: Array
     clearance: Array
     events: tuple[Event, ...]
-    figures: RunFigures
+    outcome: RunOutcome
     extras: TraceExtras = field(repr=False, compare=False)
 
     @property
@@ -275,7 +278,7 @@ class SimulationResult:
         """Table-2 statistics of the run against the true state (from the loop's sums) or the measurement."""
         actual = self._actual(against)
         if against == "state":
-            return self.figures.tracking
+            return self.outcome.tracking
         return tracking_statistics(self.reference_pose, actual)
 
     def _actual(self, against: str) -> Array:
@@ -287,21 +290,21 @@ class SimulationResult:
 
     def arrival_times(self) -> list[float | None]:
         """Per mission, the first sample time (s) at which the reference has reached its goal, or None."""
-        return [None if not np.isfinite(a) else float(a) for a in self.figures.arrival_times]
+        return [None if not np.isfinite(a) else float(a) for a in self.outcome.arrival_times]
 
     def robot_arrival_times(self) -> list[float | None]:
         """Per mission, the first sample time (s) at which the robot itself was within the goal
-        tolerance of its goal (see :class:`RunFigures`), or None."""
-        return [None if not np.isfinite(a) else float(a) for a in self.figures.robot_arrival_times]
+        tolerance of its goal (see :class:`RunOutcome`), or None."""
+        return [None if not np.isfinite(a) else float(a) for a in self.outcome.robot_arrival_times]
 
     @property
     def completed(self) -> bool:
         """Whether the reference reached the last goal within the horizon."""
-        return self.figures.completed
+        return self.outcome.completed
 
     def delays_at_arrival(self) -> list[float | None]:
         """Per mission, arrival time − nominal end time (s), or None if it did not arrive."""
-        return [None if a is None else a - e for a, e in zip(self.arrival_times(), self.figures.nominal_ends)]
+        return [None if a is None else a - e for a, e in zip(self.arrival_times(), self.outcome.nominal_ends)]
 
     @property
     def lateness(self) -> float:
@@ -310,15 +313,15 @@ class SimulationResult:
         For a run that did not finish within its horizon this is a lower bound,
         ``max(t_end − nominal end, 0)``; see :attr:`completed`.
         """
-        return self.figures.lateness
+        return self.outcome.lateness
 
     @property
     def robot_lateness(self) -> float:
         """How late the robot itself reached the last goal (within the scenario's goal tolerance)
         against its nominal end (s); when it never did, the reference's :attr:`lateness` (a lower
         bound)."""
-        a = self.figures.robot_arrival_times[-1]
-        return float(a - self.figures.nominal_ends[-1]) if np.isfinite(a) else self.lateness
+        a = self.outcome.robot_arrival_times[-1]
+        return float(a - self.outcome.nominal_ends[-1]) if np.isfinite(a) else self.lateness
 
     def on_time(self, tolerance: float = ON_TIME_TOLERANCE, basis: str | None = None) -> bool:
         """Whether the global mission was completed at most ``tolerance`` (s) late, judged on
@@ -326,23 +329,23 @@ class SimulationResult:
         scenario's ``on_time_basis``)."""
         basis = self.scenario.on_time_basis if basis is None else basis
         if basis == "robot":
-            return bool(on_time(np.isfinite(self.figures.robot_arrival_times[-1]), self.robot_lateness, tolerance))
+            return bool(on_time(np.isfinite(self.outcome.robot_arrival_times[-1]), self.robot_lateness, tolerance))
         return bool(on_time(self.completed, self.lateness, tolerance))
 
     @property
     def final_delay(self) -> float:
         """δ at the last sample (s)."""
-        return self.figures.final_delay
+        return self.outcome.final_delay
 
     @property
     def peak_speed(self) -> float:
         """Largest path speed of the reference tracked (m/s)."""
-        return self.figures.peak_speed
+        return self.outcome.peak_speed
 
     @property
     def effort(self) -> float:
         """Control effort ∫‖u‖² dt over the applied commands (rad²/s)."""
-        return self.figures.effort
+        return self.outcome.effort
 
     def obstacle_delays(self) -> list[ObstacleDelay]:
         """Per obstacle of the scenario: when it was met, the peak delay and when it was compensated."""
@@ -370,7 +373,7 @@ class BatchResult:
         arrival − nominal end (s); NaN if it did not arrive.
     robot_arrival_times : ndarray (R, M)
         First sample at which the robot itself was within the goal tolerance of each goal (s), see
-        :class:`RunFigures`; NaN if it was not.
+        :class:`RunOutcome`; NaN if it was not.
     nominal_ends : ndarray (M,)
         Nominal end times (s).
     lateness, final_delay, max_delay : ndarray (R,)
@@ -457,8 +460,7 @@ class BatchResult:
         """(R, M) whether each mission arrived at most ``tolerance`` (s) after its nominal end, on
         ``basis`` (see :meth:`judged`)."""
         _, _, delays = self.judged(basis)
-        with np.errstate(invalid="ignore"):
-            return delays <= tolerance
+        return missions_on_time(delays, tolerance)
 
     def to_xarray(self, tolerance: float = ON_TIME_TOLERANCE):
         """The batch as an ``xarray.Dataset`` with dimensions ``run`` (coordinate ``seed``), ``mission``

@@ -24,10 +24,9 @@ from mecanum.model.missions import plan
 from mecanum.model.profiles import ProfileError
 from mecanum.model.sensors import Obstacle
 from mecanum.reconfig.policies import Policy, policy_problem
-from mecanum.scenario.problems import seed_problems
-from mecanum.scenario.problems import ScenarioError
+from mecanum.scenario.problems import ScenarioError, seed_problems
 from mecanum.scenario.spec import Scenario
-from mecanum.sim.lanes import lane_figures, lane_result, run_lanes
+from mecanum.sim.lanes import lane_outcomes, lane_result, run_lanes
 from mecanum.sim.results import BatchResult, Event, RunFailure, SimulationResult
 
 __all__ = [
@@ -100,11 +99,11 @@ def simulate(scenario: Scenario, *, seed: int | None = None, policy: Policy | No
     out = run_lanes([spec], nominal, store=True)
     if out.lanes[0].failure is not None:
         raise ProfileError(f"seed {spec.seed}: re-planning failed {out.lanes[0].failure}")
-    result = lane_result(out, lane_figures(out), 0)
+    result = lane_result(out, lane_outcomes(out), 0)
     for e in result.events:  # `mecanum -v` shows them
         _log.info("t = %.2f s: %s%s at s = %.2f m, δ = %.3f s", e.time, e.kind,
                   f" by {', '.join(e.obstacles)}" if e.obstacles else "", e.progress, e.delay)
-    for c in result.figures.contacts:
+    for c in result.outcome.contacts:
         _log.warning("t = %.2f s: contact with %s (overlap %.3f m)", c.time, c.obstacle, c.depth)
     return result
 
@@ -172,7 +171,7 @@ def simulate_batch(
         good = np.array([out.lanes[g].failure is None for g in out.lane_of], dtype=bool)
         for r in np.nonzero(~good)[0]:
             failed.append(RunFailure(specs[r].seed, str(out.lanes[out.lane_of[r]].failure)))
-        figs = lane_figures(out)
+        figs = lane_outcomes(out)
         kept_here = [lane_result(out, figs, r) for r in np.nonzero(good)[0]] if keep_runs else []
         return ([spec.seed for spec, g in zip(specs, good) if g], failed,
                 {key: value[good] for key, value in figs.items()}, kept_here)

@@ -107,7 +107,7 @@ def gantt_figure(result: FleetResult) -> Figure:
     nominal: list[tuple[int, float, float]] = []
     for i, (run, color) in enumerate(zip(result.runs, colors)):
         starts = mission_started(run)
-        arrivals = run.figures.arrival_times
+        arrivals = run.outcome.arrival_times
         nominal += [(i, pm.nominal_start, pm.nominal_end - pm.nominal_start) for pm in run.plan.missions]
         for done in (True, False):  # one call per robot and kind: thousands of missions draw fast
             bars = [
