@@ -105,6 +105,55 @@ def _kill(procs):
 
 # ------------------------------------------------------------------ types, names, params (no network)
 
+def _ros_shape_of_idl(tp):  # the field type of a cyclonedds IDL struct, as rosbags describes it
+    import typing
+
+    from cyclonedds.idl import IdlStruct
+    from cyclonedds.idl import types as idl
+
+    if tp is str:
+        return ("string",)
+    if isinstance(tp, type) and issubclass(tp, IdlStruct):
+        pkg, msg, _, name = tp.__idl_typename__.split("::")
+        return ("name", f"{pkg}/{msg}/{name.rstrip('_')}")
+    meta = typing.get_args(tp)[1]
+    if isinstance(meta, idl.array):
+        return ("array", _ros_shape_of_idl(meta.subtype), meta.length)
+    if isinstance(meta, idl.sequence):
+        return ("sequence", _ros_shape_of_idl(meta.subtype))
+    return (meta,)  # a primitive: Annotated[float, "float64"]
+
+
+def _ros_shape(node):  # a field type of rosbags' message definitions (ROS 2 Jazzy's)
+    from rosbags.typesys.base import Nodetype
+
+    kind, detail = node
+    if kind == Nodetype.NAME:
+        return ("name", detail)
+    if kind == Nodetype.BASE:
+        return (detail[0],)
+    return ("array", _ros_shape(detail[0]), detail[1]) if kind == Nodetype.ARRAY else ("sequence", _ros_shape(detail[0]))
+
+
+def test_the_dds_types_are_the_ros_2_message_definitions():
+    """Every IDL struct of mecanum.ros2.types has the fields of its ROS 2 message, in order and of the
+    same types, as the message definitions rosbags ships (the bag's layouts are built from them)."""
+    import dataclasses
+    import typing
+
+    from cyclonedds.idl import IdlStruct
+    from rosbags.typesys import Stores, get_typestore
+
+    defs = get_typestore(Stores.ROS2_JAZZY).fielddefs
+    structs = [c for c in vars(T).values() if isinstance(c, type) and issubclass(c, IdlStruct) and c is not IdlStruct]
+    assert len(structs) >= 17
+    for cls in structs:
+        name = _ros_shape_of_idl(cls)[1]
+        hints = typing.get_type_hints(cls, include_extras=True)
+        ours = [(f.name, _ros_shape_of_idl(hints[f.name])) for f in dataclasses.fields(cls)]
+        assert ours == [(n, _ros_shape(node)) for n, node in defs[name][1]], name
+
+
 def test_type_names_are_ros2s():
     assert T.Twist.__idl_typename__ == "geometry_msgs::msg::dds_::Twist_"
     assert T.Odometry.__idl_typename__ == "nav_msgs::msg::dds_::Odometry_"

@@ -56,6 +56,7 @@ __all__ = [
     "plan_fleet",
     "checked_plan",
     "robot_seed",
+    "name_problems",
     "robot_policy",
     "fleet_policy_problem",
 ]
@@ -89,6 +90,25 @@ _GRID_TOL = 1e-9
 
 #: A zone margin below this (m) gets a warning: it leaves no room for the tracking error.
 MARGIN_WARN = 0.1
+
+
+def name_problems(p: list[str], table: str, i: int, name: object, limit: int, seen: dict[str, int]) -> str | None:
+    """Check the name of entry ``i`` of ``table`` (``robots``, ``fleet.zones``): a text of at most
+    ``limit`` characters without control characters, not empty, not the name of an earlier entry
+    (``seen``: name → index, updated with a good name). Appends the problem to ``p`` and returns its
+    kind — ``"text"`` (not such a text), ``"empty"``, ``"taken"`` — or None for a good name."""
+    path, before = f"{table}[{i}].name", len(p)
+    check_text(p, path, name, limit)
+    if len(p) > before:
+        return "text"
+    if not name.strip():  # type: ignore[union-attr]
+        p.append(f"{path}: must not be empty")
+        return "empty"
+    if name in seen:
+        p.append(f"{path}: {echo(name)} is already the name of {table}[{seen[name]}]")  # type: ignore[index]
+        return "taken"
+    seen[name] = i  # type: ignore[index]
+    return None
 
 
 def robot_seed(seed: int, index: int) -> int:
@@ -261,16 +281,8 @@ def _fleet_object_problems(fleet: FleetScenario) -> list[str]:
         if not isinstance(r, FleetRobot) or not isinstance(r.scenario, Scenario):
             p.append(f"robots[{i}]: must be a FleetRobot holding a Scenario, got {echo(r)}")
             continue
-        before = len(p)
-        check_text(p, f"robots[{i}].name", r.name, TEXT_MAX["name"])
-        if len(p) == before:
-            if not r.name.strip():
-                p.append(f"robots[{i}].name: must not be empty")
-            elif r.name in seen:
-                p.append(f"robots[{i}].name: {echo(r.name)} is already the name of robots[{seen[r.name]}]")
-            else:
-                seen[r.name] = i
-                missions[r.name] = len(r.scenario.global_mission.missions)
+        if name_problems(p, "robots", i, r.name, TEXT_MAX["name"], seen) is None:
+            missions[r.name] = len(r.scenario.global_mission.missions)
         for k, o in enumerate(r.scenario.obstacles):
             if isinstance(o, CircleObstacle):
                 p.append(f"robots[{i}].obstacles[{k}].kind: disc obstacles are not supported in fleets yet; use blockages")
@@ -306,15 +318,7 @@ def _fleet_object_problems(fleet: FleetScenario) -> list[str]:
         if not isinstance(z, (DiscZone, PolygonZone)):
             p.append(f"fleet.zones[{k}]: must be a DiscZone or a PolygonZone, got {echo(z)}")
             continue
-        before = len(p)
-        check_text(p, f"fleet.zones[{k}].name", z.name, TEXT_MAX["label"])
-        if len(p) == before:
-            if not z.name.strip():
-                p.append(f"fleet.zones[{k}].name: must not be empty")
-            elif z.name in zone_names:
-                p.append(f"fleet.zones[{k}].name: {echo(z.name)} is already the name of fleet.zones[{zone_names[z.name]}]")
-            else:
-                zone_names[z.name] = k
+        name_problems(p, "fleet.zones", k, z.name, TEXT_MAX["label"], zone_names)
     return p
 
 

@@ -33,6 +33,7 @@ from mecanum.fleet.scenario import (
     FleetRobot,
     FleetScenario,
     fleet_policy_problem,
+    name_problems,
     robot_policy,
     robot_seed,
 )
@@ -328,19 +329,10 @@ def _robot_tables(document: dict[str, Any], p: list[str]) -> tuple[list[dict[str
     seen: dict[str, int] = {}
     for i, r in enumerate(raw_robots):
         rn = r.get("name")
-        before = len(p)
-        if rn is not None:
-            check_text(p, f"robots[{i}].name", rn, TEXT_MAX["name"])
         if rn is None:
             p.append(f"robots[{i}].name: required key is missing")
-        elif len(p) > before:
-            rn = None
-        elif isinstance(rn, str) and not rn.strip():
-            p.append(f"robots[{i}].name: must not be empty")
-        elif isinstance(rn, str) and rn in seen:
-            p.append(f"robots[{i}].name: {echo(rn)} is already the name of robots[{seen[rn]}]")
-        elif isinstance(rn, str):
-            seen[rn] = i
+        elif name_problems(p, "robots", i, rn, TEXT_MAX["name"], seen) == "text":
+            rn = None  # not a usable name: the robot's document is checked as "robot"
         names.append(rn if isinstance(rn, str) else "")
     return raw_robots, names, seen
 

@@ -42,6 +42,7 @@ to rosbags' own serialiser. Only ``rosbags`` and numpy are used; ``rosbags`` is 
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import struct
@@ -89,6 +90,20 @@ TOPICS: tuple[tuple[str, str], ...] = (
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
+#: numpy codes of ROS's primitive types in little-endian CDR.
+_CDR_CODES = {"float64": "<f8", "float32": "<f4", "int64": "<i8", "uint64": "<u8", "int32": "<i4", "uint32": "<u4",
+              "int16": "<i2", "uint16": "<u2", "int8": "<i1", "uint8": "<u1", "byte": "<u1", "char": "<u1", "bool": "<u1"}
+#: The message types the bag writes at a fixed size (every topic but /plan).
+_FIXED = ("geometry_msgs/msg/Twist", "std_msgs/msg/Float64", "geometry_msgs/msg/PoseStamped", "nav_msgs/msg/Odometry",
+          "tf2_msgs/msg/TFMessage", "sensor_msgs/msg/JointState")
+
+
+@functools.cache
+def _typestore():  # type: ignore[no-untyped-def]
+    """rosbags' store of the ROS 2 (Jazzy) message definitions: the bag's messages' layouts."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
 
 
 def _ros_name(value: str, field: str, allow_empty: bool) -> str:
@@ -160,8 +175,8 @@ class CdrLayout:
     """The CDR bytes of a message type whose size is fixed (constant strings and sequence lengths):
     a template with its number fields at known offsets, filled for many messages at once.
 
-    Built field by field in declaration order (:meth:`number`, :meth:`string`, :meth:`count`,
-    :meth:`header`); alignment is CDR's (each primitive at a multiple of its size, counted from the
+    Built from the message's definition (:meth:`of`), or field by field in declaration order
+    (:meth:`number`, :meth:`string`, :meth:`count`); alignment is CDR's (each primitive at a multiple of its size, counted from the
     byte after the 4-byte encapsulation header).
     """
 
@@ -193,21 +208,43 @@ class CdrLayout:
         self._buf += data
         return self
 
-    def header(self, frame_id: str) -> CdrLayout:
-        """std_msgs/Header: stamp (``sec`` int32, ``nanosec`` uint32) and a constant ``frame_id``."""
-        return self.number("sec", "<i4").number("nanosec", "<u4").string(frame_id)
+    @classmethod
+    def of(cls, msgtype: str, strings: dict[str, str | Sequence[str]] | None = None,
+           lengths: dict[str, int] | None = None) -> CdrLayout:
+        """The layout of ROS 2 message type ``msgtype`` from its definition as ROS ships it (rosbags'
+        type store: the one source of every field's order and type). Number fields are named by
+        their dotted path (``header.stamp.sec``, ``pose.pose.position.x``; a sequence's elements
+        ``transforms[0].…``); ``strings`` gives each string field its constant text (a sequence of
+        strings its texts) and ``lengths`` each other sequence its constant length, by path."""
+        layout = cls()
+        layout._walk(msgtype, "", strings or {}, lengths or {})
+        return layout
 
-    def pose(self, prefix: str = "") -> CdrLayout:
-        """geometry_msgs/Pose: position (m) ``x y z`` and orientation ``qx qy qz qw``."""
-        for name in ("x", "y", "z", "qx", "qy", "qz", "qw"):
-            self.number(prefix + name)
-        return self
+    def _walk(self, msgtype: str, prefix: str, strings: dict, lengths: dict) -> None:
+        from rosbags.typesys.base import Nodetype
 
-    def vector3(self, prefix: str) -> CdrLayout:
-        """geometry_msgs/Vector3 ``<prefix>x``, ``<prefix>y``, ``<prefix>z``."""
-        for name in ("x", "y", "z"):
-            self.number(prefix + name)
-        return self
+        for name, (kind, detail) in _typestore().fielddefs[msgtype][1]:
+            path = prefix + name
+            if kind == Nodetype.NAME:
+                self._walk(detail, path + ".", strings, lengths)
+            elif kind == Nodetype.BASE:
+                if detail[0] == "string":
+                    self.string(strings[path])
+                else:
+                    self.number(path, _CDR_CODES[detail[0]])
+            else:  # an array (fixed count) or a sequence (a count, then the items)
+                (item_kind, item), count = detail
+                if kind == Nodetype.SEQUENCE:
+                    count = len(strings[path]) if path in strings else lengths[path]
+                    self.count(count)
+                if item_kind == Nodetype.NAME:
+                    for k in range(count):
+                        self._walk(item, f"{path}[{k}].", strings, lengths)
+                elif item[0] == "string":
+                    for text in strings[path]:
+                        self.string(text)
+                elif count:
+                    self.number(path, _CDR_CODES[item[0]], count)
 
     @property
     def size(self) -> int:
@@ -239,28 +276,15 @@ class CdrLayout:
 
 def cdr_layout(msgtype: str, options: BagOptions) -> CdrLayout:
     """The :class:`CdrLayout` of a fixed-size message type of the bag (every topic but ``/plan``),
-    with the frames and joint names of ``options``."""
-    L = CdrLayout()
-    if msgtype == "geometry_msgs/msg/Twist":
-        return L.vector3("v").vector3("w")
-    if msgtype == "std_msgs/msg/Float64":
-        return L.number("data")
-    if msgtype == "geometry_msgs/msg/PoseStamped":
-        return L.header(options.odom_frame).pose()
-    if msgtype == "nav_msgs/msg/Odometry":
-        L.header(options.odom_frame).string(options.base_frame)
-        L.pose().number("pose_cov", count=36)
-        return L.vector3("v").vector3("w").number("twist_cov", count=36)
-    if msgtype == "tf2_msgs/msg/TFMessage":
-        L.count(1).header(options.odom_frame).string(options.base_frame)
-        return L.vector3("").number("qx").number("qy").number("qz").number("qw")
-    if msgtype == "sensor_msgs/msg/JointState":
-        L.header("").count(4)
-        for name in options.joint_names:
-            L.string(name)
-        L.count(4).number("position", count=4).count(4).number("velocity", count=4)
-        return L.count(0)  # effort: none
-    raise ValueError(f"msgtype: {msgtype!r} has no fixed-size layout here")
+    with the frames and joint names of ``options``: its fields as ROS defines them."""
+    if msgtype not in _FIXED:
+        raise ValueError(f"msgtype: {msgtype!r} has no fixed-size layout here")
+    odom, base = options.odom_frame, options.base_frame
+    strings: dict[str, str | Sequence[str]] = {
+        "header.frame_id": "" if msgtype == "sensor_msgs/msg/JointState" else odom, "child_frame_id": base,
+        "transforms[0].header.frame_id": odom, "transforms[0].child_frame_id": base, "name": options.joint_names,
+    }
+    return CdrLayout.of(msgtype, strings, {"transforms": 1, "position": 4, "velocity": 4, "effort": 0})
 
 
 # ---------------------------------------------------------------------------------------------
@@ -334,7 +358,9 @@ def _columns(result: SimulationResult, options: BagOptions) -> dict[str, tuple[C
     time = np.asarray(result.time, dtype=float)
     n = time.size
     ns = _stamps(time)
-    stamp = {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
+    def stamp(prefix: str = "") -> dict[str, np.ndarray]:
+        return {f"{prefix}header.stamp.sec": ns // 1_000_000_000, f"{prefix}header.stamp.nanosec": ns % 1_000_000_000}
+
     geometry = result.scenario.geometry
     wheels = np.asarray(result.wheel_speeds, dtype=float)
     cmd = body_twist(geometry, wheels)
@@ -344,12 +370,13 @@ def _columns(result: SimulationResult, options: BagOptions) -> dict[str, tuple[C
     true_twist = _se2_log_rate(X, time, cmd * (1.0 - result.scenario.actuation.slip))
     w_cov = np.broadcast_to(_pose_covariance(np.asarray(result.scenario.sensor.covariance, dtype=float)), (n, 36))
 
-    def pose_fields(p: Array) -> dict[str, np.ndarray]:
+    def pose_fields(p: Array, prefix: str, position: str = "position", orientation: str = "orientation") -> dict[str, np.ndarray]:
         qz, qw = _quaternion_z(p[:, 2])
-        return {"x": p[:, 0], "y": p[:, 1], "qz": qz, "qw": qw}
+        return {f"{prefix}{position}.x": p[:, 0], f"{prefix}{position}.y": p[:, 1],
+                f"{prefix}{orientation}.z": qz, f"{prefix}{orientation}.w": qw}
 
-    def twist_fields(xi: Array) -> dict[str, np.ndarray]:
-        return {"vx": xi[:, 0], "vy": xi[:, 1], "wz": xi[:, 2]}
+    def twist_fields(xi: Array, prefix: str = "") -> dict[str, np.ndarray]:
+        return {f"{prefix}linear.x": xi[:, 0], f"{prefix}linear.y": xi[:, 1], f"{prefix}angular.z": xi[:, 2]}
 
     ros = wheels[:, list(ROS2_FROM_OURS)]
     angle = np.zeros_like(ros)
@@ -357,13 +384,16 @@ def _columns(result: SimulationResult, options: BagOptions) -> dict[str, tuple[C
         angle[1:] = np.cumsum(ros[:-1] * np.diff(time)[:, None], axis=0)
     layout = {msgtype: cdr_layout(msgtype, options) for _, msgtype in TOPICS if msgtype != "nav_msgs/msg/Path"}
     odom = layout["nav_msgs/msg/Odometry"]
+    tf = "transforms[0]."
     return {
         "cmd_vel": (layout["geometry_msgs/msg/Twist"], twist_fields(cmd)),
-        "odom": (odom, {**stamp, **pose_fields(X), **twist_fields(true_twist)}),
-        "odom_measured": (odom, {**stamp, **pose_fields(Y), "pose_cov": w_cov, **twist_fields(cmd)}),
-        "joint_states": (layout["sensor_msgs/msg/JointState"], {**stamp, "position": angle, "velocity": ros}),
-        "tf": (layout["tf2_msgs/msg/TFMessage"], {**stamp, **pose_fields(X)}),
-        "reference": (layout["geometry_msgs/msg/PoseStamped"], {**stamp, **pose_fields(R)}),
+        "odom": (odom, {**stamp(), **pose_fields(X, "pose.pose."), **twist_fields(true_twist, "twist.twist.")}),
+        "odom_measured": (odom, {**stamp(), **pose_fields(Y, "pose.pose."), "pose.covariance": w_cov,
+                                 **twist_fields(cmd, "twist.twist.")}),
+        "joint_states": (layout["sensor_msgs/msg/JointState"], {**stamp(), "position": angle, "velocity": ros}),
+        "tf": (layout["tf2_msgs/msg/TFMessage"],
+               {**stamp(tf), **pose_fields(X, f"{tf}transform.", "translation", "rotation")}),
+        "reference": (layout["geometry_msgs/msg/PoseStamped"], {**stamp(), **pose_fields(R, "pose.")}),
         "delay": (layout["std_msgs/msg/Float64"], {"data": np.asarray(result.delay, dtype=float)}),
     }
 
@@ -389,15 +419,15 @@ def _path_message(typestore, poses: Array, times: NDArray[np.int64], stamp: int,
     usual lengths); otherwise through rosbags' serialiser.
     """
     n = len(poses)
-    head = CdrLayout().header(frame).count(n)
-    item = CdrLayout().header(frame).pose()
+    head = CdrLayout.of("std_msgs/msg/Header", {"frame_id": frame}).count(n)
+    item = CdrLayout.of("geometry_msgs/msg/PoseStamped", {"header.frame_id": frame})
     qz, qw = _quaternion_z(poses[:, 2])
     if (head.size - 4) % 8 == 0 and (item.size - 4) % 8 == 0:
-        h = head.fill(1, {"sec": stamp // 1_000_000_000, "nanosec": stamp % 1_000_000_000})
-        items = item.fill(
-            n,
-            {"sec": times // 1_000_000_000, "nanosec": times % 1_000_000_000, "x": poses[:, 0], "y": poses[:, 1], "qz": qz, "qw": qw},
-        )
+        h = head.fill(1, {"stamp.sec": stamp // 1_000_000_000, "stamp.nanosec": stamp % 1_000_000_000})
+        items = item.fill(n, {
+            "header.stamp.sec": times // 1_000_000_000, "header.stamp.nanosec": times % 1_000_000_000,
+            "pose.position.x": poses[:, 0], "pose.position.y": poses[:, 1], "pose.orientation.z": qz, "pose.orientation.w": qw,
+        })
         return h.tobytes() + items[:, len(_ENCAPSULATION):].tobytes()
     T = typestore.types
     Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
