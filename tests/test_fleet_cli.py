@@ -526,3 +526,35 @@ def test_scenarios_lists_the_fleets_marked_and_shows_them():
 def test_sweep_refuses_a_fleet_without_writing(tmp_path):
     _refused(["sweep", "fleet-handoff", "--grid", "policy=none", "--out", str(tmp_path / "o")], tmp_path / "o",
              "fleet scenario")
+
+
+def test_plan_and_validate_say_a_dependency_broken_at_the_decision_point(tmp_path):
+    """A schedule that holds at the zone but not where the follower must start braking: plan shows
+    the negative effective slack and the start shift that repairs it, validate warns (exit 0), and
+    the shifted fleet has no such warning and no wait."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_fleet_engine import _crossing_pair
+
+    from mecanum.cli.fleet import dependency_rows
+    from mecanum.fleet.schema import dump_fleet
+
+    fleet = _crossing_pair(1.75)
+    (row,) = dependency_rows(fleet, plan_fleet(fleet))
+    path = tmp_path / "pair.toml"
+    path.write_text(dump_fleet(fleet), encoding="utf-8")
+    out = _ok(runner.invoke(app, ["plan", str(path)]))
+    assert f"{row['effective_slack']:.3f}" in out and f"waits: start {row['shift']:.2f} s later" in out
+    assert "1 dependency(ies) broken" in out
+    res = runner.invoke(app, ["validate", str(path)])
+    assert res.exit_code == 0 and "B reaches its decision point" in res.output and f"start it {row['shift']:.2f} s later" in res.output
+    fixed = tmp_path / "fixed.toml"
+    fixed.write_text(dump_fleet(_crossing_pair(1.75 + row["shift"])), encoding="utf-8")
+    res = runner.invoke(app, ["validate", str(fixed)])
+    assert res.exit_code == 0 and "decision point" not in res.output
+    out = _ok(runner.invoke(app, ["simulate", str(fixed), "--no-plots", "--no-obstacles", "--out", str(tmp_path / "o")]))
+    summary = json.loads((tmp_path / "o" / "fleet_summary.json").read_text())
+    assert summary["waits"] == []
+

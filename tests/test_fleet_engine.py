@@ -285,3 +285,79 @@ def test_recording_only_the_pose_keeps_every_figure_and_the_pose_bit_for_bit():
     assert lean.min_separation == full.min_separation and lean.zones == full.zones
     with pytest.raises(ValueError, match="record"):
         simulate_fleet(fleet, record="some")
+
+
+# --- gates that cost only what they must: the effective slack (issue 23) --------------------------
+
+
+def _crossing_pair(start_b: float) -> FleetScenario:
+    """A crosses B's path first; B starts ``start_b`` s late (s)."""
+    a = _robot("A", [((0.0, 0.0), 0.0, 40.0, 35.0)])
+    b = _robot("B", [((20.0, -20.0), math.pi / 2, 40.0, 36.0)])
+    gm = b.scenario.global_mission
+    b = FleetRobot("B", b.scenario.with_changes(global_mission=GlobalMission(gm.missions, gm.initial_heading, start_b)))
+    return FleetScenario("pair", (a, b), policy="independent")
+
+
+def _effective(fleet: FleetScenario, fp) -> np.ndarray:
+    from mecanum.fleet.scenario import decision_times
+
+    g = fp.graph
+    cross = np.flatnonzero((g.edge_kind != 0) & (g.robot[g.src] != g.robot[g.dst]))
+    return decision_times(fleet, fp)[g.dst[cross]] - (g.nominal[g.src[cross]] + g.lag[cross])
+
+
+@pytest.mark.parametrize("start_b", [0.0, 0.8, 1.25, 1.75, 2.2, 2.5, 3.0, 6.0])
+def test_with_no_delay_a_robot_waits_exactly_its_negative_effective_slack(start_b):
+    """The nominal order can hold at the zone (B enters after A has left) and B still wait: it must
+    start braking before A has left. The effective slack (at B's decision point) says how long."""
+    fleet = _crossing_pair(start_b)
+    fp = plan_fleet(fleet)
+    (eff,) = _effective(fleet, fp)
+    for policy in ("none", "independent", "shared"):
+        dec = decide_fleet(fleet, 0, policy, fp)
+        waited = sum(w.until - w.since for w in dec.waits)
+        ts = PAPER.controller.sample_time
+        assert waited == pytest.approx(max(-eff, 0.0), abs=ts + 1e-9), (policy, eff, dec.waits)
+        if eff >= 0:  # consistent at the decision point: nothing moves off its nominal schedule
+            assert not dec.waits and not dec.messages and all(not ch for ch in dec.changes)
+            assert np.array_equal(dec.happened, fp.graph.nominal)
+
+
+def test_the_start_shift_plan_proposes_repairs_the_dependency():
+    from mecanum.cli.fleet import dependency_rows
+
+    fleet = _crossing_pair(1.75)  # the schedule holds at the zone by 0.63 s, not at B's decision point
+    fp = plan_fleet(fleet)
+    (row,) = dependency_rows(fleet, fp)
+    assert row["after_nominal"] - row["before_nominal"] > 0 > row["effective_slack"] and row["broken"]
+    shifted = _crossing_pair(1.75 + row["shift"])
+    fp2 = plan_fleet(shifted)
+    short = _crossing_pair(1.75 + row["shift"] - 0.01)  # a sample less: still broken (the least shift)
+    assert _effective(shifted, fp2)[0] >= 0 > _effective(short, plan_fleet(short))[0]
+    assert not decide_fleet(shifted, 0, "independent", fp2).waits
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), rows=st.integers(1, 3), cols=st.integers(1, 3),
+       spread=st.sampled_from([6.0, 60.0, 200.0]))
+def test_generated_fleets_with_no_delay_wait_only_where_the_effective_slack_is_negative(seed, rows, cols, spread):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from fleetgen import grid
+
+    from mecanum.fleet.schema import parse_fleet
+    from mecanum.scenario.problems import ScenarioError
+
+    try:
+        fleet = parse_fleet(grid(rows, cols, legs=2, seed=seed, start_spread=spread, policy="independent"))
+        fp = plan_fleet(fleet)
+    except (ScenarioError, GraphError):
+        assume(False)
+    dec = decide_fleet(fleet, 0, "independent", fp)
+    if np.all(_effective(fleet, fp) >= -1e-9):
+        assert not dec.waits and np.array_equal(dec.happened, fp.graph.nominal)
+    else:
+        assert dec.waits  # the first robot whose decision point comes too early brakes

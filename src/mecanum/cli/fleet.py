@@ -266,27 +266,37 @@ def _zero(text: str) -> str:
     return text[1:] if text.startswith("-") and not text.strip("-0.") else text
 
 
-def dependency_rows(fplan: FleetPlan) -> list[dict[str, Any]]:
+def dependency_rows(fleet: FleetScenario, fplan: FleetPlan) -> list[dict[str, Any]]:
     """The cross-robot dependencies (hand-offs and zone orders) of the fleet's graph: per edge its
-    kind, the event waited for and the dependent event (labels), the lag (s), both nominal times (s)
-    and the slack of the dependent event (s) in ``propagate(graph)``; whether the nominal schedule
-    breaks it."""
+    kind, the event waited for and the dependent event (labels), the lag (s), both nominal times (s),
+    the slack of the dependent event (s) in ``propagate(graph)``, the effective slack (s: when the
+    dependent robot reaches its decision point for the gate, braking with its own limits, minus when
+    the event it waits for happens + lag; a robot already waiting there waits for nothing else),
+    whether the nominal schedule breaks it (effective slack < 0: the robot will brake and wait), and
+    ``shift``: the least start-time delay of the dependent robot that repairs it (s, a multiple of
+    the sample time; 0 when not broken)."""
     from mecanum.fleet import propagate
     from mecanum.fleet.graph import EDGE_KINDS
+    from mecanum.fleet.scenario import decision_times
 
     g = fplan.graph
     prop = propagate(g)
-    broken = set(g.violations().tolist())
+    decide = decision_times(fleet, fplan)
+    ts = fleet.robots[0].scenario.controller.sample_time
     rows = []
     for e in range(g.src.size):
         kind = EDGE_KINDS[int(g.edge_kind[e])]
         if kind == "own":
             continue
         u, v = int(g.src[e]), int(g.dst[e])
+        ready = float(g.nominal[u] + g.lag[e])
+        effective = float(decide[v]) - ready if math.isfinite(decide[v]) else float(g.nominal[v]) - ready
+        broken = effective < -1e-9
         rows.append({
             "kind": kind, "before": g.labels[u], "after": g.labels[v], "lag": float(g.lag[e]),
             "before_nominal": float(g.nominal[u]), "after_nominal": float(g.nominal[v]),
-            "slack": float(prop.slack[v]), "broken": e in broken,
+            "slack": float(prop.slack[v]), "effective_slack": effective, "broken": broken,
+            "shift": math.ceil(-effective / ts - 1e-9) * ts if broken else 0.0,
         })
     return rows
 
@@ -337,23 +347,27 @@ def plan_fleet_cmd(console: Console, err: Console, scenario: str, strict: bool, 
             plain(console, f"… and {len(fplan.zones) - PLAN_ROWS} more zone(s)")
     else:
         plain(console, "no conflict zones")
-    every = dependency_rows(fplan)
-    rows = sorted(every, key=lambda d: d["slack"])[:PLAN_ROWS] if len(every) > PLAN_ROWS else every
+    every = dependency_rows(fleet, fplan)
+    rows = sorted(every, key=lambda d: d["effective_slack"])[:PLAN_ROWS] if len(every) > PLAN_ROWS else every
     if rows:
-        table = Table(title="Dependencies — the later event waits for the earlier (+ lag); slack of the later event",
+        table = Table(title="Dependencies — the later event waits for the earlier (+ lag)",
                       title_justify="left", box=box.SIMPLE_HEAD)
-        for col in ("kind", "waits for", "at s", "event", "at s ", "lag s", "slack s", ""):
-            table.add_column(col, justify="left" if col in ("kind", "waits for", "event", "") else "right", no_wrap=True)
+        for col in ("kind", "waits for", "at s", "event", "at s ", "lag s", "slack s", "effective s", ""):
+            text = col in ("waits for", "event", "")  # labels wrap; numbers never do
+            table.add_column(col, justify="left" if text or col == "kind" else "right", no_wrap=not text)
         from rich.text import Text
 
         for d in rows:
             table.add_row(
                 d["kind"], Text(d["before"]), f"{d['before_nominal']:.2f}", Text(d["after"]), f"{d['after_nominal']:.2f}",
-                f"{d['lag']:g}", _zero(f"{d['slack']:.3f}"), Text("broken by the nominal schedule", "bold red") if d["broken"] else "",
+                f"{d['lag']:g}", _zero(f"{d['slack']:.3f}"), _zero(f"{d['effective_slack']:.3f}"),
+                Text(f"waits: start {d['shift']:.2f} s later", "bold red") if d["broken"] else "",
             )
         console.print(table)
+        plain(console, "slack: of the later event in the gated schedule; effective: at its robot's decision point "
+                       "(braking with its own limits) — below 0 the robot stops and waits, even with no delay")
         if len(every) > len(rows):
-            plain(console, f"… and {len(every) - len(rows)} more dependencies (the {len(rows)} with the least slack shown)")
+            plain(console, f"… and {len(every) - len(rows)} more dependencies (the {len(rows)} with the least effective slack shown)")
     else:
         plain(console, "no dependencies between robots")
     rows = every
@@ -364,7 +378,8 @@ def plan_fleet_cmd(console: Console, err: Console, scenario: str, strict: bool, 
         console,
         f"global mission: nominal end {nominal_end:.2f} s, gated end {end:.2f} s"
         + (f"; {late} mission(s) shorter than t_min" if late else "; every mission feasible")
-        + (f"; {broken} dependency(ies) broken by the nominal schedule (robots will wait)" if broken else ""),
+        + (f"; {broken} dependency(ies) broken by the nominal schedule at the robots' decision points (robots will wait)"
+           if broken else ""),
     )
     if strict and late:
         raise typer.Exit(1)

@@ -16,7 +16,6 @@ progress in m along each robot's path.
 
 from __future__ import annotations
 
-import bisect
 import heapq
 import math
 import time
@@ -30,16 +29,19 @@ from mecanum.fleet import DependencyGraph
 from mecanum.fleet.graph import EDGE_KINDS
 from mecanum.fleet.results import Message, Wait, WaitKind
 from mecanum.fleet.scenario import (
+    AT_GATE,
     FleetPlan,
     FleetPolicy,
     FleetScenario,
+    decision_sample,
     fleet_policy_problem,
     plan_fleet,
+    reached,
     robot_policy,
     robot_seed,
 )
 from mecanum.model.missions import NominalPlan
-from mecanum.model.profiles import InfeasibleProfileError, PiecewiseProfile, ProfileError, fit_between, plan_stop
+from mecanum.model.profiles import InfeasibleProfileError, PiecewiseProfile, ProfileError, fit_between
 from mecanum.model.sensors import ObstacleMonitor
 from mecanum.reconfig.policies import mission_at, replan
 from mecanum.reconfig.supervisor import Supervisor
@@ -52,17 +54,13 @@ __all__ = ["Kind", "Pending", "FleetCoordinator", "FleetDecisions", "decide_flee
 _OWN = EDGE_KINDS.index("own")
 
 
-#: Position tolerance (m, relative to max(1, |s|)) of "the reference is at the gate".
-_AT = 1e-9
 
 
-def _reached(p: PiecewiseProfile, s: float) -> bool:
-    return p.p_end >= s - _AT * max(1.0, abs(s))
 
 
 def _node_time(p: PiecewiseProfile, s: float, leave: bool) -> float:
     """When profile ``p`` is first at (``leave`` False) or last at (True) progress ``s`` (s); inf if never."""
-    if not _reached(p, s):
+    if not reached(p, s):
         return math.inf
     first, last = p.time_at(s)
     return float(last if leave else first)
@@ -116,7 +114,7 @@ class _Robot:
             p = self.progress
             q = np.array([s_of[u] for u in upto])
             first, last = p.time_at(q)
-            reach = p.p_end >= q - _AT * np.maximum(1.0, np.abs(q))
+            reach = p.p_end >= q - AT_GATE * np.maximum(1.0, np.abs(q))
             times = np.where(reach, np.where([leave[u] for u in upto], last, first), np.inf)
             cache = self._times = (self.version, dict(zip(upto, times.tolist())))
         return cache[1][v]
@@ -409,55 +407,12 @@ class FleetCoordinator:
             if kd is not None:
                 self.push(kd, 2, rb.i, Kind.GATE, rb.version, gate=rb.gate_ptr)
 
-    def stop_end(self, rb: _Robot, k: int) -> float:
-        """Where (m) the robot's reference comes to rest if it brakes from its own sample ``k``."""
-        t = rb.t0 + rb.ts * k
-        s, v, a = rb.progress.state3(t)
-        if not rb.sup.limits.jerk_limited:
-            v = max(v, 0.0)
-            return s + v * v / (2.0 * rb.sup.limits.d_max)
-        return plan_stop(t, s, v, a, rb.sup.limits).p_end
-
     def decision(self, rb: _Robot, K: int) -> int | None:
-        """Global sample of the robot's next gate decision: the last sample from which a stop ends
-        before the gate (now, if that is already past); None if its reference does not get there."""
-        g = rb.gates[rb.gate_ptr]
-        s_g = self.s_of[g]
-        tol = _AT * max(1.0, abs(s_g))
-        p = rb.progress
-        if not _reached(p, s_g) or (p.rests_at_end and p.p_end <= s_g + tol):
-            return None  # it does not get there, or it comes to rest there and stays: nothing to decide
-        lo = max(K - rb.offset, 0)
-        if self.stop_end(rb, lo) > s_g + tol:
-            return lo + rb.offset
-        if not rb.sup.limits.jerk_limited:
-            guess = _crossing(p, s_g, rb.sup.limits.d_max, rb.t0 + rb.ts * lo)
-            if guess is not None:  # the crossing of s + v²/(2 d) = s_g in closed form: check ±1 sample
-                k = max(int(math.floor((guess - rb.t0) / rb.ts)), lo)
-                if k > lo and self.stop_end(rb, k) > s_g + tol:  # rounding put the crossing a sample late
-                    while k > lo and self.stop_end(rb, k) > s_g + tol:
-                        k -= 1
-                else:
-                    top = k + rb.budget_k
-                    while self.stop_end(rb, k + 1) <= s_g + tol:  # at rest at the gate until it leaves
-                        k += 1
-                        if k > top:
-                            return None
-                return k + rb.offset
-        first, last = p.time_at(s_g)
-        t_hi = float(last) if math.isfinite(float(last)) else float(first)
-        hi = max(sample_index(t_hi, rb.t0, rb.ts) + 1, lo + 1)
-        while self.stop_end(rb, hi) <= s_g + tol:  # rests exactly at the gate on a sample: look further
-            if hi - lo > rb.budget_k:
-                return None
-            hi = lo + 2 * (hi - lo)
-        while hi - lo > 1:  # stop_end is non-decreasing in time: the last sample that still stops in time
-            mid = (lo + hi) // 2
-            if self.stop_end(rb, mid) <= s_g + tol:
-                lo = mid
-            else:
-                hi = mid
-        return lo + rb.offset
+        """Global sample of the robot's next gate decision (:func:`~mecanum.fleet.scenario.decision_sample`
+        from the fleet's sample ``K`` on); None if its reference does not get there."""
+        k = decision_sample(rb.progress, rb.sup.limits, rb.t0, rb.ts, self.s_of[rb.gates[rb.gate_ptr]],
+                            max(K - rb.offset, 0), rb.budget_k)
+        return None if k is None else k + rb.offset
 
     def act(self, rb: _Robot, K: int, reported: tuple[str, ...]) -> bool:
         """The robot's supervisor looks at the fleet's sample ``K`` with ``reported`` blocking its
@@ -531,7 +486,7 @@ class FleetCoordinator:
         s, v, _ = p.state3(t)
         v = max(v, 0.0)
         i = mission_at(rb.nominal, s, v)
-        if i is None or s_g > rb.nominal.missions[i].s_end + _AT * max(1.0, s_g):
+        if i is None or s_g > rb.nominal.missions[i].s_end + AT_GATE * max(1.0, s_g):
             return False
         ml = rb.nominal.missions[i].limits
         d = min(lim.d_max, ml.d_max)
@@ -572,7 +527,7 @@ class FleetCoordinator:
                 first, last = p.time_at(q)
                 t = np.where([leave[v] for v in rest], last, first)
                 t_end = rb.t0 + rb.ts * rb.end(self.n_cap[rb.i])
-                ok = (p.p_end >= q - _AT * np.maximum(1.0, np.abs(q))) & (t <= t_end + 1e-9)
+                ok = (p.p_end >= q - AT_GATE * np.maximum(1.0, np.abs(q))) & (t <= t_end + 1e-9)
                 happened[rest] = np.where(ok, t, math.nan)
         waits: list[Wait] = []
         for rb in robots:
@@ -671,36 +626,6 @@ _CHUNK = 16
 
 #: Passing speeds tried at a gate's decision point under the shared policy, as fractions of v_max.
 _PASS_SPEEDS = (1.0, 0.75, 0.5, 0.35, 0.25, 0.15)
-
-
-def _crossing(p: PiecewiseProfile, s_g: float, d: float, t_from: float) -> float | None:
-    """First time ≥ ``t_from`` (s) at which a trapezoid profile's stopping point s + v²/(2 d) (m)
-    reaches ``s_g`` (m), solved per phase (a quadratic in the time into the phase); None if never
-    within the profile (it then holds its end)."""
-    kt, kp, kv, acc = p._kt, p._kp, p._kv, p.accelerations
-    for i in range(max(bisect.bisect_right(kt, t_from) - 1, 0), len(acc)):
-        t1 = kt[i + 1]
-        if t1 < t_from:
-            continue
-        v1 = max(kv[i + 1], 0.0)
-        if kp[i + 1] + v1 * v1 / (2.0 * d) < s_g:
-            continue
-        t0, v0, a = kt[i], kv[i], acc[i]
-        # f(τ) = p0 + v0 τ + a τ²/2 + (v0 + a τ)²/(2 d) − s_g = A τ² + B τ + C
-        A = 0.5 * a + a * a / (2.0 * d)
-        B = v0 + a * v0 / d
-        C = kp[i] + v0 * v0 / (2.0 * d) - s_g
-        if C >= 0.0:
-            return max(t0, t_from)
-        if abs(A) < 1e-300:
-            tau = -C / B if B > 0 else 0.0
-        else:
-            disc = max(B * B - 4.0 * A * C, 0.0)
-            roots = [(-B + sgn * math.sqrt(disc)) / (2.0 * A) for sgn in (1.0, -1.0)]
-            good = [r for r in roots if 0.0 <= r <= (t1 - t0) * (1 + 1e-12) + 1e-12]
-            tau = min(good) if good else (t1 - t0)
-        return max(t0 + tau, t_from)
-    return None
 
 
 def _arrive_moving(t: float, s: float, v: float, s1: float, v1: float, duration: float, limits) -> list | None:

@@ -16,6 +16,8 @@ make robots wait.
 
 from __future__ import annotations
 
+import bisect
+import math
 import numbers
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -36,11 +38,14 @@ from mecanum.fleet import (
     propagate,
     start_conflicts,
 )
+from mecanum.fleet.graph import EDGE_KINDS
 from mecanum.fleet.zones import TOUCH
 from mecanum.model.missions import NominalPlan, plan
+from mecanum.model.profiles import MotionLimits, PiecewiseProfile, plan_stop
 from mecanum.model.sensors import CircleObstacle
 from mecanum.scenario.problems import RANGES, SEED_MAX, TEXT_MAX, Range, ScenarioError, check_text, echo
 from mecanum.scenario.spec import Scenario
+from mecanum.sim.lanes import sample_index
 
 __all__ = [
     "FLEET_POLICIES",
@@ -56,6 +61,11 @@ __all__ = [
     "plan_fleet",
     "checked_plan",
     "robot_seed",
+    "AT_GATE",
+    "reached",
+    "stop_point",
+    "decision_sample",
+    "decision_times",
     "name_problems",
     "robot_policy",
     "fleet_policy_problem",
@@ -426,6 +436,122 @@ def fleet_problems(fleet: FleetScenario) -> list[str]:
     return checked_plan(fleet)[0]
 
 
+# --- gates: where a robot must decide, braking with its own limits ----------------------------------
+
+#: Position tolerance (m, relative to max(1, |s|)) of "the reference is at the gate".
+AT_GATE = 1e-9
+
+
+def reached(p: PiecewiseProfile, s: float) -> bool:
+    """Whether progress profile ``p`` gets to ``s`` (m, to :data:`AT_GATE`)."""
+    return p.p_end >= s - AT_GATE * max(1.0, abs(s))
+
+
+def stop_point(p: PiecewiseProfile, limits: MotionLimits, t: float) -> float:
+    """Where (m) the reference ``p`` comes to rest if it brakes with ``limits`` from time ``t`` (s)."""
+    s, v, a = p.state3(t)
+    if not limits.jerk_limited:
+        v = max(v, 0.0)
+        return s + v * v / (2.0 * limits.d_max)
+    return plan_stop(t, s, v, a, limits).p_end
+
+
+def decision_sample(p: PiecewiseProfile, limits: MotionLimits, t0: float, ts: float, s_g: float, lo: int,
+                    budget: int) -> int | None:
+    """The robot's decision point for a gate at progress ``s_g`` (m): the last of its samples
+    (t0 + k ts, s) from ``lo`` on from which braking with ``limits`` still stops before the gate
+    (``lo`` itself when that is already past); None when its reference does not get there, or
+    comes to rest there and stays, or rests there for more than ``budget`` samples. The one rule of
+    where a gate is decided: the coordinator gates there, ``plan`` measures slack there."""
+    tol = AT_GATE * max(1.0, abs(s_g))
+    if not reached(p, s_g) or (p.rests_at_end and p.p_end <= s_g + tol):
+        return None  # it does not get there, or it comes to rest there and stays: nothing to decide
+
+    def stop_end(k: int) -> float:
+        return stop_point(p, limits, t0 + ts * k)
+
+    if stop_end(lo) > s_g + tol:
+        return lo
+    if not limits.jerk_limited:
+        guess = _crossing(p, s_g, limits.d_max, t0 + ts * lo)
+        if guess is not None:  # the crossing of s + v²/(2 d) = s_g in closed form: check ±1 sample
+            k = max(int(math.floor((guess - t0) / ts)), lo)
+            if k > lo and stop_end(k) > s_g + tol:  # rounding put the crossing a sample late
+                while k > lo and stop_end(k) > s_g + tol:
+                    k -= 1
+            else:
+                top = k + budget
+                while stop_end(k + 1) <= s_g + tol:  # at rest at the gate until it leaves
+                    k += 1
+                    if k > top:
+                        return None
+            return k
+    first, last = p.time_at(s_g)
+    t_hi = float(last) if math.isfinite(float(last)) else float(first)
+    hi = max(sample_index(t_hi, t0, ts) + 1, lo + 1)
+    while stop_end(hi) <= s_g + tol:  # rests exactly at the gate on a sample: look further
+        if hi - lo > budget:
+            return None
+        hi = lo + 2 * (hi - lo)
+    while hi - lo > 1:  # stop_end is non-decreasing in time: the last sample that still stops in time
+        mid = (lo + hi) // 2
+        if stop_end(mid) <= s_g + tol:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _crossing(p: PiecewiseProfile, s_g: float, d: float, t_from: float) -> float | None:
+    """First time ≥ ``t_from`` (s) at which a trapezoid profile's stopping point s + v²/(2 d) (m)
+    reaches ``s_g`` (m), solved per phase (a quadratic in the time into the phase); None if never
+    within the profile (it then holds its end)."""
+    kt, kp, kv, acc = p._kt, p._kp, p._kv, p.accelerations
+    for i in range(max(bisect.bisect_right(kt, t_from) - 1, 0), len(acc)):
+        t1 = kt[i + 1]
+        if t1 < t_from:
+            continue
+        v1 = max(kv[i + 1], 0.0)
+        if kp[i + 1] + v1 * v1 / (2.0 * d) < s_g:
+            continue
+        t0, v0, a = kt[i], kv[i], acc[i]
+        # f(τ) = p0 + v0 τ + a τ²/2 + (v0 + a τ)²/(2 d) − s_g = A τ² + B τ + C
+        A = 0.5 * a + a * a / (2.0 * d)
+        B = v0 + a * v0 / d
+        C = kp[i] + v0 * v0 / (2.0 * d) - s_g
+        if C >= 0.0:
+            return max(t0, t_from)
+        if abs(A) < 1e-300:
+            tau = -C / B if B > 0 else 0.0
+        else:
+            disc = max(B * B - 4.0 * A * C, 0.0)
+            roots = [(-B + sgn * math.sqrt(disc)) / (2.0 * A) for sgn in (1.0, -1.0)]
+            good = [r for r in roots if 0.0 <= r <= (t1 - t0) * (1 + 1e-12) + 1e-12]
+            tau = min(good) if good else (t1 - t0)
+        return max(t0 + tau, t_from)
+    return None
+
+
+def decision_times(fleet: FleetScenario, fplan: FleetPlan | None = None) -> np.ndarray:
+    """Per graph event, when its robot on its nominal reference reaches the decision point of the
+    event as a gate (s, :func:`decision_sample`): the time by which every other robot's event the
+    gate waits on (+ lag) must have happened for the robot to go on without braking. NaN for an
+    event no other robot's event gates. The effective slack of a dependency u → v is
+    ``decision_times[v] − (nominal[u] + lag)``: with no delay a robot waits exactly where one is negative."""
+    fp = plan_fleet(fleet) if fplan is None else fplan
+    g = fp.graph
+    out = np.full(g.size, math.nan)
+    cross = (g.edge_kind != EDGE_KINDS.index("own")) & (g.robot[g.src] != g.robot[g.dst])
+    for v in sorted(set(g.dst[cross].tolist())):
+        i = int(g.robot[v])
+        sc, nominal = fleet.robots[i].scenario, fp.nominals[i]
+        t0, ts = sc.global_mission.start_time, sc.controller.sample_time
+        k = decision_sample(nominal.progress, sc.limits, t0, ts, g.events[v].s, 0, sc.budget.max_samples - 1)
+        if k is not None:
+            out[v] = t0 + ts * k
+    return out
+
+
 def checked_plan(fleet: FleetScenario) -> tuple[list[str], FleetPlan | None]:
     """:func:`fleet_problems` and, when there are none, the :func:`plan_fleet` found on the way
     (planning once)."""
@@ -510,6 +636,32 @@ def fleet_warnings(fleet: FleetScenario, fleet_plan: FleetPlan | None = None) ->
             )
         else:  # pragma: no cover - own lags are rounded so that the nominal schedule keeps them
             out.append(f"dependencies: {g.labels[u]} → {g.labels[v]} broken by the nominal schedule")
+    out += _braking_warnings(fleet, fleet_plan, set(g.violations().tolist()))
+    return out
+
+
+def _braking_warnings(fleet: FleetScenario, fleet_plan: FleetPlan, broken: set[int]) -> list[str]:
+    """The dependencies the nominal schedules keep, but not at the dependent robot's decision point
+    (:func:`decision_times`): it must start braking for the gate before the event it waits for has
+    happened, so it stops and waits though the order holds at the gate itself."""
+    g = fleet_plan.graph
+    decide = decision_times(fleet, fleet_plan)
+    out = []
+    for e in range(g.src.size):
+        u, v = int(g.src[e]), int(g.dst[e])
+        if e in broken or g.robot[u] == g.robot[v] or not math.isfinite(decide[v]):
+            continue
+        ready = float(g.nominal[u] + g.lag[e])
+        if decide[v] >= ready - 1e-9:
+            continue
+        sc = fleet.robots[int(g.robot[v])].scenario
+        ts = sc.controller.sample_time
+        shift = math.ceil((ready - decide[v]) / ts - 1e-9) * ts
+        out.append(
+            f"{g.labels[v]}: {fleet.robots[int(g.robot[v])].name} reaches its decision point for it at {decide[v]:.3f} s, "
+            f"{ready - decide[v]:.3f} s before {g.labels[u]} ({g.nominal[u]:.3f} s{f' + lag {g.lag[e]:g} s' if g.lag[e] else ''}): "
+            f"braking with its own limits it will stop and wait; start it {shift:.2f} s later to keep the schedule"
+        )
     return out
 
 

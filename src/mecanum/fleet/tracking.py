@@ -45,9 +45,9 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from mecanum.fleet.coordinator import _AT, FleetDecisions, decide_fleet
+from mecanum.fleet.coordinator import FleetDecisions, decide_fleet
 from mecanum.fleet.results import FleetBatchResult, FleetResult, ZoneRecord, ZoneVisit
-from mecanum.fleet.scenario import FleetPlan, FleetPolicy, FleetScenario, fleet_policy_problem, plan_fleet
+from mecanum.fleet.scenario import AT_GATE, FleetPlan, FleetPolicy, FleetScenario, fleet_policy_problem, plan_fleet
 from mecanum.model.missions import NominalPlan
 from mecanum.model.profiles import PiecewiseProfile, ProfileError
 from mecanum.reconfig.supervisor import LookEvent
@@ -117,10 +117,10 @@ def _zones(dec: FleetDecisions, names: Sequence[str]) -> tuple[ZoneRecord, ...]:
         s_out = np.array([v.s_exit for v in vs])
         first = p.time_at(s_in)[0]
         last = p.time_at(s_out)[1]
-        tol = _AT * np.maximum(1.0, np.abs(s_out))
+        tol = AT_GATE * np.maximum(1.0, np.abs(s_out))
         sp = dec.specs[r]
         t_end = sp.global_mission.start_time + sp.controller.sample_time * dec.last_sample[r] + 1e-9
-        first = np.where((p.p_end >= s_in - _AT * np.maximum(1.0, np.abs(s_in))) & (first <= t_end), first, np.nan)
+        first = np.where((p.p_end >= s_in - AT_GATE * np.maximum(1.0, np.abs(s_in))) & (first <= t_end), first, np.nan)
         last = np.where((p.p_end >= s_out - tol) & (last <= t_end), last, np.nan)
         for key, v, a, b in zip(keys, vs, first.tolist(), last.tolist()):
             times[key] = (a, math.inf if math.isinf(v.nominal_exit) else (b if math.isfinite(b) else math.nan))
