@@ -361,3 +361,39 @@ def test_generated_fleets_with_no_delay_wait_only_where_the_effective_slack_is_n
         assert not dec.waits and np.array_equal(dec.happened, fp.graph.nominal)
     else:
         assert dec.waits  # the first robot whose decision point comes too early brakes
+
+
+@pytest.mark.parametrize("start_b", [17.0, 18.0, 20.0])
+def test_a_delay_message_delivered_before_a_robot_starts_shapes_its_first_plan(start_b):
+    """A is held 12 s early on and tells its delay at t = 16 s; B, dispatched on a timetable after
+    that, must cross behind it. Under shared it leaves already planned to pass the zone when A has
+    left — no wait, less late than under independent (which stops it at the zone)."""
+    a = _robot("A", [((0.0, 0.0), 0.0, 40.0, 35.0)], [Blockage(2.0, 14.0, "A stop")])
+    b = _robot("B", [((20.0, -6.0), math.pi / 2, 26.0, 22.0)])
+    gm = b.scenario.global_mission
+    b = FleetRobot("B", b.scenario.with_changes(global_mission=GlobalMission(gm.missions, gm.initial_heading, start_b)))
+    fleet = FleetScenario("dispatched", (a, b))
+    shared, independent = simulate_fleet(fleet, policy="shared"), simulate_fleet(fleet, policy="independent")
+    (message,) = shared.messages
+    assert message.robot == "A" and message.delivered < start_b  # told before B left
+    assert independent.waits and not shared.waits
+    (zone,) = shared.zones
+    first, second = zone.visits
+    assert (first.robot, second.robot) == ("A", "B") and second.enter > first.exit
+    assert not shared.failures and shared.min_clearance > 0  # footprints apart at every sample
+    assert shared.robot("B").lateness < independent.robot("B").lateness
+
+
+@pytest.mark.parametrize("start_b", [1.0, 1.75, 2.2])
+def test_a_follower_whose_gate_opens_while_it_brakes_resumes_without_stopping(start_b):
+    """B brakes for the zone at its decision point; A leaves before B has come to rest, and B is
+    re-planned from where its braking left it: its reference never stops (no restart from rest)."""
+    fleet = _crossing_pair(start_b)
+    res = simulate_fleet(fleet, policy="independent", record="all")
+    (w,) = res.waits
+    b = res.robot("B")
+    cruise = b.plan.missions[0].cruise_speed
+    assert 0 < w.until - w.since < cruise / b.scenario.limits.d_max  # opened before a full stop
+    moving = (b.time > b.time[0] + 2.0) & (b.time < b.outcome.arrival_times[0] - 2.0)
+    speed = np.gradient(b.progress, b.time)
+    assert speed[moving].min() > 0.1 * cruise

@@ -476,8 +476,9 @@ class FleetCoordinator:
 
     def slow_down(self, rb: _Robot, K: int, t_pass: float, s_g: float) -> bool:
         """Re-plan the robot to pass ``s_g`` (m) moving at ``t_pass`` (s), then catch up with its
-        policy; whether a passing speed fitted."""
-        k = K - rb.offset
+        policy; whether a passing speed fitted. A robot that has not started yet is re-planned from
+        its start (a message delivered before it leaves shapes its first plan)."""
+        k = max(K - rb.offset, 0)
         t = rb.t0 + rb.ts * k
         p = rb.progress
         lim = rb.sup.limits
