@@ -30,7 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from floor import median_time  # noqa: E402 - the benchmarks' one timing helper
 
-from mecanum.fleet.coordinator import decide_fleet
+from mecanum.fleet.coordinator import FleetCoordinator, decide_fleet
 from mecanum.fleet.scenario import plan_fleet
 from mecanum.fleet.schema import load_fleet
 from mecanum.fleet.tracking import _track, simulate_fleet, simulate_fleet_batch
@@ -60,6 +60,9 @@ def main() -> None:
     alone = [r.scenario for r in fleet.robots]
     t_solo = median_time(lambda: [simulate(sc) for sc in alone], max(1, args.repeats // 2))
 
+    co = FleetCoordinator(fleet, fleet.seed, "independent", fp)
+    co.run()
+    per_event = t_dec / max(co.handled, 1)
     t_sh = median_time(lambda: decide_fleet(fleet, fleet.seed, "shared", fp), args.repeats)
     shared = decide_fleet(fleet, fleet.seed, "shared", fp)
     delivered = sum(1 for m in shared.messages if np.isfinite(m.delivered))
@@ -76,6 +79,8 @@ def main() -> None:
     rows = [
         ("fleet-50: plan_fleet (625 zones)", f"{t_plan:.3f} s", "once per scenario", ""),
         (f"fleet-50: deciding pass ({len(dec.waits)} waits)", f"{t_dec:.3f} s", "", ""),
+        (f"  per coordinator decision ({co.handled} events acted on)", f"{per_event * 1e6:.1f} µs", "<= 50 µs",
+         "the whole pass / events (set-up and the end's bookkeeping included)"),
         ("fleet-50: tracking pass, 1 thread", f"{t_tr1:.3f} s", "", f"{t_tr1 / steps * 1e9:.0f} ns/robot-step"),
         ("fleet-50: tracking pass, 2 threads", f"{t_tr2:.3f} s", "", f"x{t_tr1 / t_tr2:.2f} vs 1 thread"),
         (f"fleet-50: simulate_fleet, 2 threads ({steps / 1e6:.2f} M robot-steps)", f"{t_all2:.3f} s", "<= 1 s",

@@ -261,6 +261,7 @@ class FleetCoordinator:
         self.heap: list[Pending] = []
         self.seq = 0
         self.n_cap = [min(rb.budget_k, _cap(rb)) for rb in self.robots]
+        self.handled = 0  # events acted on (stale ones skipped): the pass's unit of work
 
     # --- the event queue -------------------------------------------------------------------------
 
@@ -293,6 +294,7 @@ class FleetCoordinator:
             if e.kind in (Kind.NODE, Kind.GATE) and e.version != rb.version or e.kind == Kind.GATE and e.gate != rb.gate_ptr:
                 continue  # stale: computed for an older reference, or a gate already passed
             handlers[e.kind](rb, e)
+            self.handled += 1
         return self.decisions()
 
     # --- the handlers, one per kind of event --------------------------------------------------------

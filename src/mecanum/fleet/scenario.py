@@ -67,6 +67,14 @@ __all__ = [
     "decision_sample",
     "decision_times",
     "name_problems",
+    "MARGIN_RANGE",
+    "LATENCY_RANGE",
+    "LOSS_RANGE",
+    "START_TIME_RANGE",
+    "LAG_RANGE",
+    "ZONE_RADIUS_RANGE",
+    "SEED_RANGE",
+    "GRID_TOL",
     "robot_policy",
     "fleet_policy_problem",
 ]
@@ -88,14 +96,16 @@ MAX_MARGIN = 10.0
 #: Largest message latency (s).
 MAX_LATENCY = 1e4
 
-_MARGIN = Range(0.0, MAX_MARGIN, "m")
-_LATENCY = Range(0.0, MAX_LATENCY, "s")
-_LOSS = Range(0.0, 1.0)
-_START_TIME = Range(0.0, 1e7, "s")
-_LAG = Range(0.0, 1e7, "s")
-_ZONE_RADIUS = RANGES["radius"]
+#: The ranges of the fleet's own fields: zone margin (m), message latency (s) and loss, a robot's
+#: start time (s), a hand-off's lag (s), a user zone's radius (m); the seed's is the scenario's.
+MARGIN_RANGE = Range(0.0, MAX_MARGIN, "m")
+LATENCY_RANGE = Range(0.0, MAX_LATENCY, "s")
+LOSS_RANGE = Range(0.0, 1.0)
+START_TIME_RANGE = Range(0.0, 1e7, "s")
+LAG_RANGE = Range(0.0, 1e7, "s")
+ZONE_RADIUS_RANGE = RANGES["radius"]
 #: Relative tolerance of "start_time is a multiple of the sample time".
-_GRID_TOL = 1e-9
+GRID_TOL = 1e-9
 
 
 #: A zone margin below this (m) gets a warning: it leaves no room for the tracking error.
@@ -236,7 +246,7 @@ class FleetScenario:
             raise TypeError(f"with_changes: unknown field(s) {', '.join(unknown)}")
         new = {k: changes.get(k, getattr(self, k)) for k in FleetScenario.__dataclass_fields__}
         per_robot: dict[str, object] = {}
-        if "seed" in changes and _RANGE_SEED.problem(changes["seed"]) is None:
+        if "seed" in changes and SEED_RANGE.problem(changes["seed"]) is None:
             per_robot["seed"] = True
         if "policy" in changes and fleet_policy_problem(changes["policy"]) is None:
             per_robot["policy"] = robot_policy(str(changes["policy"]))
@@ -260,7 +270,7 @@ class FleetScenario:
         return FleetScenario(**new)  # type: ignore[arg-type]
 
 
-_RANGE_SEED = RANGES["seed"]
+SEED_RANGE = RANGES["seed"]
 
 
 def _int_or(value: object) -> int:
@@ -272,14 +282,14 @@ def _fleet_object_problems(fleet: FleetScenario) -> list[str]:
     p: list[str] = []
     check_text(p, "name", fleet.name, TEXT_MAX["name"])
     check_text(p, "description", fleet.description, TEXT_MAX["description"], "\t\n")
-    msg = _RANGE_SEED.problem(fleet.seed)
+    msg = SEED_RANGE.problem(fleet.seed)
     if msg is not None:
         p.append(f"seed: {msg}")
     if fleet.horizon is not None and (msg := RANGES["horizon"].problem(fleet.horizon)) is not None:
         p.append(f"horizon: {msg}")
     if (problem := fleet_policy_problem(fleet.policy)) is not None:
         p.append(f"fleet.policy: {problem}, got {echo(fleet.policy)}")
-    for key, rng in (("margin", _MARGIN), ("message_latency", _LATENCY), ("message_loss", _LOSS)):
+    for key, rng in (("margin", MARGIN_RANGE), ("message_latency", LATENCY_RANGE), ("message_loss", LOSS_RANGE)):
         if (msg := rng.problem(getattr(fleet, key))) is not None:
             p.append(f"fleet.{key}: {msg}")
     if not fleet.robots:
@@ -321,7 +331,7 @@ def _fleet_object_problems(fleet: FleetScenario) -> list[str]:
                 p.append(f"handoffs[{k}].{part}: {name} has no mission {echo(number)} (missions 1 to {missions[name]})")
         if isinstance(h.before, tuple) and isinstance(h.after, tuple) and h.before[:1] == h.after[:1]:
             p.append(f"handoffs[{k}]: a hand-off is between two robots, got {echo(h.before[0])} twice")
-        if (msg := _LAG.problem(h.lag)) is not None:
+        if (msg := LAG_RANGE.problem(h.lag)) is not None:
             p.append(f"handoffs[{k}].lag: {msg}")
     zone_names: dict[str, int] = {}
     for k, z in enumerate(fleet.zones):

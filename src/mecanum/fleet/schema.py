@@ -23,13 +23,13 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError, fi
 
 from mecanum.fleet import DiscZone, Handoff, PolygonZone, ZoneError
 from mecanum.fleet.scenario import (
-    _GRID_TOL,
-    _LAG,
-    _LATENCY,
-    _LOSS,
-    _MARGIN,
-    _RANGE_SEED,
-    _START_TIME,
+    GRID_TOL,
+    LAG_RANGE,
+    LATENCY_RANGE,
+    LOSS_RANGE,
+    MARGIN_RANGE,
+    SEED_RANGE,
+    START_TIME_RANGE,
     FleetRobot,
     FleetScenario,
     fleet_policy_problem,
@@ -167,7 +167,7 @@ def _after(path: str, m: dict[str, Any], p: list[str]) -> list[tuple[str, float]
         return []
     ok = True
     for j, lag in enumerate(lags):
-        if (msg := _LAG.problem(lag)) is not None:
+        if (msg := LAG_RANGE.problem(lag)) is not None:
             p.append(f"{path}.after_lag{f'[{j}]' if isinstance(lag_raw, list) else ''}: {msg}")
             ok = False
     return [(r, float(l)) for r, l in zip(refs, lags)] if ok else []
@@ -185,7 +185,7 @@ def _top_level(document: dict[str, Any], p: list[str]) -> tuple[object, object, 
     description = document.get("description", "")
     check_text(p, "description", description, TEXT_MAX["description"], "\t\n")
     seed = document.get("seed", 0)
-    if (msg := _RANGE_SEED.problem(seed)) is not None:
+    if (msg := SEED_RANGE.problem(seed)) is not None:
         p.append(f"seed: {msg}")
         seed = 0
     return name, description, int(seed), document.get("horizon")
@@ -255,9 +255,9 @@ def _fleet_policy(value: Any) -> Any:
     return value
 
 
-Margin = ranged(_MARGIN)
-Latency = ranged(_LATENCY)
-Loss = ranged(_LOSS)
+Margin = ranged(MARGIN_RANGE)
+Latency = ranged(LATENCY_RANGE)
+Loss = ranged(LOSS_RANGE)
 
 
 class FleetTableDoc(BaseModel):
@@ -410,7 +410,7 @@ def _robot_file_document(i: int, r: dict[str, Any], shared: dict[str, Any], name
 def _start_time(i: int, r: dict[str, Any], p: list[str] | None) -> float:
     """Robot ``i``'s ``start_time`` (s, 0 when wrong; its problem appended to ``p`` when given)."""
     start_time = r.get("start_time", 0.0)
-    if (msg := _START_TIME.problem(start_time)) is not None:
+    if (msg := START_TIME_RANGE.problem(start_time)) is not None:
         if p is not None:
             p.append(f"robots[{i}].start_time: {msg}")
         return 0.0
@@ -431,7 +431,7 @@ def _on_the_fleet_clock(i: int, r: dict[str, Any], sc: Scenario, originals: list
     ts = sc.controller.sample_time
     if start_time:  # 0 for a start_time out of range (its problem is said)
         steps = round(start_time / ts)
-        if abs(steps * ts - start_time) > _GRID_TOL * max(1.0, start_time):
+        if abs(steps * ts - start_time) > GRID_TOL * max(1.0, start_time):
             p.append(
                 f"robots[{i}].start_time: must be a multiple of the sample time {ts:g} s (all robots share "
                 f"one clock), got {start_time:g} s"
