@@ -277,26 +277,22 @@ def dependency_rows(fleet: FleetScenario, fplan: FleetPlan) -> list[dict[str, An
     the sample time; 0 when not broken)."""
     from mecanum.fleet import propagate
     from mecanum.fleet.graph import EDGE_KINDS
-    from mecanum.fleet.scenario import decision_times
+    from mecanum.fleet.scenario import effective_slack
 
     g = fplan.graph
     prop = propagate(g)
-    decide = decision_times(fleet, fplan)
-    ts = fleet.robots[0].scenario.controller.sample_time
+    effective, shift = effective_slack(fleet, fplan)
     rows = []
     for e in range(g.src.size):
         kind = EDGE_KINDS[int(g.edge_kind[e])]
         if kind == "own":
             continue
         u, v = int(g.src[e]), int(g.dst[e])
-        ready = float(g.nominal[u] + g.lag[e])
-        effective = float(decide[v]) - ready if math.isfinite(decide[v]) else float(g.nominal[v]) - ready
-        broken = effective < -1e-9
         rows.append({
             "kind": kind, "before": g.labels[u], "after": g.labels[v], "lag": float(g.lag[e]),
             "before_nominal": float(g.nominal[u]), "after_nominal": float(g.nominal[v]),
-            "slack": float(prop.slack[v]), "effective_slack": effective, "broken": broken,
-            "shift": math.ceil(-effective / ts - 1e-9) * ts if broken else 0.0,
+            "slack": float(prop.slack[v]), "effective_slack": float(effective[e]), "broken": bool(shift[e] > 0),
+            "shift": float(shift[e]),
         })
     return rows
 

@@ -66,6 +66,7 @@ __all__ = [
     "stop_point",
     "decision_sample",
     "decision_times",
+    "effective_slack",
     "name_problems",
     "MARGIN_RANGE",
     "LATENCY_RANGE",
@@ -562,6 +563,29 @@ def decision_times(fleet: FleetScenario, fplan: FleetPlan | None = None) -> np.n
     return out
 
 
+def effective_slack(fleet: FleetScenario, fplan: FleetPlan | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per edge of the fleet's graph: its effective slack (s) — the dependent robot's decision time
+    (:func:`decision_times`; the event's nominal time where it is no gate) minus when the event it
+    waits for nominally happens, plus lag — and the least start-time delay (s, a multiple of the
+    dependent robot's sample time) that makes a negative one 0. NaN and 0 for a robot's own edges.
+    The one rule behind ``plan``'s effective slack and ``validate``'s braking warnings."""
+    fp = plan_fleet(fleet) if fplan is None else fplan
+    g = fp.graph
+    decide = decision_times(fleet, fp)
+    effective = np.full(g.src.size, math.nan)
+    shift = np.zeros(g.src.size)
+    for e in range(g.src.size):
+        u, v = int(g.src[e]), int(g.dst[e])
+        if g.robot[u] == g.robot[v]:
+            continue
+        at = decide[v] if math.isfinite(decide[v]) else g.nominal[v]
+        effective[e] = float(at - (g.nominal[u] + g.lag[e]))
+        if effective[e] < -1e-9:
+            ts = fleet.robots[int(g.robot[v])].scenario.controller.sample_time
+            shift[e] = math.ceil(-effective[e] / ts - 1e-9) * ts
+    return effective, shift
+
+
 def checked_plan(fleet: FleetScenario) -> tuple[list[str], FleetPlan | None]:
     """:func:`fleet_problems` and, when there are none, the :func:`plan_fleet` found on the way
     (planning once)."""
@@ -652,25 +676,21 @@ def fleet_warnings(fleet: FleetScenario, fleet_plan: FleetPlan | None = None) ->
 
 def _braking_warnings(fleet: FleetScenario, fleet_plan: FleetPlan, broken: set[int]) -> list[str]:
     """The dependencies the nominal schedules keep, but not at the dependent robot's decision point
-    (:func:`decision_times`): it must start braking for the gate before the event it waits for has
+    (:func:`effective_slack`): it must start braking for the gate before the event it waits for has
     happened, so it stops and waits though the order holds at the gate itself."""
     g = fleet_plan.graph
-    decide = decision_times(fleet, fleet_plan)
+    effective, shift = effective_slack(fleet, fleet_plan)
     out = []
-    for e in range(g.src.size):
+    for e in np.flatnonzero(shift > 0).tolist():
+        if e in broken:
+            continue
         u, v = int(g.src[e]), int(g.dst[e])
-        if e in broken or g.robot[u] == g.robot[v] or not math.isfinite(decide[v]):
-            continue
         ready = float(g.nominal[u] + g.lag[e])
-        if decide[v] >= ready - 1e-9:
-            continue
-        sc = fleet.robots[int(g.robot[v])].scenario
-        ts = sc.controller.sample_time
-        shift = math.ceil((ready - decide[v]) / ts - 1e-9) * ts
         out.append(
-            f"{g.labels[v]}: {fleet.robots[int(g.robot[v])].name} reaches its decision point for it at {decide[v]:.3f} s, "
-            f"{ready - decide[v]:.3f} s before {g.labels[u]} ({g.nominal[u]:.3f} s{f' + lag {g.lag[e]:g} s' if g.lag[e] else ''}): "
-            f"braking with its own limits it will stop and wait; start it {shift:.2f} s later to keep the schedule"
+            f"{g.labels[v]}: {fleet.robots[int(g.robot[v])].name} reaches its decision point for it at "
+            f"{ready + effective[e]:.3f} s, {-effective[e]:.3f} s before {g.labels[u]} ({g.nominal[u]:.3f} s"
+            f"{f' + lag {g.lag[e]:g} s' if g.lag[e] else ''}): braking with its own limits it will stop and wait; "
+            f"start it {shift[e]:.2f} s later to keep the schedule"
         )
     return out
 
