@@ -10,8 +10,13 @@ Monte Carlo of fab-fleet under each policy.
 3. the cost of acting on delay messages: ``fleet-50`` with its first robot jammed 20 s at 30 s,
    under ``shared``: the wall time of acting on each delivered message that made robots re-plan
    (every robot it reached re-planned, their own messages sent) — target ≤ 10 ms per event;
-4. ``R`` Monte Carlo runs of ``fab-fleet`` under each policy: wall time, on-time probability, mean
-   lateness, mean time held at dependencies, collisions (target: report them).
+4. ``reorder`` on ``fleet-50``: the whole run (target ≤ 1 s) against ``shared``, one re-ordering
+   check (whether a swap pays and, when it does, the incremental acyclicity check; target ≤ 1 ms),
+   ``ZoneOrders.swap`` alone on random swaps;
+5. ``R`` Monte Carlo runs of ``fab-fleet-delays`` (where coordination matters) and of ``fab-fleet``
+   under each policy: wall time, on-time probability, mean and p95 summed lateness, global
+   lateness, time held at dependencies, collisions, unfinished runs (targets: ``reorder``'s mean
+   summed lateness ≥ 20 % below ``shared``'s, ``shared``'s below ``independent``'s).
 
 Propagating one delay through a 1,000-node graph (target ≤ 1 ms) is measured by bench/fleet_graph.py.
 """
@@ -31,6 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from floor import median_time  # noqa: E402 - the benchmarks' one timing helper
 
 from mecanum.fleet.coordinator import FleetCoordinator, decide_fleet
+from mecanum.fleet.reorder import ZoneOrders
 from mecanum.fleet.scenario import plan_fleet
 from mecanum.fleet.schema import load_fleet
 from mecanum.fleet.tracking import _track, simulate_fleet, simulate_fleet_batch
@@ -95,10 +101,59 @@ def main() -> None:
          "", f"{len(cost[-1])} deliveries, {statistics.median([sum(w for _, w, _ in c) for c in cost]) / max(len(cost[-1]), 1) * 1e6:.0f} µs each"),
     ]
 
+    # reorder on fleet-50: the whole run, and the cost of one re-ordering check (whether a swap
+    # pays, the incremental acyclicity check when it does), measured on the jam run
+    t_re = median_time(lambda: simulate_fleet(fleet, policy="reorder", fplan=fp, workers=2), args.repeats)
+    t_sh2 = median_time(lambda: simulate_fleet(fleet, policy="shared", fplan=fp, workers=2), args.repeats)
+    checks: list[float] = []
+    swaps_made: list[float] = []
+
+    class Timed(FleetCoordinator):
+        def swap_gain(self, *a, **k):  # type: ignore[no-untyped-def]
+            t0 = time.perf_counter()
+            out = super().swap_gain(*a, **k)
+            checks.append(time.perf_counter() - t0)
+            return out
+
+    jam_co = Timed(jam, jam.seed, "reorder", jam_fp)
+    jam_dec = jam_co.run()
+    orders = ZoneOrders(fp.graph)
+    rng = np.random.default_rng(0)
+    enters = [e for seq in orders.seq.values() for e, _ in seq[1:]]
+    for e in rng.choice(enters, size=min(400, len(enters)), replace=False).tolist():
+        t0 = time.perf_counter()
+        orders.swap(int(e))
+        swaps_made.append(time.perf_counter() - t0)
+    rows += [
+        (f"fleet-50: simulate_fleet, reorder, 2 threads", f"{t_re:.3f} s", "<= 1 s", f"x{t_re / t_sh2:.2f} shared ({t_sh2:.3f} s)"),
+        (f"fleet-50 + jam, reorder: {len(checks)} re-ordering checks, {len(jam_dec.swaps)} swaps",
+         f"{statistics.median(checks) * 1e6:.1f} µs" if checks else "-", "<= 1 ms",
+         f"per check (median); max {max(checks) * 1e3:.2f} ms" if checks else ""),
+        (f"fleet-50: ZoneOrders.swap, {len(swaps_made)} random swaps ({orders.swaps} kept acyclic)",
+         f"{statistics.median(swaps_made) * 1e6:.1f} µs", "<= 1 ms",
+         f"incremental acyclicity (Pearce–Kelly); max {max(swaps_made) * 1e3:.2f} ms, {orders.searched} events searched"),
+    ]
+
     if not args.skip_montecarlo:
+        # what each policy buys where coordination matters: fab-fleet-delays
+        bay = load_fleet("fab-fleet-delays")
+        seeds = list(range(args.runs))
+        summed: dict[str, float] = {}
+        for policy in ("none", "independent", "shared", "reorder"):
+            t = time.perf_counter()
+            b = simulate_fleet_batch(bay, seeds, policy=policy)
+            dt = time.perf_counter() - t
+            late = np.maximum(b.robot_lateness, 0.0).sum(axis=1)
+            summed[policy] = float(late.mean())
+            ratio = f", x{summed[policy] / summed['shared']:.3f} shared" if policy == "reorder" else ""
+            rows.append((f"fab-fleet-delays: {args.runs} runs, {policy}", f"{dt:.1f} s",
+                         f"on time {100 * b.on_time().mean():.1f} %",
+                         f"summed lateness mean {late.mean():.2f} s{ratio}, p95 {np.percentile(late, 95):.2f} s; "
+                         f"global {np.maximum(b.lateness, 0.0).mean():.2f} s; held {b.zone_wait.sum(axis=1).mean():.1f} s/run; "
+                         f"collisions {int(b.collision.sum())}, unfinished {int((~b.completed).sum())}"))
         fab = load_fleet("fab-fleet")
         seeds = list(range(args.runs))
-        for policy in ("none", "independent", "shared"):
+        for policy in ("none", "independent", "shared", "reorder"):
             t = time.perf_counter()
             b = simulate_fleet_batch(fab, seeds, policy=policy)
             dt = time.perf_counter() - t

@@ -1,6 +1,6 @@
-"""Write the built-in fleet scenarios ``fab-fleet`` and ``fleet-50`` (deterministic).
+"""Write the built-in fleet scenarios ``fab-fleet``, ``fab-fleet-delays`` and ``fleet-50`` (deterministic).
 
-    python bench/make_fleets.py            # rewrites src/mecanum/scenarios/{fab-fleet,fleet-50}.toml
+    python bench/make_fleets.py            # rewrites src/mecanum/scenarios/{fab-fleet,fab-fleet-delays,fleet-50}.toml
     python bench/make_fleets.py --check    # exits 1 when the files differ from what it would write
 
 ``fab-fleet``: routes along the lanes of a fab bay, written below by hand; each mission's duration is
@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import math
 import sys
+
+import numpy as np
 from pathlib import Path
 
 from mecanum.fleet import Handoff
@@ -94,7 +96,7 @@ def _base(tables: dict) -> dict:
 
 
 def _robot(name: str, tables: dict, points: list[tuple[str, tuple[float, float]]], factor: float, start_time: float,
-           blockages: list[tuple[float, float]], rate: float, seed: int) -> FleetRobot:
+           blockages: list[tuple[float, float]], rate: float, seed: int, mean: float = 4.0) -> FleetRobot:
     base = parse_scenario(_base(tables))
     limits: MotionLimits = base.limits
     missions = []
@@ -104,7 +106,7 @@ def _robot(name: str, tables: dict, points: list[tuple[str, tuple[float, float]]
         missions.append(Mission(a, b, math.ceil(2.0 * t) / 2.0, None, f"to {points[k][0]}"))
     gm = GlobalMission(tuple(missions), 0.0, start_time)
     obstacles = tuple(Blockage(start_time + dt, d, f"{name} blocked {j + 1}") for j, (dt, d) in enumerate(blockages))
-    random = RandomBlockages((rate,) * len(missions), "exponential", 4.0) if rate else None
+    random = RandomBlockages((rate,) * len(missions), "exponential", mean) if rate else None
     return FleetRobot(name, base.with_changes(name=name, global_mission=gm, obstacles=obstacles, random_obstacles=random,
                                               seed=seed))
 
@@ -156,6 +158,82 @@ def fab_fleet() -> FleetScenario:
     return build(seed=7).with_changes(seed=7)
 
 
+#: fab-fleet-delays: a bay's transport lanes crossed by tool-to-tool movers. Four shuttles run
+#: east and back along lanes y = ±1.5, ±4.5 m (x from 0 to 40 m); six movers run north and back
+#: across all four (x = 5 … 37.5 m, y from -8 to 8 m): 24 crossings, each visited by a shuttle and a
+#: mover on each leg. Two movers' return legs wait for a shuttle's delivery (hand-offs).
+BAY_SHUTTLES = [(f"T{k + 1}", y) for k, y in enumerate((-4.5, -1.5, 1.5, 4.5))]
+BAY_MOVERS = [(f"M{k + 1}", x) for k, x in enumerate((5.0, 11.5, 18.0, 24.5, 31.0, 37.5))]
+BAY_HANDOFFS = [("T1", 1, "M6", 2), ("T4", 1, "M5", 2)]
+#: The delay-prone robots (a third of the bay's) and their blockages — the BTPG delay model (Su et
+#: al., AAAI 2024: delay-prone agents stall now and then) as Poisson blockages: one per 20 s of
+#: mission on average, lasting 6 s on average (exponential).
+DELAY_PRONE = ("T1", "M2", "M4")
+DELAY_RATE, DELAY_MEAN = 0.05, 6.0
+
+
+def fab_fleet_delays() -> FleetScenario:
+    """The crossing bay (:data:`BAY_SHUTTLES`, :data:`BAY_MOVERS`) packed in time: each robot starts
+    at the earliest half second at which every dependency's *effective* slack (at the dependent
+    robot's decision point, ``fleet.scenario.effective_slack``) is ≥ 0 and every hand-off is kept, so
+    that with no delay no robot waits; missions at t_min × 1.25 + 1 s; the delay-prone robots
+    (:data:`DELAY_PRONE`) blocked at random, the others never."""
+    from mecanum.fleet.scenario import effective_slack
+
+    routes = [(name, [("west end", (0.0, y)), ("east end", (40.0, y)), ("west end", (0.0, y))]) for name, y in BAY_SHUTTLES]
+    routes += [(name, [("south port", (x, -8.0)), ("north port", (x, 8.0)), ("south port", (x, -8.0))])
+               for name, x in BAY_MOVERS]
+    handoffs = tuple(Handoff((b, i), (a, j)) for b, i, a, j in BAY_HANDOFFS)
+    starts = [0.0] * len(routes)
+
+    def build(seed: int = 0, count: int | None = None) -> FleetScenario:
+        robots = tuple(
+            _robot(name, FAB_TABLES, points, 1.25, t0, [], DELAY_RATE if name in DELAY_PRONE else 0.0, 0, DELAY_MEAN)
+            for (name, points), t0 in list(zip(routes, starts))[:count]
+        )
+        names = {r.name for r in robots}
+        handoffs_in = tuple(h for h in handoffs if h.before[0] in names and h.after[0] in names)
+        return FleetScenario(
+            "fab-fleet-delays", robots, handoffs_in, seed=seed, policy="reorder",
+            description=(
+                "A bay where coordination matters: 4 shuttles on the transport lanes crossed by 6 tool-to-tool movers "
+                "(24 crossings, each passed on every leg), packed in time, 2 hand-offs; a third of the robots "
+                "delay-prone (random blockages, one per 20 s lasting 6 s on average)"
+            ),
+        )
+
+    def broken(fleet: FleetScenario, new: int) -> float | None:
+        """None if every dependency holds at the decision points; else how much later robot ``new``
+        should start (s): its own deficit where it waits, half a second where it makes another wait."""
+        fp = plan_fleet(fleet)
+        graph = fp.graph
+        _, shift = effective_slack(fleet, fp)
+        late = graph.nominal[graph.dst] + 1e-9 < graph.nominal[graph.src] + graph.lag
+        bad = np.flatnonzero((shift > 0) | late)
+        if bad.size == 0:
+            return None
+        mine = bad[graph.robot[graph.dst[bad]] == new]
+        if mine.size:
+            e = mine
+            deficit = np.maximum(shift[e], graph.nominal[graph.src[e]] + graph.lag[e] - graph.nominal[graph.dst[e]])
+            return max(0.5, math.ceil(2.0 * float(deficit.max())) / 2.0)
+        return 0.5
+
+    # robots added one at a time, each at the earliest start (a multiple of 0.5 s) that keeps every
+    # dependency among those added so far: earlier robots never move, so the search ends
+    for k in range(len(routes)):
+        while True:
+            more = broken(build(count=k + 1), k)
+            if more is None:
+                break
+            starts[k] += more
+    fleet = build()
+    problems = fleet_problems(fleet)
+    if problems:
+        raise SystemExit("fab-fleet-delays: " + "; ".join(problems))
+    return build(seed=7).with_changes(seed=7)
+
+
 def fleet_50() -> FleetScenario:
     robots = []
     for k in range(50):
@@ -175,6 +253,8 @@ def fleet_50() -> FleetScenario:
 HEADERS = {
     "fab-fleet": "# Written by bench/make_fleets.py (routes, hand-offs and zones there; start times found so that the\n"
                  "# nominal schedules are consistent). Units: SI (m, s), angles in radians.\n",
+    "fab-fleet-delays": "# Written by bench/make_fleets.py (a bay's lanes crossed by movers, packed in time, a third of\n"
+                        "# the robots delay-prone). Units: SI (m, s), angles in radians.\n",
     "fleet-50": "# Written by bench/make_fleets.py: the fleet stress case. Units: SI (m, s), angles in radians.\n",
 }
 
@@ -182,7 +262,7 @@ HEADERS = {
 def main(argv: list[str]) -> int:
     check = "--check" in argv
     status = 0
-    for name, make in (("fab-fleet", fab_fleet), ("fleet-50", fleet_50)):
+    for name, make in (("fab-fleet", fab_fleet), ("fab-fleet-delays", fab_fleet_delays), ("fleet-50", fleet_50)):
         text = HEADERS[name] + dump_fleet(make())
         path = OUT / f"{name}.toml"
         if check:

@@ -29,7 +29,7 @@ LIMITS = MotionLimits(ROBOT["a_max"], ROBOT["d_max"], ROBOT["v_max"])
 #: Low measurement noise: the tracking error stays well inside the zone margin (the tests check the
 #: coordination, not the controller).
 NOISE = {"covariance": [[1e-4, 0.0, 0.0], [0.0, 1e-4, 0.0], [0.0, 0.0, 1e-5]]}
-POLICIES = ("none", "independent", "shared")
+POLICIES = ("none", "independent", "shared", "reorder")
 
 
 def _robot(name: str, points: list[tuple[float, float]], factor: float, start_time: float,

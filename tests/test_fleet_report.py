@@ -40,7 +40,7 @@ from mecanum.sim.simulate import simulate
 
 SUMMARY_KEYS = {
     "robots", "global_mission", "policy", "seed", "footprint_radius", "min_separation", "min_separation_at",
-    "zones", "waits", "messages", "unfinished", "failures",
+    "zones", "waits", "messages", "swaps", "unfinished", "failures",
 }
 ROBOT_KEYS = {"name", "lateness", "arrival_time", "nominal_end", "footprint_radius", "missions"}
 GLOBAL_KEYS = {"nominal_end", "arrival_time", "lateness", "on_time"}

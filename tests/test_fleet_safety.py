@@ -19,7 +19,7 @@ from typer.testing import CliRunner
 from mecanum.cli.app import app
 from mecanum.fleet.coordinator import decide_fleet
 from mecanum.fleet.results import COORDINATION_TOL
-from mecanum.fleet.scenario import checked_plan, hold_distance
+from mecanum.fleet.scenario import FLEET_POLICIES, checked_plan, hold_distance
 from mecanum.fleet.schema import dump_fleet, parse_fleet
 from mecanum.fleet.tracking import simulate_fleet
 from mecanum.scenario.problems import ScenarioError
@@ -276,4 +276,4 @@ def test_a_deadlock_fails_simulate_compare_and_montecarlo_naming_it(tmp_path, mo
     out = runner.invoke(app, ["montecarlo", str(path), "--runs", "2", "--no-plots", "--out", str(tmp_path / "m")])
     assert out.exit_code == 1 and "seed 0: deadlock" in out.output
     doc = json.loads((tmp_path / "m" / "montecarlo.json").read_text(encoding="utf-8"))
-    assert [p["deadlocks"] for p in doc["policies"]] == [2, 2, 2]
+    assert [p["deadlocks"] for p in doc["policies"]] == [2] * len(FLEET_POLICIES)

@@ -283,7 +283,7 @@ def montecarlo_cmd(
         typer.Option(
             "--policy",
             help="Reconfiguration policy: catch-up, deadline or none (default: the scenario's); for a fleet none, "
-            "independent or shared (default: all three).",
+            "independent, shared or reorder (default: all four).",
         ),
     ] = None,
     workers: Annotated[

@@ -220,7 +220,7 @@ PolicyOption = Annotated[
     Optional[str],
     typer.Option(
         "--policy",
-        help="Reconfiguration policy: catch-up, deadline or none; for a fleet none, independent or shared "
+        help="Reconfiguration policy: catch-up, deadline or none; for a fleet none, independent, shared or reorder "
         "(default: the scenario's).",
     ),
 ]

@@ -72,6 +72,10 @@ def is_fleet(source: str) -> bool:
 # --- loading ----------------------------------------------------------------------------------
 
 
+#: Swaps of zone visits listed on the console (the rest are in fleet_report.md).
+_SWAPS_SHOWN = 10
+
+
 def check_fleet_policy(err: Console, policy: str | None) -> None:
     """Exit 2 unless ``policy`` (when given) is a fleet policy."""
     if policy is None:
@@ -450,6 +454,11 @@ def _report_run(console: Console, result: FleetResult) -> None:
     plain(console, _separation_line(result), "bold red" if result.collided else None)
     lost = sum(not math.isfinite(m.delivered) for m in result.messages)
     plain(console, f"messages: {len(result.messages)} delay message(s) sent" + (f", {lost} lost" if lost else ""))
+    if result.policy == "reorder" or result.swaps:
+        shown = "".join(f"\n  t = {sw.time:.2f} s, {sw.zone}: {sw.first} before {sw.then} "
+                        f"(predicted gain {sw.predicted_gain:.2f} s)" for sw in result.swaps[:_SWAPS_SHOWN])
+        more = f"\n  … {len(result.swaps) - _SWAPS_SHOWN} more in fleet_report.md" if len(result.swaps) > _SWAPS_SHOWN else ""
+        plain(console, f"re-ordered: {len(result.swaps)} swap(s) of zone visits{shown}{more}")
     if result.waits:
         plain(console, f"waits: {len(result.waits)} (who waits for whom, at which gate)")
     for w in result.waits[:MAX_WAITS]:

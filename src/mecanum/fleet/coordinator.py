@@ -7,8 +7,15 @@ kind: a robot's own blockage starts or ends (``on_own``), it reaches its next ga
 (``on_gate``: go on if every other robot's event the gate waits on has happened, else brake and
 wait), a graph event happens (``on_node``: may open a waiting robot's gate, ``on_release``), a delay
 message arrives (``on_deliver``, shared policy: a robot that would wait re-plans to pass the gate
-moving when it is predicted to open). :meth:`FleetCoordinator.run` returns the
-:class:`FleetDecisions` the tracking pass (:mod:`mecanum.fleet.tracking`) replays.
+moving when it is predicted to open; ``reorder``: a visit may also swap with the one before it).
+:meth:`FleetCoordinator.run` returns the :class:`FleetDecisions` the tracking pass
+(:mod:`mecanum.fleet.tracking`) replays.
+
+Online, the same object is fed with what happens in time order: :meth:`~FleetCoordinator.blocked`
+and :meth:`~FleetCoordinator.cleared` report a robot's blockages as they begin and end (a live
+robot's sonar instead of the scenario's scripted obstacles), :meth:`~FleetCoordinator.advance`
+processes everything up to a time, :meth:`~FleetCoordinator.reference` is the reference to send
+each robot. Fed with a scenario's blockages as reports, it decides exactly what the offline pass does.
 
 Times in s on the fleet's sample clock (sample K at T0 + K Ts, T0 the earliest robot start),
 progress in m along each robot's path.
@@ -16,6 +23,7 @@ progress in m along each robot's path.
 
 from __future__ import annotations
 
+import bisect
 import heapq
 import math
 import time
@@ -27,7 +35,8 @@ import numpy as np
 
 from mecanum.fleet import DependencyGraph
 from mecanum.fleet.graph import EDGE_KINDS
-from mecanum.fleet.results import Message, Wait, WaitKind
+from mecanum.fleet.reorder import ZoneOrders
+from mecanum.fleet.results import Message, Swap, Wait, WaitKind
 from mecanum.fleet.scenario import (
     AT_GATE,
     FleetPlan,
@@ -39,9 +48,10 @@ from mecanum.fleet.scenario import (
     reached,
     robot_policy,
     robot_seed,
+    stop_point,
 )
 from mecanum.model.missions import NominalPlan
-from mecanum.model.profiles import InfeasibleProfileError, PiecewiseProfile, ProfileError, fit_between
+from mecanum.model.profiles import InfeasibleProfileError, PiecewiseProfile, ProfileError, fit_between, min_time
 from mecanum.model.sensors import ObstacleMonitor
 from mecanum.reconfig.policies import mission_at, replan
 from mecanum.reconfig.supervisor import Supervisor
@@ -52,10 +62,6 @@ from mecanum.sim.simulate import resolve
 __all__ = ["Kind", "Pending", "FleetCoordinator", "FleetDecisions", "decide_fleet"]
 
 _OWN = EDGE_KINDS.index("own")
-
-
-
-
 
 
 def _node_time(p: PiecewiseProfile, s: float, leave: bool) -> float:
@@ -98,6 +104,12 @@ class _Robot:
         self._end: tuple[int, int] = (-1, 0)
         self._times: tuple[int, dict[int, float]] = (-1, {})
         self.kd: int | None = None  # global sample of the next gate's decision point
+        self.live: set[str] = set()  # blockages reported from outside, in force
+        self.said_stop = False  # reorder: its last message said it is stopped
+        lim = spec.limits
+        #: reorder: how long before a gate (s) it decides at it, at most: braking from v_max takes
+        #: v_max / (2 d_max) of lead at cruise, and a sample either side
+        self.lead = lim.v_max / (2.0 * lim.d_max) + 2.0 * self.ts
 
     @property
     def progress(self) -> PiecewiseProfile:
@@ -160,6 +172,11 @@ class FleetDecisions:
     unfinished : tuple of (str, str)
         ``(robot, reason)`` for every robot that did not complete: its run ended at its horizon or
         the sample budget, it was held at the end by such a run, or a deadlock.
+    swaps : tuple of Swap
+        The zone visits re-ordered at run time (``reorder`` policy), in time order.
+    orders : tuple of tuple of int
+        Per zone of ``plan.zones``, its visits (indices into the zone's ``visits``) in the order
+        they were granted; empty when no swap was made (the nominal order).
     """
 
     specs: tuple[Scenario, ...]
@@ -175,6 +192,8 @@ class FleetDecisions:
     deliveries: tuple[tuple[float, float, int], ...] = ()
     last_sample: tuple[int, ...] = ()
     unfinished: tuple[tuple[str, str], ...] = ()
+    swaps: tuple[Swap, ...] = ()
+    orders: tuple[tuple[int, ...], ...] = ()
 
 
 def _specs(fleet: FleetScenario, seed: int, policy: str) -> tuple[Scenario, ...]:
@@ -195,6 +214,7 @@ class Kind(IntEnum):
     OWN = 2  #: one of the robot's own blockages starts or ends
     GATE = 3  #: the robot is at the decision point of its next gate
     RELEASE = 4  #: the gate the robot waits at may open
+    REPORT = 5  #: a blockage reported from outside begins or ends (a live robot's sonar)
 
 
 class Pending(NamedTuple):
@@ -203,7 +223,11 @@ class Pending(NamedTuple):
 
     ``version``: the robot's reference version it was computed for (a node or gate event of an
     older reference is stale); ``gate``: the robot's gate index (gate events); ``node`` and
-    ``t_pred`` (s): the event a message is about and its predicted time (deliveries)."""
+    ``t_pred`` (s): the event a message is about and its predicted time (deliveries); ``name``
+    and ``active`` (reports): the blockage and whether it begins; ``plan``
+    and ``stopped_at`` (reorder): the sender's reference when it sent the message, or where it
+    stood (m) when the message says it is stopped; ``report``: a reorder report (stopped, moving
+    again), not a shared delay prediction."""
 
     K: int
     priority: int
@@ -214,6 +238,11 @@ class Pending(NamedTuple):
     gate: int = -1
     node: int = -1
     t_pred: float = math.nan
+    plan: PiecewiseProfile | None = None
+    stopped_at: float = math.nan
+    report: bool = False
+    name: str = ""
+    active: bool = False
 
 
 class FleetCoordinator:
@@ -249,19 +278,33 @@ class FleetCoordinator:
             self.cross_succ[u].append(v)
         cross_in = np.array([bool(c) for c in self.cross_pred])
         cross_out = np.array([bool(c) for c in self.cross_succ])
+        self.reorder = policy == "reorder"
+        self.orders: ZoneOrders | None = None
+        self.swaps: list[Swap] = []
+        self.view: dict[int, tuple[float, float, PiecewiseProfile | None]] = {}
+        self.zone_names = {z.index: z.name for z in fp.zones}
+        if self.reorder:
+            self.orders = ZoneOrders(graph)
+            self.first_index = {e: j for seq in self.orders.seq.values() for j, (e, _) in enumerate(seq)}
         topo = graph.order[np.argsort(graph.robot[graph.order], kind="stable")]  # each robot's events in order
         cuts = np.searchsorted(graph.robot[topo], np.arange(len(specs) + 1))
         self.robots = [_Robot(i, r.name, sp, nm, topo[cuts[i]:cuts[i + 1]].tolist(), off, cross_in, cross_out)
                        for i, (r, sp, nm, off) in enumerate(zip(fleet.robots, specs, fp.nominals, offsets))]
         self.rng = np.random.default_rng([int(seed), 3])
+        self.rng_stops = np.random.default_rng([int(seed), 4])  # reorder's stop reports: shared's draws unchanged
         self.messages: list[Message] = []
         self.deliveries: list[tuple[float, float, int]] = []
         self.replans = 0
-        self.shared = policy == "shared"
+        self.shared = policy in ("shared", "reorder")
+        self.rank = np.empty(n, dtype=np.intp)  # each event's place in its robot's own order
+        for rb in self.robots:
+            self.rank[rb.all_nodes] = np.arange(len(rb.all_nodes))
         self.heap: list[Pending] = []
         self.seq = 0
         self.n_cap = [min(rb.budget_k, _cap(rb)) for rb in self.robots]
         self.handled = 0  # events acted on (stale ones skipped): the pass's unit of work
+        self.started = False
+        self.K_now = 0  # the fleet's sample processed up to
 
     # --- the event queue -------------------------------------------------------------------------
 
@@ -279,23 +322,72 @@ class FleetCoordinator:
         return sample_index(t, self.T0, self.ts)
 
     def run(self) -> FleetDecisions:
-        """Process every event in order; the decisions of the run."""
+        """Process every event in order; the decisions of the run (the offline pass: the robots'
+        own blockages are the scenarios' obstacles)."""
+        self.advance(math.inf)
+        return self.decisions()
+
+    # --- online: fed with what happens, in time order -----------------------------------------------
+
+    def start(self) -> None:
+        """Schedule each robot's first gate and graph event and its scripted blockages (once)."""
+        if self.started:
+            return
+        self.started = True
         for rb in self.robots:
             for k in rb.own_ks:
                 self.push(k + rb.offset, 2, rb.i, Kind.OWN)
             self.schedule(rb, 0)
+
+    def advance(self, t: float) -> float:
+        """Process every event up to time ``t`` (s; ``inf``: all); returns the time (s) of the next
+        pending event (``inf`` when none). What was decided is in :meth:`reference` and, at the end,
+        :meth:`decisions`."""
+        self.start()
+        K_end = math.inf if math.isinf(t) else self.global_k(t)
         handlers = {Kind.NODE: self.on_node, Kind.DELIVER: self.on_deliver, Kind.OWN: self.on_own,
-                    Kind.GATE: self.on_gate, Kind.RELEASE: self.on_release}
-        while self.heap:
+                    Kind.GATE: self.on_gate, Kind.RELEASE: self.on_release, Kind.REPORT: self.on_report}
+        while self.heap and self.heap[0].K <= K_end:
             e = heapq.heappop(self.heap)
+            self.K_now = max(self.K_now, e.K)
             rb = self.robots[e.robot]
-            if e.kind != Kind.DELIVER and e.K - rb.offset > rb.end(self.n_cap[e.robot]):
+            if e.kind not in (Kind.DELIVER, Kind.REPORT) and e.K - rb.offset > rb.end(self.n_cap[e.robot]):
                 continue  # past the robot's run (the tracking pass looks no further either)
-            if e.kind in (Kind.NODE, Kind.GATE) and e.version != rb.version or e.kind == Kind.GATE and e.gate != rb.gate_ptr:
+            if e.kind in (Kind.NODE, Kind.GATE) and e.version != rb.version or e.kind == Kind.GATE and (
+                    rb.gate_ptr >= len(rb.gates) or e.gate != rb.gates[rb.gate_ptr]):
                 continue  # stale: computed for an older reference, or a gate already passed
             handlers[e.kind](rb, e)
             self.handled += 1
-        return self.decisions()
+        if not math.isinf(t):
+            self.K_now = max(self.K_now, int(K_end))
+        return self.time_of(self.heap[0].K) if self.heap else math.inf
+
+    def blocked(self, robot: str, t: float, name: str = "reported") -> None:
+        """Robot ``robot``'s way is blocked from time ``t`` (s) on by ``name`` (a live robot's sonar,
+        an operator): its reference stops at the sample of ``t``, as for a scripted blockage."""
+        self.report(robot, t, name, True)
+
+    def cleared(self, robot: str, t: float, name: str = "reported") -> None:
+        """The blockage ``name`` of robot ``robot`` ends at time ``t`` (s): its reference is
+        re-planned by its policy (unless another blockage or a gate still holds it)."""
+        self.report(robot, t, name, False)
+
+    def report(self, robot: str, t: float, name: str, active: bool) -> None:
+        """Queue a blockage report (see :meth:`blocked`); ``t`` must not be before what was processed."""
+        if robot not in self.fleet.names:
+            raise ValueError(f"robot: no robot named {robot!r}")
+        if not math.isfinite(t):
+            raise ValueError(f"t: must be finite (s), got {t!r}")
+        K = self.global_k(t)
+        if K < self.K_now:
+            raise ValueError(f"t: {t:g} s is before the coordinator's time {self.time_of(self.K_now):g} s "
+                             "(reports come in time order)")
+        self.start()
+        self.push(K, 2, self.fleet.names.index(robot), Kind.REPORT, name=name, active=active)
+
+    def reference(self, robot: str) -> PiecewiseProfile:
+        """Robot ``robot``'s current reference: progress (m along its path) against time (s)."""
+        return self.robots[self.fleet.names.index(robot)].progress
 
     # --- the handlers, one per kind of event --------------------------------------------------------
 
@@ -328,9 +420,14 @@ class FleetCoordinator:
     def on_deliver(self, rb: _Robot, e: Pending) -> None:
         """A delay message arrives: the robots whose next gate depends on its event may re-plan."""
         wall, before = time.perf_counter(), self.replans
-        self.predicted[e.node] = e.t_pred
-        for w in self.cross_succ[e.node]:
-            self.consider(self.robots[int(self.graph.robot[w])], e.K)
+        if not e.report:  # a report (stopped, moving again) is for re-ordering only
+            self.predicted[e.node] = e.t_pred
+        if self.reorder:  # what the sender said of itself: its plan, or that it is stopped
+            self.view[rb.i] = (self.time_of(e.K) - self.fleet.message_latency, e.stopped_at, e.plan)
+            self.reorder_behind(rb, e.K)
+        if not e.report:
+            for w in self.cross_succ[e.node]:
+                self.consider(self.robots[int(self.graph.robot[w])], e.K)
         self.deliveries.append((self.time_of(e.K), time.perf_counter() - wall, self.replans - before))
 
     def on_own(self, rb: _Robot, e: Pending) -> None:
@@ -341,12 +438,20 @@ class FleetCoordinator:
             self.schedule(rb, e.K)
             self.publish(rb, e.K)
 
+    def on_report(self, rb: _Robot, e: Pending) -> None:
+        """A blockage reported from outside begins or ends: as :meth:`on_own`."""
+        if e.active:
+            rb.live.add(e.name)
+        else:
+            rb.live.discard(e.name)
+        self.on_own(rb, e)
+
     def on_gate(self, rb: _Robot, e: Pending) -> None:
         """The robot is at its next gate's decision point: go on if the gate is open, else stop
         before it and wait."""
         K, t = e.K, self.time_of(e.K)
         g = rb.gates[rb.gate_ptr]
-        if self.gate_open(g, t):
+        if self.gate_open(g, t) or self.reorder and self.try_swaps(rb, g, K, at_decision=True) and self.gate_open(g, t):
             rb.gate_ptr += 1
             self.schedule(rb, K, changed=False)
             self.consider(rb, K)
@@ -407,7 +512,7 @@ class FleetCoordinator:
         if rb.waiting is None and rb.gate_ptr < len(rb.gates):
             kd = rb.kd = self.decision(rb, K)
             if kd is not None:
-                self.push(kd, 2, rb.i, Kind.GATE, rb.version, gate=rb.gate_ptr)
+                self.push(kd, 2, rb.i, Kind.GATE, rb.version, gate=rb.gates[rb.gate_ptr])
 
     def decision(self, rb: _Robot, K: int) -> int | None:
         """Global sample of the robot's next gate decision (:func:`~mecanum.fleet.scenario.decision_sample`
@@ -420,6 +525,8 @@ class FleetCoordinator:
         """The robot's supervisor looks at the fleet's sample ``K`` with ``reported`` blocking its
         way; whether its reference changed (recorded for the tracking pass)."""
         k = K - rb.offset
+        if rb.live:  # blockages reported from outside
+            reported = reported + tuple(sorted(rb.live))
         # the robot's own clock, as its lane's (t0 + k Ts): the fleet's T0 + K Ts can round below a
         # blockage's end at the sample it ends, and the robot would stay stopped for ever
         changed = rb.sup.look(k, rb.t0 + rb.ts * k, _NO_PROBE, reported)
@@ -429,27 +536,235 @@ class FleetCoordinator:
 
     # --- the shared policy: messages and slow-downs ----------------------------------------------------
 
+    def next_dependency(self, rb: _Robot) -> int | None:
+        """The robot's next event that another robot's event waits for (None when none is left)."""
+        if not self.reorder:
+            return rb.next_dep[rb.node_ptr]
+        return next((v for v in rb.nodes[rb.node_ptr:] if self.cross_succ[v]), None)
+
     def publish(self, rb: _Robot, K: int) -> None:
-        """Shared policy: tell the others the predicted delay at the next dependency, if late."""
-        if not self.shared or rb.sup.stopped:
+        """Shared policy: tell the others the predicted delay at the next dependency, if late.
+        Reorder: also that the robot is stopped (by a blockage or a gate), and its plan once it
+        moves again."""
+        if not self.shared:
             return
-        nxt = rb.next_dep[rb.node_ptr]
+        nxt = self.next_dependency(rb)
         if nxt is None:
+            return
+        if rb.sup.stopped:
+            if self.reorder and not rb.said_stop:  # a lower bound: from rest where it stands, now
+                rb.said_stop = True
+                t = self.time_of(K)
+                s = float(rb.progress.state3(rb.t0 + rb.ts * max(K - rb.offset, 0))[0])
+                t_pred = t + self.run_time(rb, s, self.s_of[nxt])
+                self.send(rb, K, t_pred, nxt, self.rng_stops, stopped_at=s, report=True)
             return
         t_pred = rb.node_time(nxt, self.s_of, self.leave)
         if not math.isfinite(t_pred):
             return
         d = t_pred - self.graph.nominal[nxt]
         if d <= self.ts or abs(d - rb.published.get(nxt, 0.0)) <= self.ts:
+            if rb.said_stop:  # moving again: its plan, as a report (the shared messages as they were)
+                rb.said_stop = False
+                self.send(rb, K, t_pred, nxt, self.rng_stops, plan=rb.progress, report=True)
             return
+        rb.said_stop = False
         rb.published[nxt] = d
+        self.send(rb, K, t_pred, nxt, self.rng, plan=rb.progress if self.reorder else None)
+
+    def send(self, rb: _Robot, K: int, t_pred: float, node: int, rng: np.random.Generator, **data: Any) -> None:
+        """Send the robot's message about ``node`` (predicted at ``t_pred``, s): lost with the
+        fleet's probability (drawn from ``rng``), else delivered after its latency."""
         t = self.time_of(K)
         fleet = self.fleet
-        lost = fleet.message_loss > 0 and self.rng.random() < fleet.message_loss
+        lost = fleet.message_loss > 0 and rng.random() < fleet.message_loss
         at = math.nan if lost else t + fleet.message_latency
-        self.messages.append(Message(t, rb.name, float(d), self.graph.labels[nxt], at))
+        self.messages.append(Message(t, rb.name, float(t_pred - self.graph.nominal[node]), self.graph.labels[node], at))
         if not lost:
-            self.push(max(self.global_k(at), K), 1, rb.i, Kind.DELIVER, node=nxt, t_pred=t_pred)
+            self.push(max(self.global_k(at), K), 1, rb.i, Kind.DELIVER, node=node, t_pred=t_pred, **data)
+
+    # --- the reorder policy: swapping two robots' visits of a zone ---------------------------------------
+
+    def seen(self, u: int, t: float) -> float:
+        """When event ``u`` happened (s), if it has by ``t`` (s) — also an event no gate waited on
+        till now, off its robot's reference —, else :meth:`known`."""
+        if math.isnan(self.happened[u]):
+            r = self.robots[int(self.graph.robot[u])]
+            tu = _node_time(r.progress, self.s_of[u], self.leave[u])
+            if tu <= t + 1e-12:
+                return tu
+        return self.known(u)
+
+    def run_time(self, rb: _Robot, s0: float, s1: float) -> float:
+        """The least time (s) the robot takes from rest at ``s0`` to ``s1`` (m): a lower bound."""
+        dist = s1 - s0
+        if dist <= 0.0:
+            return 0.0
+        lim = rb.sup.limits
+        v1 = min(lim.v_max, math.sqrt(2.0 * lim.a_max * dist)) * (1.0 - 1e-9)
+        try:
+            return min_time(0.0, 0.0, dist, v1, lim)
+        except ProfileError:
+            return dist / lim.v_max
+
+    def predict_entry(self, rb: _Robot, g: int, t: float) -> float:
+        """When the robot will enter at gate ``g`` (s), as far as the others know at ``t`` (s):
+        from where it is held at a gate (the coordinator's own decision) or stopped (its message),
+        at the earliest; else on the plan its last message carried; else on time (nominal)."""
+        s_g = self.s_of[g]
+        if rb.waiting is not None:
+            w = rb.waiting
+            opens = max((self.known(u) + lag for u, lag in self.cross_pred[w]), default=t)
+            return max(t, opens) + self.run_time(rb, self.s_of[w], s_g)
+        view = self.view.get(rb.i)
+        if view is None:
+            return max(t, float(self.graph.nominal[g]))
+        sent, stopped_at, plan = view
+        if not math.isnan(stopped_at):
+            return max(t, sent) + self.run_time(rb, stopped_at, s_g)
+        tt = _node_time(plan, s_g, False) if plan is not None else math.inf
+        return max(t, tt if math.isfinite(tt) else float(self.graph.nominal[g]))
+
+    def swap_gain(self, rb: _Robot, g: int, K: int, at_decision: bool) -> float | None:
+        """Whether robot ``rb``'s visit at gate ``g`` should go ahead of the visit before it in its
+        zone: the time (s) it would otherwise wait, or None. The swap must cost the other robot
+        nothing as predicted — ``rb`` passes through and leaves (without waiting for anyone else)
+        before the other reaches its decision point — and neither has passed its decision point
+        for the zone (``rb`` is at it, or before it)."""
+        orders = self.orders
+        prev = orders.previous(g)  # type: ignore[union-attr]
+        if prev is None or prev[1] is None:
+            return None
+        a_enter, a_exit = prev
+        ar = self.robots[int(self.graph.robot[a_enter])]
+        if ar is rb or not self.can_stop(ar, a_enter, K):
+            return None  # the other is in the zone, or has passed its decision point for it
+        seq = orders.seq[self.ev[g].zone]  # type: ignore[union-attr]
+        b_exit = seq[orders.where[g][1]][1]  # type: ignore[union-attr]
+        if b_exit is None:
+            return None
+        t = self.time_of(K)
+        if at_decision or rb.waiting == g:
+            t_bd = t
+        elif rb.kd is not None:
+            t_bd = self.time_of(rb.kd)
+        else:
+            return None
+        before = orders.previous(a_enter)  # type: ignore[union-attr]
+        if before is not None and before[1] is not None and int(self.graph.robot[before[1]]) != rb.i \
+                and self.seen(before[1], t) > t_bd + 1e-9:
+            return None  # it would wait for the visitor before them anyway
+        if rb.waiting == g:  # held at the gate: from rest where it stands, re-planned at the next sample
+            s = float(rb.progress.state3(rb.t0 + rb.ts * max(K - rb.offset, 0))[0])
+            t_bx = t + 2.0 * self.ts + self.run_time(rb, s, self.s_of[b_exit])
+        else:
+            t_bx = _node_time(rb.progress, self.s_of[b_exit], True)
+        t_ae = self.predict_entry(ar, a_enter, t)
+        if not math.isfinite(t_bx) or t_bx + 2.0 * self.ts > t_ae - ar.lead:
+            return None
+        gain = t_ae + float(self.graph.nominal[a_exit] - self.graph.nominal[a_enter]) - t_bd
+        return gain if gain > 2.0 * self.ts else None
+
+    def try_swaps(self, rb: _Robot, g: int, K: int, at_decision: bool = False) -> bool:
+        """Reorder: move the robot's visit at gate ``g`` ahead of the visits before it while each
+        swap pays and keeps the graph acyclic; whether any was made."""
+        if rb.gate_ptr >= len(rb.gates) or rb.gates[rb.gate_ptr] != g or self.ev[g].kind != "enter":
+            return False  # only a robot's next gate (it has not passed its decision point), a zone's
+        made = False
+        while (gain := self.swap_gain(rb, g, K, at_decision)) is not None:
+            a_enter = self.orders.previous(g)[0]  # type: ignore[union-attr, index]
+            changed = self.orders.swap(g)  # type: ignore[union-attr]
+            if changed is None:
+                break  # it would close a cycle
+            removed, added = changed
+            for u, v in removed:
+                self.unlink_cross(u, v)
+            for u, v in added:
+                if self.link_cross(u, v):
+                    self.enlist(u, v, K)
+            ar = self.robots[int(self.graph.robot[a_enter])]
+            self.swaps.append(Swap(self.time_of(K), self.zone_names[self.ev[g].zone], rb.name, ar.name, float(gain)))
+            made = True
+            for u, v in added:  # a robot held at a gate whose predecessors changed
+                self.recheck(v, K)
+            if ar.waiting is None:
+                self.consider(ar, K)
+        if made:
+            self.publish(rb, K)
+        return made
+
+    def reorder_behind(self, rb: _Robot, K: int) -> None:
+        """Reorder: after news of robot ``rb``, the robots right behind it at its coming zones, at
+        their next gate, try to go first."""
+        for g in rb.gates[rb.gate_ptr:]:
+            if self.ev[g].kind != "enter":
+                continue
+            nxt = self.orders.following(g)  # type: ignore[union-attr]
+            if nxt is None:
+                continue
+            br = self.robots[int(self.graph.robot[nxt[0]])]
+            if br is not rb:
+                self.try_swaps(br, nxt[0], K)
+
+    def unlink_cross(self, u: int, v: int) -> None:
+        """Forget the zone edge u → v among the edges gates wait on (another robot's only)."""
+        if self.graph.robot[u] != self.graph.robot[v]:
+            self.cross_pred[v] = [(x, lag) for x, lag in self.cross_pred[v] if x != u]
+            self.cross_succ[u] = [w for w in self.cross_succ[u] if w != v]
+
+    def link_cross(self, u: int, v: int) -> bool:
+        """Add the zone edge u → v (lag 0) to the edges gates wait on, if between two robots
+        (whether it was)."""
+        if self.graph.robot[u] == self.graph.robot[v]:
+            return False
+        self.cross_pred[v].append((u, 0.0))
+        self.cross_succ[u].append(v)
+        return True
+
+    def can_stop(self, rb: _Robot, g: int, K: int) -> bool:
+        """Whether the robot has not passed its decision point for gate ``g`` at the fleet's sample
+        ``K``: it is held, or it is before ``g`` in its gates' order, or — for an event that is no
+        gate of it yet — braking from the next sample still ends before it."""
+        t = rb.t0 + rb.ts * max(K - rb.offset, 0)
+        if _node_time(rb.progress, self.s_of[g], False) <= t + 1e-9:
+            return False  # its reference is there already (in the zone)
+        if g in rb.gates:
+            return rb.gates.index(g) >= rb.gate_ptr
+        if rb.waiting is not None:
+            return self.rank[g] > self.rank[rb.waiting]
+        if rb.gate_ptr < len(rb.gates) and self.rank[g] > self.rank[rb.gates[rb.gate_ptr]]:
+            return True
+        k = max(K - rb.offset, 0) + 1
+        return stop_point(rb.progress, rb.sup.limits, rb.t0 + rb.ts * k) < self.s_of[g] - 1e-9 * max(1.0, self.s_of[g])
+
+    def enlist(self, u: int, v: int, K: int) -> None:
+        """After a swap added the cross-robot edge u → v: make ``v`` a gate of its robot and ``u``
+        an event its robot's pass reports, where they were not, scheduling what becomes next."""
+        vr, ur = self.robots[int(self.graph.robot[v])], self.robots[int(self.graph.robot[u])]
+        if v not in vr.gates:
+            at = bisect.bisect([int(self.rank[x]) for x in vr.gates], int(self.rank[v]))
+            vr.gates.insert(at, v)
+            if at == vr.gate_ptr and vr.waiting is None:
+                self.schedule(vr, K, changed=False)  # its next gate is this one now
+        if u not in ur.nodes:
+            at = bisect.bisect([int(self.rank[x]) for x in ur.nodes], int(self.rank[u]))
+            ur.nodes.insert(at, u)
+            tu = _node_time(ur.progress, self.s_of[u], self.leave[u])
+            if tu <= self.time_of(K) + 1e-12:  # it has happened already (an event nobody waited for till now)
+                self.happened[u] = tu
+                if at <= ur.node_ptr:
+                    ur.node_ptr += 1
+                self.recheck(v, K)
+            elif at == ur.node_ptr and math.isfinite(tu):
+                self.push(max(self.global_k(tu), K), 0, ur.i, Kind.NODE, ur.version)
+
+    def recheck(self, g: int, K: int) -> None:
+        """A robot held at gate ``g`` whose predecessors changed: release it when the gate opens."""
+        wr = self.robots[int(self.graph.robot[g])]
+        if wr.waiting == g:
+            ot = self.open_time(g)
+            if ot is not None:
+                self.push(max(self.global_k(ot), K) if math.isfinite(ot) else K, 2, wr.i, Kind.RELEASE, wr.version)
 
     def known(self, u: int) -> float:
         """The best knowledge of when event ``u`` happens (s): happened, predicted, else nominal."""
@@ -555,7 +870,17 @@ class FleetCoordinator:
             deliveries=tuple(self.deliveries),
             last_sample=tuple(last),
             unfinished=unfinished,
+            swaps=tuple(self.swaps),
+            orders=self.final_orders(),
         )
+
+    def final_orders(self) -> tuple[tuple[int, ...], ...]:
+        """Per zone of the plan, its visits in the order granted (indices into its ``visits``);
+        empty when no swap was made."""
+        if not self.swaps:
+            return ()
+        seq = self.orders.seq  # type: ignore[union-attr]
+        return tuple(tuple(self.first_index[e] for e, _ in seq.get(z.index, ())) for z in self.plan.zones)
 
 
 def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: FleetPlan | None = None) -> FleetDecisions:

@@ -24,7 +24,7 @@ from mecanum.sim.results import RunFailure, SimulationResult
 #: What a robot waited at (:attr:`Wait.kind`).
 WaitKind = Literal["zone", "hand-off"]
 
-__all__ = ["WaitKind", "ZoneVisit", "ZoneRecord", "Wait", "Message", "COORDINATION_TOL", "FleetResult", "FleetBatchResult"]
+__all__ = ["WaitKind", "ZoneVisit", "ZoneRecord", "Wait", "Message", "Swap", "COORDINATION_TOL", "FleetResult", "FleetBatchResult"]
 
 Array = NDArray[np.float64]
 
@@ -57,7 +57,8 @@ class ZoneVisit:
 
 @dataclass(frozen=True, slots=True)
 class ZoneRecord:
-    """An exclusive zone and its visits in the graph's order (the nominal order).
+    """An exclusive zone and its visits in the graph's order (the nominal order, unless the
+    ``reorder`` policy swapped visits: then the order they were granted in).
 
     Attributes
     ----------
@@ -111,6 +112,19 @@ class Message:
     delivered: float
 
 
+@dataclass(frozen=True, slots=True)
+class Swap:
+    """Two visits of a zone re-ordered at run time (``reorder`` policy): at ``time`` (s), ``first``
+    was granted ``zone`` ahead of ``then``, who was predicted to come too late to make it wait;
+    ``predicted_gain`` (s) is the wait ``first`` was spared, as predicted then."""
+
+    time: float
+    zone: str
+    first: str
+    then: str
+    predicted_gain: float
+
+
 #: Rounding (m) allowed in the references' clearance before it counts as a coordination failure.
 COORDINATION_TOL = 1e-6
 
@@ -123,12 +137,14 @@ class FleetResult:
     ----------
     scenario : FleetScenario
         The fleet as run (its ``seed`` and ``policy`` those of the run).
-    policy : {"none", "independent", "shared"}
+    policy : {"none", "independent", "shared", "reorder"}
     runs : tuple of SimulationResult
         One per robot, in the fleet's order: its samples, its events (waits at dependencies appear
         as blockages named by their gate), its figures. ``runs[i].scenario`` is robot i's own resolved
         scenario.
     zones : tuple of ZoneRecord
+        Each zone's visits in the order they were granted (the nominal order unless ``swaps``
+        changed it).
     waits : tuple of Wait
     messages : tuple of Message
     footprint_radius : tuple of float
@@ -151,6 +167,8 @@ class FleetResult:
     unfinished : tuple of (str, str)
         ``(robot, reason)`` per robot that did not complete its missions: its run ended at its
         horizon or the sample budget, it was held by such a run, or a deadlock.
+    swaps : tuple of Swap
+        The zone visits re-ordered at run time (``reorder`` policy), in time order.
     """
 
     scenario: FleetScenario
@@ -167,6 +185,7 @@ class FleetResult:
     reference_clearance: float = math.inf
     deadlock: tuple[str, ...] = ()
     unfinished: tuple[tuple[str, str], ...] = ()
+    swaps: tuple[Swap, ...] = ()
 
     @property
     def names(self) -> tuple[str, ...]:

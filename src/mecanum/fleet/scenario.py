@@ -82,8 +82,10 @@ __all__ = [
 
 #: Fleet policies: ``none`` (no re-planning: wait at dependencies, resume the plan's shape),
 #: ``independent`` (each robot catches up its own delay, the paper's strategy per robot),
-#: ``shared`` (and delays are told to the others, who re-plan to arrive when released).
-FLEET_POLICIES = ("none", "independent", "shared")
+#: ``shared`` (and delays are told to the others, who re-plan to arrive when released),
+#: ``reorder`` (shared, and two robots' visits of a zone swap at run time when the one due first
+#: is predicted too late to make the other wait).
+FLEET_POLICIES = ("none", "independent", "shared", "reorder")
 
 
 def fleet_policy_problem(policy: object) -> str | None:
@@ -91,7 +93,7 @@ def fleet_policy_problem(policy: object) -> str | None:
     of none, independent, shared"``), for the caller to name the field and repeat the value: the
     one check of a fleet's policy."""
     return None if isinstance(policy, str) and policy in FLEET_POLICIES else f"must be one of {', '.join(FLEET_POLICIES)}"
-FleetPolicy = Literal["none", "independent", "shared"]
+FleetPolicy = Literal["none", "independent", "shared", "reorder"]
 #: Largest zone margin (m).
 MAX_MARGIN = 10.0
 #: Largest message latency (s).
@@ -183,7 +185,7 @@ class FleetScenario:
     margin : float
         Clearance (m, in [0, 10]) added to r_a + r_b between two robots' footprints (and to r_i
         around a user zone) when zones are derived; it must cover the tracking errors.
-    policy : {"none", "independent", "shared"}
+    policy : {"none", "independent", "shared", "reorder"}
     message_latency : float
         Time (s, in [0, 1e4]) from a delay message's sending to its delivery.
     message_loss : float

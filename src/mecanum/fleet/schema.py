@@ -77,7 +77,7 @@ _MOVED = {
     "missions": "missions are per robot: [[robots.missions]]",
     "obstacles": "obstacles are per robot: [[robots.obstacles]]",
     "random_obstacles": "random obstacles are per robot: [robots.random_obstacles]",
-    "policy": "the fleet's policy is fleet.policy (none, independent, shared)",
+    "policy": "the fleet's policy is fleet.policy (none, independent, shared, reorder)",
 }
 
 

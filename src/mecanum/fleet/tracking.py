@@ -126,10 +126,11 @@ def _zones(dec: FleetDecisions, names: Sequence[str]) -> tuple[ZoneRecord, ...]:
             times[key] = (a, math.inf if math.isinf(v.nominal_exit) else (b if math.isfinite(b) else math.nan))
     out = []
     for zi, z in enumerate(zones):
+        order = dec.orders[zi] if dec.orders else range(len(z.visits))  # as granted (reorder swaps)
         visits = tuple(
-            ZoneVisit(names[v.robot], float(v.s_enter), float(v.s_exit), *times[(zi, vi)],
-                      float(v.nominal_enter), float(v.nominal_exit))
-            for vi, v in enumerate(z.visits)
+            ZoneVisit(names[z.visits[vi].robot], float(z.visits[vi].s_enter), float(z.visits[vi].s_exit),
+                      *times[(zi, vi)], float(z.visits[vi].nominal_enter), float(z.visits[vi].nominal_exit))
+            for vi in order
         )
         out.append(ZoneRecord(z.name, visits, tuple(z.sources)))
     return tuple(out)
@@ -188,7 +189,7 @@ def simulate_fleet(
     fleet : FleetScenario
     seed : int, optional
         Overrides ``fleet.seed``: every robot's noise and random obstacles (robot i: :func:`robot_seed`).
-    policy : {"none", "independent", "shared"}, optional
+    policy : {"none", "independent", "shared", "reorder"}, optional
         Overrides ``fleet.policy``.
     fplan : FleetPlan, optional
         ``plan_fleet(fleet)``, when already computed (it does not depend on the seed or policy).
@@ -253,6 +254,7 @@ def simulate_fleet(
         reference_clearance=ref_clear,
         deadlock=dec.deadlock,
         unfinished=dec.unfinished,
+        swaps=dec.swaps,
     )
 
 

@@ -46,7 +46,7 @@ __all__ = [
 LEGEND_ROBOTS = 12
 #: Largest figure height (inches) however many rows (robots, zones).
 MAX_HEIGHT = 14.0
-HANDOFF, ZONE_DEP, WAIT = "tab:green", "tab:purple", "0.15"
+HANDOFF, ZONE_DEP, WAIT, SWAP = "tab:green", "tab:purple", "0.15", "tab:orange"
 ZONE_BAND = "tab:orange"
 USER_ZONE = "tab:purple"
 NOMINAL_BAR = "0.86"
@@ -100,7 +100,9 @@ def gantt_figure(result: FleetResult) -> Figure:
     """Per robot a row; its missions as bars against time (s): nominal [nominal start, nominal end]
     light, actual [when its reference left the station, its arrival] solid (an open end at the end of
     the run when it never arrived); waits at dependencies hatched; an arrow from the robot waited for
-    to the robot that waited, at the time the gate opened (green: hand-off, purple: zone)."""
+    to the robot that waited, at the time the gate opened (green: hand-off, purple: zone); a
+    re-ordered zone visit (``reorder``) as a star on the row of the robot that went first, joined by a
+    dashed line to the robot it went ahead of, at the time of the swap."""
     names, n = result.names, len(result.runs)
     colors = robot_colors(n)
     fig, ax = _rows_figure(n)
@@ -142,6 +144,12 @@ def gantt_figure(result: FleetResult) -> Figure:
             ax.annotate("", xy=(w.until, i), xytext=(w.until, j), annotation_clip=False, in_layout=False,
                         arrowprops={"arrowstyle": "-|>", "color": HANDOFF if kind == "hand-off" else ZONE_DEP,
                                     "lw": 1.0, "shrinkA": 2, "shrinkB": 4, "mutation_scale": 10})
+    for sw in result.swaps:  # a visit granted ahead of the robot due first: a star on its row, a line to the other's
+        i, j = index.get(sw.first), index.get(sw.then)
+        if i is None or j is None:
+            continue
+        ax.plot([sw.time, sw.time], [j, i], color=SWAP, lw=0.9, ls="--", zorder=3)
+        ax.plot([sw.time], [i], marker="*", color=SWAP, ms=9, mec="white", mew=0.5, zorder=4)
     ax.axvline(result.nominal_end, color="k", ls=":", lw=1)
     _row_ticks(ax, names, fig.get_figheight())
     handles: list[object] = [
@@ -154,6 +162,8 @@ def gantt_figure(result: FleetResult) -> Figure:
         handles.append(Line2D([], [], color=HANDOFF, marker=">", label="waited for a hand-off"))
     if "zone" in kinds:
         handles.append(Line2D([], [], color=ZONE_DEP, marker=">", label="waited for a zone"))
+    if result.swaps:
+        handles.append(Line2D([], [], color=SWAP, marker="*", ls="--", label="zone visit re-ordered (★ went first)"))
     _legend_beside(ax, handles)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("robot")

@@ -102,7 +102,8 @@ def fleet_summary(result: FleetResult) -> dict[str, Any]:
     """The fleet run as a JSON-ready dict (times in s, distances in m; see docs/fleet.md,
     "Figures and outputs"): ``robots``, ``global_mission``, ``policy``, ``seed``,
     ``footprint_radius`` (the largest), ``min_separation``, ``min_separation_at``, ``zones``,
-    ``waits``, ``messages``, ``unfinished`` (per robot that did not complete: ``robot``, ``reason``),
+    ``waits``, ``messages``, ``swaps`` (visits re-ordered at run time: ``time``, ``zone``,
+    ``first``, ``then``, ``predicted_gain``), ``unfinished`` (per robot that did not complete: ``robot``, ``reason``),
     ``failures`` (a deadlock or a collision, one line each: the run failed). NaN is written as null,
     an infinity as ``"inf"`` (:func:`json_time`)."""
     robots = []
@@ -159,6 +160,11 @@ def fleet_summary(result: FleetResult) -> dict[str, Any]:
             {"time": json_time(m.time), "from": m.robot, "delay": json_time(m.delay), "event": m.event,
              "delivered": json_time(m.delivered)}
             for m in result.messages
+        ],
+        "swaps": [
+            {"time": json_time(sw.time), "zone": sw.zone, "first": sw.first, "then": sw.then,
+             "predicted_gain": json_time(sw.predicted_gain)}
+            for sw in result.swaps
         ],
     }
 
@@ -361,6 +367,15 @@ def fleet_report_markdown(result: FleetResult, figures: Mapping[str, str | Path]
             )
     else:
         lines.append("No robot waited at a dependency.")
+    if result.policy == "reorder" or result.swaps:
+        lines += ["", "## Re-ordered visits", ""]
+        if result.swaps:
+            lines += ["| time (s) | zone | granted | predicted gain (s) |", "|---|---|---|---|"]
+            for sw in result.swaps:
+                lines.append(f"| {_t(sw.time)} | {md_text(sw.zone)} | {md_text(sw.first)} before {md_text(sw.then)} | "
+                             f"{sw.predicted_gain:.2f} |")
+        else:
+            lines.append("No visit was re-ordered: every zone was granted in its nominal order.")
     lost = sum(1 for m in result.messages if math.isnan(m.delivered))
     lines += ["", "## Delay messages", "",
               f"{len(result.messages)} sent, {lost} lost." if result.messages else "No delay messages.", ""]
