@@ -125,7 +125,7 @@ def main() -> None:
         orders.swap(int(e))
         swaps_made.append(time.perf_counter() - t0)
     rows += [
-        (f"fleet-50: simulate_fleet, reorder, 2 threads", f"{t_re:.3f} s", "<= 1 s", f"x{t_re / t_sh2:.2f} shared ({t_sh2:.3f} s)"),
+        ("fleet-50: simulate_fleet, reorder, 2 threads", f"{t_re:.3f} s", "<= 1 s", f"x{t_re / t_sh2:.2f} shared ({t_sh2:.3f} s)"),
         (f"fleet-50 + jam, reorder: {len(checks)} re-ordering checks, {len(jam_dec.swaps)} swaps",
          f"{statistics.median(checks) * 1e6:.1f} µs" if checks else "-", "<= 1 ms",
          f"per check (median); max {max(checks) * 1e3:.2f} ms" if checks else ""),

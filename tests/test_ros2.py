@@ -50,7 +50,7 @@ LISTENER = textwrap.dedent('''
     from cyclonedds.sub import DataReader
     from cyclonedds.core import Qos, Policy
     from cyclonedds.idl import IdlStruct
-    from cyclonedds.idl.types import float64
+    from cyclonedds.idl.types import float64, int32, uint32
 
     @dataclass
     class V3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
@@ -63,14 +63,34 @@ LISTENER = textwrap.dedent('''
         linear: V3
         angular: V3
 
+    @dataclass
+    class Stamp(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+        sec: int32
+        nanosec: uint32
+
+    @dataclass
+    class Head(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
+        stamp: Stamp
+        frame_id: str
+
+    @dataclass
+    class TwS(IdlStruct, typename="geometry_msgs::msg::dds_::TwistStamped_"):
+        header: Head
+        twist: Tw
+
+    stamped = sys.argv[3] == "stamped"
     dp = DomainParticipant(int(sys.argv[1]))
-    rd = DataReader(dp, Topic(dp, "rt/cmd_vel", Tw), qos=Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(100)))
+    rd = DataReader(dp, Topic(dp, "rt/cmd_vel", TwS if stamped else Tw),
+                    qos=Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(100)))
     print("ready", flush=True)
     first = None
     last = time.monotonic()
     end = time.monotonic() + float(sys.argv[2])
     while time.monotonic() < end:
-        got = [s for s in rd.take(N=100) if s is not None and hasattr(s, "linear")]
+        got = [s for s in rd.take(N=100) if s is not None and hasattr(s, "twist" if stamped else "linear")]
+        if stamped:
+            assert all(s.header.frame_id == "base_link" for s in got)
+            got = [s.twist for s in got]
         for s in got:
             print(repr(s.linear.x), repr(s.linear.y), repr(s.linear.z), repr(s.angular.x), repr(s.angular.y), repr(s.angular.z))
         if got:
@@ -117,6 +137,8 @@ def _ros_shape_of_idl(tp):  # the field type of a cyclonedds IDL struct, as rosb
         pkg, msg, _, name = tp.__idl_typename__.split("::")
         return ("name", f"{pkg}/{msg}/{name.rstrip('_')}")
     meta = typing.get_args(tp)[1]
+    if isinstance(meta, idl.bounded_str):
+        return ("string",)
     if isinstance(meta, idl.array):
         return ("array", _ros_shape_of_idl(meta.subtype), meta.length)
     if isinstance(meta, idl.sequence):
@@ -130,8 +152,8 @@ def _ros_shape(node):  # a field type of rosbags' message definitions (ROS 2 Jaz
     kind, detail = node
     if kind == Nodetype.NAME:
         return ("name", detail)
-    if kind == Nodetype.BASE:
-        return (detail[0],)
+    if kind == Nodetype.BASE:  # a .msg ``char`` is an IDL uint8 (rosidl's mapping; rmw_dds_common/Gid's bytes)
+        return ("uint8",) if detail[0] == "char" else (detail[0],)
     return ("array", _ros_shape(detail[0]), detail[1]) if kind == Nodetype.ARRAY else ("sequence", _ros_shape(detail[0]))
 
 
@@ -232,24 +254,39 @@ def test_bad_options_are_named(dds_env, tmp_path):
     res = subprocess.run(_mecanum("ros2", "sim", "paper-clear"), capture_output=True, text=True, timeout=120,
                          env=dict(env, ROS_DOMAIN_ID="nope"))
     assert res.returncode == 2 and "ROS_DOMAIN_ID" in res.stderr
+    for cmd in ("drive", "sim"):
+        res = subprocess.run(_mecanum("ros2", cmd, "paper-clear", "--cmd-vel-type", "twisty", "--out", str(tmp_path / "o"))
+                             if cmd == "drive" else _mecanum("ros2", cmd, "paper-clear", "--cmd-vel-type", "twisty"),
+                             capture_output=True, text=True, timeout=120, env=env)
+        assert res.returncode == 2 and "--cmd-vel-type: must be one of stamped, unstamped" in res.stderr, res.stderr
+        assert not (tmp_path / "o").exists()
+
+
+def test_cyclone_config_keeps_the_users_and_ignores_fast_dds_type_information():
+    from mecanum.ros2.nodes import CYCLONE_COMPATIBILITY, cyclone_config
+
+    assert "<IgnoreTypeInformation>1.15</IgnoreTypeInformation>" in CYCLONE_COMPATIBILITY  # eProsima's vendor id
+    assert cyclone_config({}) == CYCLONE_COMPATIBILITY
+    assert cyclone_config({"CYCLONEDDS_URI": "file:///etc/dds.xml"}) == f"file:///etc/dds.xml,{CYCLONE_COMPATIBILITY}"
 
 
 # ------------------------------------------------------------------------------ loopback processes
 
-@pytest.mark.parametrize("name", ["paper-clear", "paper"])
-def test_sim_and_drive_on_loopback_give_the_in_process_run(name, dds_env, tmp_path):
+@pytest.mark.parametrize("name, cmd_type", [("paper-clear", "stamped"), ("paper", "unstamped")])
+def test_sim_and_drive_on_loopback_give_the_in_process_run(name, cmd_type, dds_env, tmp_path):
     env, domain = dds_env
     out = tmp_path / "out"
     procs = []
     try:
-        listener = subprocess.Popen([sys.executable, "-c", LISTENER, str(domain), "240"], env=env,
+        listener = subprocess.Popen([sys.executable, "-c", LISTENER, str(domain), "240", cmd_type], env=env,
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         procs.append(listener)
         assert listener.stdout.readline().strip() == "ready"
-        sim = subprocess.Popen(_mecanum("ros2", "sim", name, "--idle", "3"), env=env,
+        typed = () if cmd_type == "stamped" else ("--cmd-vel-type", cmd_type)  # stamped is the default
+        sim = subprocess.Popen(_mecanum("ros2", "sim", name, "--idle", "3", *typed), env=env,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         procs.append(sim)
-        drive = subprocess.Popen(_mecanum("ros2", "drive", name, "--out", str(out)), env=env,
+        drive = subprocess.Popen(_mecanum("ros2", "drive", name, "--out", str(out), *typed), env=env,
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         procs.append(drive)
         d_out, d_err = drive.communicate(timeout=240)
@@ -297,3 +334,16 @@ def test_drive_without_a_robot_gives_up_and_leaves_no_files(dds_env, tmp_path):
                          capture_output=True, text=True, timeout=120, env=env)
     assert res.returncode == 2 and "no odom on rt/odom" in res.stderr, res.stderr
     assert not (tmp_path / "o").exists() and time.monotonic() - t0 < 60
+
+
+def test_params_namespace_through_the_cli():
+    from typer.testing import CliRunner
+
+    from mecanum.cli.app import app
+
+    out = CliRunner().invoke(app, ["ros2", "params", "fab-bay", "--namespace", "/fab/robot_1"])
+    assert out.exit_code == 0, out.output
+    assert "\n/fab/robot_1/controller_manager:\n" in out.output and "\n/fab/robot_1/mecanum_drive_controller:\n" in out.output
+    assert "sum_of_robot_center_projection_on_X_Y_axis: 0.6  #" in out.output  # 0.28 + 0.32 as written
+    bad = CliRunner().invoke(app, ["ros2", "params", "paper", "--namespace", "/robot 1"])
+    assert bad.exit_code == 2 and "--namespace: must be a ROS namespace" in bad.output

@@ -23,13 +23,20 @@ NamespaceOption = Annotated[str, typer.Option("--namespace", help="ROS namespace
 DomainOption = Annotated[Optional[int], typer.Option("--domain", help="DDS domain (default: ROS_DOMAIN_ID, else 0).")]
 RealTimeOption = Annotated[bool, typer.Option("--real-time", help="Run on the wall clock (Ts) instead of simulation time.")]
 WaitOption = Annotated[float, typer.Option("--wait", help="Seconds to wait for the other node.")]
-CmdVelOption = Annotated[str, typer.Option("--cmd-vel", help="Command topic (geometry_msgs/Twist, body frame).")]
+CmdVelOption = Annotated[str, typer.Option("--cmd-vel", help="Command topic (body twist; its type: --cmd-vel-type).")]
+CmdVelTypeOption = Annotated[str, typer.Option(
+    "--cmd-vel-type", help="stamped: geometry_msgs/TwistStamped (stamp = the sample's time, frame base_link; what "
+                           "mecanum_drive_controller's ~/reference takes since Jazzy); unstamped: geometry_msgs/Twist.")]
 OdomOption = Annotated[str, typer.Option("--odom", help="Odometry topic (nav_msgs/Odometry).")]
 
 
-def _config(err, namespace: str, domain: int | None, real_time: bool, wait: float, **names):
+def _config(err, namespace: str, domain: int | None, real_time: bool, wait: float, cmd_vel_type: str = "stamped",
+            **names):
     from mecanum.cli.common import fail
-    from mecanum.ros2.nodes import BridgeConfig, domain_id
+    from mecanum.ros2.nodes import CMD_VEL_TYPES, BridgeConfig, domain_id
+
+    if cmd_vel_type not in CMD_VEL_TYPES:
+        fail(err, f"--cmd-vel-type: must be one of {', '.join(CMD_VEL_TYPES)}, got {cmd_vel_type!r}")
 
     if domain is not None and not 0 <= domain <= 232:
         fail(err, f"--domain: must be an integer 0-232, got {domain}")
@@ -43,7 +50,8 @@ def _config(err, namespace: str, domain: int | None, real_time: bool, wait: floa
     for option, value in names.items():
         if not value or any(c.isspace() for c in value):
             fail(err, f"--{option.replace('_', '-')}: must be a topic name without spaces, got {value!r}")
-    return BridgeConfig(namespace=namespace, domain=domain, real_time=real_time, wait=wait, **names)
+    return BridgeConfig(namespace=namespace, domain=domain, real_time=real_time, wait=wait, cmd_vel_type=cmd_vel_type,
+                        **names)
 
 
 def _need_dds(err) -> None:
@@ -56,15 +64,19 @@ def _need_dds(err) -> None:
 
 
 @ros2_app.command("params")
-def params_cmd(scenario: ScenarioArg = "paper") -> None:
+def params_cmd(scenario: ScenarioArg = "paper",
+               namespace: Annotated[str, typer.Option(
+                   "--namespace", help="The controller's namespace (e.g. /robot1): nodes named /robot1/...")] = "") -> None:
     """Print the ros2_controllers mecanum_drive_controller YAML for the scenario's robot
     (wheels_radius R_w in m, sum_of_robot_center_projection_on_X_Y_axis = lx + ly in m, joints FL, FR, RR, RL)."""
-    from mecanum.cli.common import load_checked, make_console
-    from mecanum.ros2.params import controller_yaml
+    from mecanum.cli.common import fail, load_checked, make_console
+    from mecanum.ros2.params import controller_yaml, namespace_problem
 
     err = make_console(stderr=True)
+    if (problem := namespace_problem(namespace)) is not None:
+        fail(err, f"--namespace: {problem}, got {namespace!r}")
     sc = load_checked(err, scenario, None, None, False)
-    typer.echo(controller_yaml(sc), nl=False)
+    typer.echo(controller_yaml(sc, namespace=namespace), nl=False)
 
 
 @ros2_app.command("sim")
@@ -78,6 +90,7 @@ def sim_cmd(
     real_time: RealTimeOption = False,
     wait: WaitOption = 30.0,
     cmd_vel: CmdVelOption = "cmd_vel",
+    cmd_vel_type: CmdVelTypeOption = "stamped",
     odom: OdomOption = "odom",
 ) -> None:
     """A simulated robot: subscribes cmd_vel, integrates the exact SE(2) model, publishes odom (the
@@ -93,7 +106,7 @@ def sim_cmd(
         fail(err, f"--idle: must be > 0 (s), got {idle}")
     check_seed(err, seed)
     sc = load_checked(err, scenario, None, None, False)
-    cfg = _config(err, namespace, domain, real_time, wait, cmd_vel=cmd_vel, odom=odom)
+    cfg = _config(err, namespace, domain, real_time, wait, cmd_vel_type, cmd_vel=cmd_vel, odom=odom)
     from dataclasses import replace
 
     from mecanum.ros2.nodes import run_sim
@@ -120,6 +133,7 @@ def drive_cmd(
     real_time: RealTimeOption = False,
     wait: WaitOption = 30.0,
     cmd_vel: CmdVelOption = "cmd_vel",
+    cmd_vel_type: CmdVelTypeOption = "stamped",
     odom: OdomOption = "odom",
 ) -> None:
     """The live executor as a ROS 2 node: subscribes odom, publishes cmd_vel, delay, plan and
@@ -129,7 +143,7 @@ def drive_cmd(
     err, console = make_console(stderr=True), make_console()
     _need_dds(err)
     sc = load_checked(err, scenario, None, policy, False)
-    cfg = _config(err, namespace, domain, real_time, wait, cmd_vel=cmd_vel, odom=odom)
+    cfg = _config(err, namespace, domain, real_time, wait, cmd_vel_type, cmd_vel=cmd_vel, odom=odom)
     from mecanum.executor import MissionExecutor
     from mecanum.ros2.nodes import run_drive
 

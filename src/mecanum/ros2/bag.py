@@ -10,9 +10,9 @@ the epoch. One message per topic per sample, except ``/plan`` (see :data:`TOPICS
 topic          type                         frame     content (SI units)
 ============== ============================ ========= ==============================================
 /cmd_vel       geometry_msgs/msg/Twist      base_link body twist of the wheel speeds held over
-                                                      [t_k, t_k+1] (m/s, rad/s): what ros2_controllers'
-                                                      mecanum_drive_controller takes on
-                                                      ``~/reference_unstamped``
+                                                      [t_k, t_k+1] (m/s, rad/s), as a plain Twist
+                                                      (the live bridge sends TwistStamped by
+                                                      default: ``--cmd-vel-type``)
 /odom          nav_msgs/msg/Odometry        odom →    true pose X (m, rad as a quaternion about z);
                                             base_link twist in base_link (REP 105): the one that
                                                       takes X_k to X_k+1 (exact SE(2) log / Ts), at

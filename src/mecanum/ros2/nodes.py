@@ -2,8 +2,12 @@
 
 Wire: DDS topics ``rt/<namespace>/<name>`` (``/clock`` is absolute: ``rt/clock``), the ROS 2 types of
 :mod:`mecanum.ros2.types` (CDR), domain ``ROS_DOMAIN_ID`` (default 0). QoS as ROS 2's: reliable,
-keep-last 10, volatile for ``cmd_vel``, ``plan``, ``delay``, ``joint_commands`` and ``/clock``
-(the default profile); best-effort keep-last 5 for ``odom`` (the sensor-data profile).
+keep-last 10, volatile for ``cmd_vel``, ``delay``, ``joint_commands`` and ``/clock`` (the default
+profile); best-effort keep-last 5 for ``odom`` (the sensor-data profile); reliable, keep-last 1,
+transient-local for ``plan`` (a subscriber that comes later gets the current plan). ``cmd_vel`` is
+geometry_msgs/TwistStamped by default (``BridgeConfig.cmd_vel_type``). The participants run with
+:func:`cyclone_config`: Cyclone ignores Fast DDS's XTypes type information, so today's ROS 2
+(Jazzy, Kilted) matches every topic with no configuration by the user.
 
 Simulation time (the default): ``sim`` publishes ``odom`` for t_k and waits for the ``cmd_vel``
 answering it; ``drive`` answers each new odom stamp once. If no answer comes within ``resend`` s
@@ -66,6 +70,9 @@ class BridgeConfig:
     cmd_vel, odom, delay, plan, joint_commands, clock : str — topic names (relative to the namespace
     unless they start with "/").
     domain : int or None — DDS domain (None: ``ROS_DOMAIN_ID``).
+    cmd_vel_type : {"stamped", "unstamped"} — ``cmd_vel`` as geometry_msgs/TwistStamped (stamp = the
+    sample's time, frame ``base_link``; what ``mecanum_drive_controller``'s ``~/reference`` takes) or
+    geometry_msgs/Twist.
     real_time : bool — wall-clock mode (see the module notes).
     wait : float — s to wait for the other node before giving up.
     idle : float — s without a command after which ``sim`` ends (sim-time mode).
@@ -80,6 +87,7 @@ class BridgeConfig:
     joint_commands: str = "joint_commands"
     clock: str = "/clock"
     domain: int | None = None
+    cmd_vel_type: str = "stamped"
     real_time: bool = False
     wait: float = 30.0
     idle: float = 2.0
@@ -89,27 +97,98 @@ class BridgeConfig:
         """The DDS topic name of ``which`` (a field name, e.g. "cmd_vel")."""
         return topic_name(self.namespace, getattr(self, which))
 
+    def command_type(self) -> type:
+        """The IDL type of ``cmd_vel``: :class:`~mecanum.ros2.types.TwistStamped` or ``Twist``."""
+        from mecanum.ros2.types import Twist, TwistStamped
+
+        if self.cmd_vel_type not in CMD_VEL_TYPES:
+            raise ValueError(f"cmd_vel_type: must be one of {', '.join(CMD_VEL_TYPES)}, got {self.cmd_vel_type!r}")
+        return TwistStamped if self.cmd_vel_type == "stamped" else Twist
+
+    def command(self, xi, t: float):  # type: ignore[no-untyped-def]
+        """The ``cmd_vel`` message of body twist ``xi`` (m/s, m/s, rad/s) at time ``t`` (s)."""
+        from mecanum.ros2.types import Header, Twist, TwistStamped, Vector3, time_msg
+
+        tw = Twist(Vector3(float(xi[0]), float(xi[1]), 0.0), Vector3(0.0, 0.0, float(xi[2])))
+        return TwistStamped(Header(time_msg(t), "base_link"), tw) if self.cmd_vel_type == "stamped" else tw
+
+
+#: The wire types of ``cmd_vel`` (``--cmd-vel-type``).
+CMD_VEL_TYPES = ("stamped", "unstamped")
+
+
+def body_twist(msg) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """The body twist (vx, vy, wz; m/s, m/s, rad/s) of a ``cmd_vel`` message, stamped or not."""
+    tw = getattr(msg, "twist", msg)
+    return np.array([tw.linear.x, tw.linear.y, tw.angular.z])
+
+
+#: Cyclone DDS's settings for today's ROS 2 (docs/ros2.md, "Interoperability"): ignore the XTypes
+#: type information of eProsima's participants (vendor id 1.15: Fast DDS, ROS 2's default RMW). Fast
+#: DDS 3 (ROS 2 Kilted) refuses Cyclone's TypeObjects of types with a sequence or an array
+#: ("Inconsistent TypeObject") and Cyclone Fast DDS's ("invalid type object"), so no Odometry, Path
+#: or Float64MultiArray crossed either way; without type information both match on the type's name,
+#: as ROS 2's own RMWs do with each other (Fast DDS 2 / Jazzy too).
+CYCLONE_COMPATIBILITY = ('<CycloneDDS><Domain Id="any"><Compatibility>'
+                         '<IgnoreTypeInformation>1.15</IgnoreTypeInformation>'
+                         '</Compatibility></Domain></CycloneDDS>')
+
+
+def cyclone_config(environ: dict[str, str] | None = None) -> str:
+    """The Cyclone DDS configuration of the bridge's domain: the user's ``CYCLONEDDS_URI`` (network
+    interfaces, peers, …) when set, then :data:`CYCLONE_COMPATIBILITY` (Cyclone merges the parts)."""
+    env = os.environ if environ is None else environ
+    user = env.get("CYCLONEDDS_URI", "").strip()
+    return f"{user},{CYCLONE_COMPATIBILITY}" if user else CYCLONE_COMPATIBILITY
+
+
+#: The Cyclone domains this process created with :func:`cyclone_config`, by id: a Cyclone domain is
+#: process-wide and deleting it deletes its participants, so it is kept for the process's life.
+_DOMAINS: dict[int, object] = {}
+
+
+def participant(domain: int):  # type: ignore[no-untyped-def]
+    """A DDS participant on ``domain`` whose domain runs with :func:`cyclone_config` (created at the
+    first participant of the process on that domain)."""
+    from cyclonedds.core import DDSException
+    from cyclonedds.domain import Domain, DomainParticipant
+
+    if domain not in _DOMAINS:
+        try:
+            _DOMAINS[domain] = Domain(domain, cyclone_config())
+        except DDSException:  # the domain exists already in this process (created outside the bridge)
+            _DOMAINS[domain] = None
+    return DomainParticipant(domain)
+
 
 class _Node:
     """A participant with ROS 2's QoS profiles and readers that can be waited on."""
 
-    def __init__(self, cfg: BridgeConfig) -> None:
+    def __init__(self, cfg: BridgeConfig, name: str = "mecanum") -> None:
         from cyclonedds.core import Policy, Qos
-        from cyclonedds.domain import DomainParticipant
         from cyclonedds.util import duration
 
         self.cfg = cfg
-        self.dp = DomainParticipant(domain_id() if cfg.domain is None else cfg.domain)
+        self.name = name
+        self.dp = participant(domain_id() if cfg.domain is None else cfg.domain)
+        self.gids: dict[str, list[bytes]] = {"reader": [], "writer": []}
+        self._graph = None
         self.reliable = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.History.KeepLast(10),
                             Policy.Durability.Volatile)
         self.sensor = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5), Policy.Durability.Volatile)
+        # "latched", as ROS 2's transient-local topics (/map, /robot_description): a subscriber that
+        # comes later still gets the last sample
+        self.latched = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.History.KeepLast(1),
+                           Policy.Durability.TransientLocal)
 
-    def writer(self, which: str, kind: type, best_effort: bool = False):
+    def writer(self, which: str, kind: type, best_effort: bool = False, latched: bool = False):
         from cyclonedds.pub import DataWriter
         from cyclonedds.topic import Topic
 
-        qos = self.sensor if best_effort else self.reliable
-        return DataWriter(self.dp, Topic(self.dp, self.cfg.topic(which), kind), qos=qos)
+        qos = self.latched if latched else self.sensor if best_effort else self.reliable
+        w = DataWriter(self.dp, Topic(self.dp, self.cfg.topic(which), kind), qos=qos)
+        self.gids["writer"].append(w.guid.bytes)
+        return w
 
     def reader(self, which: str, kind: type, best_effort: bool = False):
         from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
@@ -118,9 +197,27 @@ class _Node:
 
         qos = self.sensor if best_effort else self.reliable
         rd = DataReader(self.dp, Topic(self.dp, self.cfg.topic(which), kind), qos=qos)
+        self.gids["reader"].append(rd.guid.bytes)
         ws = WaitSet(self.dp)
         ws.attach(ReadCondition(rd, SampleState.Any | ViewState.Any | InstanceState.Any))
         return rd, ws
+
+    def announce(self) -> None:
+        """Say on ``ros_discovery_info`` that this participant is the ROS node ``name`` in the
+        namespace, with its readers and writers — how ROS 2's graph learns node names (reliable,
+        transient-local, keep-last 1, as rmw_dds_common's): ``ros2 node list`` and rclpy's
+        ``get_node_names_and_namespaces`` then show it, and its topics' endpoints name it."""
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.topic import Topic
+
+        from mecanum.ros2.types import Gid, NodeEntitiesInfo, ParticipantEntitiesInfo
+
+        if self._graph is None:
+            self._graph = DataWriter(self.dp, Topic(self.dp, "ros_discovery_info", ParticipantEntitiesInfo), qos=self.latched)
+        ns = "/" + "/".join(p for p in self.cfg.namespace.strip("/").split("/") if p)
+        info = NodeEntitiesInfo(ns, self.name, [Gid(list(g)) for g in self.gids["reader"]],
+                                [Gid(list(g)) for g in self.gids["writer"]])
+        self._graph.write(ParticipantEntitiesInfo(Gid(list(self.dp.guid.bytes)), [info]))
 
     @staticmethod
     def take(rd, ws, timeout: float) -> list:
@@ -187,10 +284,11 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
     jac, jpinv = body_jacobian(geom), body_jacobian_pinv(geom)
     pose = plan(scenario.global_mission, scenario.limits, geom).path.pose(0.0)
     pose[2] = wrap_angle(pose[2])
-    node = _Node(cfg)
+    node = _Node(cfg, "mecanum_sim")
     odom_w = node.writer("odom", Odometry, best_effort=True)
     clock_w = node.writer("clock", Clock)
-    cmd_r, cmd_ws = node.reader("cmd_vel", Twist)
+    cmd_r, cmd_ws = node.reader("cmd_vel", cfg.command_type())
+    node.announce()
     run = SimRun()
     held = np.zeros(3)
     last_cmd = time.monotonic()
@@ -237,12 +335,12 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
         if cfg.real_time:
             next_tick += ts
             for s in node.take(cmd_r, cmd_ws, max(0.0, next_tick - time.monotonic())):
-                held = np.array([s.linear.x, s.linear.y, s.angular.z])
+                held = body_twist(s)
                 run.commands += 1
                 started, last_cmd = True, time.monotonic()
             while time.monotonic() < next_tick:
                 for s in node.take(cmd_r, cmd_ws, max(0.0, next_tick - time.monotonic())):
-                    held = np.array([s.linear.x, s.linear.y, s.angular.z])
+                    held = body_twist(s)
                     run.commands += 1
                     started, last_cmd = True, time.monotonic()
             if started and time.monotonic() - last_cmd > cfg.idle:
@@ -279,7 +377,7 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
             break
         started, last_cmd = True, time.monotonic()
         run.commands += 1
-        held = np.array([answer.linear.x, answer.linear.y, answer.angular.z])
+        held = body_twist(answer)
         move(held)
         k += 1
     return run
@@ -328,23 +426,22 @@ def run_drive(executor: MissionExecutor, cfg: BridgeConfig, *, should_stop: Call
         MultiArrayDimension,
         MultiArrayLayout,
         Odometry,
-        Twist,
-        Vector3,
         quaternion_yaw,
         seconds,
     )
 
     ex = executor
-    node = _Node(cfg)
+    node = _Node(cfg, "mecanum_drive")
     odom_r, odom_ws = node.reader("odom", Odometry, best_effort=True)
-    cmd_w = node.writer("cmd_vel", Twist)
+    cmd_w = node.writer("cmd_vel", cfg.command_type())
     delay_w = node.writer("delay", Float64)
-    plan_w = node.writer("plan", type(_path_msg(ex, ex.t0)))
+    plan_w = node.writer("plan", type(_path_msg(ex, ex.t0)), latched=True)
     joints_w = node.writer("joint_commands", Float64MultiArray)
     layout = MultiArrayLayout([MultiArrayDimension("wheels: " + ",".join(JOINT_NAMES), 4, 4)], 0)
     run = DriveRun()
     ends = [pm.s_end for pm in ex.nominal.missions]
     run.arrivals = [None] * len(ends)
+    node.announce()
     plan_w.write(_path_msg(ex, ex.t0))
     run.plans = 1
     answered = -math.inf
@@ -376,7 +473,7 @@ def run_drive(executor: MissionExecutor, cfg: BridgeConfig, *, should_stop: Call
         meas = (p.position.x, p.position.y, quaternion_yaw(p.orientation))
         out = ex.step(meas, stamp=stamp if not cfg.real_time else None)
         xi = out.twist
-        cmd_w.write(Twist(Vector3(float(xi[0]), float(xi[1]), 0.0), Vector3(0.0, 0.0, float(xi[2]))))
+        cmd_w.write(cfg.command(xi, out.time))
         delay_w.write(Float64(float(out.delay)))
         joints_w.write(Float64MultiArray(layout, to_ros2_order(out.wheel_speeds)))
         if out.replanned:
@@ -390,6 +487,6 @@ def run_drive(executor: MissionExecutor, cfg: BridgeConfig, *, should_stop: Call
     run.done = ex.done
     if run.done:
         run.reason = "done"
-        cmd_w.write(Twist())  # stop the robot
+        cmd_w.write(cfg.command((0.0, 0.0, 0.0), ex.t0 + ex.ts * ex.k))  # stop the robot
         time.sleep(0.05)
     return run

@@ -12,12 +12,13 @@ import math
 from dataclasses import dataclass, field
 
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import array, float64, int32, sequence, uint32
+from cyclonedds.idl.types import array, bounded_str, float64, int32, sequence, uint8, uint32
 
 __all__ = [
-    "Time", "Header", "Vector3", "Twist", "Point", "Quaternion", "Pose", "PoseStamped",
+    "Time", "Header", "Vector3", "Twist", "TwistStamped", "Point", "Quaternion", "Pose", "PoseStamped",
     "PoseWithCovariance", "TwistWithCovariance", "Odometry", "Path", "Float64",
     "MultiArrayDimension", "MultiArrayLayout", "Float64MultiArray", "Clock",
+    "Gid", "NodeEntitiesInfo", "ParticipantEntitiesInfo",
     "time_msg", "seconds", "yaw_quaternion", "quaternion_yaw",
 ]
 
@@ -53,6 +54,16 @@ class Twist(IdlStruct, typename="geometry_msgs::msg::dds_::Twist_"):
 
     linear: Vector3 = field(default_factory=Vector3)
     angular: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+class TwistStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TwistStamped_"):
+    """geometry_msgs/TwistStamped: a header (stamp = the sample's time, frame ``base_link``) and the
+    body twist (m/s, rad/s) — what ros2_controllers' ``mecanum_drive_controller`` takes on
+    ``~/reference`` since Jazzy."""
+
+    header: Header = field(default_factory=Header)
+    twist: Twist = field(default_factory=Twist)
 
 
 @dataclass
@@ -161,6 +172,32 @@ class Clock(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
     """rosgraph_msgs/Clock: the simulation time on ``/clock``."""
 
     clock: Time = field(default_factory=Time)
+
+
+@dataclass
+class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+    """rmw_dds_common/Gid: a DDS entity's GUID (16 bytes), as ROS 2's graph names entities."""
+
+    data: array[uint8, 16] = field(default_factory=lambda: [0] * 16)
+
+
+@dataclass
+class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+    """rmw_dds_common/NodeEntitiesInfo: a ROS node (namespace, name) and its readers and writers."""
+
+    node_namespace: bounded_str[256] = "/"
+    node_name: bounded_str[256] = ""
+    reader_gid_seq: sequence[Gid] = field(default_factory=list)
+    writer_gid_seq: sequence[Gid] = field(default_factory=list)
+
+
+@dataclass
+class ParticipantEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"):
+    """rmw_dds_common/ParticipantEntitiesInfo: what a participant says on ``ros_discovery_info`` so
+    that ROS 2's graph (``ros2 node list``, rclpy's ``get_node_names``) shows its nodes."""
+
+    gid: Gid = field(default_factory=Gid)
+    node_entities_info_seq: sequence[NodeEntitiesInfo] = field(default_factory=list)
 
 
 def time_msg(t: float) -> Time:
