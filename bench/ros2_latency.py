@@ -10,6 +10,12 @@ reliable, keep-last 10) with a sequence number in ``linear.z``; an echo process 
 participant, as ``mecanum ros2 sim`` is) takes each and publishes it back on ``rt/cmd_vel_echo``.
 Printed: the round-trip time (ms) p50 / p99 / max and the messages lost. cyclonedds runs on the
 loopback interface only (its own config, multicast off) in a random domain.
+
+Against real ROS 2 (``--ros-python PATH``: the python of a venv with rclpy, e.g. the one
+tests/test_ros2_peers.py makes under ``~/.cache/mecanum/ros2-venvs``; found there by default), in
+the same run, with no DDS configuration: the bridge's ``cmd_vel`` (TwistStamped) answered by an
+rclpy robot's ``odom`` (Odometry, sensor-data QoS; the sequence number in the stamp), and the same
+round trip between two rclpy processes (rclpy ↔ rclpy), side by side.
 """
 
 from __future__ import annotations
@@ -46,10 +52,136 @@ while time.monotonic() < end:
 """
 
 
+RCLPY_ROBOT = """
+import sys, time
+import rclpy
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+rclpy.init()
+n = Node("latency_robot")
+pub = n.create_publisher(Odometry, "odom", qos_profile_sensor_data)
+def answer(m):
+    o = Odometry()
+    o.header.stamp = m.header.stamp
+    pub.publish(o)
+n.create_subscription(TwistStamped, "cmd_vel", answer, 10)
+print("ready", flush=True)
+end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end:
+    rclpy.spin_once(n, timeout_sec=0.05)
+"""
+
+RCLPY_DRIVER = """
+import sys, time
+import numpy as np
+import rclpy
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+rclpy.init()
+n = Node("latency_driver")
+pub = n.create_publisher(TwistStamped, "cmd_vel", 10)
+sent, rtt = {}, []
+def back(o):
+    k = o.header.stamp.sec
+    if k in sent:
+        rtt.append(time.perf_counter() - sent.pop(k))
+n.create_subscription(Odometry, "odom", back, qos_profile_sensor_data)
+count = int(sys.argv[1])
+deadline = time.monotonic() + 30
+while not rtt and time.monotonic() < deadline:  # discovery: until one comes back
+    sent[10**6] = time.perf_counter()
+    m = TwistStamped(); m.header.stamp.sec = 10**6; pub.publish(m)
+    rclpy.spin_once(n, timeout_sec=0.1)
+rtt.clear(); sent.clear()
+t_next = time.monotonic()
+for i in range(count):
+    m = TwistStamped(); m.header.stamp.sec = i; m.twist.linear.x = 0.5
+    sent[i] = time.perf_counter(); pub.publish(m)
+    t_next += 0.01
+    while (left := t_next - time.monotonic()) > 0:
+        rclpy.spin_once(n, timeout_sec=left)
+end = time.monotonic() + 1.0
+while sent and time.monotonic() < end:
+    rclpy.spin_once(n, timeout_sec=0.05)
+ms = np.array(rtt) * 1e3
+print(f"{np.percentile(ms, 50):.3f} {np.percentile(ms, 99):.3f} {ms.max():.3f} {len(sent)}", flush=True)
+"""
+
+
+def _ros_python(given: str | None) -> str | None:
+    """The rclpy venv's python: ``given``, else one of tests/test_ros2_peers.py's cached venvs."""
+    if given:
+        return given
+    base = Path(os.environ.get("MECANUM_ROS_VENVS", Path.home() / ".cache" / "mecanum" / "ros2-venvs"))
+    found = sorted(base.glob("*/bin/python"))
+    return str(found[-1]) if found else None
+
+
+def _against_rclpy(py: str, n: int) -> list[tuple[str, str]]:
+    """The bridge's cmd_vel → an rclpy robot's odom, and rclpy ↔ rclpy, the same round trip."""
+    from mecanum.ros2.nodes import BridgeConfig, _Node
+    from mecanum.ros2.types import Header, Odometry, Time, Twist, TwistStamped, Vector3
+
+    env = {k: v for k, v in os.environ.items() if k != "CYCLONEDDS_URI"}
+    env["ROS_DOMAIN_ID"] = str(random.Random().randrange(1, 100))
+    os.environ.pop("CYCLONEDDS_URI", None)
+    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+    rows = []
+    robot = subprocess.Popen([py, "-c", RCLPY_ROBOT, str(2 * n * 0.01 + 90)], stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        assert robot.stdout.readline().strip() == "ready"
+        node = _Node(BridgeConfig(domain=int(env["ROS_DOMAIN_ID"])), "latency_bridge")
+        wr = node.writer("cmd_vel", TwistStamped)
+        rd, ws = node.reader("odom", Odometry, best_effort=True)
+        deadline = time.monotonic() + 30
+        while not node.take(rd, ws, 0.1):
+            wr.write(TwistStamped(Header(Time(10**6, 0), "base_link")))
+            if time.monotonic() > deadline:
+                raise SystemExit("no odom from the rclpy robot within 30 s")
+        time.sleep(0.2)
+        node.take(rd, ws, 0)
+        sent: dict[int, float] = {}
+        rtt: list[float] = []
+        t_next = time.monotonic()
+
+        def drain(timeout: float) -> None:
+            for s in node.take(rd, ws, timeout):
+                k = int(s.header.stamp.sec)
+                if k in sent:
+                    rtt.append(time.perf_counter() - sent.pop(k))
+
+        for i in range(n):
+            sent[i] = time.perf_counter()
+            wr.write(TwistStamped(Header(Time(i, 0), "base_link"), Twist(Vector3(0.5, 0.0, 0.0), Vector3())))
+            t_next += 0.01
+            while (left := t_next - time.monotonic()) > 0:
+                drain(left)
+        end = time.monotonic() + 1.0
+        while sent and time.monotonic() < end:
+            drain(0.05)
+        ms = np.array(rtt) * 1e3
+        rows.append(("bridge cmd_vel → rclpy robot → odom", f"p50 {np.percentile(ms, 50):.3f} ms, p99 "
+                     f"{np.percentile(ms, 99):.3f} ms, max {ms.max():.3f} ms, lost {len(sent)}"))
+        got = subprocess.run([py, "-c", RCLPY_DRIVER, str(n)], capture_output=True, text=True, env=env, timeout=600)
+        p50, p99, mx, lost = got.stdout.split()
+        rows.append(("rclpy cmd_vel → rclpy robot → odom", f"p50 {float(p50):.3f} ms, p99 {float(p99):.3f} ms, "
+                     f"max {float(mx):.3f} ms, lost {lost}"))
+    finally:
+        robot.kill()
+        robot.wait()
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    n = 300 if ap.parse_args().quick else 1000
+    ap.add_argument("--ros-python", help="python of a venv with rclpy (default: tests/test_ros2_peers.py's cached venv)")
+    args = ap.parse_args()
+    n = 300 if args.quick else 1000
     from mecanum.ros2.nodes import BridgeConfig, _Node
     from mecanum.ros2.types import Twist, Vector3
 
@@ -97,6 +229,13 @@ def main() -> None:
     ms = np.array(rtt) * 1e3
     print(f"cmd_vel round trip over loopback at 100 Hz, {n} Twists: p50 {np.percentile(ms, 50):.3f} ms, "
           f"p99 {np.percentile(ms, 99):.3f} ms, max {ms.max():.3f} ms, lost {len(sent)}")
+    py = _ros_python(args.ros_python)
+    if py is None:
+        print("against rclpy: no rclpy venv (run tests/test_ros2_peers.py once, or pass --ros-python)")
+        return
+    print(f"against real ROS 2 ({py}), {n} round trips at 100 Hz, no DDS configuration:")
+    for what, figure in _against_rclpy(py, n):
+        print(f"  {what:40s} {figure}")
 
 
 if __name__ == "__main__":
