@@ -112,6 +112,42 @@ print(f"{np.percentile(ms, 50):.3f} {np.percentile(ms, 99):.3f} {ms.max():.3f} {
 """
 
 
+def _round_trips(n: int, send, back, probe) -> tuple[np.ndarray, int]:  # type: ignore[no-untyped-def]
+    """``n`` round trips at 100 Hz: ``send(i)`` publishes message i, ``back(timeout)`` returns the
+    numbers of the messages come back; ``probe()`` is sent until one comes back (discovery). The
+    round-trip times (ms) and how many never came back."""
+    deadline = time.monotonic() + 30
+    while not back(0.1):
+        probe()
+        if time.monotonic() > deadline:
+            raise SystemExit("no answer within 30 s")
+    time.sleep(0.2)
+    back(0)
+    sent: dict[int, float] = {}
+    rtt: list[float] = []
+
+    def drain(timeout: float) -> None:
+        for k in back(timeout):
+            if k in sent:
+                rtt.append(time.perf_counter() - sent.pop(k))
+
+    t_next = time.monotonic()
+    for i in range(n):
+        sent[i] = time.perf_counter()
+        send(i)
+        t_next += 0.01
+        while (left := t_next - time.monotonic()) > 0:
+            drain(left)
+    end = time.monotonic() + 1.0
+    while sent and time.monotonic() < end:
+        drain(0.05)
+    return np.array(rtt) * 1e3, len(sent)
+
+
+def _figure(ms: np.ndarray, lost: int) -> str:
+    return f"p50 {np.percentile(ms, 50):.3f} ms, p99 {np.percentile(ms, 99):.3f} ms, max {ms.max():.3f} ms, lost {lost}"
+
+
 def _ros_python(given: str | None) -> str | None:
     """The rclpy venv's python: ``given``, else one of tests/test_ros2_peers.py's cached venvs."""
     if given:
@@ -127,7 +163,7 @@ def _against_rclpy(py: str, n: int) -> list[tuple[str, str]]:
     from mecanum.ros2.types import Header, Odometry, Time, Twist, TwistStamped, Vector3
 
     env = {k: v for k, v in os.environ.items() if k != "CYCLONEDDS_URI"}
-    env["ROS_DOMAIN_ID"] = str(random.Random().randrange(1, 100))
+    env["ROS_DOMAIN_ID"] = str(random.Random().randrange(200, 233))  # apart from the tests' domains
     os.environ.pop("CYCLONEDDS_URI", None)
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
     rows = []
@@ -137,35 +173,11 @@ def _against_rclpy(py: str, n: int) -> list[tuple[str, str]]:
         node = _Node(BridgeConfig(domain=int(env["ROS_DOMAIN_ID"])), "latency_bridge")
         wr = node.writer("cmd_vel", TwistStamped)
         rd, ws = node.reader("odom", Odometry, best_effort=True)
-        deadline = time.monotonic() + 30
-        while not node.take(rd, ws, 0.1):
-            wr.write(TwistStamped(Header(Time(10**6, 0), "base_link")))
-            if time.monotonic() > deadline:
-                raise SystemExit("no odom from the rclpy robot within 30 s")
-        time.sleep(0.2)
-        node.take(rd, ws, 0)
-        sent: dict[int, float] = {}
-        rtt: list[float] = []
-        t_next = time.monotonic()
-
-        def drain(timeout: float) -> None:
-            for s in node.take(rd, ws, timeout):
-                k = int(s.header.stamp.sec)
-                if k in sent:
-                    rtt.append(time.perf_counter() - sent.pop(k))
-
-        for i in range(n):
-            sent[i] = time.perf_counter()
-            wr.write(TwistStamped(Header(Time(i, 0), "base_link"), Twist(Vector3(0.5, 0.0, 0.0), Vector3())))
-            t_next += 0.01
-            while (left := t_next - time.monotonic()) > 0:
-                drain(left)
-        end = time.monotonic() + 1.0
-        while sent and time.monotonic() < end:
-            drain(0.05)
-        ms = np.array(rtt) * 1e3
-        rows.append(("bridge cmd_vel → rclpy robot → odom", f"p50 {np.percentile(ms, 50):.3f} ms, p99 "
-                     f"{np.percentile(ms, 99):.3f} ms, max {ms.max():.3f} ms, lost {len(sent)}"))
+        ms, lost = _round_trips(
+            n, lambda i: wr.write(TwistStamped(Header(Time(i, 0), "base_link"), Twist(Vector3(0.5, 0.0, 0.0), Vector3()))),
+            lambda timeout: [int(m.header.stamp.sec) for m in node.take(rd, ws, timeout)],
+            lambda: wr.write(TwistStamped(Header(Time(10**6, 0), "base_link"))))
+        rows.append(("bridge cmd_vel → rclpy robot → odom", _figure(ms, lost)))
         got = subprocess.run([py, "-c", RCLPY_DRIVER, str(n)], capture_output=True, text=True, env=env, timeout=600)
         p50, p99, mx, lost = got.stdout.split()
         rows.append(("rclpy cmd_vel → rclpy robot → odom", f"p50 {float(p50):.3f} ms, p99 {float(p99):.3f} ms, "
@@ -197,38 +209,14 @@ def main() -> None:
             wr = node.writer("cmd_vel", Twist)
             back = _Node(BridgeConfig(cmd_vel="cmd_vel_echo"))
             rd, ws = back.reader("cmd_vel", Twist)
-            # wait for discovery: send until one comes back
-            deadline = time.monotonic() + 20
-            while not back.take(rd, ws, 0.1):
-                wr.write(Twist(Vector3(0, 0, -1.0)))
-                if time.monotonic() > deadline:
-                    raise SystemExit("no echo within 20 s")
-            time.sleep(0.2)
-            back.take(rd, ws, 0)
-            sent: dict[int, float] = {}
-            rtt: list[float] = []
-            t_next = time.monotonic()
-            for i in range(n):
-                sent[i] = time.perf_counter()
-                wr.write(Twist(Vector3(0.5, 0.0, float(i)), Vector3(0.0, 0.0, 0.1)))
-                t_next += 0.01
-                while (left := t_next - time.monotonic()) > 0:
-                    for s in back.take(rd, ws, left):
-                        k = int(s.linear.z)
-                        if k in sent:
-                            rtt.append(time.perf_counter() - sent.pop(k))
-            end = time.monotonic() + 1.0
-            while sent and time.monotonic() < end:
-                for s in back.take(rd, ws, 0.05):
-                    k = int(s.linear.z)
-                    if k in sent:
-                        rtt.append(time.perf_counter() - sent.pop(k))
+            ms, lost = _round_trips(
+                n, lambda i: wr.write(Twist(Vector3(0.5, 0.0, float(i)), Vector3(0.0, 0.0, 0.1))),
+                lambda timeout: [int(m.linear.z) for m in back.take(rd, ws, timeout)],
+                lambda: wr.write(Twist(Vector3(0, 0, -1.0))))
         finally:
             echo.kill()
             echo.wait()
-    ms = np.array(rtt) * 1e3
-    print(f"cmd_vel round trip over loopback at 100 Hz, {n} Twists: p50 {np.percentile(ms, 50):.3f} ms, "
-          f"p99 {np.percentile(ms, 99):.3f} ms, max {ms.max():.3f} ms, lost {len(sent)}")
+    print(f"cmd_vel round trip over loopback at 100 Hz, {n} Twists: {_figure(ms, lost)}")
     py = _ros_python(args.ros_python)
     if py is None:
         print("against rclpy: no rclpy venv (run tests/test_ros2_peers.py once, or pass --ros-python)")

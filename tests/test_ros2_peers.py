@@ -115,7 +115,7 @@ def test_drive_against_an_rclpy_robot_is_simulate(ros, cmd_type, tmp_path):
     pose = plan(sc.global_mission, sc.limits, sc.geometry).path.pose(0.0)
     args = {"ts": sc.controller.sample_time, "t0": sc.global_mission.start_time, "pose": [float(v) for v in pose],
             "seed": sc.seed, "factor": np.asarray(sc.sensor.factor).tolist(), "stamped": cmd_type == "stamped",
-            "idle": 3.0, "wait": 60.0}
+            "idle": 10.0, "wait": 60.0}
     env = _env()
     robot = subprocess.Popen([py, str(PEERS / "robot.py"), json.dumps(args)], env=env, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)

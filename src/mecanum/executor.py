@@ -40,7 +40,7 @@ from mecanum.model.missions import plan, plan_arrays, schedule_profile
 from mecanum.model.profiles import PiecewiseProfile
 from mecanum.model.sensors import ObstacleMonitor
 from mecanum.reconfig.policies import Policy, delay, policy_problem
-from mecanum.reconfig.supervisor import Supervisor
+from mecanum.reconfig.supervisor import Lookout, Supervisor
 from mecanum.scenario.spec import Scenario
 
 __all__ = [
@@ -48,6 +48,8 @@ __all__ = [
     "STALL",
     "MissionExecutor",
     "ExecutorStep",
+    "CoordinatedLookout",
+    "FleetExecutor",
 ]
 
 Array = NDArray[np.float64]
@@ -128,6 +130,10 @@ class MissionExecutor:
         until it has moved ``stall_distance``.
     stall_distance : float
         See ``stall_time`` (m).
+    lookout : Lookout, optional
+        Who decides the reference (default: a :class:`Supervisor` of the scenario's obstacles and
+        policy); it must also say whether the reference is ``stopped`` and what blocks it
+        (``active``). A fleet's robot takes a :class:`CoordinatedLookout`.
     """
 
     def __init__(
@@ -138,6 +144,7 @@ class MissionExecutor:
         max_age: float | None = None,
         stall_time: float | None = None,
         stall_distance: float = 0.5,
+        lookout: Lookout | None = None,
     ) -> None:
         policy = scenario.policy if policy is None else policy
         if (problem := policy_problem(policy)) is not None:
@@ -165,8 +172,8 @@ class MissionExecutor:
         start = self.nominal.path.pose(0.0)
         start[2] = wrap_angle(start[2])
         self._xh, self._P = ekf_initial(start, est)
-        self.supervisor = Supervisor(self.nominal, ObstacleMonitor(scenario.obstacles, scenario.sonar, self.nominal.path),
-                                     policy, scenario.limits)
+        self.supervisor = lookout if lookout is not None else Supervisor(
+            self.nominal, ObstacleMonitor(scenario.obstacles, scenario.sonar, self.nominal.path), policy, scenario.limits)
         self.ts, self.t0 = ts, float(scenario.global_mission.start_time)
         self.max_age = 3.0 * ts if max_age is None else float(max_age)
         self.stall_time, self.stall_distance = stall_time, float(stall_distance)
@@ -292,3 +299,123 @@ class MissionExecutor:
             replanned=changed, valid=not fault, fault=fault, done=self._done,
         )
 
+
+
+class CoordinatedLookout:
+    """A fleet robot's :class:`~mecanum.reconfig.supervisor.Lookout` in a live loop: its reference is
+    the one the fleet's coordinator (:class:`~mecanum.fleet.coordinator.FleetCoordinator`, online)
+    decides. At each look the obstacles the robot reports that began or ended are told to the
+    coordinator (``blocked`` / ``cleared`` at that time), the coordinator decides everything up to
+    now, and the robot takes its reference as it stands."""
+
+    def __init__(self, coordinator, robot: str) -> None:  # type: ignore[no-untyped-def]
+        self.coordinator = coordinator
+        self.robot = robot
+        self.progress: PiecewiseProfile = coordinator.reference(robot)
+        self.transitions: tuple[int, ...] = ()  # looks at every sample
+        self.stopped = False
+        self.active: set[str] = set()
+        self._reported: set[str] = set()
+
+    @property
+    def events(self) -> list:
+        """The robot's events ``(k, "blocked" | "clear", names)`` as the coordinator decided them."""
+        return self.coordinator.state(self.robot)[2]
+
+    def look(self, k: int, t: float, probe: ArrayLike, reported: Sequence[str] = ()) -> bool:
+        """Report what began or ended blocking the robot at time ``t`` (s), let the coordinator
+        decide up to ``t``; whether the robot's reference changed."""
+        now = set(reported)
+        for name in sorted(now - self._reported):
+            self.coordinator.blocked(self.robot, t, name)
+        for name in sorted(self._reported - now):
+            self.coordinator.cleared(self.robot, t, name)
+        self._reported = now
+        self.coordinator.advance(t)
+        new = self.coordinator.reference(self.robot)
+        changed = new is not self.progress
+        self.progress = new
+        stopped, active, _ = self.coordinator.state(self.robot)
+        self.stopped, self.active = stopped, set(active)
+        return changed
+
+
+class FleetExecutor:
+    """The live executor of a fleet: the fleet's coordinator online, and one :class:`MissionExecutor`
+    per robot tracking the reference it decides (:class:`CoordinatedLookout`)::
+
+        fx = FleetExecutor(load_fleet("fleet-handoff"))
+        while not fx.done:
+            for name, t in fx.due():                       # the robots whose next sample is the earliest
+                out = fx.step(name, read_pose(name))       # (x, y, θ) in m, m, rad
+                send_wheel_speeds(name, out.wheel_speeds)  # rad/s, FL FR RL RR
+
+    Steps must come in time order across the robots (each robot's sample k at its own
+    t0 + k Ts): the coordinator decides in time order. Fed each robot's measurements of a
+    :func:`~mecanum.fleet.tracking.simulate_fleet` run, it commands what that run did (tested).
+
+    Parameters
+    ----------
+    fleet : FleetScenario
+    seed : int, optional
+        Overrides the fleet's (robot i's scenario: :func:`~mecanum.fleet.scenario.robot_seed`).
+    policy : {"none", "independent", "shared", "reorder"}, optional
+        Overrides the fleet's.
+    """
+
+    def __init__(self, fleet, *, seed: int | None = None, policy: str | None = None) -> None:  # type: ignore[no-untyped-def]
+        from mecanum.fleet.coordinator import FleetCoordinator
+
+        seed = fleet.seed if seed is None else int(seed)
+        policy = fleet.policy if policy is None else policy
+        self.fleet = fleet
+        self.coordinator = FleetCoordinator(fleet, seed, policy)  # type: ignore[arg-type]
+        self.robots = {
+            name: MissionExecutor(spec, policy=spec.policy, lookout=CoordinatedLookout(self.coordinator, name))
+            for name, spec in zip(fleet.names, self.coordinator.specs)
+        }
+        #: Robots lost (no measurement any more), with the time (s) they were lost at.
+        self.lost: dict[str, float] = {}
+
+    def lose(self, robot: str, t: float) -> None:
+        """Robot ``robot`` is lost at time ``t`` (s; its process died, it went silent): its reference
+        stops there (a blockage named ``"lost"``), so every gate that waits on it stays closed — the
+        robots that depend on it stop at their next such gate, the others go on — and it is stepped
+        no more."""
+        if robot not in self.robots:
+            raise ValueError(f"robot: no robot named {robot!r}")
+        self.lost[robot] = float(t)
+        self.coordinator.blocked(robot, t, "lost")
+        self.coordinator.advance(t)
+
+    def due(self) -> list[tuple[str, float]]:
+        """The robots not done (nor lost) whose next sample is the earliest, with its time (s)."""
+        left = [(ex.t0 + ex.ts * ex.k, name) for name, ex in self.robots.items() if not ex.done and name not in self.lost]
+        if not left:
+            return []
+        t = min(t for t, _ in left)
+        return [(name, tt) for tt, name in left if tt <= t + 1e-9]
+
+    def held_by_lost(self) -> set[str]:
+        """The robots (not done) held at a gate by a lost robot, directly or through robots held so."""
+        held = set(self.lost)
+        grew = True
+        while grew:
+            grew = False
+            for name, ex in self.robots.items():
+                if name not in held and not ex.done and held & set(self.coordinator.waiting_for(name)):
+                    held.add(name)
+                    grew = True
+        return held - set(self.lost)
+
+    @property
+    def done(self) -> bool:
+        """Whether every robot's executor is done (or its robot lost)."""
+        return all(ex.done or name in self.lost for name, ex in self.robots.items())
+
+    def step(self, robot: str, measured_pose: ArrayLike, **kw: object) -> ExecutorStep:
+        """One sample of robot ``robot`` (:meth:`MissionExecutor.step`; ``blocked`` obstacles are
+        reported to the coordinator)."""
+        if robot not in self.robots:
+            raise ValueError(f"robot: no robot named {robot!r}")
+        return self.robots[robot].step(measured_pose, **kw)  # type: ignore[arg-type]

@@ -561,7 +561,14 @@ def main() -> None:
         except _Terminated as exc:
             name = {130: "interrupted (SIGINT)", 143: "terminated (SIGTERM)", 129: "hung up (SIGHUP)"}.get(int(exc.code), "terminated")
             print(f"mecanum: {name}", file=sys.stderr)
-            raise SystemExit(exc.code) from None
+            # the command's cleanup has run; skip the interpreter's teardown, which can crash
+            # (SIGSEGV, seen under `animate`) while native threads of a killed run still work
+            for stream in (sys.stdout, sys.stderr):
+                try:
+                    stream.flush()
+                except (OSError, ValueError):
+                    pass
+            os._exit(int(exc.code))
 
 
 if __name__ == "__main__":  # pragma: no cover

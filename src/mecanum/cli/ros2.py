@@ -92,6 +92,11 @@ def sim_cmd(
     cmd_vel: CmdVelOption = "cmd_vel",
     cmd_vel_type: CmdVelTypeOption = "stamped",
     odom: OdomOption = "odom",
+    fleet: Annotated[Optional[str], typer.Option(
+        "--fleet", help="A fleet scenario (file or built-in): simulate every robot, each on its own topics "
+                        "<namespace>/<robot>/… (the scenario argument is then not used).")] = None,
+    robot: Annotated[Optional[list[str]], typer.Option(
+        "--robot", help="With --fleet: simulate only this robot (repeat for more; a process per robot).")] = None,
 ) -> None:
     """A simulated robot: subscribes cmd_vel, integrates the exact SE(2) model, publishes odom (the
     scenario's noise W, same stream as simulate) and /clock; one sample per command (simulation time)
@@ -105,6 +110,12 @@ def sim_cmd(
     if not idle > 0:
         fail(err, f"--idle: must be > 0 (s), got {idle}")
     check_seed(err, seed)
+    if fleet is not None:
+        _sim_fleet(console, err, fleet, seed=seed, duration=duration, idle=idle, namespace=namespace, domain=domain,
+                   real_time=real_time, wait=wait, cmd_vel_type=cmd_vel_type, robots=robot)
+        return
+    if robot:
+        fail(err, "--robot: needs --fleet (the robot of which fleet?)")
     sc = load_checked(err, scenario, None, None, False)
     cfg = _config(err, namespace, domain, real_time, wait, cmd_vel_type, cmd_vel=cmd_vel, odom=odom)
     from dataclasses import replace
@@ -120,6 +131,98 @@ def sim_cmd(
         plain(console, f"final pose at {run.times[-1]:.2f} s: x {x!r} m, y {y!r} m, theta {th!r} rad")
     if run.commands == 0:
         plain(err, f"ros2 sim: no command on {cfg.topic('cmd_vel')} within {wait:g} s", "red")
+        raise typer.Exit(1)
+
+
+def _fleet_loaded(err, source: str, seed: int | None = None, policy: str | None = None,  # type: ignore[no-untyped-def]
+                  what: str = "scenario"):
+    """The fleet of ``source``, checked (exit 2 naming ``what`` for a single robot's scenario, the
+    fleet's problems, or robots whose names cannot be ROS namespaces)."""
+    from mecanum.cli.common import fail
+    from mecanum.cli.fleet import is_fleet, load_fleet_checked
+    from mecanum.ros2.nodes import fleet_name_problems
+    from mecanum.scenario.files import read_document
+    from mecanum.scenario.problems import ScenarioError
+
+    try:
+        read_document(source, "all")
+        readable = True
+    except ScenarioError:
+        readable = False  # load_fleet_checked says why
+    if readable and not is_fleet(source):
+        fail(err, f"{what}: {source!r} is a single robot's scenario, not a fleet ([[robots]])"
+                  + ("; ros2 drive and ros2 sim take it" if what == "scenario" else "; drop --fleet"))
+    fleet, _ = load_fleet_checked(err, source, seed=seed, policy=policy)
+    if problems := fleet_name_problems(fleet.names):
+        fail(err, "\n  ".join([f"scenario {source!r} cannot run over ROS 2:"] + problems))
+    return fleet
+
+
+def _sim_fleet(console, err, source: str, *, seed, duration, idle, namespace, domain, real_time, wait,  # type: ignore[no-untyped-def]
+               cmd_vel_type, robots=None) -> None:
+    from dataclasses import replace
+
+    from mecanum.cli.common import fail, plain
+    from mecanum.ros2.nodes import run_sim_fleet
+
+    if real_time:
+        fail(err, "--real-time: a simulated fleet runs on simulation time only (lock-step with ros2 fleet)")
+    fleet = _fleet_loaded(err, source, seed, what="--fleet")
+    unknown = [r for r in robots or () if r not in fleet.names]
+    if unknown:
+        fail(err, f"--robot: no robot named {unknown[0]!r} in {source!r} (robots: {', '.join(fleet.names)})")
+    cfg = replace(_config(err, namespace, domain, False, wait, cmd_vel_type), idle=idle)
+    runs = run_sim_fleet(fleet, cfg, seed=seed, duration=duration, robots=robots or None)
+    for name, run in runs.items():
+        line = f"{name}: {len(run.times)} samples, {run.commands} commands, ended: {run.reason}"
+        if run.states:
+            x, y, th = (float(v) for v in run.states[-1])
+            line += f"; final pose at {run.times[-1]:.2f} s: x {x!r} m, y {y!r} m, theta {th!r} rad"
+        plain(console, line)
+    if not any(r.commands for r in runs.values()):
+        plain(err, f"ros2 sim --fleet: no command within {wait:g} s", "red")
+        raise typer.Exit(1)
+
+
+@ros2_app.command("fleet")
+def fleet_cmd(
+    scenario: Annotated[str, typer.Argument(help="Fleet scenario file (TOML) or built-in name.")],
+    seed: Annotated[Optional[int], typer.Option("--seed", help="The fleet's seed (default: the scenario's).")] = None,
+    policy: Annotated[Optional[str], typer.Option("--policy", help="none, independent, shared or reorder (default: the scenario's).")] = None,
+    namespace: NamespaceOption = "",
+    domain: DomainOption = None,
+    wait: Annotated[float, typer.Option("--wait", help="Seconds without a robot's odom before it is lost.")] = 30.0,
+    cmd_vel_type: CmdVelTypeOption = "stamped",
+) -> None:
+    """A fleet live over DDS: the fleet coordinator and one live executor per robot in this process,
+    each robot on its own topics <namespace>/<robot>/odom and cmd_vel (ros2 sim --fleet stands in for
+    them); simulation time, in lock-step. A robot silent for --wait s is lost: the robots that wait for
+    it stop at their gate, the others go on (exit 1)."""
+    from mecanum.cli.common import check_seed, make_console, plain
+    from mecanum.executor import FleetExecutor
+    from mecanum.ros2.nodes import run_fleet
+
+    err, console = make_console(stderr=True), make_console()
+    _need_dds(err)
+    check_seed(err, seed)
+    fleet = _fleet_loaded(err, scenario, seed, policy)
+    cfg = _config(err, namespace, domain, False, wait, cmd_vel_type)
+    fx = FleetExecutor(fleet)
+    run = run_fleet(fx, cfg)
+    dec = fx.coordinator.decisions()
+    for name in fleet.names:
+        arr = ", ".join("—" if a is None else f"{a:.2f}" for a in run.arrivals[name])
+        lost = f", LOST at {run.lost[name]:.2f} s" if name in run.lost else ""
+        plain(console, f"{name}: {run.samples[name]} samples, arrivals {arr} s{lost}")
+    for w in dec.waits:
+        until = "never" if w.until != w.until else f"{w.until:.2f}"
+        plain(console, f"wait: {w.robot} at {w.gate} for {', '.join(w.waits_for)} from {w.since:.2f} to {until} s")
+    for sw in dec.swaps:
+        plain(console, f"swap: t = {sw.time:.2f} s, {sw.zone}: {sw.first} before {sw.then}")
+    plain(console, f"ros2 fleet: {run.reason} (domain {cfg.domain}, policy {fleet.policy})")
+    if run.lost:
+        held = f"; held at their gates by them: {', '.join(run.held)}" if run.held else ""
+        plain(err, "ros2 fleet: lost " + ", ".join(f"{n} at {t:.2f} s" for n, t in run.lost.items()) + held, "red")
         raise typer.Exit(1)
 
 

@@ -389,6 +389,22 @@ class FleetCoordinator:
         """Robot ``robot``'s current reference: progress (m along its path) against time (s)."""
         return self.robots[self.fleet.names.index(robot)].progress
 
+    def waiting_for(self, robot: str) -> tuple[str, ...]:
+        """The robots whose events the gate robot ``robot`` is held at waits on and that have not
+        happened yet (empty when it is not held)."""
+        rb = self.robots[self.fleet.names.index(robot)]
+        if rb.waiting is None:
+            return ()
+        return tuple(dict.fromkeys(self.robots[int(self.graph.robot[u])].name for u, _ in self.cross_pred[rb.waiting]
+                                   if math.isnan(self.happened[u])))
+
+    def state(self, robot: str) -> tuple[bool, tuple[str, ...], list]:
+        """Robot ``robot``'s reference now: whether it is stopped, what blocks it (its blockages,
+        reported ones, the gate it is held at), and its events ``(k, kind, names)`` so far (k: the
+        robot's own sample)."""
+        sup = self.robots[self.fleet.names.index(robot)].sup
+        return sup.stopped, tuple(sorted(sup.active)), sup.events
+
     # --- the handlers, one per kind of event --------------------------------------------------------
 
     def on_node(self, rb: _Robot, e: Pending) -> None:
@@ -585,6 +601,13 @@ class FleetCoordinator:
 
     # --- the reorder policy: swapping two robots' visits of a zone ---------------------------------------
 
+    @property
+    def zone_orders(self) -> ZoneOrders:
+        """The zones' visit orders as they change (the ``reorder`` policy only)."""
+        if self.orders is None:
+            raise RuntimeError("zone orders change under the reorder policy only")
+        return self.orders
+
     def seen(self, u: int, t: float) -> float:
         """When event ``u`` happened (s), if it has by ``t`` (s) — also an event no gate waited on
         till now, off its robot's reference —, else :meth:`known`."""
@@ -631,16 +654,15 @@ class FleetCoordinator:
         nothing as predicted — ``rb`` passes through and leaves (without waiting for anyone else)
         before the other reaches its decision point — and neither has passed its decision point
         for the zone (``rb`` is at it, or before it)."""
-        orders = self.orders
-        prev = orders.previous(g)  # type: ignore[union-attr]
+        orders = self.zone_orders
+        prev = orders.previous(g)
         if prev is None or prev[1] is None:
             return None
         a_enter, a_exit = prev
         ar = self.robots[int(self.graph.robot[a_enter])]
         if ar is rb or not self.can_stop(ar, a_enter, K):
             return None  # the other is in the zone, or has passed its decision point for it
-        seq = orders.seq[self.ev[g].zone]  # type: ignore[union-attr]
-        b_exit = seq[orders.where[g][1]][1]  # type: ignore[union-attr]
+        b_exit = orders.exit_of(g)
         if b_exit is None:
             return None
         t = self.time_of(K)
@@ -650,7 +672,7 @@ class FleetCoordinator:
             t_bd = self.time_of(rb.kd)
         else:
             return None
-        before = orders.previous(a_enter)  # type: ignore[union-attr]
+        before = orders.previous(a_enter)
         if before is not None and before[1] is not None and int(self.graph.robot[before[1]]) != rb.i \
                 and self.seen(before[1], t) > t_bd + 1e-9:
             return None  # it would wait for the visitor before them anyway
@@ -672,8 +694,8 @@ class FleetCoordinator:
             return False  # only a robot's next gate (it has not passed its decision point), a zone's
         made = False
         while (gain := self.swap_gain(rb, g, K, at_decision)) is not None:
-            a_enter = self.orders.previous(g)[0]  # type: ignore[union-attr, index]
-            changed = self.orders.swap(g)  # type: ignore[union-attr]
+            a_enter = self.zone_orders.previous(g)[0]  # type: ignore[index]  # swap_gain found one
+            changed = self.zone_orders.swap(g)
             if changed is None:
                 break  # it would close a cycle
             removed, added = changed
@@ -699,7 +721,7 @@ class FleetCoordinator:
         for g in rb.gates[rb.gate_ptr:]:
             if self.ev[g].kind != "enter":
                 continue
-            nxt = self.orders.following(g)  # type: ignore[union-attr]
+            nxt = self.zone_orders.following(g)
             if nxt is None:
                 continue
             br = self.robots[int(self.graph.robot[nxt[0]])]
@@ -879,7 +901,7 @@ class FleetCoordinator:
         empty when no swap was made."""
         if not self.swaps:
             return ()
-        seq = self.orders.seq  # type: ignore[union-attr]
+        seq = self.zone_orders.seq
         return tuple(tuple(self.first_index[e] for e, _ in seq.get(z.index, ())) for z in self.plan.zones)
 
 

@@ -77,6 +77,11 @@ class ZoneOrders:
         """The visits ``(enter, exit)`` of ``zone`` in the current order."""
         return self.seq[zone]
 
+    def exit_of(self, enter: int) -> int | None:
+        """The exit event of the visit entered at ``enter`` (None: its robot ends its route in the zone)."""
+        z, j = self.where[enter]
+        return self.seq[z][j][1]
+
     def previous(self, enter: int) -> tuple[int, int | None] | None:
         """The visit before the one entered at ``enter`` in its zone's order; None for the first."""
         z, j = self.where[enter]

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -489,4 +489,133 @@ def run_drive(executor: MissionExecutor, cfg: BridgeConfig, *, should_stop: Call
         run.reason = "done"
         cmd_w.write(cfg.command((0.0, 0.0, 0.0), ex.t0 + ex.ts * ex.k))  # stop the robot
         time.sleep(0.05)
+    return run
+
+
+# ------------------------------------------------------------------------------------------- fleet
+
+def robot_config(cfg: BridgeConfig, robot: str) -> BridgeConfig:
+    """The bridge config of a fleet's robot: its topics under ``<namespace>/<robot>`` (its own
+    ``clock`` too: each robot of a simulated fleet runs its own lock-step)."""
+    from dataclasses import replace
+
+    ns = "/" + "/".join(p for p in (*cfg.namespace.strip("/").split("/"), robot) if p)
+    return replace(cfg, namespace=ns, clock="clock")
+
+
+def fleet_name_problems(names: Sequence[str]) -> list[str]:
+    """The robots whose names cannot be ROS namespaces (letters, digits, ``_``; not starting with a
+    digit), one line each naming the robot."""
+    from mecanum.ros2.params import namespace_problem
+
+    return [f"robots: {name!r} cannot name a ROS namespace ({namespace_problem(name)})" for name in names
+            if namespace_problem(name) is not None or not name]
+
+
+def run_sim_fleet(fleet, cfg: BridgeConfig, *, seed: int | None = None,  # type: ignore[no-untyped-def]
+                  duration: float | None = None, should_stop: Callable[[], bool] = lambda: False,
+                  robots: Sequence[str] | None = None) -> dict[str, SimRun]:
+    """Every robot of ``fleet`` (or those named in ``robots``) simulated (:func:`run_sim`, one thread
+    each) on its own topics (:func:`robot_config`), robot i's noise from
+    :func:`~mecanum.fleet.scenario.robot_seed` as ``simulate_fleet`` draws it."""
+    import threading
+
+    from mecanum.fleet.scenario import robot_seed
+
+    seed = fleet.seed if seed is None else int(seed)
+    runs: dict[str, SimRun] = {}
+
+    def one(i: int, name: str, sc: Scenario) -> None:
+        runs[name] = run_sim(sc, robot_config(cfg, name), seed=robot_seed(seed, i), duration=duration,
+                             should_stop=should_stop)
+
+    from mecanum.ros2.types import Clock, Odometry, Twist, TwistStamped
+
+    for kind in (Odometry, Clock, Twist, TwistStamped):  # the types' XTypes data, built once before the threads
+        kind.__idl__.populate()
+        kind.__idl__.fill_type_data()
+    participant(domain_id() if cfg.domain is None else cfg.domain)  # the domain, made once, before the threads
+    chosen = [(i, r) for i, r in enumerate(fleet.robots) if robots is None or r.name in robots]
+    threads = [threading.Thread(target=one, args=(i, r.name, r.scenario), daemon=True) for i, r in chosen]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    return {r.name: runs[r.name] for _, r in chosen}
+
+
+@dataclass
+class FleetRun:
+    """What ``ros2 fleet`` did: per robot its arrivals (s) and samples answered; the robots lost
+    (when, s) and those held at their gates by them when the run ended."""
+
+    arrivals: dict[str, list[float | None]] = field(default_factory=dict)
+    samples: dict[str, int] = field(default_factory=dict)
+    lost: dict[str, float] = field(default_factory=dict)
+    held: list[str] = field(default_factory=list)
+    reason: str = ""
+
+
+def run_fleet(fx, cfg: BridgeConfig, *, should_stop: Callable[[], bool] = lambda: False) -> FleetRun:  # type: ignore[no-untyped-def]
+    """A fleet live over DDS: the fleet executor ``fx`` (:class:`~mecanum.executor.FleetExecutor`:
+    the coordinator and one executor per robot) answers each robot's ``odom`` on its own topics
+    (:func:`robot_config`) with its ``cmd_vel``, in time order across the robots (simulation time,
+    lock-step: the robot whose sample is the earliest is answered first). A robot whose next odom
+    does not come within ``cfg.wait`` s is lost (:meth:`FleetExecutor.lose`): the others go on, those
+    that wait for it stop at their gate."""
+    from mecanum.ros2.types import Odometry, quaternion_yaw, seconds
+
+    nodes, readers, writers, answered = {}, {}, {}, {}
+    for name in fx.robots:
+        rc = robot_config(cfg, name)
+        node = _Node(rc, f"mecanum_fleet_{name}")
+        nodes[name] = node
+        readers[name] = node.reader("odom", Odometry, best_effort=True)
+        writers[name] = (node.writer("cmd_vel", rc.command_type()), rc)
+        node.announce()
+        answered[name] = -math.inf
+    run = FleetRun(arrivals={n: [None] * len(ex.nominal.missions) for n, ex in fx.robots.items()},
+                   samples=dict.fromkeys(fx.robots, 0))
+    buffered: dict[str, dict[float, object]] = {n: {} for n in fx.robots}
+    while not fx.done:
+        if should_stop():
+            run.reason = "stopped"
+            break
+        if fx.lost:
+            held = fx.held_by_lost()
+            if held and all(ex.done or n in fx.lost or n in held for n, ex in fx.robots.items()):
+                run.held = sorted(held)
+                run.reason = "held by lost robots"
+                break
+        for name, t in fx.due():
+            deadline = time.monotonic() + cfg.wait
+            msg = None
+            while msg is None:
+                rd, ws = readers[name]
+                for m in nodes[name].take(rd, ws, 0.02):
+                    st = seconds(m.header.stamp)
+                    if st > answered[name] + 1e-12:
+                        buffered[name][round(st, 9)] = m
+                msg = buffered[name].pop(round(t, 9), None)
+                if msg is None and time.monotonic() > deadline:
+                    break
+            if msg is None:
+                fx.lose(name, t)
+                run.lost[name] = t
+                continue
+            answered[name] = t
+            buffered[name] = {k: v for k, v in buffered[name].items() if k > t}
+            p = msg.pose.pose
+            out = fx.step(name, (p.position.x, p.position.y, quaternion_yaw(p.orientation)), stamp=t)
+            w, rc = writers[name]
+            w.write(rc.command(out.twist, out.time))
+            run.samples[name] += 1
+            ex = fx.robots[name]
+            for i, pm in enumerate(ex.nominal.missions):
+                if run.arrivals[name][i] is None and out.progress >= pm.s_end - 1e-9:
+                    run.arrivals[name][i] = out.time
+            if ex.done:
+                w.write(rc.command((0.0, 0.0, 0.0), out.time + ex.ts))  # stop the robot
+    run.reason = run.reason or ("done" if not run.lost else "robots lost")
+    time.sleep(0.05)
     return run

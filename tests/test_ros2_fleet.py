@@ -1,0 +1,120 @@
+"""A fleet live over DDS (issue 24): ``mecanum ros2 fleet`` (the coordinator and one live executor
+per robot) against ``mecanum ros2 sim --fleet`` (the robots; one process for all, or one per robot
+with ``--robot``), on loopback: arrivals, waits and swaps equal ``simulate_fleet``'s within one
+sample; a robot gone silent is lost — the robot waiting for it is held at its gate, short of the
+zone, and the command exits 1 naming it."""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+
+import pytest
+from fleetgen import grid
+from test_fleet_reorder import _crossing
+from test_ros2 import _kill, _mecanum, dds_env  # noqa: F401 - the loopback DDS fixture
+
+pytest.importorskip("cyclonedds")
+
+from mecanum.fleet.schema import dump_fleet, load_fleet, parse_fleet  # noqa: E402
+from mecanum.fleet.tracking import simulate_fleet  # noqa: E402
+
+
+def _arrivals(text: str) -> dict[str, list[float | None]]:
+    out = {}
+    for m in re.finditer(r"^(\S+): \d+ samples, arrivals (.*?) s", text, re.M):
+        out[m.group(1)] = [None if a == "—" else float(a) for a in m.group(2).split(", ")]
+    return out
+
+
+def _run(env, fleet_file: str, sims: list[list[str]], *fleet_args: str, timeout: float = 600):
+    procs = [subprocess.Popen(_mecanum("ros2", "sim", "--fleet", fleet_file, "--idle", "3", "--wait", "120", *extra),
+                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for extra in sims]
+    try:
+        fl = subprocess.run(_mecanum("ros2", "fleet", fleet_file, *fleet_args), env=env, capture_output=True, text=True,
+                            timeout=timeout)
+        outs = [p.communicate(timeout=120)[0] for p in procs]
+    finally:
+        _kill(procs)
+    return fl, outs
+
+
+def _check_equal(fleet, fl, policy=None):
+    res = simulate_fleet(fleet, policy=policy)
+    ts = fleet.sample_time
+    got = _arrivals(fl.stdout)
+    for name, run in zip(res.names, res.runs):
+        want = run.arrival_times()
+        assert len(got[name]) == len(want)
+        assert all(g is not None and abs(g - w) <= ts + 1e-9 for g, w in zip(got[name], want)), (name, got[name], want)
+    waits = re.findall(r"^wait: (\S+) at (.+?) for (.+?) from ([\d.]+) to ([\d.]+|never) s", fl.stdout, re.M)
+    assert [(w[0], w[1]) for w in waits] == [(w.robot, w.gate) for w in res.waits]
+    for w, (_, _, _, since, until) in zip(res.waits, waits):
+        assert abs(float(since) - w.since) <= ts + 1e-9 and abs(float(until) - w.until) <= ts + 1e-9
+    swaps = re.findall(r"^swap: t = ([\d.]+) s, (.+?): (\S+) before (\S+)$", fl.stdout, re.M)
+    assert [(s[1], s[2], s[3]) for s in swaps] == [(s.zone, s.first, s.then) for s in res.swaps]
+    return res
+
+
+def test_fleet_handoff_over_dds_is_simulate_fleet(dds_env):
+    env, _ = dds_env
+    fl, outs = _run(env, "fleet-handoff", [[]])
+    assert fl.returncode == 0, fl.stderr[-2000:]
+    assert "ros2 fleet: done" in fl.stdout
+    res = _check_equal(load_fleet("fleet-handoff"), fl)
+    assert res.waits  # B waits for A's hand-off, over DDS too
+
+
+def test_four_robots_crossing_a_process_each_with_reorder(dds_env, tmp_path):
+    env, _ = dds_env
+    doc = grid(2, 2, legs=1, spacing=3.0, seed=4, start_spread=6.0, blockages=1, policy="reorder")
+    fleet = parse_fleet(doc)
+    path = tmp_path / "crossing4.toml"
+    path.write_text(dump_fleet(fleet), encoding="utf-8")
+    fl, outs = _run(env, str(path), [["--robot", name] for name in fleet.names])
+    assert fl.returncode == 0, fl.stderr[-2000:]
+    _check_equal(fleet, fl)
+
+
+def test_a_robot_lost_mid_run_holds_the_one_waiting_for_it(dds_env, tmp_path):
+    env, _ = dds_env
+    fleet = _crossing(12.0).with_changes(policy="independent")
+    path = tmp_path / "crossing.toml"
+    path.write_text(dump_fleet(fleet), encoding="utf-8")
+    # A's robot falls silent at 8 s (its process stops answering), before the crossing it is due at first
+    fl, outs = _run(env, str(path), [["--robot", "A", "--duration", "8"], ["--robot", "B"]], "--wait", "3")
+    assert fl.returncode == 1, fl.stdout
+    assert re.search(r"lost A at 8\.0\d s; held at their gates by them: B", fl.stderr), fl.stderr
+    assert re.search(r"^A: \d+ samples, arrivals — s, LOST at 8\.0\d s", fl.stdout, re.M)
+    assert re.search(r"^wait: B at zone 0 enter \(B\) for A from [\d.]+ to never s", fl.stdout, re.M)
+    # B stopped short of the crossing (20, 0): its footprint never reached A's lane
+    m = re.search(r"^B: .*final pose at [\d.]+ s: x (\S+) m, y (\S+) m", outs[1], re.M)
+    assert m, outs[1]
+    radius = sum(r.scenario.geometry.footprint_radius for r in fleet.robots)
+    assert math.hypot(float(m.group(1)) - 20.0, float(m.group(2))) > radius
+
+
+def test_bad_fleet_options_are_named(dds_env):
+    env, _ = dds_env
+    for args, said in ((["ros2", "fleet", "paper"], "scenario: 'paper' is a single robot's scenario, not a fleet"),
+                       (["ros2", "sim", "--fleet", "paper"], "--fleet: 'paper' is a single robot's scenario"),
+                       (["ros2", "fleet", "nosuch"], "nosuch"),
+                       (["ros2", "sim", "--fleet", "fleet-handoff", "--robot", "Z"], "--robot: no robot named 'Z'"),
+                       (["ros2", "sim", "--robot", "A"], "--robot: needs --fleet"),
+                       (["ros2", "sim", "--fleet", "fleet-handoff", "--real-time"], "--real-time"),
+                       (["ros2", "fleet", "fleet-handoff", "--policy", "catch-up"], "--policy")):
+        res = subprocess.run(_mecanum(*args), env=env, capture_output=True, text=True, timeout=120)
+        assert res.returncode == 2 and said in res.stderr, (args, res.stderr)
+
+
+def test_a_swap_decided_live_over_dds(dds_env, tmp_path):
+    # the crossing of issue 23: A, due first, is blocked; under reorder B goes first, over DDS too
+    env, _ = dds_env
+    fleet = _crossing(12.0).with_changes(policy="reorder")
+    path = tmp_path / "crossing.toml"
+    path.write_text(dump_fleet(fleet), encoding="utf-8")
+    fl, _ = _run(env, str(path), [["--robot", "A"], ["--robot", "B"]])
+    assert fl.returncode == 0, fl.stderr[-2000:]
+    res = _check_equal(fleet, fl)
+    assert res.swaps and "swap: t = " in fl.stdout
