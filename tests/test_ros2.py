@@ -166,7 +166,12 @@ def test_the_dds_types_are_the_ros_2_message_definitions():
     from cyclonedds.idl import IdlStruct
     from rosbags.typesys import Stores, get_typestore
 
-    defs = get_typestore(Stores.ROS2_JAZZY).fielddefs
+    from rosbags.typesys import get_types_from_msg
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for f in sorted(T.MSG_DIR.glob("*.msg")):  # the project's own messages, parsed from their .msg text
+        store.register(get_types_from_msg(f.read_text(encoding="utf-8"), f"mecanum_msgs/msg/{f.stem}"))
+    defs = store.fielddefs
     structs = [c for c in vars(T).values() if isinstance(c, type) and issubclass(c, IdlStruct) and c is not IdlStruct]
     assert len(structs) >= 17
     for cls in structs:

@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 import re
 import subprocess
+import sys
+import textwrap
 
 import pytest
 from fleetgen import grid
@@ -19,6 +21,54 @@ pytest.importorskip("cyclonedds")
 
 from mecanum.fleet.schema import dump_fleet, load_fleet, parse_fleet  # noqa: E402
 from mecanum.fleet.tracking import simulate_fleet  # noqa: E402
+
+
+# The listener's own definition of mecanum_msgs/FleetEvent (not mecanum's): decodes what ros2 fleet says.
+EVENTS = textwrap.dedent('''
+    import sys, time
+    from dataclasses import dataclass
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.idl import IdlStruct
+    from cyclonedds.idl.types import float64, int32, sequence, uint32
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+
+    @dataclass
+    class Stamp(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+        sec: int32
+        nanosec: uint32
+
+    @dataclass
+    class Ev(IdlStruct, typename="mecanum_msgs::msg::dds_::FleetEvent_"):
+        stamp: Stamp
+        kind: str
+        robot: str
+        event: str
+        others: sequence[str]
+        value: float64
+
+    dp = DomainParticipant(int(sys.argv[1]))
+    rd = DataReader(dp, Topic(dp, "rt/fleet/events", Ev), qos=Qos(Policy.Reliability.Reliable(0), Policy.History.KeepAll))
+    print("ready", flush=True)
+    end, last = time.monotonic() + float(sys.argv[2]), None
+    while time.monotonic() < end:
+        for e in rd.take(N=100):
+            if e is not None and hasattr(e, "kind"):
+                t = e.stamp.sec + e.stamp.nanosec * 1e-9
+                print(f"{e.kind}|{e.robot}|{e.event}|{','.join(e.others)}|{e.value!r}|{t:.2f}", flush=True)
+                last = time.monotonic()
+        if last is not None and time.monotonic() - last > 4.0:
+            break
+        time.sleep(0.01)
+''')
+
+
+def _events(env, domain):
+    p = subprocess.Popen([sys.executable, "-c", EVENTS, str(domain), "300"], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "ready"
+    return p
 
 
 def _arrivals(text: str) -> dict[str, list[float | None]]:
@@ -83,7 +133,16 @@ def test_a_robot_lost_mid_run_holds_the_one_waiting_for_it(dds_env, tmp_path):
     path = tmp_path / "crossing.toml"
     path.write_text(dump_fleet(fleet), encoding="utf-8")
     # A's robot falls silent at 8 s (its process stops answering), before the crossing it is due at first
-    fl, outs = _run(env, str(path), [["--robot", "A", "--duration", "8"], ["--robot", "B"]], "--wait", "3")
+    listener = _events(env, dds_env[1])
+    try:
+        fl, outs = _run(env, str(path), [["--robot", "A", "--duration", "8"], ["--robot", "B"]], "--wait", "3")
+        heard, _ = listener.communicate(timeout=60)
+    finally:
+        _kill([listener])
+    events = [line.split("|") for line in heard.splitlines() if line.count("|") == 5]
+    assert ["held", "B", "zone 0 enter (B)", "A"] in [e[:4] for e in events]
+    assert ["lost", "A", "lost", ""] in [e[:4] for e in events]  # no one was held by A yet when it was lost
+    assert [e[0] for e in events].index("lost") < [e[:2] for e in events].index(["held", "B"])
     assert fl.returncode == 1, fl.stdout
     assert re.search(r"lost A at 8\.0\d s; held at their gates by them: B", fl.stderr), fl.stderr
     assert re.search(r"^A: \d+ samples, arrivals — s, LOST at 8\.0\d s", fl.stdout, re.M)
@@ -109,12 +168,25 @@ def test_bad_fleet_options_are_named(dds_env):
 
 
 def test_a_swap_decided_live_over_dds(dds_env, tmp_path):
-    # the crossing of issue 23: A, due first, is blocked; under reorder B goes first, over DDS too
-    env, _ = dds_env
+    # the crossing of issue 23: A, due first, is blocked; under reorder B goes first, over DDS too,
+    # and the coordinator says so on fleet/events (decoded with the listener's own IDL)
+    env, domain = dds_env
     fleet = _crossing(12.0).with_changes(policy="reorder")
     path = tmp_path / "crossing.toml"
     path.write_text(dump_fleet(fleet), encoding="utf-8")
-    fl, _ = _run(env, str(path), [["--robot", "A"], ["--robot", "B"]])
+    listener = _events(env, domain)
+    try:
+        fl, _ = _run(env, str(path), [["--robot", "A"], ["--robot", "B"]])
+        heard, _ = listener.communicate(timeout=60)
+    finally:
+        _kill([listener])
     assert fl.returncode == 0, fl.stderr[-2000:]
     res = _check_equal(fleet, fl)
     assert res.swaps and "swap: t = " in fl.stdout
+    events = [line.split("|") for line in heard.splitlines() if line.count("|") == 5]
+    swaps = [e for e in events if e[0] == "swap"]
+    (sw,) = res.swaps
+    assert [(e[1], e[2], e[3]) for e in swaps] == [(sw.first, sw.zone, sw.then)]
+    assert float(swaps[0][4]) == sw.predicted_gain and abs(float(swaps[0][5]) - sw.time) < 0.01
+    delays = [e for e in events if e[0] == "delay"]
+    assert len(delays) == len(res.messages) and {e[1] for e in delays} <= {"A", "B"}

@@ -389,6 +389,11 @@ class FleetCoordinator:
         """Robot ``robot``'s current reference: progress (m along its path) against time (s)."""
         return self.robots[self.fleet.names.index(robot)].progress
 
+    def held_at(self, robot: str) -> str | None:
+        """The gate (graph label) robot ``robot`` is held at, or None."""
+        rb = self.robots[self.fleet.names.index(robot)]
+        return None if rb.waiting is None else self.graph.labels[rb.waiting]
+
     def waiting_for(self, robot: str) -> tuple[str, ...]:
         """The robots whose events the gate robot ``robot`` is held at waits on and that have not
         happened yet (empty when it is not held)."""

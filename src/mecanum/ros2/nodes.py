@@ -231,6 +231,25 @@ class _Node:
         return [s for s in rd.take(N=64) if s is not None and not _is_invalid(s)]
 
 
+def answer_reaches(writer, reader, sample) -> bool:  # type: ignore[no-untyped-def]
+    """Whether ``writer`` (cmd_vel) is matched to a reader of the participant that published
+    ``sample`` (an odom taken from ``reader``). Lock-step answers each odom stamp once: an answer
+    written before the robot's cmd_vel reader is matched (discovery is not symmetric: Fast DDS peers
+    often match one direction first) would be dropped on a volatile topic and the pair would wait for
+    ever; so a stamp is answered only once the answer can reach it (the robot resends it meanwhile)."""
+    matched = writer.get_matched_subscriptions()
+    if not matched:
+        return False
+    try:
+        pub = reader.get_matched_publication_data(sample.sample_info.publication_handle)
+        if pub is None:
+            return True
+        keys = {writer.get_matched_subscription_data(h).participant_key for h in matched}
+        return pub.participant_key in keys
+    except Exception:  # noqa: BLE001 - the DDS's discovery data not at hand: any match will do
+        return True
+
+
 def _is_invalid(sample) -> bool:
     info = getattr(sample, "sample_info", None)
     return info is not None and not info.valid_data
@@ -467,6 +486,8 @@ def run_drive(executor: MissionExecutor, cfg: BridgeConfig, *, should_stop: Call
             if not fresh:
                 continue  # a resend of a stamp already answered
             msg = fresh[0]
+            if not answer_reaches(cmd_w, odom_r, msg):
+                continue  # the robot's cmd_vel reader is not matched yet: answer its resend
             stamp = seconds(msg.header.stamp)
             answered = stamp
         p = msg.pose.pose
@@ -556,13 +577,67 @@ class FleetRun:
     reason: str = ""
 
 
+class _FleetEvents:
+    """``<namespace>/fleet/events`` (mecanum_msgs/FleetEvent, reliable, keep-last 100): what the
+    coordinator decided or learnt since the last :meth:`publish` — robots held at and released from
+    gates, delay predictions, swaps, robots lost."""
+
+    def __init__(self, cfg: BridgeConfig, fx) -> None:  # type: ignore[no-untyped-def]
+        from cyclonedds.core import Policy, Qos
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.topic import Topic
+        from cyclonedds.util import duration
+
+        from mecanum.ros2.types import FleetEvent
+
+        self.node = _Node(cfg, "mecanum_fleet")
+        qos = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.History.KeepLast(100),
+                  Policy.Durability.Volatile)
+        self.writer = DataWriter(self.node.dp, Topic(self.node.dp, topic_name(cfg.namespace, "fleet/events"), FleetEvent),
+                                 qos=qos)
+        self.node.gids["writer"].append(self.writer.guid.bytes)
+        self.node.announce()
+        self.fx = fx
+        self.held: dict[str, tuple[str, tuple[str, ...], float]] = {}
+        self.seen = {"messages": 0, "swaps": 0, "lost": 0}
+
+    def _send(self, t: float, kind: str, robot: str, event: str, others=(), value: float = 0.0) -> None:  # type: ignore[no-untyped-def]
+        from mecanum.ros2.types import FleetEvent, time_msg
+
+        self.writer.write(FleetEvent(time_msg(max(t, 0.0)), kind, robot, event, list(others), float(value)))
+
+    def publish(self, t: float) -> None:
+        """Publish what changed up to time ``t`` (s)."""
+        co = self.fx.coordinator
+        for m in co.messages[self.seen["messages"]:]:
+            self._send(m.time, "delay", m.robot, m.event, (), m.delay)
+        self.seen["messages"] = len(co.messages)
+        for sw in co.swaps[self.seen["swaps"]:]:
+            self._send(sw.time, "swap", sw.first, sw.zone, (sw.then,), sw.predicted_gain)
+        self.seen["swaps"] = len(co.swaps)
+        for name in self.fx.robots:
+            gate = co.held_at(name)
+            was = self.held.get(name)
+            if was is not None and (gate is None or gate != was[0]):
+                self._send(t, "released", name, was[0], was[1], t - was[2])
+                del self.held[name]
+            if gate is not None and name not in self.held:
+                self.held[name] = (gate, co.waiting_for(name), t)
+                self._send(t, "held", name, gate, self.held[name][1])
+        lost = list(self.fx.lost.items())
+        for name, tl in lost[self.seen["lost"]:]:
+            self._send(tl, "lost", name, "lost", sorted(self.fx.held_by_lost()))
+        self.seen["lost"] = len(lost)
+
+
 def run_fleet(fx, cfg: BridgeConfig, *, should_stop: Callable[[], bool] = lambda: False) -> FleetRun:  # type: ignore[no-untyped-def]
     """A fleet live over DDS: the fleet executor ``fx`` (:class:`~mecanum.executor.FleetExecutor`:
     the coordinator and one executor per robot) answers each robot's ``odom`` on its own topics
     (:func:`robot_config`) with its ``cmd_vel``, in time order across the robots (simulation time,
     lock-step: the robot whose sample is the earliest is answered first). A robot whose next odom
     does not come within ``cfg.wait`` s is lost (:meth:`FleetExecutor.lose`): the others go on, those
-    that wait for it stop at their gate."""
+    that wait for it stop at their gate. What the coordinator decides is published on
+    ``<namespace>/fleet/events`` (:class:`~mecanum.ros2.types.FleetEvent`)."""
     from mecanum.ros2.types import Odometry, quaternion_yaw, seconds
 
     nodes, readers, writers, answered = {}, {}, {}, {}
@@ -576,6 +651,7 @@ def run_fleet(fx, cfg: BridgeConfig, *, should_stop: Callable[[], bool] = lambda
         answered[name] = -math.inf
     run = FleetRun(arrivals={n: [None] * len(ex.nominal.missions) for n, ex in fx.robots.items()},
                    samples=dict.fromkeys(fx.robots, 0))
+    events = _FleetEvents(cfg, fx)
     buffered: dict[str, dict[float, object]] = {n: {} for n in fx.robots}
     while not fx.done:
         if should_stop():
@@ -594,7 +670,7 @@ def run_fleet(fx, cfg: BridgeConfig, *, should_stop: Callable[[], bool] = lambda
                 rd, ws = readers[name]
                 for m in nodes[name].take(rd, ws, 0.02):
                     st = seconds(m.header.stamp)
-                    if st > answered[name] + 1e-12:
+                    if st > answered[name] + 1e-12 and answer_reaches(writers[name][0], rd, m):
                         buffered[name][round(st, 9)] = m
                 msg = buffered[name].pop(round(t, 9), None)
                 if msg is None and time.monotonic() > deadline:
@@ -616,6 +692,8 @@ def run_fleet(fx, cfg: BridgeConfig, *, should_stop: Callable[[], bool] = lambda
                     run.arrivals[name][i] = out.time
             if ex.done:
                 w.write(rc.command((0.0, 0.0, 0.0), out.time + ex.ts))  # stop the robot
+            events.publish(t)
+    events.publish(max((ex.t0 + ex.ts * ex.k for ex in fx.robots.values()), default=0.0))
     run.reason = run.reason or ("done" if not run.lost else "robots lost")
     time.sleep(0.05)
     return run

@@ -10,15 +10,19 @@ Units are ROS's (REP-103): m, m/s, rad, rad/s; stamps in s + ns.
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from cyclonedds.idl import IdlStruct
 from cyclonedds.idl.types import array, bounded_str, float64, int32, sequence, uint8, uint32
+
+#: The project's own message definitions (``mecanum_msgs``), as ROS 2 ``.msg`` files.
+MSG_DIR = Path(__file__).resolve().parent / "msg"
 
 __all__ = [
     "Time", "Header", "Vector3", "Twist", "TwistStamped", "Point", "Quaternion", "Pose", "PoseStamped",
     "PoseWithCovariance", "TwistWithCovariance", "Odometry", "Path", "Float64",
     "MultiArrayDimension", "MultiArrayLayout", "Float64MultiArray", "Clock",
-    "Gid", "NodeEntitiesInfo", "ParticipantEntitiesInfo",
+    "Gid", "NodeEntitiesInfo", "ParticipantEntitiesInfo", "FleetEvent", "MSG_DIR",
     "time_msg", "seconds", "yaw_quaternion", "quaternion_yaw",
 ]
 
@@ -198,6 +202,20 @@ class ParticipantEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::Pa
 
     gid: Gid = field(default_factory=Gid)
     node_entities_info_seq: sequence[NodeEntitiesInfo] = field(default_factory=list)
+
+
+@dataclass
+class FleetEvent(IdlStruct, typename="mecanum_msgs::msg::dds_::FleetEvent_"):
+    """mecanum_msgs/FleetEvent (``mecanum/ros2/msg/FleetEvent.msg``): what a live fleet's coordinator
+    decided or learnt — ``kind`` held / released / delay / swap / lost, the ``robot``, the graph
+    ``event`` (a gate, a zone), the ``others`` involved, a ``value`` in s."""
+
+    stamp: Time = field(default_factory=Time)
+    kind: str = ""
+    robot: str = ""
+    event: str = ""
+    others: sequence[str] = field(default_factory=list)
+    value: float64 = 0.0
 
 
 def time_msg(t: float) -> Time:
