@@ -42,7 +42,8 @@ CYCLONE_LO = (
 
 # The listener's own definitions of the ROS 2 types (not mecanum's): if drive's types were not
 # ROS 2's names and layout, this process would not match the topic or would decode garbage.
-LISTENER = textwrap.dedent('''
+#: The listeners' own imports and builtin_interfaces/Time (shared by the listener scripts of the tests).
+LISTENER_BASE = textwrap.dedent('''
     import sys, time
     from dataclasses import dataclass, field
     from cyclonedds.domain import DomainParticipant
@@ -50,8 +51,15 @@ LISTENER = textwrap.dedent('''
     from cyclonedds.sub import DataReader
     from cyclonedds.core import Qos, Policy
     from cyclonedds.idl import IdlStruct
-    from cyclonedds.idl.types import float64, int32, uint32
+    from cyclonedds.idl.types import float64, int32, sequence, uint32
 
+    @dataclass
+    class Stamp(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+        sec: int32
+        nanosec: uint32
+''')
+
+LISTENER = LISTENER_BASE + textwrap.dedent('''
     @dataclass
     class V3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
         x: float64
@@ -62,11 +70,6 @@ LISTENER = textwrap.dedent('''
     class Tw(IdlStruct, typename="geometry_msgs::msg::dds_::Twist_"):
         linear: V3
         angular: V3
-
-    @dataclass
-    class Stamp(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
-        sec: int32
-        nanosec: uint32
 
     @dataclass
     class Head(IdlStruct, typename="std_msgs::msg::dds_::Header_"):

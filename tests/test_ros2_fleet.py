@@ -15,7 +15,7 @@ import textwrap
 import pytest
 from fleetgen import grid
 from test_fleet_reorder import _crossing
-from test_ros2 import _kill, _mecanum, dds_env  # noqa: F401 - the loopback DDS fixture
+from test_ros2 import LISTENER_BASE, _kill, _mecanum, dds_env  # noqa: F401 - the loopback DDS fixture
 
 pytest.importorskip("cyclonedds")
 
@@ -24,21 +24,7 @@ from mecanum.fleet.tracking import simulate_fleet  # noqa: E402
 
 
 # The listener's own definition of mecanum_msgs/FleetEvent (not mecanum's): decodes what ros2 fleet says.
-EVENTS = textwrap.dedent('''
-    import sys, time
-    from dataclasses import dataclass
-    from cyclonedds.core import Policy, Qos
-    from cyclonedds.domain import DomainParticipant
-    from cyclonedds.idl import IdlStruct
-    from cyclonedds.idl.types import float64, int32, sequence, uint32
-    from cyclonedds.sub import DataReader
-    from cyclonedds.topic import Topic
-
-    @dataclass
-    class Stamp(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
-        sec: int32
-        nanosec: uint32
-
+EVENTS = LISTENER_BASE + textwrap.dedent('''
     @dataclass
     class Ev(IdlStruct, typename="mecanum_msgs::msg::dds_::FleetEvent_"):
         stamp: Stamp
