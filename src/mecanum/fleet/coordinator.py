@@ -426,11 +426,7 @@ class FleetCoordinator:
             rb.node_ptr += 1
             moved = True
             for w in self.cross_succ[v]:  # a robot waiting at a gate this opens
-                wr = self.robots[int(self.graph.robot[w])]
-                if wr.waiting == w:
-                    ot = self.open_time(w)
-                    if ot is not None:
-                        self.push(max(self.global_k(ot), K), 2, wr.i, Kind.RELEASE, wr.version)
+                self.recheck(w, K)
         if moved and rb.node_ptr < len(rb.nodes):
             v = rb.nodes[rb.node_ptr]
             tv = rb.node_time(v, self.s_of, self.leave)
@@ -481,9 +477,7 @@ class FleetCoordinator:
         rb.wait_since = t
         self.act(rb, K, (self.graph.labels[g],))
         self.schedule(rb, K)
-        ot = self.open_time(g)
-        if ot is not None:  # every predecessor happened; only the lag is left
-            self.push(max(self.global_k(ot), K), 2, rb.i, Kind.RELEASE, rb.version)
+        self.recheck(g, K)  # every predecessor happened already: only the lag is left
 
     def on_release(self, rb: _Robot, e: Pending) -> None:
         """The gate the robot waits at may be open: if so, record the wait and re-plan it on."""
@@ -786,7 +780,8 @@ class FleetCoordinator:
                 self.push(max(self.global_k(tu), K), 0, ur.i, Kind.NODE, ur.version)
 
     def recheck(self, g: int, K: int) -> None:
-        """A robot held at gate ``g`` whose predecessors changed: release it when the gate opens."""
+        """If a robot is held at gate ``g`` and every event it waits on has happened, schedule its
+        release when the gate opens (the lag after the last of them)."""
         wr = self.robots[int(self.graph.robot[g])]
         if wr.waiting == g:
             ot = self.open_time(g)
