@@ -16,6 +16,11 @@ tests/test_ros2_peers.py makes under ``~/.cache/mecanum/ros2-venvs``; found ther
 the same run, with no DDS configuration: the bridge's ``cmd_vel`` (TwistStamped) answered by an
 rclpy robot's ``odom`` (Odometry, sensor-data QoS; the sequence number in the stamp), and the same
 round trip between two rclpy processes (rclpy ↔ rclpy), side by side.
+
+The lock-step answer (``--answers``, in the same run unless ``--quick``): ``mecanum ros2 sim`` times
+each sample from its odom written to the command that answers it (``answers p50 … p99``), against
+``ros2 drive`` (one executor) on ``paper-clear`` and against ``ros2 fleet`` (the fleet coordinator
+deciding, then the robot's executor) on ``fleet-handoff`` with a sim process per robot.
 """
 
 from __future__ import annotations
@@ -188,6 +193,34 @@ def _against_rclpy(py: str, n: int) -> list[tuple[str, str]]:
     return rows
 
 
+def _lock_step_answers(env: dict[str, str]) -> list[tuple[str, str]]:
+    """``ros2 sim`` ↔ ``ros2 drive`` (paper-clear) and ``ros2 sim --fleet --robot R`` ↔ ``ros2 fleet``
+    (fleet-handoff): the answer times ``sim`` prints, per robot."""
+    import re
+
+    def mec(*args: str) -> list[str]:
+        return [sys.executable, "-m", "mecanum", *args]
+
+    def answers(text: str) -> list[str]:
+        return [f"p50 {m.group(2)} ms, p99 {m.group(3)} ms ({m.group(1)} samples)"
+                for m in re.finditer(r"(\d+) samples.*?answers p50 ([\d.]+) ms, p99 ([\d.]+) ms", text)]
+
+    rows = []
+    with tempfile.TemporaryDirectory() as out:
+        sim = subprocess.Popen(mec("ros2", "sim", "paper-clear"), stdout=subprocess.PIPE, text=True, env=env)
+        subprocess.run(mec("ros2", "drive", "paper-clear", "--out", out), capture_output=True, env=env, timeout=900)
+        rows += [("odom → ros2 drive → cmd_vel (paper-clear)", a) for a in answers(sim.communicate(timeout=120)[0])]
+    from mecanum.fleet.schema import load_fleet
+
+    sims = [subprocess.Popen(mec("ros2", "sim", "--fleet", "fleet-handoff", "--robot", r), stdout=subprocess.PIPE,
+                             text=True, env=env) for r in load_fleet("fleet-handoff").names]
+    subprocess.run(mec("ros2", "fleet", "fleet-handoff"), capture_output=True, env=env, timeout=900)
+    for i, p in enumerate(sims):
+        rows += [(f"odom → ros2 fleet (coordinator) → cmd_vel, robot {i + 1}", a)
+                 for a in answers(p.communicate(timeout=120)[0])]
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -216,7 +249,11 @@ def main() -> None:
         finally:
             echo.kill()
             echo.wait()
-    print(f"cmd_vel round trip over loopback at 100 Hz, {n} Twists: {_figure(ms, lost)}")
+        print(f"cmd_vel round trip over loopback at 100 Hz, {n} Twists: {_figure(ms, lost)}")
+        if not args.quick:
+            print("lock-step answers (simulation time; sim's odom written → the command answering it):")
+            for what, figure in _lock_step_answers(dict(os.environ)):
+                print(f"  {what:52s} {figure}")
     py = _ros_python(args.ros_python)
     if py is None:
         print("against rclpy: no rclpy venv (run tests/test_ros2_peers.py once, or pass --ros-python)")

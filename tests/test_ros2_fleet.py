@@ -176,3 +176,39 @@ def test_a_swap_decided_live_over_dds(dds_env, tmp_path):
     assert float(swaps[0][4]) == sw.predicted_gain and abs(float(swaps[0][5]) - sw.time) < 0.01
     delays = [e for e in events if e[0] == "delay"]
     assert len(delays) == len(res.messages) and {e[1] for e in delays} <= {"A", "B"}
+
+
+def test_impaired_links_and_fleet_messages_stay_simulate_fleet(dds_env, tmp_path):
+    # the fleet's own delay messages late and lossy (its message model), and every robot's link to
+    # ros2 fleet impaired at the DDS level (odoms dropped, each held 2 ms): in lock-step the run is
+    # still simulate_fleet's, sample for sample — zone visits and waits included, so no two robots
+    # are ever in one zone, as simulate_fleet's (checked) run
+    env, _ = dds_env
+    doc = grid(2, 2, legs=1, spacing=3.0, seed=4, start_spread=6.0, blockages=1, policy="shared")
+    fleet = parse_fleet(doc).with_changes(message_latency=0.5, message_loss=0.3)
+    path = tmp_path / "crossing4-lossy.toml"
+    path.write_text(dump_fleet(fleet), encoding="utf-8")
+    fl, outs = _run(env, str(path), [["--robot", name, "--odom-loss", "0.01", "--latency", "0.002"]
+                                     for name in fleet.names])
+    assert fl.returncode == 0, fl.stderr[-2000:]
+    res = _check_equal(fleet, fl)
+    assert res.messages and res.min_clearance > 0 and not res.collided and not res.failures
+    for zone in res.zones:  # one robot in a zone at a time
+        spans = sorted((v.enter, v.exit) for v in zone.visits)
+        assert all(a[1] <= b[0] for a, b in zip(spans, spans[1:])), zone
+    dropped = [int(m.group(1)) for out in outs for m in re.finditer(r"; (\d+) odom dropped", out)]
+    assert sum(dropped) > 0, outs  # the impairment happened
+    for out in outs:
+        m = re.search(r"answers p50 ([\d.]+) ms, p99 ([\d.]+) ms", out)
+        assert m and float(m.group(1)) >= 2.0, out  # every answer waited at least the injected latency
+
+
+def test_impairment_options_are_checked(dds_env):
+    env, _ = dds_env
+    for args, said in ((["--odom-loss", "1"], "--odom-loss: must be a probability"),
+                       (["--odom-loss", "nan"], "--odom-loss"),
+                       (["--latency", "-1"], "--latency: must be 0-10 s"),
+                       (["--latency", "0.1", "--real-time"], "simulation time only")):
+        res = subprocess.run(_mecanum("ros2", "sim", "paper-clear", *args), env=env, capture_output=True, text=True,
+                             timeout=120)
+        assert res.returncode == 2 and said in res.stderr, (args, res.stderr)

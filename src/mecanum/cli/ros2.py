@@ -97,6 +97,11 @@ def sim_cmd(
                         "<namespace>/<robot>/… (the scenario argument is then not used).")] = None,
     robot: Annotated[Optional[list[str]], typer.Option(
         "--robot", help="With --fleet: simulate only this robot (repeat for more; a process per robot).")] = None,
+    odom_loss: Annotated[float, typer.Option(
+        "--odom-loss", help="Impair the link: drop each odom with this probability (0 ≤ p < 1; simulation time; "
+                            "the resend recovers it).")] = 0.0,
+    latency: Annotated[float, typer.Option(
+        "--latency", help="Impair the link: hold each odom this many s before writing it (simulation time).")] = 0.0,
 ) -> None:
     """A simulated robot: subscribes cmd_vel, integrates the exact SE(2) model, publishes odom (the
     scenario's noise W, same stream as simulate) and /clock; one sample per command (simulation time)
@@ -110,9 +115,16 @@ def sim_cmd(
     if not idle > 0:
         fail(err, f"--idle: must be > 0 (s), got {idle}")
     check_seed(err, seed)
+    if not 0.0 <= odom_loss < 1.0:
+        fail(err, f"--odom-loss: must be a probability 0 ≤ p < 1, got {odom_loss}")
+    if not 0.0 <= latency <= 10.0:
+        fail(err, f"--latency: must be 0-10 s, got {latency}")
+    if real_time and (odom_loss or latency):
+        fail(err, "--odom-loss, --latency: injected in simulation time only (not with --real-time)")
+    impair = {"odom_loss": odom_loss, "latency": latency}
     if fleet is not None:
         _sim_fleet(console, err, fleet, seed=seed, duration=duration, idle=idle, namespace=namespace, domain=domain,
-                   real_time=real_time, wait=wait, cmd_vel_type=cmd_vel_type, robots=robot)
+                   real_time=real_time, wait=wait, cmd_vel_type=cmd_vel_type, robots=robot, impair=impair)
         return
     if robot:
         fail(err, "--robot: needs --fleet (the robot of which fleet?)")
@@ -122,16 +134,23 @@ def sim_cmd(
 
     from mecanum.ros2.nodes import run_sim
 
-    cfg = replace(cfg, idle=idle)
+    cfg = replace(cfg, idle=idle, **impair)
     run = run_sim(sc, cfg, seed=seed, duration=duration)
     plain(console, f"ros2 sim: {len(run.times)} samples, {run.commands} commands, ended: {run.reason} "
-           f"(domain {cfg.domain}, {cfg.topic('cmd_vel')} → {cfg.topic('odom')})")
+           f"(domain {cfg.domain}, {cfg.topic('cmd_vel')} → {cfg.topic('odom')})" + _answers(run))
     if run.states:
         x, y, th = (float(v) for v in run.states[-1])
         plain(console, f"final pose at {run.times[-1]:.2f} s: x {x!r} m, y {y!r} m, theta {th!r} rad")
     if run.commands == 0:
         plain(err, f"ros2 sim: no command on {cfg.topic('cmd_vel')} within {wait:g} s", "red")
         raise typer.Exit(1)
+
+
+def _answers(run) -> str:  # type: ignore[no-untyped-def]
+    """``; answers p50 … ms, p99 … ms`` (odom written → its command taken), and the odoms dropped."""
+    pct = run.answer_percentiles()
+    out = "" if pct is None else f"; answers p50 {pct[0] * 1e3:.2f} ms, p99 {pct[1] * 1e3:.2f} ms"
+    return out + (f"; {run.dropped} odom dropped (--odom-loss)" if run.dropped else "")
 
 
 def _fleet_loaded(err, source: str, seed: int | None = None, policy: str | None = None,  # type: ignore[no-untyped-def]
@@ -159,7 +178,7 @@ def _fleet_loaded(err, source: str, seed: int | None = None, policy: str | None 
 
 
 def _sim_fleet(console, err, source: str, *, seed, duration, idle, namespace, domain, real_time, wait,  # type: ignore[no-untyped-def]
-               cmd_vel_type, robots=None) -> None:
+               cmd_vel_type, robots=None, impair=None) -> None:
     from dataclasses import replace
 
     from mecanum.cli.common import fail, plain
@@ -171,10 +190,10 @@ def _sim_fleet(console, err, source: str, *, seed, duration, idle, namespace, do
     unknown = [r for r in robots or () if r not in fleet.names]
     if unknown:
         fail(err, f"--robot: no robot named {unknown[0]!r} in {source!r} (robots: {', '.join(fleet.names)})")
-    cfg = replace(_config(err, namespace, domain, False, wait, cmd_vel_type), idle=idle)
+    cfg = replace(_config(err, namespace, domain, False, wait, cmd_vel_type), idle=idle, **(impair or {}))
     runs = run_sim_fleet(fleet, cfg, seed=seed, duration=duration, robots=robots or None)
     for name, run in runs.items():
-        line = f"{name}: {len(run.times)} samples, {run.commands} commands, ended: {run.reason}"
+        line = f"{name}: {len(run.times)} samples, {run.commands} commands, ended: {run.reason}" + _answers(run)
         if run.states:
             x, y, th = (float(v) for v in run.states[-1])
             line += f"; final pose at {run.times[-1]:.2f} s: x {x!r} m, y {y!r} m, theta {th!r} rad"

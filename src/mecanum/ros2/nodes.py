@@ -77,6 +77,11 @@ class BridgeConfig:
     wait : float — s to wait for the other node before giving up.
     idle : float — s without a command after which ``sim`` ends (sim-time mode).
     resend : float — s after which ``sim`` publishes the same odom again (sim-time mode).
+    odom_loss : float — impairment ``sim`` injects (sim-time mode): each odom it writes is dropped
+    with this probability (0 ≤ p < 1; its own stream, ``default_rng([seed, 9])``), as a lossy link
+    drops best-effort samples; the resend recovers the sample.
+    latency : float — impairment ``sim`` injects (sim-time mode): s every odom (and /clock) is held
+    before it is written, a one-way link delay.
     """
 
     namespace: str = ""
@@ -92,6 +97,8 @@ class BridgeConfig:
     wait: float = 30.0
     idle: float = 2.0
     resend: float = 0.25
+    odom_loss: float = 0.0
+    latency: float = 0.0
 
     def topic(self, which: str) -> str:
         """The DDS topic name of ``which`` (a field name, e.g. "cmd_vel")."""
@@ -259,12 +266,23 @@ def _is_invalid(sample) -> bool:
 
 @dataclass
 class SimRun:
-    """What ``sim`` did: samples published (pose at each stamp), commands received."""
+    """What ``sim`` did: samples published (pose at each stamp), commands received; in sim-time mode
+    each sample's answer time (s, wall clock: the sample's first odom written → its command taken,
+    resends and the injected latency included) and the odoms dropped by ``cfg.odom_loss``."""
 
     times: list[float] = field(default_factory=list)
     states: list[np.ndarray] = field(default_factory=list)
     commands: int = 0
     reason: str = ""
+    answer_times: list[float] = field(default_factory=list)
+    dropped: int = 0
+
+    def answer_percentiles(self) -> tuple[float, float] | None:
+        """p50 and p99 of :attr:`answer_times` (s), None with no answer."""
+        if not self.answer_times:
+            return None
+        p50, p99 = np.percentile(np.asarray(self.answer_times), [50, 99])
+        return float(p50), float(p99)
 
 
 def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, duration: float | None = None,
@@ -273,7 +291,8 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
     (the true pose plus e_k ~ N(0, W) drawn from ``default_rng(seed)`` exactly as ``simulate`` draws
     it, covariance W; the twist field is the body twist last applied) and ``/clock``; move with the
     received body twist (m/s, m/s, rad/s) scaled within the wheel-speed limit, slip and wheel noise
-    of the scenario, by the exact SE(2) step over Ts. ``duration`` (s of simulated time) bounds it."""
+    of the scenario, by the exact SE(2) step over Ts. ``duration`` (s of simulated time) bounds it.
+    ``cfg.odom_loss`` and ``cfg.latency`` impair the link (sim-time mode only)."""
     from mecanum.ros2.types import (
         Clock,
         Header,
@@ -308,6 +327,11 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
     clock_w = node.writer("clock", Clock)
     cmd_r, cmd_ws = node.reader("cmd_vel", cfg.command_type())
     node.announce()
+    if cfg.real_time and (cfg.odom_loss or cfg.latency):
+        raise ValueError("odom_loss, latency: injected in simulation-time mode only")
+    if not (0.0 <= cfg.odom_loss < 1.0 and 0.0 <= cfg.latency < math.inf):
+        raise ValueError(f"odom_loss must be in [0, 1) and latency ≥ 0 s, got {cfg.odom_loss}, {cfg.latency}")
+    loss_rng = np.random.default_rng([seed, 9])
     run = SimRun()
     held = np.zeros(3)
     last_cmd = time.monotonic()
@@ -335,8 +359,13 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
         pose = se2_exp_step(pose, xi, ts)
 
     def publish(msg: Odometry) -> None:
-        odom_w.write(msg)
+        if cfg.latency > 0:
+            time.sleep(cfg.latency)
         clock_w.write(Clock(msg.header.stamp))
+        if cfg.odom_loss > 0 and loss_rng.random() < cfg.odom_loss:
+            run.dropped += 1
+            return
+        odom_w.write(msg)
 
     deadline = time.monotonic() + cfg.wait
     next_tick = time.monotonic()
@@ -350,6 +379,7 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
         msg = measure()
         run.times.append(t0 + ts * k)
         run.states.append(pose.copy())
+        first_sent = time.monotonic()
         publish(msg)
         if cfg.real_time:
             next_tick += ts
@@ -395,6 +425,7 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
             run.states.pop()
             break
         started, last_cmd = True, time.monotonic()
+        run.answer_times.append(last_cmd - first_sent)
         run.commands += 1
         held = body_twist(answer)
         move(held)
