@@ -91,7 +91,7 @@ def peak_memory(runs: int, block: int) -> float:
     """Peak resident memory (MiB) of a process running ``montecarlo paper-random`` (one worker)."""
     code = (
         "import resource, sys\n"
-        "from mecanum.scenario.spec import load_scenario\n"
+        "from mecanum.scenario.files import load_scenario\n"
         "from mecanum.sim.simulate import simulate_batch\n"
         f"simulate_batch(load_scenario('paper-random'), range({runs}), block={block})\n"
         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"

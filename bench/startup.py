@@ -4,6 +4,7 @@ Run from the repository root after ``pip install -e '.[test]'``:
 
     python bench/startup.py              # medians of 7 runs
     python bench/startup.py --repeats 3  # quicker
+    python bench/startup.py --cold 3     # and the cold start: 3 first runs, each with an empty numba cache
 
 Each command runs once untimed first (numba's cache and Python's bytecode warm), then ``repeats``
 times as a fresh process; the figure is the median wall time, with the median CPU time (user + system)
@@ -30,6 +31,9 @@ import numpy as np
 
 #: Whole-process target of ``mecanum simulate --no-plots`` (s), from the issue.
 SIMULATE_TARGET = 0.5
+#: Cold-start targets (issue 25): the first ``simulate`` with an empty numba cache (s), and the
+#: time to the line on stderr saying it compiles (s).
+COLD_TARGET, NOTICE_TARGET = 15.0, 1.0
 #: Shape of the CSV benchmark: a trajectory's samples (124 s at Ts = 0.01 s) × 20 columns.
 CSV_SHAPE = (12_401, 20)
 
@@ -154,6 +158,44 @@ def rows(repeats: int) -> list[tuple[str, str, str, str]]:
     return out
 
 
+def cold_start(repeats: int) -> list[tuple[str, str, str, str]]:
+    """``mecanum simulate --no-plots`` with an empty numba cache (``NUMBA_CACHE_DIR`` a new folder),
+    ``repeats`` times: median wall and CPU time, the time to its first stderr line (the compiling
+    notice), peak memory (RSS, MiB); beside the warm run of the same command."""
+    cli = _mecanum()
+    walls, cpus, firsts = [], [], []
+    scratch = tempfile.mkdtemp(prefix="mecanum-cold-")
+    try:
+        for i in range(repeats):
+            cache = os.path.join(scratch, f"cache{i}")
+            env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t = time.perf_counter()
+            proc = subprocess.Popen([*cli, "simulate", "--no-plots", "--out", os.path.join(scratch, f"o{i}")],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+            first = None
+            for _line in proc.stderr:
+                first = time.perf_counter() - t if first is None else first
+            proc.wait()
+            walls.append(time.perf_counter() - t)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append((after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
+            firsts.append(first if first is not None else float("nan"))
+            if proc.returncode != 0:
+                raise RuntimeError(f"cold simulate exited {proc.returncode}")
+        warm, _ = process_time(lambda: [*cli, "simulate", "--no-plots", "--out", os.path.join(scratch, "w")], 3)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    wall, cpu, first = statistics.median(walls), statistics.median(cpus), statistics.median(firsts)
+    return [
+        ("simulate --no-plots, empty numba cache", f"{wall:.1f} s (CPU {cpu:.1f} s; peak {peak:.0f} MiB)",
+         f"≤ {COLD_TARGET:g} s", f"{wall / COLD_TARGET:.2f}× the target; {wall / warm:.0f}× the warm run ({warm:.2f} s)"),
+        ("  its first line on stderr (the compiling notice)", f"{first:.2f} s", f"≤ {NOTICE_TARGET:g} s",
+         f"{first / NOTICE_TARGET:.2f}× the target"),
+    ]
+
+
 def format_table(table: Sequence[tuple[str, str, str, str]]) -> str:
     head = ("benchmark", "figure", "target", "comparison")
     widths = [max(len(r[i]) for r in [head, *table]) for i in range(4)]
@@ -164,8 +206,12 @@ def format_table(table: Sequence[tuple[str, str, str, str]]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7, help="timed runs per benchmark (median)")
+    parser.add_argument("--cold", type=int, default=0, help="cold starts to time (each ≈ 20 s; 0: none)")
     args = parser.parse_args()
-    print(format_table(rows(args.repeats)))
+    table = rows(args.repeats)
+    if args.cold > 0:
+        table += cold_start(args.cold)
+    print(format_table(table))
     if os.environ.get("PYTHONDONTWRITEBYTECODE"):
         print("\nnote: PYTHONDONTWRITEBYTECODE is set: every process compiles the package's sources again.")
 

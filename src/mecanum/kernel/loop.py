@@ -409,9 +409,9 @@ def profile_at(kn: Knots, g: int, t: float, i: int) -> tuple[float, float, float
 @njit(cache=True)
 def sample_profile(kn: Knots, t: np.ndarray, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray) -> None:  # pragma: no cover
     """:func:`profile_at` of profile row 0 at times t (s), into pos (m), vel (m/s), acc (m/s²)."""
-    i = 0
+    i = np.int64(0)
     for m in range(t.size):
-        pos[m], vel[m], acc[m], i = _profile(kn, 0, t[m], i)
+        pos[m], vel[m], acc[m], i = _profile(kn, np.int64(0), t[m], i)
 
 
 @njit(cache=True, inline="always")
@@ -521,7 +521,7 @@ def profile_span(kn: Knots, q: np.ndarray, first: np.ndarray, last: np.ndarray) 
     """First and last times (s) at which the non-decreasing profile row 0 is at each q (m)."""
     t, p, v, a, j, n = kn.t[0], kn.p[0], kn.v[0], kn.a[0], kn.j[0], kn.n[0]  # row views, once
     p0, p_end = p[0], p[n - 1]
-    kl, kr = 0, 0
+    kl, kr = np.int64(0), np.int64(0)
     for m in range(q.size):
         qc = min(max(q[m], p0), p_end)
         first[m], kl = _arrive(t, p, v, a, j, n, qc, kl)
@@ -534,7 +534,7 @@ def delays(nom: Knots, rests: bool, t: np.ndarray, s: np.ndarray, out: np.ndarra
     nominal profile row 0 of ``nom`` (``rests``: it ends at rest, so a late arrival keeps its delay)."""
     n_t, n_p, n_v, n_a, n_j, n_n = nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0]
     p0, p_end = n_p[0], n_p[n_n - 1]
-    kl, kr = 0, 0
+    kl, kr = np.int64(0), np.int64(0)
     for i in range(t.size):
         qc = min(max(s[i], p0), p_end)
         first, kl = _arrive(n_t, n_p, n_v, n_a, n_j, n_n, qc, kl)
@@ -694,9 +694,9 @@ def _run(prm: LoopParams, ekf, wheel_rng, pa: PlanArrays, ref: Knots, st: RunSta
     scratch_fp = np.empty((4, 4))
     xh, P = st.xhat[r], st.pcov[r]
     px, py, pt = st.pose[r, 0], st.pose[r, 1], st.pose[r, 2]
-    ci = 0
+    ci = np.int64(0)
     s0, v0, _, ci = _profile(ref, g, t0 + ts * k0, ci)
-    si = 0
+    si = np.int64(0)
     r0x, r0y, r0t, si = _pose(pa, s0, si)
     for k in range(k0, stop):
         # the reference at t_{k+1}, from the knots and the path's segments
@@ -789,7 +789,7 @@ def _lane_every(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int, fig
     # times slower than the same search in a loop of its own
     k0, k1 = lrec.k, lrec.stop
     sbuf, dbuf = np.empty(k1 - k0), np.empty(k1 - k0)
-    ci = 0
+    ci = np.int64(0)
     for k in range(k0, k1):
         s, v, _, ci = _profile(ref, g, t0 + ts * k, ci)
         sbuf[k - k0] = s
@@ -819,7 +819,7 @@ def _lane_every(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int, fig
         lrec.kl, lrec.kr = kl, kr
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _lane_at(pa: PlanArrays, ref: Knots, g: int, k: int, ci: int, kl: int, kr: int, goal: int):  # pragma: no cover
     """Lane g's reference at sample k: progress s (m), speed (m/s), δ (s), the knot cursors (ref,
     nominal first, nominal last), the number of goals reached (counted on from ``goal``, reached
@@ -839,7 +839,7 @@ def _lane_at(pa: PlanArrays, ref: Knots, g: int, k: int, ci: int, kl: int, kr: i
     return s, v, d, ci, kl, kr, goal, done
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _piece_end(pa: PlanArrays, ref: Knots, g: int, k: int, ci: int, kl: int, kr: int, goal: int, k1: int) -> int:  # pragma: no cover
     """A prediction of the first sample after k (≤ k1) at which lane g's piece key changes: the
     first sample at or after the reference's next knot, or at which the reference (in its current
@@ -888,7 +888,7 @@ def _lane_candidates(pa: PlanArrays, ref: Knots, lanes: LaneStats, g: int) -> No
     if done:  # δ frozen, the goals reached
         lrec.max_delay = max(dmax, d)
         return
-    ci, kl, kr = 0, lrec.kl, lrec.kr
+    ci, kl, kr = np.int64(0), lrec.kl, lrec.kr
     while k < k1:
         s, v, da, ci, kl, kr, ga, done_a = _lane_at(pa, ref, g, k, ci, kl, kr, goal)
         while goal < ga:  # the goals reached at this piece's first sample
@@ -967,7 +967,7 @@ def _lane_pass(pa: PlanArrays, ref: Knots, lanes: LaneStats, trace, g: int) -> N
     """The reference's own figures of lane g over its samples ``rec.k … rec.stop − 1``: from a few
     samples for trapezoids (:func:`_lane_candidates`), at every sample with jerk
     (:func:`_lane_every`); with a trace, δ at every sample into the lane leader's row."""
-    few = _trapezoids(ref, g) and _trapezoids(pa.nominal, 0)
+    few = _trapezoids(ref, g) and _trapezoids(pa.nominal, np.int64(0))
     if trace is not None or not few:
         _lane_every(pa, ref, lanes, trace, g, not few)
     if few:
@@ -982,7 +982,7 @@ def _trace_pass(pa: PlanArrays, ref: Knots, g: int, trace: Trace, r: int, k0: in
     values; the nominal pose and the robot's own δ are computed from the stored run when asked
     for (:func:`trace_extras`)."""
     t0, ts = pa.t0, pa.ts
-    ci, si = 0, 0
+    ci, si = np.int64(0), np.int64(0)
     for k in range(k0, k1):
         s, v, _, ci = _profile(ref, g, t0 + ts * k, ci)
         x, y, th, si = _pose(pa, s, si)
@@ -1007,18 +1007,18 @@ def trace_extras(pa: PlanArrays, progress: np.ndarray, state: np.ndarray, nomina
     n_t, n_p, n_v, n_a, n_j, n_n = nom.t[0], nom.p[0], nom.v[0], nom.a[0], nom.j[0], nom.n[0]  # once
     n = progress.size
     # straight loops (see _lane_every): the nominal pose, the robot's progress, its delay, the freeze
-    ni, nsi = 0, 0
+    ni, nsi = np.int64(0), np.int64(0)
     for k in range(n):
-        sn, _, _, ni = _profile(nom, 0, t0 + ts * k, ni)
+        sn, _, _, ni = _profile(nom, np.int64(0), t0 + ts * k, ni)
         nx, ny, nt, nsi = _pose(pa, sn, nsi)
         nominal[k, 0], nominal[k, 1], nominal[k, 2] = nx, ny, nt
     sr = np.empty(n)
-    rseg, sseg, top = 0, 0, pa.ux.size - 1
+    rseg, sseg, top = np.int64(0), np.int64(0), pa.ux.size - 1
     for k in range(n):
         sseg = _segment(pa.breaks, progress[k], sseg)
         sr[k], rseg = _project(pa, state[k, 0], state[k, 1], max(rseg - 1, 0), min(max(sseg, rseg) + 1, top))
     rests, p0, p_end = pa.rests, n_p[0], n_p[n_n - 1]
-    kl, kr = 0, 0
+    kl, kr = np.int64(0), np.int64(0)
     for k in range(n):
         s = sr[k]
         qc = min(max(s, p0), p_end)

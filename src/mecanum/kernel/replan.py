@@ -98,7 +98,7 @@ class ReplanArrays(NamedTuple):
     missions: np.ndarray
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _knots(rows: np.ndarray, n: int) -> Knots:  # pragma: no cover
     """Knots of one row on the first n columns of knot rows (at least 5, n) (times, positions,
     speeds, accelerations, jerks)."""
@@ -111,18 +111,18 @@ def capacity(current: int, nominal: int, missions: int) -> int:
     return current + 2 + 3 * (missions + 1) + nominal + 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _state(kn: Knots, t: float) -> tuple[float, float, float]:  # pragma: no cover
     """``PiecewiseProfile.state3``: position (m), speed (m/s), acceleration (m/s²) of profile row 0
     at t (s) — the loop's own evaluation, with the start state held before the start (the loop
     extrapolates there at the start speed)."""
     if t < kn.t[0, 0]:
         return kn.p[0, 0], kn.v[0, 0], 0.0
-    p, v, a, _ = _profile(kn, 0, t, 0)
+    p, v, a, _ = _profile(kn, np.int64(0), t, np.int64(0))
     return p, v, a
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _joins(kt: float, kp: float, kv: float, t: float, p: float, v: float) -> bool:  # pragma: no cover
     """Whether a piece starting at (t, p, v) continues a reference ending at (kt, kp, kv)
     (``PiecewiseProfile.join``'s rule)."""
@@ -130,7 +130,7 @@ def _joins(kt: float, kp: float, kv: float, t: float, p: float, v: float) -> boo
                 or abs(v - kv) > _JOIN_TOL * max(1.0, abs(kv)))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _phase(out: Knots, dur: np.ndarray, m: int, d: float, acc: float, t: float, p: float, v: float) -> int:  # pragma: no cover
     """Append to the m knots of ``out`` a phase of length d (s) and acceleration ``acc`` ending at
     the knot (t, p, v); returns the number of knots."""
@@ -216,8 +216,8 @@ def _to_goal(out: Knots, dur: np.ndarray, m: int, t: float, s: float, v: float, 
         info[0], info[1], info[2], info[3] = s, v, p1, 0.0
         return -1
     if vc == 0.0:  # at rest, there to rounding
-        return _piece(out, dur, m, 1, t, s, v, 0.0, 0.0, 0.0, 0.0, 0.0, t, p1, a, d)
-    return _piece(out, dur, m, 0, t, s, v, vc, 0.0, t1, tc, t3, t + (t1 + tc + t3), p1, a, d)
+        return _piece(out, dur, m, np.int64(1), t, s, v, 0.0, 0.0, 0.0, 0.0, 0.0, t, p1, a, d)
+    return _piece(out, dur, m, np.int64(0), t, s, v, vc, 0.0, t1, tc, t3, t + (t1 + tc + t3), p1, a, d)
 
 
 @njit(cache=True)
@@ -282,7 +282,7 @@ def rendezvous_on(t0: float, s0: float, v0: float, ref: Knots, t_lo: float, t_hi
     return hi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _probe(t0: float, s0: float, v0: float, ref: Knots, t: float, a: float, d: float, vmax: float) -> tuple:  # pragma: no cover
     """Whether the rendezvous at t is possible, and g = τ − min_time when it says where the boundary is."""
     p, w, _ = _state(ref, t)
@@ -364,7 +364,7 @@ def replan_knots(policy: int, cur: np.ndarray, cur_dur: np.ndarray, t: float, ms
     row 5. ``a_max``, ``d_max``, ``v_max`` replace each mission's limits unless NaN. Returns the
     number of knots, or an error code (see the module notes) (``info`` holds the failing request)."""
     return _replan(policy, _knots(cur, cur.shape[1]), cur_dur, t, ms, a_max, d_max, v_max,
-                   _knots(out, 0), out[5], info)
+                   _knots(out, np.int64(0)), out[5], info)
 
 
 @njit(cache=True)
@@ -386,10 +386,10 @@ def stop_knots(cur: np.ndarray, cur_dur: np.ndarray, t: float, d_max: float, out
     """:func:`mecanum.reconfig.policies.stop` for trapezoids: the reference (knot rows ``cur``, durations
     ``cur_dur``) up to t (s), then braking at d_max (m/s²) to rest, into ``out`` (6, capacity: knot
     rows and durations, as :func:`replan_knots`); returns the number of knots (−4: not continuous)."""
-    return _stop(_knots(cur, cur.shape[1]), cur_dur, t, d_max, _knots(out, 0), out[5])
+    return _stop(_knots(cur, cur.shape[1]), cur_dur, t, d_max, _knots(out, np.int64(0)), out[5])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _rows(kn: Knots, m: int) -> None:  # pragma: no cover
     """Make the m knots of ``kn`` a row the loop reads: n = m, and a profile without phases gets
     its knot twice (every row has a phase)."""
@@ -405,7 +405,7 @@ def _last(kn: Knots, length: float, end_time: float, t0: float, ts: float, n_cap
     if not open_ended or kn.p[0, n - 1] < length - 1e-9:
         return n_cap
     t, p, v, a, j = kn.t[0], kn.p[0], kn.v[0], kn.a[0], kn.j[0]
-    first, _ = _arrive(t, p, v, a, j, n, min(max(length, p[0]), p[n - 1]), 0)
+    first, _ = _arrive(t, p, v, a, j, n, min(max(length, p[0]), p[n - 1]), np.int64(0))
     done = max(first, end_time)
     return min(max(int(math.ceil((done - t0) / ts - 1e-9)), 0), n_cap)
 
@@ -433,7 +433,7 @@ def decide_lane(looks: np.ndarray, actions: np.ndarray, policy: int, cur: np.nda
     1: b) with m knots; ``looked`` looks were made; its last sample ``n_end``; code < 0 when the
     action of look ``looked − 1`` failed (see the module notes, ``info``) — the reference is then the
     one before that look."""
-    a_kn, a_dur, b_kn, b_dur = _knots(a_buf, 0), a_buf[5], _knots(b_buf, 0), b_buf[5]
+    a_kn, a_dur, b_kn, b_dur = _knots(a_buf, np.int64(0)), a_buf[5], _knots(b_buf, np.int64(0)), b_buf[5]
     phases = cur_dur.size
     for c in range(phases + 1):
         a_kn.t[0, c], a_kn.p[0, c], a_kn.v[0, c], a_kn.a[0, c], a_kn.j[0, c] = cur[0, c], cur[1, c], cur[2, c], cur[3, c], 0.0
