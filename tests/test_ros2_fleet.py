@@ -121,7 +121,9 @@ def test_a_robot_lost_mid_run_holds_the_one_waiting_for_it(dds_env, tmp_path):
     # A's robot falls silent at 8 s (its process stops answering), before the crossing it is due at first
     listener = _events(env, dds_env[1])
     try:
-        fl, outs = _run(env, str(path), [["--robot", "A", "--duration", "8"], ["--robot", "B"]], "--wait", "3")
+        # B's sim must outlast the fleet's --wait for A without a command (lock-step: A's sample is due first)
+        fl, outs = _run(env, str(path), [["--robot", "A", "--duration", "8"], ["--robot", "B", "--idle", "10"]],
+                        "--wait", "3")
         heard, _ = listener.communicate(timeout=60)
     finally:
         _kill([listener])
@@ -148,7 +150,12 @@ def test_bad_fleet_options_are_named(dds_env):
                        (["ros2", "sim", "--fleet", "fleet-handoff", "--robot", "Z"], "--robot: no robot named 'Z'"),
                        (["ros2", "sim", "--robot", "A"], "--robot: needs --fleet"),
                        (["ros2", "sim", "--fleet", "fleet-handoff", "--real-time"], "--real-time"),
-                       (["ros2", "fleet", "fleet-handoff", "--policy", "catch-up"], "--policy")):
+                       (["ros2", "fleet", "fleet-handoff", "--policy", "catch-up"], "--policy"),
+                       (["ros2", "sim", "paper", "--state", "w"], "--state, --resume: need --fleet"),
+                       (["ros2", "sim", "--fleet", "fleet-handoff", "--resume"], "--resume: needs --state"),
+                       (["ros2", "sim", "--fleet", "fleet-handoff", "--robot", "A", "--state", "/nonexistent/w",
+                         "--resume"], "--resume: no saved world"),
+                       (["ros2", "fleet", "fleet-handoff", "--rejoin", "-1"], "--rejoin")):
         res = subprocess.run(_mecanum(*args), env=env, capture_output=True, text=True, timeout=120)
         assert res.returncode == 2 and said in res.stderr, (args, res.stderr)
 
@@ -212,3 +219,60 @@ def test_impairment_options_are_checked(dds_env):
         res = subprocess.run(_mecanum("ros2", "sim", "paper-clear", *args), env=env, capture_output=True, text=True,
                              timeout=120)
         assert res.returncode == 2 and said in res.stderr, (args, res.stderr)
+
+
+def test_a_restarted_robot_resumes(dds_env, tmp_path):
+    # A's sim is killed (SIGKILL) mid-run; ros2 fleet loses it (the robot waiting for it is held),
+    # A's sim started again with --resume goes on from its saved world; the fleet takes it back
+    # where it was lost, and the run completes: every mission arrives, B still waited for A
+    import json
+    import signal
+    import time
+
+    env, domain = dds_env
+    fleet = _crossing(12.0).with_changes(policy="independent")
+    path = tmp_path / "crossing.toml"
+    path.write_text(dump_fleet(fleet), encoding="utf-8")
+    state = tmp_path / "worlds"
+    sim = ["ros2", "sim", "--fleet", str(path), "--idle", "60", "--wait", "120", "--state", str(state)]
+    a = subprocess.Popen(_mecanum(*sim, "--robot", "A"), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    b = subprocess.Popen(_mecanum(*sim, "--robot", "B"), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    listener = _events(env, domain)
+    again = None
+    try:
+        fl = subprocess.Popen(_mecanum("ros2", "fleet", str(path), "--wait", "2", "--rejoin", "120"), env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline:  # until A's world is past 4 s of simulated time
+            try:
+                if json.loads((state / "A.json").read_text())["k"] >= 400:
+                    break
+            except (OSError, ValueError, KeyError):
+                pass
+            time.sleep(0.05)
+        a.send_signal(signal.SIGKILL)
+        a.wait(timeout=30)
+        killed_at = json.loads((state / "A.json").read_text())["k"]
+        time.sleep(4.0)  # past --wait: A is lost
+        again = subprocess.Popen(_mecanum(*sim, "--robot", "A", "--resume"), env=env, stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True)
+        out, errs = fl.communicate(timeout=300)
+        heard, _ = listener.communicate(timeout=60)
+    finally:
+        _kill([p for p in (a, b, again, listener) if p is not None])
+    assert fl.returncode == 0, (out, errs)
+    assert "ros2 fleet: done" in out
+    m = re.search(r"^A: \d+ samples, arrivals ([\d.]+) s, lost at ([\d.]+) s, rejoined at ([\d.]+) s", out, re.M)
+    assert m, out
+    lost, rejoined = float(m.group(2)), float(m.group(3))
+    sa = fleet.robot("A").scenario
+    ts = sa.controller.sample_time
+    assert abs(lost - (sa.global_mission.start_time + ts * killed_at)) <= ts + 1e-9  # lost where its world stopped
+    assert rejoined >= lost
+    got = _arrivals(out)
+    assert all(a is not None for arr in got.values() for a in arr), got  # every mission arrived
+    assert re.search(r"^wait: B at zone 0 enter \(B\) for A from [\d.]+ to [\d.]+ s", out, re.M), out  # released
+    events = [line.split("|") for line in heard.splitlines() if line.count("|") == 5]
+    kinds = [(e[0], e[1]) for e in events]
+    assert ("lost", "A") in kinds and ("rejoined", "A") in kinds
+    assert kinds.index(("lost", "A")) < kinds.index(("rejoined", "A"))

@@ -376,6 +376,8 @@ class FleetExecutor:
         }
         #: Robots lost (no measurement any more), with the time (s) they were lost at.
         self.lost: dict[str, float] = {}
+        #: Robots that rejoined after being lost, with the time (s) their "lost" blockage ended.
+        self.rejoined: dict[str, float] = {}
 
     def lose(self, robot: str, t: float) -> None:
         """Robot ``robot`` is lost at time ``t`` (s; its process died, it went silent): its reference
@@ -384,9 +386,25 @@ class FleetExecutor:
         no more."""
         if robot not in self.robots:
             raise ValueError(f"robot: no robot named {robot!r}")
-        self.lost[robot] = float(t)
-        self.coordinator.blocked(robot, t, "lost")
-        self.coordinator.advance(t)
+        co = self.coordinator
+        t = max(float(t), co.time_of(co.K_now))  # a robot still catching up after a rejoin: lost from now
+        self.lost[robot] = t
+        co.blocked(robot, t, "lost")
+        co.advance(t)
+
+    def rejoin(self, robot: str) -> float:
+        """Lost robot ``robot`` is back (restarted, heard again) at the sample it was lost at: its
+        "lost" blockage ends at the coordinator's time now (s, returned) — between the two it stood
+        still, its reference stopped — and its policy re-plans it from there; it is stepped again
+        (its samples from where it was lost on, until it has caught up with the others)."""
+        if robot not in self.lost:
+            raise ValueError(f"robot: {robot!r} is not lost")
+        co = self.coordinator
+        t = max(co.time_of(co.K_now), self.lost.pop(robot))
+        co.cleared(robot, t, "lost")
+        co.advance(t)
+        self.rejoined[robot] = t
+        return t
 
     def due(self) -> list[tuple[str, float]]:
         """The robots not done (nor lost) whose next sample is the earliest, with its time (s)."""

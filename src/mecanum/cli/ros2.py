@@ -11,10 +11,12 @@ from typing import Annotated, Optional
 
 import typer
 
+from mecanum.cli.common import out_path
+
 __all__ = ["ros2_app", "DRIVE_FILES"]
 
 ros2_app = typer.Typer(help="ROS 2 bridge over DDS (cyclonedds): drive a robot, simulate one, print the controller YAML.",
-                       no_args_is_help=True, add_completion=False)
+                       no_args_is_help=True, add_completion=False, rich_markup_mode=None)
 #: The files ``mecanum ros2 drive`` writes into ``--out`` (with ``ros2-drive.manifest.json``).
 DRIVE_FILES = ("summary.json", "trajectory.csv")
 
@@ -47,9 +49,13 @@ def _config(err, namespace: str, domain: int | None, real_time: bool, wait: floa
             fail(err, str(exc))
     if not wait > 0:
         fail(err, f"--wait: must be > 0 (s), got {wait}")
+    from mecanum.ros2.params import namespace_problem, topic_problem
+
+    if (problem := namespace_problem(namespace)) is not None:  # before any DDS call
+        fail(err, f"--namespace: {problem}, got {namespace!r}")
     for option, value in names.items():
-        if not value or any(c.isspace() for c in value):
-            fail(err, f"--{option.replace('_', '-')}: must be a topic name without spaces, got {value!r}")
+        if (problem := topic_problem(value)) is not None:
+            fail(err, f"--{option.replace('_', '-')}: {problem}, got {value!r}")
     return BridgeConfig(namespace=namespace, domain=domain, real_time=real_time, wait=wait, cmd_vel_type=cmd_vel_type,
                         **names)
 
@@ -75,7 +81,7 @@ def params_cmd(scenario: ScenarioArg = "paper",
     err = make_console(stderr=True)
     if (problem := namespace_problem(namespace)) is not None:
         fail(err, f"--namespace: {problem}, got {namespace!r}")
-    sc = load_checked(err, scenario, None, None, False)
+    sc = load_checked(err, scenario, None, None, False, command="mecanum ros2 params")
     typer.echo(controller_yaml(sc, namespace=namespace), nl=False)
 
 
@@ -102,6 +108,12 @@ def sim_cmd(
                             "the resend recovers it).")] = 0.0,
     latency: Annotated[float, typer.Option(
         "--latency", help="Impair the link: hold each odom this many s before writing it (simulation time).")] = 0.0,
+    state: Annotated[Optional[Path], typer.Option(
+        "--state", help="With --fleet: keep each robot's simulated world in DIR/<robot>.json, before every "
+                        "sample (so that a killed sim can --resume).")] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="With --state: go on from the saved world (the robot where it stood, its noise where it "
+                         "was), as a robot restarted after a crash.")] = False,
 ) -> None:
     """A simulated robot: subscribes cmd_vel, integrates the exact SE(2) model, publishes odom (the
     scenario's noise W, same stream as simulate) and /clock; one sample per command (simulation time)
@@ -122,13 +134,29 @@ def sim_cmd(
     if real_time and (odom_loss or latency):
         fail(err, "--odom-loss, --latency: injected in simulation time only (not with --real-time)")
     impair = {"odom_loss": odom_loss, "latency": latency}
+    if (state is not None or resume) and fleet is None:
+        fail(err, "--state, --resume: need --fleet (a fleet's robots keep their worlds)")
+    if resume and state is None:
+        fail(err, "--resume: needs --state DIR (where the worlds were kept)")
+    if state is not None:
+        if resume:
+            missing = [r for r in (robot or []) if not (state / f"{r}.json").is_file()]
+            if not state.is_dir() or missing or not robot:
+                fail(err, f"--resume: no saved world in {str(state)!r} for "
+                          f"{', '.join(missing) if missing else 'the robots (give --robot)'}")
+        else:
+            try:
+                state.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                fail(err, f"--state: cannot create folder {str(state)!r}: {exc.strerror}")
     if fleet is not None:
         _sim_fleet(console, err, fleet, seed=seed, duration=duration, idle=idle, namespace=namespace, domain=domain,
-                   real_time=real_time, wait=wait, cmd_vel_type=cmd_vel_type, robots=robot, impair=impair)
+                   real_time=real_time, wait=wait, cmd_vel_type=cmd_vel_type, robots=robot, impair=impair,
+                   state=state, resume=resume)
         return
     if robot:
         fail(err, "--robot: needs --fleet (the robot of which fleet?)")
-    sc = load_checked(err, scenario, None, None, False)
+    sc = load_checked(err, scenario, None, None, False, command="mecanum ros2 sim (without --fleet)")
     cfg = _config(err, namespace, domain, real_time, wait, cmd_vel_type, cmd_vel=cmd_vel, odom=odom)
     from dataclasses import replace
 
@@ -150,7 +178,8 @@ def _answers(run) -> str:  # type: ignore[no-untyped-def]
     """``; answers p50 … ms, p99 … ms`` (odom written → its command taken), and the odoms dropped."""
     pct = run.answer_percentiles()
     out = "" if pct is None else f"; answers p50 {pct[0] * 1e3:.2f} ms, p99 {pct[1] * 1e3:.2f} ms"
-    return out + (f"; {run.dropped} odom dropped (--odom-loss)" if run.dropped else "")
+    out += f"; {run.dropped} odom dropped (--odom-loss)" if run.dropped else ""
+    return out + (f"; {run.refused} command(s) refused (not finite or implausible: held still)" if run.refused else "")
 
 
 def _fleet_loaded(err, source: str, seed: int | None = None, policy: str | None = None,  # type: ignore[no-untyped-def]
@@ -178,7 +207,7 @@ def _fleet_loaded(err, source: str, seed: int | None = None, policy: str | None 
 
 
 def _sim_fleet(console, err, source: str, *, seed, duration, idle, namespace, domain, real_time, wait,  # type: ignore[no-untyped-def]
-               cmd_vel_type, robots=None, impair=None) -> None:
+               cmd_vel_type, robots=None, impair=None, state=None, resume=False) -> None:
     from dataclasses import replace
 
     from mecanum.cli.common import fail, plain
@@ -191,7 +220,10 @@ def _sim_fleet(console, err, source: str, *, seed, duration, idle, namespace, do
     if unknown:
         fail(err, f"--robot: no robot named {unknown[0]!r} in {source!r} (robots: {', '.join(fleet.names)})")
     cfg = replace(_config(err, namespace, domain, False, wait, cmd_vel_type), idle=idle, **(impair or {}))
-    runs = run_sim_fleet(fleet, cfg, seed=seed, duration=duration, robots=robots or None)
+    try:
+        runs = run_sim_fleet(fleet, cfg, seed=seed, duration=duration, robots=robots or None, state=state, resume=resume)
+    except ValueError as exc:  # a saved world that is not one
+        fail(err, f"--resume: {exc}")
     for name, run in runs.items():
         line = f"{name}: {len(run.times)} samples, {run.commands} commands, ended: {run.reason}" + _answers(run)
         if run.states:
@@ -212,12 +244,15 @@ def fleet_cmd(
     domain: DomainOption = None,
     wait: Annotated[float, typer.Option("--wait", help="Seconds without a robot's odom before it is lost.")] = 30.0,
     cmd_vel_type: CmdVelTypeOption = "stamped",
+    rejoin: Annotated[float, typer.Option(
+        "--rejoin", help="Seconds to wait for a lost robot to come back (its odom again for the sample it was lost "
+                         "at, e.g. ros2 sim --fleet ... --resume) before ending; 0: do not wait.")] = 0.0,
 ) -> None:
     """A fleet live over DDS: the fleet coordinator and one live executor per robot in this process,
     each robot on its own topics <namespace>/<robot>/odom and cmd_vel (ros2 sim --fleet stands in for
     them); simulation time, in lock-step. A robot silent for --wait s is lost: the robots that wait for
     it stop at their gate, the others go on (exit 1)."""
-    from mecanum.cli.common import check_seed, make_console, plain
+    from mecanum.cli.common import announce_compiling, check_seed, make_console, plain
     from mecanum.executor import FleetExecutor
     from mecanum.ros2.nodes import run_fleet
 
@@ -226,12 +261,20 @@ def fleet_cmd(
     check_seed(err, seed)
     fleet = _fleet_loaded(err, scenario, seed, policy)
     cfg = _config(err, namespace, domain, False, wait, cmd_vel_type)
+    announce_compiling(err)
     fx = FleetExecutor(fleet)
-    run = run_fleet(fx, cfg)
+    if not 0.0 <= rejoin <= 86400.0:
+        from mecanum.cli.common import fail
+
+        fail(err, f"--rejoin: must be 0-86400 s, got {rejoin}")
+    run = run_fleet(fx, cfg, rejoin=rejoin)
     dec = fx.coordinator.decisions()
     for name in fleet.names:
         arr = ", ".join("—" if a is None else f"{a:.2f}" for a in run.arrivals[name])
-        lost = f", LOST at {run.lost[name]:.2f} s" if name in run.lost else ""
+        lost = ""
+        if name in run.lost:
+            lost = (f", lost at {run.lost[name]:.2f} s, rejoined at {run.rejoined[name]:.2f} s" if name in run.rejoined
+                    else f", LOST at {run.lost[name]:.2f} s")
         plain(console, f"{name}: {run.samples[name]} samples, arrivals {arr} s{lost}")
     for w in dec.waits:
         until = "never" if w.until != w.until else f"{w.until:.2f}"
@@ -239,16 +282,19 @@ def fleet_cmd(
     for sw in dec.swaps:
         plain(console, f"swap: t = {sw.time:.2f} s, {sw.zone}: {sw.first} before {sw.then}")
     plain(console, f"ros2 fleet: {run.reason} (domain {cfg.domain}, policy {fleet.policy})")
-    if run.lost:
+    for why, n in run.faults.items():
+        plain(err, f"ros2 fleet: {n} odom refused: {why} (answered with a zero command)", "yellow")
+    gone = {n: t for n, t in run.lost.items() if n not in run.rejoined}
+    if gone:
         held = f"; held at their gates by them: {', '.join(run.held)}" if run.held else ""
-        plain(err, "ros2 fleet: lost " + ", ".join(f"{n} at {t:.2f} s" for n, t in run.lost.items()) + held, "red")
+        plain(err, "ros2 fleet: lost " + ", ".join(f"{n} at {t:.2f} s" for n, t in gone.items()) + held, "red")
         raise typer.Exit(1)
 
 
 @ros2_app.command("drive")
 def drive_cmd(
     scenario: ScenarioArg = "paper",
-    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("mecanum-out"),
+    out: Annotated[Path, typer.Option("--out", help="Output folder.", parser=out_path)] = Path("mecanum-out"),
     policy: Annotated[Optional[str], typer.Option("--policy", help="catch-up, deadline or none (default: the scenario's).")] = None,
     namespace: NamespaceOption = "",
     domain: DomainOption = None,
@@ -264,11 +310,13 @@ def drive_cmd(
 
     err, console = make_console(stderr=True), make_console()
     _need_dds(err)
-    sc = load_checked(err, scenario, None, policy, False)
+    sc = load_checked(err, scenario, None, policy, False, command="mecanum ros2 drive")
     cfg = _config(err, namespace, domain, real_time, wait, cmd_vel_type, cmd_vel=cmd_vel, odom=odom)
+    from mecanum.cli.common import announce_compiling
     from mecanum.executor import MissionExecutor
     from mecanum.ros2.nodes import run_drive
 
+    announce_compiling(err)
     ex = MissionExecutor(sc)
     with output_folder(err, out, "ros2-drive", DRIVE_FILES) as o:
         run = run_drive(ex, cfg)
@@ -278,6 +326,8 @@ def drive_cmd(
         for name, arrival in zip((pm.mission.name for pm in ex.nominal.missions), run.arrivals):
             plain(console, f"{name}: arrival {arrival:.2f} s" if arrival is not None else f"{name}: not reached")
         plain(console, f"ros2 drive: done at {run.steps[-1].time:.2f} s, delay {ex.delay:+.3f} s, {run.plans} plans")
+        for why, n in run.faults.items():
+            plain(err, f"ros2 drive: {n} odom refused: {why}", "yellow")
     wrote(console, out, o.written)
 
 
@@ -297,6 +347,7 @@ def _write(stage: Path, sc, ex, run) -> None:
         "missions": missions, "final_delay": ex.delay, "max_delay": max((s.delay for s in run.steps), default=0.0),
         "events": [{"time": t, "kind": kind, "obstacles": list(names)} for t, kind, names in ex.events],
         "invalid_measurements": sum(not s.valid for s in run.steps), "plans": run.plans,
+        "refused_odometry": dict(run.faults),
     }
     write_json(stage / "summary.json", doc)
     cols = "time,x_meas,y_meas,theta_meas,x_ref,y_ref,theta_ref,delay,vx_cmd,vy_cmd,wz_cmd,u_fl,u_fr,u_rl,u_rr,valid"

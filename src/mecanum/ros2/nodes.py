@@ -257,12 +257,81 @@ def answer_reaches(writer, reader, sample) -> bool:  # type: ignore[no-untyped-d
         return True
 
 
+#: How far a quaternion's norm may be from 1 and still be taken as a rotation (odometry).
+QUATERNION_TOL = 0.01
+#: How far beyond the scenario's path (m) an odometry position is still plausible.
+EXTENT_MARGIN = 100.0
+
+
+def path_extent(executor: MissionExecutor) -> float:
+    """The largest |x| or |y| (m) odometry may report for ``executor``'s mission: its path's
+    farthest coordinate plus :data:`EXTENT_MARGIN`."""
+    pts = np.asarray(executor.nominal.path.points, dtype=float)
+    return float(np.max(np.abs(pts))) + EXTENT_MARGIN if pts.size else EXTENT_MARGIN
+
+
+def odom_pose(msg, extent: float) -> tuple[tuple[float, float, float], str]:  # type: ignore[no-untyped-def]
+    """(x, y, θ) (m, m, rad) of a nav_msgs/Odometry, and "" — or, for an implausible one, NaNs (the
+    executor then commands zero and flags a measurement fault) and why: a coordinate or quaternion
+    component not finite, a position beyond ``extent`` (m), a quaternion whose norm is not 1 within
+    :data:`QUATERNION_TOL` (a zero quaternion is no rotation)."""
+    from mecanum.ros2.types import quaternion_yaw
+
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    why = ""
+    if not all(math.isfinite(v) for v in (p.x, p.y, q.x, q.y, q.z, q.w)):
+        why = "odometry not finite"
+    elif abs(p.x) > extent or abs(p.y) > extent:
+        why = f"odometry position ({p.x:.3g}, {p.y:.3g}) m beyond the mission's extent ({extent:.3g} m)"
+    elif abs(math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w) - 1.0) > QUATERNION_TOL:
+        why = "odometry orientation is not a unit quaternion"
+    if why:
+        return (math.nan, math.nan, math.nan), why
+    return (p.x, p.y, quaternion_yaw(q)), ""
+
+
+def twist_problem(xi: np.ndarray, v_max: float) -> str:
+    """Why a commanded body twist (m/s, m/s, rad/s) is refused by ``sim``, or "": a component not
+    finite, a speed over 10 × the robot's v_max (m/s), or a turn rate over 100 × v_max (rad/s, per m)."""
+    if not np.all(np.isfinite(xi)):
+        return "cmd_vel not finite"
+    limit = 10.0 * v_max
+    if math.hypot(xi[0], xi[1]) > limit or abs(xi[2]) > 10.0 * limit:
+        return f"cmd_vel implausible (over {limit:g} m/s)"
+    return ""
+
+
 def _is_invalid(sample) -> bool:
     info = getattr(sample, "sample_info", None)
     return info is not None and not info.valid_data
 
 
 # --------------------------------------------------------------------------------------------- sim
+
+def save_sim_state(path: str | os.PathLike, doc: dict) -> None:
+    """Write ``ros2 sim``'s state ``doc`` to ``path`` (JSON), replacing the file atomically (a kill
+    leaves the previous state or the new one, never half of one)."""
+    import json
+
+    tmp = f"{os.fspath(path)}.tmp"
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(json.dumps(doc))
+    os.replace(tmp, path)
+
+
+def load_sim_state(path: str | os.PathLike) -> dict:
+    """The state :func:`save_sim_state` wrote; ValueError naming the file when it is not one."""
+    import json
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = json.load(fh)
+        if not isinstance(doc, dict) or not {"k", "pose", "held", "rng", "loss_rng"} <= set(doc):
+            raise ValueError("not a ros2 sim state")
+        return doc
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{os.fspath(path)}: cannot resume from it ({exc})") from None
+
 
 @dataclass
 class SimRun:
@@ -276,6 +345,7 @@ class SimRun:
     reason: str = ""
     answer_times: list[float] = field(default_factory=list)
     dropped: int = 0
+    refused: int = 0
 
     def answer_percentiles(self) -> tuple[float, float] | None:
         """p50 and p99 of :attr:`answer_times` (s), None with no answer."""
@@ -286,13 +356,21 @@ class SimRun:
 
 
 def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, duration: float | None = None,
-            should_stop: Callable[[], bool] = lambda: False) -> SimRun:
+            should_stop: Callable[[], bool] = lambda: False, state: str | os.PathLike | None = None,
+            resume: bool = False) -> SimRun:
     """The simulated robot: start at the plan's start pose; at each t_k = t0 + k Ts publish ``odom``
     (the true pose plus e_k ~ N(0, W) drawn from ``default_rng(seed)`` exactly as ``simulate`` draws
     it, covariance W; the twist field is the body twist last applied) and ``/clock``; move with the
     received body twist (m/s, m/s, rad/s) scaled within the wheel-speed limit, slip and wheel noise
     of the scenario, by the exact SE(2) step over Ts. ``duration`` (s of simulated time) bounds it.
-    ``cfg.odom_loss`` and ``cfg.latency`` impair the link (sim-time mode only)."""
+    ``cfg.odom_loss`` and ``cfg.latency`` impair the link (sim-time mode only). A non-finite or implausible
+    command (:func:`twist_problem`) is refused: the robot holds still for that sample, counted in
+    ``refused``, never integrated.
+
+    ``state`` (a file path): the simulated world is saved there before each sample (the sample
+    index, the true pose, the command held, the noise generators' states; JSON, replaced
+    atomically), and with ``resume`` read back first, so that a sim killed and started again goes
+    on from the sample it was at — the robot where it stood, its noise stream where it was."""
     from mecanum.ros2.types import (
         Clock,
         Header,
@@ -320,6 +398,7 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
         for j, b in enumerate((0, 1, 5)):
             cov[6 * a + b] = float(w[i, j])
     jac, jpinv = body_jacobian(geom), body_jacobian_pinv(geom)
+    v_max = float(scenario.limits.v_max)
     pose = plan(scenario.global_mission, scenario.limits, geom).path.pose(0.0)
     pose[2] = wrap_angle(pose[2])
     node = _Node(cfg, "mecanum_sim")
@@ -337,6 +416,13 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
     last_cmd = time.monotonic()
     started = False
     k = 0
+    if resume and state is not None:
+        saved = load_sim_state(state)
+        k, pose, held = int(saved["k"]), np.array(saved["pose"], dtype=float), np.array(saved["held"], dtype=float)
+        rng.bit_generator.state = saved["rng"]
+        loss_rng.bit_generator.state = saved["loss_rng"]
+        if wheel_rng is not None and saved.get("wheel_rng") is not None:
+            wheel_rng.bit_generator.state = saved["wheel_rng"]
 
     def measure() -> Odometry:
         z0, z1, z2 = rng.standard_normal(), rng.standard_normal(), rng.standard_normal()
@@ -376,6 +462,10 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
         if duration is not None and ts * k > duration + 1e-9:
             run.reason = "duration"
             break
+        if state is not None:  # the world before sample k: what a restarted sim goes on from
+            save_sim_state(state, {"k": k, "pose": [float(v) for v in pose], "held": [float(v) for v in held],
+                                   "rng": rng.bit_generator.state, "loss_rng": loss_rng.bit_generator.state,
+                                   "wheel_rng": None if wheel_rng is None else wheel_rng.bit_generator.state})
         msg = measure()
         run.times.append(t0 + ts * k)
         run.states.append(pose.copy())
@@ -383,15 +473,16 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
         publish(msg)
         if cfg.real_time:
             next_tick += ts
-            for s in node.take(cmd_r, cmd_ws, max(0.0, next_tick - time.monotonic())):
-                held = body_twist(s)
-                run.commands += 1
-                started, last_cmd = True, time.monotonic()
-            while time.monotonic() < next_tick:
+            while True:
                 for s in node.take(cmd_r, cmd_ws, max(0.0, next_tick - time.monotonic())):
                     held = body_twist(s)
                     run.commands += 1
                     started, last_cmd = True, time.monotonic()
+                    if twist_problem(held, v_max):
+                        run.refused += 1
+                        held = np.zeros(3)
+                if time.monotonic() >= next_tick:
+                    break
             if started and time.monotonic() - last_cmd > cfg.idle:
                 run.reason = "idle"
                 break
@@ -428,6 +519,9 @@ def run_sim(scenario: Scenario, cfg: BridgeConfig, *, seed: int | None = None, d
         run.answer_times.append(last_cmd - first_sent)
         run.commands += 1
         held = body_twist(answer)
+        if twist_problem(held, v_max):
+            run.refused += 1
+            held = np.zeros(3)
         move(held)
         k += 1
     return run
@@ -445,6 +539,7 @@ class DriveRun:
     plans: int = 0
     done: bool = False
     reason: str = ""
+    faults: dict[str, int] = field(default_factory=dict)
 
 
 def _path_msg(ex: MissionExecutor, t: float, spacing: float = 0.5):
@@ -469,18 +564,21 @@ def run_drive(executor: MissionExecutor, cfg: BridgeConfig, *, should_stop: Call
     real-time mode) one :meth:`MissionExecutor.step`, then ``cmd_vel`` (body twist J u, m/s, rad/s),
     ``delay`` (δ, s), ``joint_commands`` (rad/s, ros2_controllers' order FL, FR, RR, RL) and, at the
     start and at each stop or re-plan, ``plan``. Ends when the mission is done (then a zero twist),
-    after ``cfg.wait`` s without odom, or at ``max_samples``."""
+    after ``cfg.wait`` s without a valid odom (a watchdog: hostile messages do not keep it alive),
+    or at ``max_samples``. An implausible odom (:func:`odom_pose`) is answered with a zero command
+    (the executor's measurement fault); in simulation time a stamp beyond the sample due next (plus
+    ``cfg.wait``) is not answered: it cannot freeze the run. Both are counted in ``faults``."""
     from mecanum.ros2.types import (
         Float64,
         Float64MultiArray,
         MultiArrayDimension,
         MultiArrayLayout,
         Odometry,
-        quaternion_yaw,
         seconds,
     )
 
     ex = executor
+    extent = path_extent(ex)
     node = _Node(cfg, "mecanum_drive")
     odom_r, odom_ws = node.reader("odom", Odometry, best_effort=True)
     cmd_w = node.writer("cmd_vel", cfg.command_type())
@@ -509,11 +607,14 @@ def run_drive(executor: MissionExecutor, cfg: BridgeConfig, *, should_stop: Call
                 run.reason = f"no odom on {cfg.topic('odom')} for {cfg.wait:g} s"
                 break
             continue
-        last_odom = time.monotonic()
         msg = got[-1]
         stamp = seconds(msg.header.stamp)
         if not cfg.real_time:
-            fresh = [m for m in got if seconds(m.header.stamp) > answered + 1e-12]
+            due = ex.t0 + ex.ts * ex.k
+            ahead = [m for m in got if seconds(m.header.stamp) > due + cfg.wait]
+            for _ in ahead:  # judged on arrival: a stamp from the future is no measurement of now
+                run.faults["odom stamp from the future"] = run.faults.get("odom stamp from the future", 0) + 1
+            fresh = [m for m in got if answered + 1e-12 < seconds(m.header.stamp) <= due + cfg.wait]
             if not fresh:
                 continue  # a resend of a stamp already answered
             msg = fresh[0]
@@ -521,8 +622,11 @@ def run_drive(executor: MissionExecutor, cfg: BridgeConfig, *, should_stop: Call
                 continue  # the robot's cmd_vel reader is not matched yet: answer its resend
             stamp = seconds(msg.header.stamp)
             answered = stamp
-        p = msg.pose.pose
-        meas = (p.position.x, p.position.y, quaternion_yaw(p.orientation))
+        meas, why = odom_pose(msg, extent)
+        if why:
+            run.faults[why.split(" (")[0]] = run.faults.get(why.split(" (")[0], 0) + 1
+        else:
+            last_odom = time.monotonic()  # the watchdog counts valid odometry only
         out = ex.step(meas, stamp=stamp if not cfg.real_time else None)
         xi = out.twist
         cmd_w.write(cfg.command(xi, out.time))
@@ -566,10 +670,12 @@ def fleet_name_problems(names: Sequence[str]) -> list[str]:
 
 def run_sim_fleet(fleet, cfg: BridgeConfig, *, seed: int | None = None,  # type: ignore[no-untyped-def]
                   duration: float | None = None, should_stop: Callable[[], bool] = lambda: False,
-                  robots: Sequence[str] | None = None) -> dict[str, SimRun]:
+                  robots: Sequence[str] | None = None, state: str | os.PathLike | None = None,
+                  resume: bool = False) -> dict[str, SimRun]:
     """Every robot of ``fleet`` (or those named in ``robots``) simulated (:func:`run_sim`, one thread
     each) on its own topics (:func:`robot_config`), robot i's noise from
-    :func:`~mecanum.fleet.scenario.robot_seed` as ``simulate_fleet`` draws it."""
+    :func:`~mecanum.fleet.scenario.robot_seed` as ``simulate_fleet`` draws it. ``state`` (a folder):
+    each robot's state in ``<state>/<robot>.json``, read back with ``resume``."""
     import threading
 
     from mecanum.fleet.scenario import robot_seed
@@ -578,8 +684,9 @@ def run_sim_fleet(fleet, cfg: BridgeConfig, *, seed: int | None = None,  # type:
     runs: dict[str, SimRun] = {}
 
     def one(i: int, name: str, sc: Scenario) -> None:
+        file = None if state is None else os.path.join(os.fspath(state), f"{name}.json")
         runs[name] = run_sim(sc, robot_config(cfg, name), seed=robot_seed(seed, i), duration=duration,
-                             should_stop=should_stop)
+                             should_stop=should_stop, state=file, resume=resume)
 
     from mecanum.ros2.types import Clock, Odometry, Twist, TwistStamped
 
@@ -588,6 +695,9 @@ def run_sim_fleet(fleet, cfg: BridgeConfig, *, seed: int | None = None,  # type:
         kind.__idl__.fill_type_data()
     participant(domain_id() if cfg.domain is None else cfg.domain)  # the domain, made once, before the threads
     chosen = [(i, r) for i, r in enumerate(fleet.robots) if robots is None or r.name in robots]
+    if resume and state is not None:  # checked here, before the threads: ValueError naming the file
+        for _, r in chosen:
+            load_sim_state(os.path.join(os.fspath(state), f"{r.name}.json"))
     threads = [threading.Thread(target=one, args=(i, r.name, r.scenario), daemon=True) for i, r in chosen]
     for th in threads:
         th.start()
@@ -606,6 +716,8 @@ class FleetRun:
     lost: dict[str, float] = field(default_factory=dict)
     held: list[str] = field(default_factory=list)
     reason: str = ""
+    faults: dict[str, int] = field(default_factory=dict)
+    rejoined: dict[str, float] = field(default_factory=dict)
 
 
 class _FleetEvents:
@@ -630,7 +742,8 @@ class _FleetEvents:
         self.node.announce()
         self.fx = fx
         self.held: dict[str, tuple[str, tuple[str, ...], float]] = {}
-        self.seen = {"messages": 0, "swaps": 0, "lost": 0}
+        self.seen = {"messages": 0, "swaps": 0}
+        self.said: set[tuple] = set()
 
     def _send(self, t: float, kind: str, robot: str, event: str, others=(), value: float = 0.0) -> None:  # type: ignore[no-untyped-def]
         from mecanum.ros2.types import FleetEvent, time_msg
@@ -655,23 +768,32 @@ class _FleetEvents:
             if gate is not None and name not in self.held:
                 self.held[name] = (gate, co.waiting_for(name), t)
                 self._send(t, "held", name, gate, self.held[name][1])
-        lost = list(self.fx.lost.items())
-        for name, tl in lost[self.seen["lost"]:]:
-            self._send(tl, "lost", name, "lost", sorted(self.fx.held_by_lost()))
-        self.seen["lost"] = len(lost)
+        for name, tl in self.fx.lost.items():
+            if (name, tl) not in self.said:
+                self.said.add((name, tl))
+                self._send(tl, "lost", name, "lost", sorted(self.fx.held_by_lost()))
+        for name, tr in self.fx.rejoined.items():
+            if (name, tr, "rejoined") not in self.said:
+                self.said.add((name, tr, "rejoined"))
+                self._send(tr, "rejoined", name, "lost", ())
 
 
-def run_fleet(fx, cfg: BridgeConfig, *, should_stop: Callable[[], bool] = lambda: False) -> FleetRun:  # type: ignore[no-untyped-def]
+def run_fleet(fx, cfg: BridgeConfig, *, should_stop: Callable[[], bool] = lambda: False,  # type: ignore[no-untyped-def]
+              rejoin: float = 0.0) -> FleetRun:
     """A fleet live over DDS: the fleet executor ``fx`` (:class:`~mecanum.executor.FleetExecutor`:
     the coordinator and one executor per robot) answers each robot's ``odom`` on its own topics
     (:func:`robot_config`) with its ``cmd_vel``, in time order across the robots (simulation time,
     lock-step: the robot whose sample is the earliest is answered first). A robot whose next odom
     does not come within ``cfg.wait`` s is lost (:meth:`FleetExecutor.lose`): the others go on, those
-    that wait for it stop at their gate. What the coordinator decides is published on
-    ``<namespace>/fleet/events`` (:class:`~mecanum.ros2.types.FleetEvent`)."""
-    from mecanum.ros2.types import Odometry, quaternion_yaw, seconds
+    that wait for it stop at their gate. With ``rejoin`` (s of wall clock), a lost robot whose odom
+    comes again for the sample it was lost at (a restarted ``ros2 sim --resume``, a robot back on
+    the network) rejoins (:meth:`FleetExecutor.rejoin`); the run waits that long for lost robots
+    before it ends. What the coordinator decides is published on ``<namespace>/fleet/events``
+    (:class:`~mecanum.ros2.types.FleetEvent`)."""
+    from mecanum.ros2.types import Odometry, seconds
 
     nodes, readers, writers, answered = {}, {}, {}, {}
+    extents = {name: path_extent(ex) for name, ex in fx.robots.items()}
     for name in fx.robots:
         rc = robot_config(cfg, name)
         node = _Node(rc, f"mecanum_fleet_{name}")
@@ -684,13 +806,38 @@ def run_fleet(fx, cfg: BridgeConfig, *, should_stop: Callable[[], bool] = lambda
                    samples=dict.fromkeys(fx.robots, 0))
     events = _FleetEvents(cfg, fx)
     buffered: dict[str, dict[float, object]] = {n: {} for n in fx.robots}
-    while not fx.done:
+    last_cmd: dict[str, object] = {}
+    lost_at: dict[str, float] = {}  # wall clock
+
+    def heard_again(name: str) -> bool:
+        """A lost robot's odom for the sample it was lost at (or a resend of the one answered last,
+        which the restarted robot never got: the command is sent again): it rejoins."""
+        ex = fx.robots[name]
+        due = ex.t0 + ex.ts * ex.k
+        rd, ws = readers[name]
+        for m in nodes[name].take(rd, ws, 0.0):
+            st = seconds(m.header.stamp)
+            if abs(st - answered[name]) < 1e-9 and name in last_cmd and answer_reaches(writers[name][0], rd, m):
+                writers[name][0].write(last_cmd[name])
+            elif abs(st - due) < 1e-9 and answer_reaches(writers[name][0], rd, m):
+                buffered[name][round(st, 9)] = m
+        return round(due, 9) in buffered[name]
+
+    while not fx.done or (rejoin > 0 and fx.lost and any(time.monotonic() - lost_at[n] < rejoin for n in fx.lost)):
         if should_stop():
             run.reason = "stopped"
             break
+        for name in list(fx.lost) if rejoin > 0 else ():
+            if heard_again(name):
+                run.rejoined[name] = fx.rejoin(name)
         if fx.lost:
             held = fx.held_by_lost()
-            if held and all(ex.done or n in fx.lost or n in held for n, ex in fx.robots.items()):
+            stuck = held and all(ex.done or n in fx.lost or n in held for n, ex in fx.robots.items())
+            waiting = rejoin > 0 and any(time.monotonic() - lost_at[n] < rejoin for n in fx.lost)
+            if (stuck or fx.done) and waiting:
+                time.sleep(0.02)  # everyone left waits for a lost robot: give it time to come back
+                continue
+            if stuck:
                 run.held = sorted(held)
                 run.reason = "held by lost robots"
                 break
@@ -709,13 +856,18 @@ def run_fleet(fx, cfg: BridgeConfig, *, should_stop: Callable[[], bool] = lambda
             if msg is None:
                 fx.lose(name, t)
                 run.lost[name] = t
+                run.rejoined.pop(name, None)
+                lost_at[name] = time.monotonic()
                 continue
             answered[name] = t
             buffered[name] = {k: v for k, v in buffered[name].items() if k > t}
-            p = msg.pose.pose
-            out = fx.step(name, (p.position.x, p.position.y, quaternion_yaw(p.orientation)), stamp=t)
+            pose, why = odom_pose(msg, extents[name])
+            if why:
+                run.faults[why.split(" (")[0]] = run.faults.get(why.split(" (")[0], 0) + 1
+            out = fx.step(name, pose, stamp=t)
             w, rc = writers[name]
-            w.write(rc.command(out.twist, out.time))
+            last_cmd[name] = rc.command(out.twist, out.time)
+            w.write(last_cmd[name])
             run.samples[name] += 1
             ex = fx.robots[name]
             for i, pm in enumerate(ex.nominal.missions):
@@ -725,6 +877,6 @@ def run_fleet(fx, cfg: BridgeConfig, *, should_stop: Callable[[], bool] = lambda
                 w.write(rc.command((0.0, 0.0, 0.0), out.time + ex.ts))  # stop the robot
             events.publish(t)
     events.publish(max((ex.t0 + ex.ts * ex.k for ex in fx.robots.values()), default=0.0))
-    run.reason = run.reason or ("done" if not run.lost else "robots lost")
+    run.reason = run.reason or ("done" if not fx.lost else "robots lost")
     time.sleep(0.05)
     return run

@@ -9,6 +9,8 @@ them FL, FR, RL, RR (the paper's eq. (4)). Both use the same kinematics
 
 from __future__ import annotations
 
+import re
+
 from decimal import Decimal
 
 from mecanum.ros2.conventions import JOINT_NAMES
@@ -38,6 +40,20 @@ def namespace_problem(namespace: str) -> str | None:
     if any(not p or not (p[0].isalpha() or p[0] == "_") or not all(c.isalnum() or c == "_" for c in p) or not p.isascii()
            for p in parts):
         return "must be a ROS namespace: names of letters, digits and _ separated by /, not starting with a digit"
+    return None
+
+
+_TOPIC = re.compile(r"(~/|/)?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")
+
+
+def topic_problem(name: str) -> str | None:
+    """None for a ROS 2 topic name (``cmd_vel``, ``/robot1/odom``,
+    ``mecanum_drive_controller/reference``, ``~/reference``: names of ASCII letters, digits and
+    ``_`` separated by ``/``, none starting with a digit, no empty part), else what it must be (as
+    rcl's ``rcl_validate_topic_name`` rules)."""
+    if _TOPIC.fullmatch(name) is None:
+        return ("must be a ROS 2 topic name: names of letters, digits and _ separated by /, none starting with a "
+                "digit, no spaces or other characters")
     return None
 
 

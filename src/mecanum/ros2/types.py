@@ -207,7 +207,7 @@ class ParticipantEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::Pa
 @dataclass
 class FleetEvent(IdlStruct, typename="mecanum_msgs::msg::dds_::FleetEvent_"):
     """mecanum_msgs/FleetEvent (``mecanum/ros2/msg/FleetEvent.msg``): what a live fleet's coordinator
-    decided or learnt — ``kind`` held / released / delay / swap / lost, the ``robot``, the graph
+    decided or learnt — ``kind`` held / released / delay / swap / lost / rejoined, the ``robot``, the graph
     ``event`` (a gate, a zone), the ``others`` involved, a ``value`` in s."""
 
     stamp: Time = field(default_factory=Time)

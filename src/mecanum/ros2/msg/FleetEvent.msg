@@ -7,6 +7,7 @@
 # delay    the robot predicting       its next dependency          (empty)                   the predicted delay
 # swap     the robot that went first  the zone                     the robot it went ahead of the predicted gain
 # lost     the robot lost             "lost"                       the robots held by it then 0
+# rejoined the robot back (restarted)  "lost"                       (empty)                   0
 builtin_interfaces/Time stamp
 string kind
 string robot
