@@ -403,4 +403,4 @@ def test_tolerance_default_shown_in_help_is_the_library_default():
     result = runner.invoke(app, ["montecarlo", "--help"])
     assert result.exit_code == 0
     option = result.output.split("--tolerance", 1)[1].split("--out", 1)[0]
-    assert re.search(rf"default: \(?{re.escape(TOLERANCE_DEFAULT_TEXT)}\)?\]", option), option
+    assert re.search(rf"default:\s+\(?{re.escape(TOLERANCE_DEFAULT_TEXT)}\)?\]", option), option

@@ -400,7 +400,7 @@ def test_a_wheel_limit_that_makes_the_handoff_late_is_a_wait_not_a_cycle(tmp_pat
 def test_compare_runs_the_three_policies_on_one_seed(tmp_path, tiny):
     out = tmp_path / "cmp"
     text = _ok(runner.invoke(app, ["compare", tiny, "--out", str(out)]))
-    assert _manifest(out, "compare") == {"compare.json", "compare.md"}
+    assert _manifest(out, "compare") == {"compare.json", "compare.md", "compare.png"}
     doc = json.loads((out / "compare.json").read_text())
     assert [r["policy"] for r in doc["policies"]] == list(FLEET_POLICIES)
     md = (out / "compare.md").read_text()
@@ -426,7 +426,7 @@ def test_compare_runs_the_three_policies_on_one_seed(tmp_path, tiny):
 def test_montecarlo_per_policy_matches_single_runs(tmp_path, tiny):
     out = tmp_path / "mc"
     text = _ok(runner.invoke(app, ["montecarlo", tiny, "--runs", "2", "--seed", "5", "--workers", "2", "--out", str(out)]))
-    assert _manifest(out, "montecarlo") == {"montecarlo.json", "montecarlo.md", "montecarlo_runs.csv"}
+    assert _manifest(out, "montecarlo") == {"montecarlo.json", "montecarlo.md", "montecarlo_runs.csv", "montecarlo.png"}
     with open(out / "montecarlo_runs.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert [(r["policy"], r["seed"]) for r in rows] == [(p, s) for p in FLEET_POLICIES for s in ("5", "6")]
@@ -525,7 +525,7 @@ def test_scenarios_lists_the_fleets_marked_and_shows_them():
 
 def test_sweep_refuses_a_fleet_without_writing(tmp_path):
     _refused(["sweep", "fleet-handoff", "--grid", "policy=none", "--out", str(tmp_path / "o")], tmp_path / "o",
-             "fleet scenario")
+             "takes a single robot's scenario", "is a fleet")
 
 
 def test_plan_and_validate_say_a_dependency_broken_at_the_decision_point(tmp_path):

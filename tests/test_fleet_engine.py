@@ -397,3 +397,66 @@ def test_a_follower_whose_gate_opens_while_it_brakes_resumes_without_stopping(st
     moving = (b.time > b.time[0] + 2.0) & (b.time < b.outcome.arrival_times[0] - 2.0)
     speed = np.gradient(b.progress, b.time)
     assert speed[moving].min() > 0.1 * cruise
+
+
+def test_separation_with_late_starts_and_gaps_equals_the_dense_clock():
+    # robots starting late, one after the others have ended: the positions are kept only where a
+    # robot moves (a gap where all are parked is one sample) — the answer is the dense clock's
+    from mecanum.fleet.tracking import _clock
+
+    rng = np.random.default_rng(11)
+    runs = []
+    for i, start in enumerate((0.0, 7.0, 90.0, 90.0, 400.0)):
+        p0 = rng.uniform(0, 12, 2)
+        m = Mission.along((float(p0[0]), float(p0[1])), float(rng.uniform(-3, 3)), 10.0, 15.0, name="M1")
+        sc = PAPER.with_changes(global_mission=GlobalMission((m,), 0.0, start), obstacles=(), name=f"R{i}")
+        runs.append(simulate(sc))
+    ts = PAPER.controller.sample_time
+    T0 = min(r.time[0] for r in runs)
+    n = int(round((max(r.time[-1] for r in runs) - T0) / ts)) + 1
+    dense = np.empty((len(runs), n, 2))
+    for i, r in enumerate(runs):  # the oracle: every sample of the clock, parked before and after
+        off = int(round((r.time[0] - T0) / ts))
+        idx = np.clip(np.arange(n) - off, 0, len(r.time) - 1)
+        dense[i] = r.state[idx, :2]
+    radii = rng.uniform(0.2, 0.6, len(runs))
+    pairs = [(a, b) for a in range(len(runs)) for b in range(a + 1, len(runs))]
+    d = {(a, b): np.hypot(*(dense[a] - dense[b]).T) - radii[a] - radii[b] for a, b in pairs}
+    brute = min(float(v.min()) for v in d.values())
+    best, (t, x, y) = separation(runs, radii)
+    assert best == pytest.approx(brute, abs=1e-12)
+    a, b = sorted(int(name[1:]) for name in (x, y))
+    assert float(d[(a, b)][int(round((t - T0) / ts))]) == pytest.approx(brute, abs=1e-12)  # where it says
+    ks = _clock(runs)[0]
+    assert ks.size < n and ks.size <= sum(len(r.time) for r in runs) + len(runs)  # no gap stored
+
+
+def test_a_robot_starting_at_a_late_time_costs_its_own_samples_only():
+    # issue 26: a robot with start_time 3e6 s asked for (2, 3e8, 2) floats (9.6 GB) on the fleet clock
+    from mecanum.fleet.tracking import _clock
+
+    a = _robot("A", [((0.0, 0.0), 0.0, 4.0, 8.0)])
+    m = Mission.along((0.0, 5.0), 0.0, 4.0, 8.0, name="M1")
+    b = FleetRobot("B", PAPER.with_changes(global_mission=GlobalMission((m,), 0.0, 3e6), obstacles=(), name="B"))
+    res = simulate_fleet(FleetScenario("late", (a, b)))
+    ra, rb = res.runs
+    oracle = min(float(np.min(np.hypot(*(ra.state[:, :2] - rb.state[0, :2]).T))),  # A moves, B parked at its start
+                 float(np.min(np.hypot(*(rb.state[:, :2] - ra.state[-1, :2]).T))))  # B moves, A parked at its end
+    assert res.completed and res.min_separation == pytest.approx(oracle, abs=1e-12)
+    assert _clock(res.runs)[0].size <= len(ra.time) + len(rb.time) + 1
+
+
+def test_the_separation_search_in_chunks_is_the_search_at_once(monkeypatch):
+    # memory bounded by the chunk, the answer (distance, time, pair) the same as in one piece
+    import mecanum.fleet.tracking as tracking
+
+    rng = np.random.default_rng(2)
+    runs = []
+    for i, start in enumerate((0.0, 3.0, 3.0, 11.0)):
+        p0 = rng.uniform(0, 8, 2)
+        m = Mission.along((float(p0[0]), float(p0[1])), float(rng.uniform(-3, 3)), 10.0, 15.0, name="M1")
+        runs.append(simulate(PAPER.with_changes(global_mission=GlobalMission((m,), 0.0, start), obstacles=(), name=f"R{i}")))
+    radii = rng.uniform(0.2, 0.6, len(runs))
+    whole = separation(runs, radii)
+    monkeypatch.setattr(tracking, "_CHUNK_FLOATS", 2 * len(runs) * 64)  # 64 samples a chunk
+    assert separation(runs, radii) == whole

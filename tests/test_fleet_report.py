@@ -512,6 +512,7 @@ def _batch(fleet: FleetResult, policy: str, rng: np.random.Generator, runs: int)
         robot_completed=np.ones((runs, n), dtype=bool), zone_wait=rng.exponential(1.0, (runs, n)),
         min_separation=rng.uniform(0.5, 2.0, runs), collision=rng.random(runs) < 0.2,
         messages=rng.integers(0, 5, runs).astype(np.int64), deadlock=rng.random(runs) < 0.1,
+        handoff_wait=rng.exponential(0.5, (runs, n)), unreleased=rng.integers(0, 3, runs).astype(np.int64),
     )
 
 
@@ -532,13 +533,15 @@ def test_batch_table_gives_each_policys_statistics(fleet2):
         assert cells[0] == policy and int(cells[1]) == len(b)
         assert float(cells[2]) == pytest.approx(100 * row["on_time"], abs=0.05)
         assert float(cells[3]) == pytest.approx(row["mean_lateness"], abs=5e-4)
-        assert int(cells[6]) == row["collisions"]
+        assert int(cells[8]) == row["collisions"] and int(cells[7]) == row["unreleased"]
+        assert row["mean_handoff_wait"] == pytest.approx(float(np.mean(b.handoff_wait)), rel=1e-12)
+        assert row["unreleased"] == int(b.unreleased.sum())
 
 
 def test_batch_table_of_an_empty_batch_says_so(fleet2):
     empty = _batch(fleet2, "none", np.random.default_rng(0), 0)
     line = FL.fleet_batch_table({"none": empty}).splitlines()[2]
-    assert line == "| none | 0 | — | — | — | — | 0 | 0 | 0 |"
+    assert line == "| none | 0 | — | — | — | — | — | 0 | 0 | 0 | 0 |"
 
 
 def test_the_facade_exports_files_and_figures():

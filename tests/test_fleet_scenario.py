@@ -175,7 +175,11 @@ def test_robot_seeds_are_the_fleet_seed_first_then_independent_draws():
     again = fleet.with_changes(seed=3, policy="none", horizon=100.0)
     assert [r.scenario.seed for r in again.robots] == [3, robot_seed(3, 1)]
     assert {r.scenario.policy for r in again.robots} == {"none"}
-    assert {r.scenario.horizon for r in again.robots} == {100.0}
+    # the fleet's horizon is on the fleet's clock: each robot gets what is left of it at its start
+    first = min(r.scenario.global_mission.start_time for r in again.robots)
+    for r in again.robots:
+        assert r.scenario.horizon == pytest.approx(100.0 - (r.scenario.global_mission.start_time - first))
+    assert len({r.scenario.global_mission.start_time for r in again.robots}) > 1  # premise: starts differ
     assert again == parse_fleet({**doc, "seed": 3, "horizon": 100.0, "fleet": {"policy": "none"}})
 
 
@@ -202,7 +206,7 @@ def test_every_new_key_is_read():
     assert sb.global_mission.start_time == 20.0 and sb.global_mission.initial_heading == pytest.approx(math.pi / 2)
     assert sb.limits.v_max == 1.0 and fleet.robots[0].scenario.limits.v_max == 1.8  # override on B only
     assert sb.obstacles == (Blockage(25.0, 2.0, "Obstacle 1"),)  # on the fleet's clock, as written
-    assert sb.random_obstacles is not None and sb.horizon == 90.0
+    assert sb.random_obstacles is not None and sb.horizon == 90.0 - 20.0  # the fleet's 90 s, B starting at 20 s
     assert sb.policy == "catch-up"
 
 

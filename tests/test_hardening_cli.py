@@ -213,7 +213,8 @@ def test_report_markdown_escapes_user_text(tmp_path):
     row = next(line for line in md.splitlines() if line.startswith("| a"))
     cells = re.split(r"(?<!\\)\|", row)[1:-1]
     assert len(cells) == 9 and cells[0].strip().startswith("a \\| b")  # the name's "|" splits no cell
-    assert "](http" not in md and "<b>" not in md
+    assert not re.search(r"(?<!\\)\]\(http", md) and "\\[x\\](http" in md and "<b>" not in md  # no link, as written
+    assert "(" in md and "\\(" not in md  # parentheses are not escaped: nothing to neutralise
 
 
 # --- 3. options checked before any work -------------------------------------------------------

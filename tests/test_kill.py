@@ -110,3 +110,38 @@ def test_a_killed_run_leaves_the_old_or_the_new_outputs(tmp_path, references, co
             expected = {128 + sig, -sig} if sig == signal.SIGTERM else {-sig}
             assert proc.returncode in expected, f"{why}: exit {proc.returncode}: {stderr[-1500:]!r}"
         _check_folder(folder, a if command != "animate" else a / "o", b if command != "animate" else b / "o", sig, why)
+
+
+def test_a_signal_while_the_stage_is_created_leaves_nothing(tmp_path, monkeypatch):
+    """The window the loop once hit under load, hit every time: SIGTERM right after the staging
+    folder is made, before it is recorded. The signal waits until it is recorded; then the
+    command's cleanup removes it (before: the folder stayed behind)."""
+    from rich.console import Console
+
+    from mecanum.cli.common import output_folder
+    from mecanum.report import outputs
+
+    class Terminated(Exception):
+        pass
+
+    def on_term(signum, frame):
+        raise Terminated
+
+    real_mkdir = Path.mkdir
+
+    def mkdir_then_signal(self, *a, **k):
+        real_mkdir(self, *a, **k)
+        if self.name.startswith(STAGE_PREFIX):
+            signal.raise_signal(signal.SIGTERM)
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        monkeypatch.setattr(Path, "mkdir", mkdir_then_signal)
+        out = tmp_path / "o"
+        with pytest.raises(Terminated):
+            with output_folder(Console(file=open(os.devnull, "w")), out, "simulate", ("summary.json",)) as o:
+                (o.stage / "summary.json").write_text("{}")
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert outputs.STAGE_PREFIX == STAGE_PREFIX
+    assert not out.exists() or list(out.iterdir()) == []  # no staging folder (out itself was this run's)

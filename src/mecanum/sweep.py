@@ -30,6 +30,7 @@ import json
 import os
 import re
 import tomllib
+import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from itertools import product
@@ -41,8 +42,8 @@ import numpy as np
 
 from mecanum.model.metrics import ON_TIME_TOLERANCE
 from mecanum.scenario.files import dump_scenario
-from mecanum.scenario.problems import ScenarioError
-from mecanum.scenario.schema import parse_scenario
+from mecanum.scenario.problems import ScenarioError, seed_problems
+from mecanum.scenario.schema import field_unit, parse_scenario
 from mecanum.scenario.spec import Scenario
 from mecanum.sim.results import BatchResult, RunFailure
 
@@ -178,8 +179,12 @@ def parse_grid(option: str) -> GridAxis:
         except ValueError as exc:
             problems.append(f"{key}: --grid value {i + 1}: {exc}")
     labels = [value_label(v) for v in values]
-    for label in sorted({lb for lb in labels if labels.count(lb) > 1}):
-        problems.append(f"{key}: --grid value {label} given more than once")
+    same = [repr(float(v)) if isinstance(v, (int, float)) and not isinstance(v, bool) else lb  # 1 and 1.0 are one value
+            for v, lb in zip(values, labels)]
+    for k in sorted({k for k in same if same.count(k) > 1}):
+        given = [lb for lb, x in zip(labels, same) if x == k]
+        problems.append(f"{key}: --grid value {given[0]} given more than once"
+                        + (f" (as {', '.join(given)})" if len(set(given)) > 1 else ""))
     if problems:
         raise ScenarioError(problems)
     return GridAxis(key, tuple(values))
@@ -308,6 +313,8 @@ def expand_grid(scenario: Scenario, axes: Sequence[GridAxis], runs: int) -> list
             for problem in exc.problems:
                 found.setdefault(problem, []).append(label)
             continue
+        for problem in seed_problems(sc.seed, runs, ("seed", "--runs")):  # every point's own seeds
+            found.setdefault(problem, []).append(label)
         points.append(SweepPoint(index, values, sc, runs, _digest(sc, runs)))
     if found:
         lines = []
@@ -445,8 +452,8 @@ def load_point(path: str | Path, scenario: Scenario, digest: str | None = None) 
                 return None
             arrays = {name: data[name] for name in _ARRAYS}
             nominal = data["nominal_ends"]
-    except (OSError, ValueError, KeyError, json.JSONDecodeError):
-        return None
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError):
+        return None  # damaged (truncated, empty, not a zip): recomputed
     failures = tuple(RunFailure(int(s), str(r)) for s, r in meta["failures"])
     return BatchResult(scenario=scenario, policy=scenario.policy, nominal_ends=nominal, failures=failures, **arrays)
 
@@ -730,7 +737,9 @@ def sweep_dataset(
     for a in axes:
         values, cattrs = _coordinate(a)
         dim = grid_dimension(a.key)
-        coords[dim] = xr.Variable((dim,), values, {"long_name": f"scenario field {a.key}", **cattrs})
+        unit = field_unit(a.key)
+        coords[dim] = xr.Variable((dim,), values, {"long_name": f"scenario field {a.key}", **cattrs,
+                                                   **({"units": unit} if unit else {})})
     coords["mission"] = xr.Variable(("mission",), np.arange(m), {"long_name": "mission index"})
     coords["mission_name"] = xr.Variable(("mission",), np.array(missions, dtype=object))
     coords["axis"] = xr.Variable(("axis",), np.array(["x", "y", "theta"], dtype=object))

@@ -57,6 +57,8 @@ from mecanum.cli.common import (
     header,
     load_checked,
     make_console,
+    out_path,
+    outcome,
     output_folder,
     plain,
     simulate_one,
@@ -75,6 +77,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts print literally: "[ros]", "[budget]" are words, not markup
 )
 
 
@@ -157,13 +160,7 @@ def simulate_cmd(
             f"global mission: nominal end {result.plan.missions[-1].nominal_end:.2f} s, "
             f"lateness {'≥ ' if not result.completed else ''}{result.lateness:+.3f} s, max delay {result.delay.max():.3f} s",
         )
-        if not result.completed:
-            plain(
-                console,
-                f"not completed: the run ended at {result.time[-1]:.2f} s (its horizon or sample budget) before the "
-                "last goal; the lateness is a lower bound",
-                "bold yellow",
-            )
+        outcome(console, err, result)
         contacts(console, result)
         write_summary(result, stage / "summary.json")
         write_trajectory_csv(result, stage / "trajectory.csv")
@@ -362,7 +359,7 @@ def montecarlo_cmd(
 @app.command("animate")
 def animate_cmd(
     scenario: ScenarioArg = "paper",
-    out: Annotated[Path, typer.Option("--out", help="GIF file to write.")] = Path("mecanum-out/run.gif"),
+    out: Annotated[Path, typer.Option("--out", help="GIF file to write.", parser=out_path)] = Path("mecanum-out/run.gif"),
     fps: Annotated[float, typer.Option("--fps", help="Frames per second of the GIF (0.1 … 60).")] = 10.0,
     speed: Annotated[
         float, typer.Option("--speed", help="Speed-up: seconds of the run per second of GIF (0.01 … 1e6).")
@@ -440,25 +437,34 @@ def animate_cmd(
 
 
 @app.command("validate")
-def validate_cmd(scenario: Annotated[str, typer.Argument(help="Scenario file (TOML) or built-in name.")]) -> None:
-    """Check a scenario: print every problem, one line each naming the field (exit 2), or "ok"."""
+def validate_cmd(
+    scenario: Annotated[str, typer.Argument(help="Scenario file (TOML) or built-in name.")],
+    strict: Annotated[bool, typer.Option("--strict", help="A mission shorter than its t_min is a problem (exit 2), "
+                                                          "not a warning.")] = False,
+    everything: Annotated[bool, typer.Option("--all", help="Print every warning (default: the first 10 and a count).")]
+    = False,
+) -> None:
+    """Check a scenario: print every problem, one line each naming the field (exit 2), or "ok" after
+    its warnings (missions shorter than t_min, values that look like another unit, ...)."""
     if _fleet(scenario):
-        return _fleet_cli().validate_fleet(scenario)
+        return _fleet_cli().validate_fleet(scenario, strict, everything)
+    from mecanum.cli.common import capped_warnings
     from mecanum.scenario.files import load_scenario
     from mecanum.scenario.problems import ScenarioError
+    from mecanum.scenario.spec import infeasible_missions, scenario_warnings
 
     # plain lines, no markup: no need to load rich
     try:
         sc = load_scenario(scenario)
+        if strict and (late := infeasible_missions(sc)):
+            raise ScenarioError([f"{line} (--strict)" for line in late], scenario)
     except ScenarioError as exc:
         for problem in exc.problems:
             typer.echo(problem, err=True)
         typer.echo(f"{len(exc.problems)} problem(s) in {exc.source or scenario}", err=True)
         raise typer.Exit(EXIT_BAD_INPUT) from None
-    from mecanum.scenario.spec import scenario_warnings
-
-    for line in scenario_warnings(sc):
-        typer.echo(f"warning: {line}", err=True)
+    for line in capped_warnings(scenario_warnings(sc), everything, "--all lists them"):
+        typer.echo(line, err=True)
     n = len(sc.global_mission.missions)
     typer.echo(f"ok: {sc.name} ({n} mission(s), {len(sc.obstacles)} obstacle(s))")
 
@@ -515,6 +521,76 @@ def scenarios_cmd(
 
     for name, description in names.items():
         console.print(Text.assemble((name, "bold"), "  ", ("(fleet) " if name in fleets else ""), description), highlight=False)
+
+
+#: What ``mecanum warmup`` runs, each as a command of its own (label, arguments): between them every
+#: compiled path of the command line — one run with its trace and CSV writer, re-planning, jerk and the
+#: Kalman filter, batches, fleets.
+WARMUP_STEPS = (
+    ("one run, re-planning, trajectory.csv (simulate)", ("simulate", "paper", "--no-plots")),
+    ("jerk-limited profiles, Kalman filter", ("simulate", "paper", "--jerk", "0.8", "--estimator", "kalman", "--no-plots")),
+    ("batches (montecarlo, sweep)", ("montecarlo", "paper-random", "--runs", "4", "--no-plots")),
+    ("batches with jerk and the filter", ("montecarlo", "paper", "--runs", "2", "--jerk", "0.8", "--estimator", "kalman",
+                                          "--no-plots")),
+    ("a fleet (simulate, montecarlo)", ("simulate", "fleet-handoff", "--no-plots")),
+    ("the live executor (ros2 drive, ros2 fleet)", None),
+)
+#: The executor's step, as ``ros2 drive`` and ``ros2 fleet`` take it (no DDS needed to compile it).
+_WARMUP_EXECUTOR = """
+from mecanum.cli.common import announce_compiling, load_checked, make_console
+from mecanum.executor import FleetExecutor, MissionExecutor
+from mecanum.fleet.schema import load_fleet
+announce_compiling()
+err = make_console(stderr=True)
+for estimator, jerk in ((None, None), ("kalman", 0.8)):
+    ex = MissionExecutor(load_checked(err, "paper", None, None, False, estimator, jerk))
+    for k in range(3):
+        ex.step((0.0, 0.0, 0.0), stamp=0.01 * k)
+fx = FleetExecutor(load_fleet("fleet-handoff"))
+name, t = fx.due()[0]
+fx.step(name, (0.0, 0.0, 0.0), stamp=t)
+"""
+
+
+@app.command("warmup")
+def warmup_cmd() -> None:
+    """Compile every simulation path once, ahead (numba's cache: for images and CI), so that no later
+    command compiles; says how long each took. A second warmup finds everything cached."""
+    import subprocess
+    import tempfile
+    import time
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console, err = make_console(), make_console(stderr=True)
+    rows, failed = [], []
+    start = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix="mecanum-warmup-") as tmp, Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=err,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("warming up", total=len(WARMUP_STEPS))
+        for i, (label, args) in enumerate(WARMUP_STEPS):
+            bar.update(task, description=f"compiling: {label}")
+            t0 = time.monotonic()
+            argv = ["-c", _WARMUP_EXECUTOR] if args is None else ["-m", "mecanum", *args, "--out", str(Path(tmp) / str(i))]
+            got = subprocess.run([sys.executable, *argv], capture_output=True, text=True,
+                                 env={**os.environ, "COLUMNS": "200"})
+            took = time.monotonic() - t0
+            compiled = "compiling the simulator" in got.stderr
+            rows.append((label, took, compiled))
+            if got.returncode != 0:
+                failed.append((label, got.returncode, got.stderr.strip().splitlines()[-1:] or [""]))
+            bar.advance(task)
+    for label, took, compiled in rows:
+        plain(console, f"{took:6.1f} s  {'compiled' if compiled else 'cached  '}  {label}")
+    total = time.monotonic() - start
+    plain(console, f"warmup: {total:.1f} s; {sum(c for _, _, c in rows)} of {len(rows)} steps compiled "
+                   + ("(everything was cached)" if not any(c for _, _, c in rows) else "(cached from now on)"))
+    if failed:
+        for label, code, last in failed:
+            plain(err, f"warmup: {label} failed (exit {code}): {last[0]}", "red")
+        raise typer.Exit(1)
 
 
 class _Terminated(SystemExit):

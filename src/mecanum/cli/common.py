@@ -9,6 +9,7 @@ rich, numba and the package's own modules are imported inside the helpers that n
 from __future__ import annotations
 
 import math
+import threading
 import types
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
@@ -27,6 +28,8 @@ if TYPE_CHECKING:
 
 #: Exit code of bad input (scenario, options, unwritable output folder).
 EXIT_BAD_INPUT = 2
+#: Exit code of a command that could not do its work on good input (a full disk, a failed run).
+EXIT_FAILED = 1
 #: Shown as the default of ``montecarlo --tolerance`` (s); a test holds it equal to
 #: ``mecanum.model.metrics.ON_TIME_TOLERANCE``, which is imported only when the command runs.
 TOLERANCE_DEFAULT_TEXT = "0.1"
@@ -126,17 +129,23 @@ def output_folder(
     created = prepare_out(err, out, option)
     check_names(err, out, outputs + ((f"{command}.manifest.json",) if command else ()), option)
     folder = OutputFolder(out, command, outputs)
-    try:
-        folder.__enter__()
-    except OSError as exc:
-        remove_empty(created)
-        fail(err, f"{option}: folder {str(out)!r} is not writable: {exc.strerror}")
-    for line in folder.recovered:
-        plain(err, f"note: {line} in {out}", "yellow")
-    state = types.SimpleNamespace(stage=folder.stage, written=[])
-    try:
+    try:  # from the staging folder's creation on, whatever ends the command removes it
+        try:
+            folder.__enter__()
+        except OSError as exc:
+            fail(err, f"{option}: folder {str(out)!r} is not writable: {exc.strerror}")
+        for line in folder.recovered:
+            plain(err, f"note: {line} in {out}", "yellow")
+        state = types.SimpleNamespace(stage=folder.stage, written=[])
         yield state
         state.written = folder.commit()
+    except OSError as exc:  # a full disk, a quota, a folder gone read-only: the outputs are not written
+        folder.__exit__(None, None, None)
+        remove_empty(created)
+        where = _written_where(exc, folder, out)
+        plain(err, f"error: {option}: cannot write {where}: {exc.strerror or exc}; the outputs in {str(out)!r} "
+                   "are those of before", "red")
+        raise typer.Exit(EXIT_FAILED) from None
     except BaseException:
         folder.__exit__(None, None, None)
         remove_empty(created)
@@ -144,7 +153,97 @@ def output_folder(
     folder.__exit__(None, None, None)
 
 
-def lean_cache_loads() -> None:
+def _written_where(exc: OSError, folder, out: Path) -> str:  # type: ignore[no-untyped-def]
+    """The output an OSError was about, as the user knows it (``out/<name>``, not the staging folder)."""
+    name = Path(str(exc.filename)).name if exc.filename else ""
+    return repr(str(out / name)) if name and not name.startswith(".") else repr(str(out))
+
+
+class _CompileNotice:
+    """Says on stderr, as soon as numba starts compiling (a cache miss: the first run after an
+    install or an upgrade), what is happening and about how long it lasts; on a terminal a status
+    line counts the functions compiled and the seconds spent; each finished top-level compilation
+    that took over a second is reported with its time. A numba event listener
+    (``numba:compile`` fires only when numba compiles, never on a cache load)."""
+
+    def __init__(self, console: Console) -> None:
+        self.console = console
+        self.depth = 0
+        self.count = 0
+        self.started: float | None = None
+        self.top: tuple[float, str] | None = None
+        self.status = None
+        self.lock = threading.Lock()
+
+    @staticmethod
+    def _name(event) -> str:  # type: ignore[no-untyped-def]
+        d = event.data.get("dispatcher") if isinstance(event.data, dict) else None
+        return getattr(getattr(d, "py_func", None), "__qualname__", "") or "a compiled function"
+
+    def on_start(self, event) -> None:  # type: ignore[no-untyped-def]
+        import time
+
+        with self.lock:
+            now = time.monotonic()
+            if self.started is None:
+                self.started = now
+                plain(self.console, "compiling the simulator for this machine, once: typically 15-40 s (numba; "
+                                    "cached for every later run; `mecanum warmup` does it ahead)", "yellow")
+            if self.depth == 0:
+                self.top = (now, self._name(event))
+                if self.console.is_terminal:
+                    self.status = self.console.status("compiling …", spinner="dots")
+                    self.status.start()
+            self.depth += 1
+            self.count += 1
+            if self.status is not None:
+                self.status.update(f"compiling: {self.count} functions, {now - self.started:.0f} s — {self._name(event)}")
+
+    def on_end(self, event) -> None:  # type: ignore[no-untyped-def]
+        import time
+
+        with self.lock:
+            self.depth -= 1
+            if self.depth > 0 or self.top is None:
+                return
+            if self.status is not None:
+                self.status.stop()
+                self.status = None
+            took = time.monotonic() - self.top[0]
+            if took >= 1.0:
+                plain(self.console, f"compiled {self.top[1]} in {took:.1f} s ({self.count} functions so far)", "dim")
+            self.top = None
+
+
+def announce_compiling(console: Console | None = None) -> None:
+    """Install :class:`_CompileNotice` (once per process) printing on ``console`` (default stderr)."""
+    try:
+        from numba.core import event
+    except ImportError:  # pragma: no cover - numba's layout changed
+        return
+    if any(isinstance(getattr(x, "notice", None), _CompileNotice) for x in event._registered.get("numba:compile", ())):
+        return
+    notice = _CompileNotice(console or make_console(stderr=True))
+    listener = type("_Listener", (event.Listener,), {"on_start": lambda self, e: notice.on_start(e),
+                                                     "on_end": lambda self, e: notice.on_end(e)})()
+    listener.notice = notice  # type: ignore[attr-defined]
+    event.register("numba:compile", listener)
+
+
+#: Warnings a command prints at most (``validate --all`` prints them all).
+MAX_WARNINGS = 10
+
+
+def capped_warnings(lines: list[str], everything: bool = False, more: str = "`mecanum validate --all` lists them") -> list[str]:
+    """The warning lines to print: all with ``everything``, else the first :data:`MAX_WARNINGS` and
+    one line counting the rest (``more`` says how to see them)."""
+    out = [f"warning: {line}" for line in (lines if everything else lines[:MAX_WARNINGS])]
+    if not everything and len(lines) > MAX_WARNINGS:
+        out.append(f"warning: … and {len(lines) - MAX_WARNINGS} more ({more})")
+    return out
+
+
+def lean_cache_loads(announce: bool = True) -> None:
     """Let numba load the compiled loops from its cache without loading what only compiling needs.
 
     numba's first load of a cached function refreshes its CPU target: it imports and installs every
@@ -155,7 +254,10 @@ def lean_cache_loads() -> None:
     only; compiling (a cache miss, a new signature) still refreshes the target first
     (``numba.core.compiler.CompilerBase``), so nothing is lost. Without the numba internals this
     relies on (a numba other than the ones tested), this does nothing and numba refreshes as usual.
+    With ``announce``, a compilation (a cache miss) is said on stderr (:func:`announce_compiling`).
     """
+    if announce:
+        announce_compiling()
     try:
         from numba.core import caching
         from numba.core.runtime import rtsys
@@ -227,7 +329,14 @@ PolicyOption = Annotated[
 SeedOption = Annotated[
     Optional[int], typer.Option("--seed", help="Noise seed in [0, 2**63 - 1] (default: the scenario's).", min=0)
 ]
-OutOption = Annotated[Path, typer.Option("--out", help="Output folder.")]
+def out_path(value: str) -> Path:
+    """``--out`` as typed: a path; an empty one (which would mean the current folder) is refused."""
+    if not str(value).strip():
+        raise typer.BadParameter("must name a folder or file, got an empty name (use . for the current folder)")
+    return Path(value)
+
+
+OutOption = Annotated[Path, typer.Option("--out", help="Output folder.", parser=out_path)]
 ScenarioArg = Annotated[str, typer.Argument(help="Scenario file (TOML) or built-in name.", show_default=True)]
 NoObstaclesOption = Annotated[bool, typer.Option("--no-obstacles", help="Ignore the scenario's obstacles.")]
 NoPlotsOption = Annotated[bool, typer.Option("--no-plots", help="Do not write figures.")]
@@ -278,8 +387,10 @@ def load_checked(
     jerk: float | None = None,
     horizon: float | None = None,
     max_wheel_speed: float | None = None,
+    command: str = "this command",
 ) -> Scenario:
-    """Check the options, load the scenario (exit 2 listing its problems) and apply the options."""
+    """Check the options, load the scenario (exit 2 listing its problems; a fleet file: ``command``
+    takes single robots only) and apply the options."""
     check_common(err, seed, policy, estimator, jerk)
     from mecanum.scenario.files import load_scenario
     from mecanum.scenario.problems import RANGES, ScenarioError
@@ -292,6 +403,11 @@ def load_checked(
     try:
         sc = load_scenario(scenario)
     except ScenarioError as exc:
+        from mecanum.scenario.files import is_fleet_source
+
+        if is_fleet_source(scenario):
+            fail(err, f"{command} takes a single robot's scenario; {scenario!r} is a fleet ([[robots]]). "
+                      f"Fleets run with {FLEET_COMMANDS}")
         fail(err, "\n  ".join([f"scenario {exc.source or scenario!r} is invalid:"] + list(exc.problems)))
     try:  # the options go through the scenario's own checks (ranges, budget, sonar range)
         if estimator is not None:
@@ -314,12 +430,17 @@ def load_checked(
     return sc
 
 
+#: The commands that take a fleet file (said when a single-robot command is given one).
+FLEET_COMMANDS = "simulate, compare, montecarlo, animate, plan, validate, ros2 fleet and ros2 sim --fleet"
+
+
 def warn(err: Console, sc: Scenario) -> None:
-    """Print the scenario's warnings (legal but suspicious settings), one line each, on stderr."""
+    """Print the scenario's warnings (legal but suspicious settings), one line each, on stderr (at
+    most :data:`MAX_WARNINGS`, then a count)."""
     from mecanum.scenario.spec import scenario_warnings
 
-    for line in scenario_warnings(sc):
-        plain(err, f"warning: {line}", "yellow")
+    for line in capped_warnings(scenario_warnings(sc)):
+        plain(err, line, "yellow")
 
 
 def header(console: Console, sc: Scenario, drawn: int | None = None) -> None:
@@ -344,6 +465,18 @@ def header(console: Console, sc: Scenario, drawn: int | None = None) -> None:
 
 def wrote(console: Console, out: Path, written: list[str]) -> None:
     plain(console, f"wrote into {out}/: {', '.join(written)}")
+
+
+def outcome(console: Console, err: Console, result) -> None:
+    """Say what the run achieved (:func:`~mecanum.report.files.outcome_lines`): how well the robot
+    followed, every goal it did not reach (bold yellow), a warning on stderr when it could not follow."""
+    from mecanum.report.files import outcome_lines
+
+    for level, line in outcome_lines(result):
+        if level == "warn":
+            plain(err, f"warning: {line}", "yellow")
+        else:
+            plain(console, line, "bold yellow" if level == "fail" else None)
 
 
 def contacts(console: Console, result) -> None:

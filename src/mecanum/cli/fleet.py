@@ -42,11 +42,9 @@ __all__ = [
 ]
 
 #: What ``compare`` writes for a fleet.
-COMPARE_FILES = ("compare.json", "compare.md")
+COMPARE_FILES = ("compare.json", "compare.md", "compare.png")
 #: What ``montecarlo`` writes for a fleet.
-MONTECARLO_FILES = ("montecarlo.json", "montecarlo.md", "montecarlo_runs.csv")
-#: Warnings a command other than ``validate`` prints at most (``validate`` prints them all).
-MAX_WARNINGS = 10
+MONTECARLO_FILES = ("montecarlo.json", "montecarlo.md", "montecarlo_runs.csv", "montecarlo.png")
 #: Waits ``simulate`` prints at most (``fleet_summary.json`` has them all).
 MAX_WAITS = 20
 #: Rows of the zone and dependency tables ``plan`` prints at most (the tightest dependencies first).
@@ -56,17 +54,11 @@ PLAN_ROBOTS = 12
 
 
 def is_fleet(source: str) -> bool:
-    """Whether ``source`` (a path or a built-in name) is a fleet scenario (``[[robots]]`` or
-    ``[fleet]``); False when it cannot be read (the single-robot loader then says why)."""
-    from mecanum.scenario.files import read_document
-    from mecanum.scenario.problems import ScenarioError
-    from mecanum.scenario.schema import is_fleet_document
+    """Whether ``source`` (a path or a built-in name) is a fleet scenario (see
+    :func:`mecanum.scenario.files.is_fleet_source`)."""
+    from mecanum.scenario.files import is_fleet_source
 
-    try:
-        document, _ = read_document(source, "all")
-    except ScenarioError:
-        return False
-    return is_fleet_document(document)
+    return is_fleet_source(source)
 
 
 # --- loading ----------------------------------------------------------------------------------
@@ -107,7 +99,7 @@ def load_fleet_checked(
     ``--no-obstacles``; to the fleet: ``--seed``, ``--policy``, ``--horizon`` (s)), report
     :func:`~mecanum.fleet.scenario.fleet_problems` (exit 2) and print the warnings. Returns the
     fleet and its plan."""
-    from mecanum.cli.common import check_common, fail, plain
+    from mecanum.cli.common import capped_warnings, check_common, fail, plain
 
     check_common(err, seed, None, estimator, jerk)
     check_fleet_policy(err, policy)
@@ -158,11 +150,8 @@ def load_fleet_checked(
         fail(err, "\n  ".join([f"scenario {scenario!r}{' with these options' if changed else ''} is invalid:"] + problems))
     fplan = found
     if warn:
-        lines = fleet_warnings(fleet, fplan)
-        for line in lines[:MAX_WARNINGS]:
-            plain(err, f"warning: {line}", "yellow")
-        if len(lines) > MAX_WARNINGS:
-            plain(err, f"warning: … and {len(lines) - MAX_WARNINGS} more (mecanum validate lists them all)", "yellow")
+        for line in capped_warnings(fleet_warnings(fleet, fplan)):
+            plain(err, line, "yellow")
     return fleet, fplan
 
 
@@ -222,11 +211,13 @@ def _run(err: Console, fleet: FleetScenario, fplan: FleetPlan, **kwargs: Any) ->
 # --- validate, plan ---------------------------------------------------------------------------
 
 
-def validate_fleet(scenario: str) -> None:
-    """``mecanum validate`` on a fleet: every problem one line each (exit 2), the warnings, then
-    ``ok: <name> (robots, missions, zones, hand-offs)``."""
-    from mecanum.cli.common import EXIT_BAD_INPUT
+def validate_fleet(scenario: str, strict: bool = False, everything: bool = False) -> None:
+    """``mecanum validate`` on a fleet: every problem one line each (exit 2), the warnings (at most
+    :data:`~mecanum.cli.common.MAX_WARNINGS` unless ``everything``; with ``strict`` a mission shorter
+    than its t_min is a problem), then ``ok: <name> (robots, missions, zones, hand-offs)``."""
+    from mecanum.cli.common import EXIT_BAD_INPUT, capped_warnings
     from mecanum.fleet.scenario import checked_plan, fleet_warnings
+    from mecanum.scenario.spec import infeasible_lines
     from mecanum.fleet.schema import load_fleet
     from mecanum.scenario.problems import ScenarioError
 
@@ -236,14 +227,17 @@ def validate_fleet(scenario: str) -> None:
         problems, source = list(exc.problems), exc.source or scenario
     else:
         (problems, found), source = checked_plan(fleet), scenario
+        if strict and not problems and found is not None:
+            problems = [f"robots[{i}].{line} (--strict)" for i, nm in enumerate(found.nominals)
+                        for line in infeasible_lines(nm, fleet.robots[i].name)]
     if problems:
         for problem in problems:
             typer.echo(problem, err=True)
         typer.echo(f"{len(problems)} problem(s) in {source}", err=True)
         raise typer.Exit(EXIT_BAD_INPUT)
     fplan = found
-    for line in fleet_warnings(fleet, fplan):
-        typer.echo(f"warning: {line}", err=True)
+    for line in capped_warnings(fleet_warnings(fleet, fplan), everything, "--all lists them"):
+        typer.echo(line, err=True)
     typer.echo(f"ok: {fleet.name} ({_counts(fleet, fplan)})")
 
 
@@ -327,6 +321,8 @@ def plan_fleet_cmd(console: Console, err: Console, scenario: str, strict: bool, 
     from rich import box
     from rich.table import Table
 
+    from rich.text import Text
+
     from mecanum.cli.common import plain
     from mecanum.fleet import propagate
     from mecanum.report.tables import plan_table
@@ -337,7 +333,7 @@ def plan_fleet_cmd(console: Console, err: Console, scenario: str, strict: bool, 
     if len(fleet.robots) <= PLAN_ROBOTS:
         for r, nominal in zip(fleet.robots, fplan.nominals):
             table = plan_table(nominal)
-            table.title = f"Plan — robot {r.name} (start {nominal.missions[0].nominal_start:.2f} s)"
+            table.title = Text(f"Plan — robot {r.name} (start {nominal.missions[0].nominal_start:.2f} s)")  # literally
             console.print(table)
     else:
         console.print(_robots_plan_table(fleet, fplan))
@@ -388,15 +384,6 @@ def plan_fleet_cmd(console: Console, err: Console, scenario: str, strict: bool, 
 # --- simulate ---------------------------------------------------------------------------------
 
 
-def _waited(result: FleetResult) -> dict[str, float]:
-    """Total time (s) each robot was held at dependencies (a wait never released counts to the end)."""
-    out = {n: 0.0 for n in result.names}
-    for w in result.waits:
-        end = w.until if math.isfinite(w.until) else float(result.robot(w.robot).time[-1])
-        out[w.robot] += max(end - w.since, 0.0)
-    return out
-
-
 def _robot_table(result: FleetResult) -> Table:
     from rich import box
     from rich.table import Table
@@ -406,7 +393,7 @@ def _robot_table(result: FleetResult) -> Table:
     table = Table(title=f"Robots — policy {result.policy}", title_justify="left", box=box.SIMPLE_HEAD)
     for col in ("robot", "missions", "nominal end s", "arrival s", "late s", "max δ s", "waits", "waited s", "messages"):
         table.add_column(col, justify="left" if col == "robot" else "right", no_wrap=True)
-    waited = _waited(result)
+    waited = result.time_held()
     for name, run in zip(result.names, result.runs):
         arrival = run.outcome.arrival_times[-1]
         table.add_row(
@@ -527,7 +514,8 @@ def compare_row(result: FleetResult) -> dict[str, Any]:
     """One policy's figures: global lateness (s), per-robot lateness (s) and its maximum, total
     wait at dependencies (s), messages sent, min separation (m), completed."""
     late = {n: float(r.lateness) for n, r in zip(result.names, result.runs)}
-    worst = max(late, key=lambda n: late[n])
+    top = max(late.values())
+    latest = [n for n, v in late.items() if v >= top - 1e-9]  # every robot tied at the most: none is "the latest"
     return {
         "policy": result.policy,
         "lateness": float(result.lateness),
@@ -535,9 +523,9 @@ def compare_row(result: FleetResult) -> dict[str, Any]:
         "completed": bool(result.completed),
         "on_time": bool(result.on_time()),
         "robot_lateness": late,
-        "max_robot_lateness": late[worst],
-        "latest_robot": worst,
-        "total_wait": float(sum(_waited(result).values())),
+        "max_robot_lateness": top,
+        "latest_robot": None if len(latest) == len(late) > 1 else ", ".join(latest),
+        "total_wait": float(sum(result.time_held().values())),
         "waits": len(result.waits),
         "messages": len(result.messages),
         "min_separation": float(result.min_separation) if math.isfinite(result.min_separation) else None,
@@ -561,14 +549,14 @@ def _compare_markdown(fleet: FleetScenario, rows: list[dict[str, Any]]) -> str:
         sep = "—" if r["min_separation"] is None else f"{r['min_separation']:.3f}"
         lines.append(
             f"| {r['policy']} | {'≥ ' if not r['completed'] else ''}{r['lateness']:+.3f} | {r['max_robot_lateness']:+.3f} | "
-            f"{md_text(r['latest_robot'])} | {r['total_wait']:.2f} | {r['messages']} | {sep} |"
+            f"{md_text(r['latest_robot'] or 'all tie')} | {r['total_wait']:.2f} | {r['messages']} | {sep} |"
         )
     return "\n".join(lines) + "\n"
 
 
 def compare_fleet_cmd(console: Console, err: Console, scenario: str, out: Path, *, seed: int | None, no_plots: bool) -> None:
-    """``mecanum compare`` on a fleet: the three fleet policies on the same seed; prints one table,
-    writes ``compare.json`` and ``compare.md`` (``--no-plots``: no figure is written either way)."""
+    """``mecanum compare`` on a fleet: every fleet policy on the same seed; prints one table, writes
+    ``compare.json``, ``compare.md`` and (unless ``--no-plots``) ``compare.png``."""
     from rich import box
     from rich.table import Table
 
@@ -589,7 +577,7 @@ def compare_fleet_cmd(console: Console, err: Console, scenario: str, out: Path, 
         for r in rows:
             table.add_row(
                 r["policy"], ("≥ " if not r["completed"] else "") + f"{r['lateness']:+.3f}", f"{r['max_robot_lateness']:+.3f}",
-                Text(r["latest_robot"]), f"{r['total_wait']:.2f}", str(r["messages"]),
+                Text(r["latest_robot"] or "all tie"), f"{r['total_wait']:.2f}", str(r["messages"]),
                 "—" if r["min_separation"] is None else f"{r['min_separation']:.3f}",
             )
         console.print(table)
@@ -601,6 +589,11 @@ def compare_fleet_cmd(console: Console, err: Console, scenario: str, out: Path, 
         write_json(o.stage / "compare.json", {"scenario": fleet.name, "fleet": True, "seed": fleet.seed,
                                                "robots": list(fleet.names), "policies": rows})
         write_text_atomic(o.stage / "compare.md", _compare_markdown(fleet, rows))
+        if not no_plots:
+            from mecanum.report.figures import save_figure
+            from mecanum.report.fleet.figures import fleet_compare_figure
+
+            save_figure(fleet_compare_figure(results), o.stage / "compare.png")
     wrote(console, out, o.written)
     failed = [f"{res.policy}: {line}" for res in results for line in res.failures]
     if failed:
@@ -612,7 +605,7 @@ def compare_fleet_cmd(console: Console, err: Console, scenario: str, out: Path, 
 
 def _robot_rows(batches: dict[str, FleetBatchResult], tolerance: float) -> list[dict[str, Any]]:
     """Per robot and policy: share of runs in which the robot's own missions ended on time and its
-    mean time held at dependencies (s)."""
+    mean time held at zone gates and at hand-offs (s)."""
     import numpy as np
 
     rows = []
@@ -624,6 +617,7 @@ def _robot_rows(batches: dict[str, FleetBatchResult], tolerance: float) -> list[
                 "on_time": float(np.mean(on[:, i])) if len(b) else None,
                 "mean_lateness": float(np.mean(b.robot_lateness[:, i])) if len(b) else None,
                 "mean_zone_wait": float(np.mean(b.zone_wait[:, i])) if len(b) else None,
+                "mean_handoff_wait": float(np.mean(b.handoff_wait[:, i])) if len(b) else None,
             })
     return rows
 
@@ -673,6 +667,11 @@ def montecarlo_fleet_cmd(
         header(console, fleet, fplan)
         _print_batches(console, batches, tol, runs)
         _write_batches(o.stage, fleet, batches, tol, runs)
+        if not no_plots:
+            from mecanum.report.figures import save_figure
+            from mecanum.report.fleet.figures import fleet_montecarlo_figure
+
+            save_figure(fleet_montecarlo_figure(batches, tol), o.stage / "montecarlo.png")
     wrote(console, out, o.written)
     import numpy as np
 
@@ -699,16 +698,18 @@ def _print_batches(console: Console, batches: dict[str, FleetBatchResult], tol: 
 
     table = Table(title=f"Monte Carlo — {runs} runs per policy, global mission on time ≤ {tol:g} s", title_justify="left",
                   box=box.SIMPLE_HEAD)
-    for col in ("policy", "runs", "on time", "mean late s", "p95 late s", "mean zone wait s", "collisions", "deadlocks",
-                "unfinished"):
-        table.add_column(col, justify="left" if col == "policy" else "right", no_wrap=True)
+    for col in ("policy", "runs", "on time", "mean late s", "p95 late s", "zone wait s", "hand-off wait s",
+                "unreleased", "collisions", "deadlocks", "unfinished"):
+        table.add_column(col, justify="left" if col == "policy" else "right", no_wrap=col == "policy")
     for r in fleet_batch_rows(batches, tol):
         table.add_row(r["label"], str(r["runs"]), pct(r["on_time"]), num(r["mean_lateness"], "+.3f"),
                       num(r["p95_lateness"], "+.3f"), num(r["mean_zone_wait"], ".3f"),
+                      num(r["mean_handoff_wait"], ".3f"), Text(str(r["unreleased"]), "yellow" if r["unreleased"] else ""),
                       Text(str(r["collisions"]), "bold red" if r["collisions"] else ""),
                       Text(str(r["deadlocks"]), "bold red" if r["deadlocks"] else ""), str(r["unfinished"]))
     console.print(table)
-    robots = Table(title="Per robot — its own missions on time / mean time held at dependencies (s)", title_justify="left",
+    robots = Table(title="Per robot — its own missions on time / mean time held at zones + at hand-offs (s)",
+                   title_justify="left",
                    box=box.SIMPLE_HEAD)
     robots.add_column("robot", no_wrap=True)
     for p in batches:
@@ -719,7 +720,8 @@ def _print_batches(console: Console, batches: dict[str, FleetBatchResult], tol: 
         cells = []
         for p in batches:
             row = next(r for r in per if r["policy"] == p and r["robot"] == name)
-            cells.append(f"{pct(row['on_time'])} / {num(row['mean_zone_wait'], '.2f')}")
+            cells.append(f"{pct(row['on_time'])} / {num(row['mean_zone_wait'], '.2f')} + "
+                         f"{num(row['mean_handoff_wait'], '.2f')}")
         robots.add_row(Text(name), *cells)
     console.print(robots)
     hit = sum(int(b.collision.sum()) for b in batches.values())
@@ -747,23 +749,25 @@ def _write_batches(stage: Path, fleet: FleetScenario, batches: dict[str, FleetBa
     lines = [f"# Fleet Monte Carlo — {md_text(fleet.name)}", "",
              f"{runs} runs per policy (seeds {fleet.seed} … {fleet.seed + runs - 1}); on time: at most {tol:g} s late.", "",
              fleet_batch_table(batches, tol), "## Per robot", "",
-             "| policy | robot | on time (%) | mean lateness (s) | mean zone wait (s) |", "|---|---|---|---|---|"]
+             "| policy | robot | on time (%) | mean lateness (s) | mean zone wait (s) | mean hand-off wait (s) |",
+             "|---|---|---|---|---|---|"]
     for r in per:
         on = "—" if r["on_time"] is None else f"{100 * r['on_time']:.1f}"
         late = "—" if r["mean_lateness"] is None else f"{r['mean_lateness']:+.3f}"
         wait = "—" if r["mean_zone_wait"] is None else f"{r['mean_zone_wait']:.3f}"
-        lines.append(f"| {r['policy']} | {md_text(r['robot'])} | {on} | {late} | {wait} |")
+        hand = "—" if r["mean_handoff_wait"] is None else f"{r['mean_handoff_wait']:.3f}"
+        lines.append(f"| {r['policy']} | {md_text(r['robot'])} | {on} | {late} | {wait} | {hand} |")
     write_text_atomic(stage / "montecarlo.md", "\n".join(lines) + "\n")
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(("policy", "seed", "lateness", "completed", "on_time", "min_separation", "collision", "deadlock", "messages",
-                "zone_wait"))
+                "zone_wait", "handoff_wait", "unreleased"))
     for p, b in batches.items():
         on = b.on_time(tol)
         for k in range(len(b)):
             w.writerow((p, int(b.seeds[k]), repr(float(b.lateness[k])), int(b.completed[k]), int(on[k]),
                         repr(float(b.min_separation[k])), int(b.collision[k]), int(b.deadlock[k]), int(b.messages[k]),
-                        repr(float(b.zone_wait[k].sum()))))
+                        repr(float(b.zone_wait[k].sum())), repr(float(b.handoff_wait[k].sum())), int(b.unreleased[k])))
     write_text_atomic(stage / "montecarlo_runs.csv", buf.getvalue())
 
 

@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Optional
 
 import typer
+
+from mecanum.cli.common import RUNS_MAX, WORKERS_MAX, out_path
 
 if TYPE_CHECKING:
     from mecanum.scenario.spec import Scenario
@@ -32,7 +35,7 @@ def _warm(scenarios: Sequence[Scenario]) -> int:
     from mecanum.cli.common import lean_cache_loads
     from mecanum.sweep import warm_worker
 
-    lean_cache_loads()
+    lean_cache_loads(announce=False)
     return warm_worker(scenarios)
 
 
@@ -47,9 +50,11 @@ def sweep_cmd(
             "(1.5, catch-up or \"catch-up\", [-2,-2,-20]); repeat for more axes.",
         ),
     ] = None,
-    runs: Annotated[int, typer.Option("--runs", help="Runs per grid point (seeds seed … seed+runs−1).", min=1)] = 100,
+    runs: Annotated[int, typer.Option("--runs", help=f"Runs per grid point (seeds seed … seed+runs−1), 1 … {RUNS_MAX:,}.",
+                                      min=1, max=RUNS_MAX)] = 100,
     workers: Annotated[
-        int, typer.Option("--workers", help="Worker processes of the local Dask cluster (0: every core).", min=0)
+        int, typer.Option("--workers", help=f"Worker processes of the local Dask cluster (0: every core; at most "
+                                            f"{WORKERS_MAX}).", min=0, max=WORKERS_MAX)
     ] = 0,
     scheduler: Annotated[
         Optional[str], typer.Option("--scheduler", help="Use this running Dask scheduler (tcp://host:port) instead.")
@@ -62,7 +67,7 @@ def sweep_cmd(
         Optional[float], typer.Option("--tolerance", help="On time means at most this late (s).", show_default="0.1")
     ] = None,
     block: Annotated[int, typer.Option("--block", help="Runs per Dask task.", min=1)] = BLOCK_DEFAULT,
-    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("mecanum-out"),
+    out: Annotated[Path, typer.Option("--out", help="Output folder.", parser=out_path)] = Path("mecanum-out"),
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Do not write sweep.png.")] = False,
 ) -> None:
     """A grid of Monte Carlo studies on Dask: write sweep.nc (xarray Dataset), sweep.csv, sweep.png.
@@ -85,8 +90,10 @@ def sweep_cmd(
 
     console, err = make_console(), make_console(stderr=True)
     check_seed(err, seed, runs)
+    if scheduler is not None and not re.fullmatch(r"(tcp://[^\s/]+:\d{1,5}|inproc://\S+)", scheduler):
+        fail(err, f"--scheduler: must be a Dask scheduler address tcp://HOST:PORT (or inproc://…), got {scheduler!r}")
     check_finite(err, "--tolerance", tolerance, 0.0, TOLERANCE_MAX, " s")
-    sc = load_checked(err, scenario, seed, policy, False)
+    sc = load_checked(err, scenario, seed, policy, False, command="mecanum sweep")
     if not grid:
         fail(err, "--grid: give at least one KEY=V1,V2,... (e.g. --grid robot.v_max=1.2,1.8)")
     _need_the_sweep_extra(err)

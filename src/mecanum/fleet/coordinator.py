@@ -46,6 +46,7 @@ from mecanum.fleet.scenario import (
     fleet_policy_problem,
     plan_fleet,
     reached,
+    robot_horizon,
     robot_policy,
     robot_seed,
     stop_point,
@@ -198,10 +199,12 @@ class FleetDecisions:
 
 def _specs(fleet: FleetScenario, seed: int, policy: str) -> tuple[Scenario, ...]:
     specs = []
+    first = min(r.scenario.global_mission.start_time for r in fleet.robots)
     for i, r in enumerate(fleet.robots):
         sc = r.scenario
-        if fleet.horizon is not None and sc.horizon != fleet.horizon:
-            sc = sc.with_changes(horizon=fleet.horizon)
+        own = robot_horizon(fleet.horizon, sc.global_mission.start_time, first, sc.controller.sample_time)
+        if fleet.horizon is not None and sc.horizon != own:
+            sc = sc.with_changes(horizon=own)
         specs.append(resolve(sc, robot_seed(seed, i), robot_policy(policy)))  # type: ignore[arg-type]
     return tuple(specs)
 
@@ -870,12 +873,13 @@ class FleetCoordinator:
                 ok = (p.p_end >= q - AT_GATE * np.maximum(1.0, np.abs(q))) & (t <= t_end + 1e-9)
                 happened[rest] = np.where(ok, t, math.nan)
         waits: list[Wait] = []
+        last = [rb.end(self.n_cap[rb.i]) for rb in robots]
         for rb in robots:
-            if rb.waiting is not None:
+            if rb.waiting is not None and rb.wait_since <= rb.t0 + rb.ts * last[rb.i] + 1e-9:
+                # held at the end; a gate it would have reached only after its run ended held nothing
                 rb.waits.append(Wait(rb.name, self.graph.labels[rb.waiting], self.waits_for(rb.waiting), rb.wait_since, math.nan,
                                      self.gate_kind(rb.waiting)))
             waits.extend(rb.waits)
-        last = [rb.end(self.n_cap[rb.i]) for rb in robots]
         deadlock, unfinished = _unfinished(robots, last, self.n_cap, self.cross_pred, happened, self.graph)
         wait_time = np.array([sum(w.until - w.since for w in rb.waits if math.isfinite(w.until)) for rb in robots])
         return FleetDecisions(

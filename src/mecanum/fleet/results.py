@@ -11,7 +11,7 @@ Times in s, distances in m.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -211,6 +211,21 @@ class FleetResult:
                        f"t = {t:.2f} s; {cause}")
         return tuple(out)
 
+    def time_held(self, kind: WaitKind | None = None) -> dict[str, float]:
+        """Per robot, the total time (s) it was held at its gates — zones, hand-offs or both (``kind``
+        None) — a wait never released counted to the end of the robot's run."""
+        out = {n: 0.0 for n in self.names}
+        for w in self.waits:
+            if kind is None or w.kind == kind:
+                end = w.until if math.isfinite(w.until) else float(self.robot(w.robot).time[-1])
+                out[w.robot] += max(end - w.since, 0.0)
+        return out
+
+    @property
+    def unreleased(self) -> int:
+        """How many waits were never released (each counted to the end of its robot's run)."""
+        return sum(not math.isfinite(w.until) for w in self.waits)
+
     def robot(self, name: str) -> SimulationResult:
         """The run of the robot named ``name``."""
         return self.runs[self.names.index(name)]
@@ -265,7 +280,12 @@ class FleetBatchResult:
         Per robot (s).
     robot_completed : ndarray of bool, shape (R, n)
     zone_wait : ndarray, shape (R, n)
-        Total time each robot was held at dependencies (s).
+        Total time each robot was held at zone gates (s; a wait never released counted to the end
+        of its run: :meth:`FleetResult.time_held`).
+    handoff_wait : ndarray, shape (R, n)
+        The same at hand-offs (s).
+    unreleased : ndarray of int, shape (R,)
+        Waits never released in each run (counted to the end of the run in the two above).
     min_separation : ndarray, shape (R,)
         Smallest centre distance of any pair (m).
     collision : ndarray of bool, shape (R,)
@@ -291,6 +311,8 @@ class FleetBatchResult:
     messages: NDArray[np.int64]
     deadlock: NDArray[np.bool_]
     failures: tuple[RunFailure, ...] = ()
+    handoff_wait: Array = field(default_factory=lambda: np.zeros((0, 0)))
+    unreleased: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def __len__(self) -> int:
         return int(self.seeds.size)

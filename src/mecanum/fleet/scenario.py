@@ -19,6 +19,7 @@ from __future__ import annotations
 import bisect
 import math
 import numbers
+import unicodedata
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -44,7 +45,7 @@ from mecanum.model.missions import NominalPlan, plan
 from mecanum.model.profiles import MotionLimits, PiecewiseProfile, plan_stop
 from mecanum.model.sensors import CircleObstacle
 from mecanum.scenario.problems import RANGES, SEED_MAX, TEXT_MAX, Range, ScenarioError, check_text, echo
-from mecanum.scenario.spec import Scenario
+from mecanum.scenario.spec import Scenario, infeasible_lines, unit_warnings
 from mecanum.sim.lanes import sample_index
 
 __all__ = [
@@ -118,7 +119,8 @@ MARGIN_WARN = 0.1
 def name_problems(p: list[str], table: str, i: int, name: object, limit: int, seen: dict[str, int]) -> str | None:
     """Check the name of entry ``i`` of ``table`` (``robots``, ``fleet.zones``): a text of at most
     ``limit`` characters without control characters, not empty, not the name of an earlier entry
-    (``seen``: name → index, updated with a good name). Appends the problem to ``p`` and returns its
+    (``seen``: name → index, updated with a good name; nor one that differs from an earlier name only
+    in case or Unicode normalisation, :func:`name_key`). Appends the problem to ``p`` and returns its
     kind — ``"text"`` (not such a text), ``"empty"``, ``"taken"`` — or None for a good name."""
     path, before = f"{table}[{i}].name", len(p)
     check_text(p, path, name, limit)
@@ -130,8 +132,24 @@ def name_problems(p: list[str], table: str, i: int, name: object, limit: int, se
     if name in seen:
         p.append(f"{path}: {echo(name)} is already the name of {table}[{seen[name]}]")  # type: ignore[index]
         return "taken"
+    folded = _FOLDED + name_key(name)  # type: ignore[arg-type]
+    if folded in seen:  # the same name to a reader: differs only in case or Unicode normalisation
+        p.append(f"{path}: {echo(name)} differs from the name of {table}[{seen[folded]}] only in case or Unicode "
+                 "form; names must differ to a reader")
+        return "taken"
     seen[name] = i  # type: ignore[index]
+    seen[folded] = i
     return None
+
+
+#: The prefix of the folded names :func:`name_problems` keeps in ``seen`` beside the names as
+#: written (a control character: never part of a name, which refuses them).
+_FOLDED = "\x00"
+
+
+def name_key(name: str) -> str:
+    """A name as a reader tells names apart: NFC-normalised and case-folded."""
+    return unicodedata.normalize("NFC", name).casefold()
 
 
 def robot_seed(seed: int, index: int) -> int:
@@ -142,6 +160,16 @@ def robot_seed(seed: int, index: int) -> int:
         return int(seed)
     word = np.random.SeedSequence([int(seed), int(index)]).generate_state(1, np.uint64)[0]
     return int(word) & SEED_MAX
+
+
+def robot_horizon(horizon: float | None, start: float, first: float, sample_time: float) -> float | None:
+    """A robot's own horizon (s, from its start) under the fleet's ``horizon`` (s, on the fleet's
+    clock from the first robot's start ``first``): what is left of it at the robot's ``start`` (s),
+    at least one sample (``sample_time``, s: a robot starting after the fleet's horizon runs one
+    sample); None with no horizon."""
+    if horizon is None:
+        return None
+    return max(float(horizon) - (float(start) - float(first)), float(sample_time))
 
 
 def robot_policy(policy: str) -> str:
@@ -193,7 +221,9 @@ class FleetScenario:
     seed : int
         The run's seed; robot i's noise uses :func:`robot_seed`.
     horizon : float or None
-        Simulated span (s) per robot; ``None``: until every robot has completed.
+        Simulated span (s) of the fleet, on its clock from the first robot's start (each robot's
+        own horizon is what is left of it at its start, :func:`robot_horizon`); ``None``: until every
+        robot has completed.
     """
 
     name: str
@@ -242,7 +272,8 @@ class FleetScenario:
         """A copy with some fields replaced, checked again (raises :class:`ScenarioError`).
 
         Changing ``seed``, ``policy`` or ``horizon`` also sets every robot's scenario accordingly
-        (seed :func:`robot_seed`, policy ``none`` or ``catch-up``, the horizon (s)).
+        (seed :func:`robot_seed`, policy ``none`` or ``catch-up``, the horizon (s):
+        :func:`robot_horizon`).
         """
         unknown = [k for k in changes if k not in FleetScenario.__dataclass_fields__]
         if unknown:
@@ -264,7 +295,9 @@ class FleetScenario:
                 if "policy" in per_robot:
                     kw["policy"] = per_robot["policy"]
                 if "horizon" in per_robot:
-                    kw["horizon"] = per_robot["horizon"]
+                    first = min(x.scenario.global_mission.start_time for x in self.robots)
+                    kw["horizon"] = robot_horizon(per_robot["horizon"], r.scenario.global_mission.start_time,  # type: ignore[arg-type]
+                                                  first, r.scenario.controller.sample_time)
                 try:
                     robots.append(FleetRobot(r.name, r.scenario.with_changes(**kw)))
                 except ScenarioError as err:
@@ -290,6 +323,10 @@ def _fleet_object_problems(fleet: FleetScenario) -> list[str]:
         p.append(f"seed: {msg}")
     if fleet.horizon is not None and (msg := RANGES["horizon"].problem(fleet.horizon)) is not None:
         p.append(f"horizon: {msg}")
+    elif fleet.horizon is not None and fleet.robots and all(isinstance(r, FleetRobot) for r in fleet.robots):
+        ts = max(r.scenario.controller.sample_time for r in fleet.robots)
+        if fleet.horizon < ts:
+            p.append(f"horizon: must be at least the sample time ({ts:g} s), got {echo(fleet.horizon)}")
     if (problem := fleet_policy_problem(fleet.policy)) is not None:
         p.append(f"fleet.policy: {problem}, got {echo(fleet.policy)}")
     for key, rng in (("margin", MARGIN_RANGE), ("message_latency", LATENCY_RANGE), ("message_loss", LOSS_RANGE)):
@@ -634,12 +671,9 @@ def fleet_warnings(fleet: FleetScenario, fleet_plan: FleetPlan | None = None) ->
         except (GraphError, ZoneError):
             return out
     for i, nm in enumerate(fleet_plan.nominals):
-        for j, pm in enumerate(nm.missions):
-            if pm.mission.duration < pm.t_min:
-                out.append(
-                    f"robots[{i}].missions[{j}].duration: {pm.mission.duration:g} s is below its t_min "
-                    f"{pm.t_min:.3f} s: {fleet.robots[i].name} will be {pm.t_min - pm.mission.duration:.3f} s late"
-                )
+        out += [f"robots[{i}].{line}" for line in infeasible_lines(nm, fleet.robots[i].name)]
+    for i, r in enumerate(fleet.robots):
+        out += [f"robots[{i}].{line}" for line in unit_warnings(r.scenario)]
     if len(fleet.robots) > 1 and fleet.margin < MARGIN_WARN:
         out.append(
             f"fleet.margin: {fleet.margin:g} m leaves the robots' tracking error no room (robots are gated on "

@@ -34,14 +34,15 @@ from mecanum.fleet.scenario import (
     FleetScenario,
     fleet_policy_problem,
     name_problems,
+    robot_horizon,
     robot_policy,
     robot_seed,
 )
 from mecanum.model.missions import GlobalMission
 from mecanum.model.sensors import Blockage
 from mecanum.scenario.files import builtin_scenarios, dump_scenario, read_document, toml_table
-from mecanum.scenario.problems import TEXT_MAX, ScenarioError, check_text, echo
-from mecanum.scenario.schema import Point, is_fleet_document, parse_scenario
+from mecanum.scenario.problems import RANGES, TEXT_MAX, ScenarioError, check_text, echo
+from mecanum.scenario.schema import DEFAULT_SAMPLE_TIME, Point, is_fleet_document, parse_scenario
 from mecanum.scenario.spec import Scenario
 
 __all__ = ["FleetTableDoc", "ZoneDoc", "FLEET_TOP", "FLEET_TABLE", "ROBOT_KEYS", "ROBOT_TABLES", "ROBOT_SCALARS", "HANDOFF_KEYS",
@@ -457,6 +458,10 @@ def _one_clock(scenarios: list[Scenario | None], raw_robots: list[dict[str, Any]
                 )
 
 
+#: A mission number in a hand-off reference ``"<robot>.<number>"``: ASCII digits, no sign, no space.
+_MISSION_NUMBER = re.compile(r"[0-9]{1,9}")
+
+
 def _handoffs(pending: list[list[tuple[str, float, str]]], names: list[str], seen: dict[str, int],
               raw_robots: list[dict[str, Any]], p: list[str]) -> list[Handoff]:
     """The hand-offs ``after = "<robot>.<mission>"`` resolved to (robot, mission number) pairs."""
@@ -474,7 +479,7 @@ def _handoffs(pending: list[list[tuple[str, float, str]]], names: list[str], see
                 p.append(f"{path}.after: {echo(ref)} is a mission of this robot; a hand-off is between two robots")
                 continue
             listed = _mission_names(raw_robots[seen[other]])
-            if mission.isdigit():
+            if _MISSION_NUMBER.fullmatch(mission):  # the grammar: ASCII digits only ("²", "①" are names)
                 number = int(mission)
                 if not 1 <= number <= len(listed):
                     p.append(f"{path}.after: {other} has no mission {number} (missions 1 to {len(listed)})")
@@ -514,8 +519,14 @@ def parse_fleet(document: dict[str, Any], source: str = "") -> FleetScenario:
     scenarios: list[Scenario | None] = []
     shared_problems: list[str] = []
     pending: list[list[tuple[str, float, str]]] = []  # per robot: (reference, lag, path of its mission)
+    starts = [_start_time(i, r, None) if isinstance(r, dict) else 0.0 for i, r in enumerate(raw_robots)]
     for i, r in enumerate(raw_robots):
         doc, links, index, originals = _robot_file_document(i, r, shared, names[i], seed, policy, horizon, p)
+        if horizon is not None and RANGES["horizon"].problem(horizon) is None:  # a bad one is said at the top
+            ctl = doc.get("controller")
+            ts = ctl.get("sample_time", DEFAULT_SAMPLE_TIME) if isinstance(ctl, dict) else DEFAULT_SAMPLE_TIME
+            ts = ts if RANGES["sample_time"].problem(ts) is None else RANGES["horizon"].lo
+            doc["horizon"] = robot_horizon(horizon, starts[i], min(starts), ts)  # type: ignore[arg-type]
         pending.append(links)
         try:
             sc: Scenario | None = parse_scenario(doc)

@@ -136,22 +136,44 @@ def _zones(dec: FleetDecisions, names: Sequence[str]) -> tuple[ZoneRecord, ...]:
     return tuple(out)
 
 
-def _positions(runs: Sequence[SimulationResult], of: str = "state") -> tuple[np.ndarray, float, float]:
-    """Every robot's true position (``of="state"``) or reference position (``"reference_pose"``)
-    on the common clock, (n, N, 2) (m): parked at its start before its first sample and at its last
-    position after its last one; the clock's start and step (s)."""
+def _clock(runs: Sequence[SimulationResult]) -> tuple[np.ndarray, list[tuple[int, int]], float, float]:
+    """The samples of the common clock where any robot moves (K,) — where every robot is parked
+    (before the first start, between one robot's end and another's late start) the positions do
+    not change, so one sample stands for the whole gap —, each robot's span [first, last + 1) on
+    that clock, and the clock's start and step (s)."""
     ts = runs[0].scenario.controller.sample_time
     T0 = min(float(r.time[0]) for r in runs)
-    T1 = max(float(r.time[-1]) for r in runs)
-    N = int(round((T1 - T0) / ts)) + 1
-    pos = np.empty((len(runs), N, 2))
-    for i, r in enumerate(runs):
+    spans = []
+    for r in runs:
         off = int(round((float(r.time[0]) - T0) / ts))
-        xy = getattr(r, of)[:, :2]
-        pos[i, :off] = xy[0]
-        pos[i, off:off + len(xy)] = xy[: N - off]
-        pos[i, off + len(xy):] = xy[-1]
-    return pos, T0, ts
+        spans.append((off, off + len(r.time)))
+    keep: list[np.ndarray] = []
+    end = -1  # the union of the spans, each gap after it kept as one sample
+    for lo, hi in sorted(spans):
+        if lo > end:
+            if end >= 0:
+                keep.append(np.array([end], dtype=np.int64))  # the gap: everyone parked
+            keep.append(np.arange(lo, hi, dtype=np.int64))
+        elif hi > end:
+            keep.append(np.arange(end, hi, dtype=np.int64))
+        end = max(end, hi)
+    return np.concatenate(keep), spans, T0, ts
+
+
+def _positions(runs: Sequence[SimulationResult], ks: np.ndarray, spans: Sequence[tuple[int, int]],
+               of: str = "state") -> np.ndarray:
+    """Every robot's true position (``of="state"``) or reference position (``"reference_pose"``)
+    at the clock's samples ``ks`` (:func:`_clock`), (n, K, 2) (m): parked at its start before its
+    first sample and at its last position after its last one."""
+    pos = np.empty((len(runs), ks.size, 2))
+    for i, (r, (off, stop)) in enumerate(zip(runs, spans)):
+        pos[i] = getattr(r, of)[np.clip(ks - off, 0, stop - off - 1), :2]
+    return pos
+
+
+#: Floats (8 B) the separation search holds at once: the clock is searched in chunks of samples so
+#: that memory follows this, not the fleet's span × robots (a 19,000 s mission among 1,000 robots).
+_CHUNK_FLOATS = 1 << 23
 
 
 #: Samples per block of the separation search.
@@ -170,11 +192,17 @@ def separation(runs: Sequence[SimulationResult], radii: Sequence[float] | None =
 
     if len(runs) < 2:
         return math.inf, (math.nan, "", "")
-    pos, T0, ts = _positions(runs, of)
+    ks, spans, T0, ts = _clock(runs)
     rad = np.zeros(len(runs)) if radii is None else np.asarray(radii, dtype=float)
-    best, k, a, b = pair_clearance(pos, rad, _BLOCK)
+    chunk = max(_BLOCK, _CHUNK_FLOATS // (2 * len(runs)) // _BLOCK * _BLOCK)
+    best, where = math.inf, (0, 0, 1)
+    for c0 in range(0, ks.size, chunk):  # chunks of samples, in time order: the first minimum is kept
+        kc = ks[c0:c0 + chunk]
+        d, k, a, b = pair_clearance(_positions(runs, kc, spans, of), rad, _BLOCK)
+        if d < best:
+            best, where = float(d), (int(kc[int(k)]), int(a), int(b))
     names = [r.scenario.name for r in runs]
-    return float(best), (T0 + ts * int(k), names[int(a)], names[int(b)])
+    return best, (T0 + ts * where[0], names[where[1]], names[where[2]])
 
 
 def simulate_fleet(
@@ -281,18 +309,16 @@ def simulate_fleet_batch(
             failures.append(RunFailure(int(s), str(exc)))
         else:
             touch = res.collided
-            wait = np.zeros(len(fleet.robots))
-            for w in res.waits:
-                if math.isfinite(w.until):
-                    wait[fleet.names.index(w.robot)] += w.until - w.since
+            zone, handoff = res.time_held("zone"), res.time_held("hand-off")
             rows.append((res.lateness, res.completed, [r.outcome.lateness for r in res.runs],
-                         [r.outcome.completed for r in res.runs], wait, res.min_separation, touch, len(res.messages),
-                         bool(res.deadlock)))
+                         [r.outcome.completed for r in res.runs], [zone[n] for n in fleet.names], res.min_separation,
+                         touch, len(res.messages), bool(res.deadlock), [handoff[n] for n in fleet.names],
+                         res.unreleased))
             ok.append(int(s))
         if progress is not None:
             progress(j + 1, len(seeds))
     n = len(fleet.robots)
-    col = list(zip(*rows)) if rows else [[]] * 9
+    col = list(zip(*rows)) if rows else [[]] * 11
     return FleetBatchResult(
         scenario=fleet,
         policy=policy,
@@ -308,4 +334,6 @@ def simulate_fleet_batch(
         messages=np.array(col[7], dtype=np.int64),
         deadlock=np.array(col[8], dtype=bool),
         failures=tuple(failures),
+        handoff_wait=np.array(col[9], dtype=float).reshape(-1, n),
+        unreleased=np.array(col[10], dtype=np.int64),
     )

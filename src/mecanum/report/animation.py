@@ -9,7 +9,7 @@ the frame count is bounded (``max_frames``) before anything is drawn.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
@@ -55,17 +55,28 @@ def frame_times(result: SimulationResult, fps: float, speed: float) -> np.ndarra
 
 class GifStream:
     """Writes a GIF one frame at a time: the header with the first frame, then each frame with its
-    own palette (local colour table), the trailer at :meth:`close`. Holds one frame at a time."""
+    own palette (local colour table), the trailer at :meth:`close`. Holds one frame at a time.
+    With ``palette`` (frames, RGBA, standing for the whole animation) one 256-colour palette is made
+    from them once and every frame is mapped onto it (no dithering) — ~30× cheaper than a palette per
+    frame, for figures of flat colours that those frames show all of."""
 
-    def __init__(self, fh: IO[bytes], fps: float) -> None:
+    def __init__(self, fh: IO[bytes], fps: float, palette: Sequence[np.ndarray] = ()) -> None:
+        from PIL import Image
+
         self.fh = fh
         self.duration = max(int(round(1000.0 / fps)), 10)  # ms; GIF stores centiseconds
         self.frames = 0
+        self.palette = None
+        if len(palette):
+            mosaic = np.concatenate([np.ascontiguousarray(f[..., :3]) for f in palette], axis=0)
+            self.palette = Image.fromarray(mosaic).quantize(256, method=Image.Quantize.MEDIANCUT)
 
     def add(self, rgba: np.ndarray) -> None:
         from PIL import GifImagePlugin, Image
 
-        frame = Image.fromarray(np.ascontiguousarray(rgba[..., :3])).quantize(256, method=Image.Quantize.MEDIANCUT)
+        image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]))
+        frame = (image.quantize(256, method=Image.Quantize.MEDIANCUT) if self.palette is None else
+                 image.quantize(palette=self.palette, dither=Image.Dither.NONE))
         if self.frames == 0:
             header, _ = GifImagePlugin.getheader(frame, info={"loop": 0, "duration": self.duration})
             for chunk in header:

@@ -451,13 +451,16 @@ def errors_figure(result: SimulationResult) -> Figure:
 
 def compare_figure(results: Sequence[SimulationResult], labels: Sequence[str] | None = None) -> Figure:
     """δ(t) (s) of several runs (e.g. one per policy) on one axis, and their reference speeds (m/s),
-    against time (s). The legends stand beside the axes, so no curve is hidden under them."""
+    against time (s). The legends stand beside the axes, and each curve is drawn thinner and on top
+    of the one before, so a curve equal to another (catch-up and deadline with nothing to catch up)
+    still shows, as a thin line inside a thick one."""
     fig, (ax_d, ax_v) = _figure(2)
     names: list[Text] = []
     for i, r in enumerate(results):
         label = user_text(r.policy if labels is None else labels[i], TEXT_LIMIT, legend=True)
-        line = ax_d.plot(r.time, r.delay, lw=2, label=label)[0]
-        ax_v.plot(r.time, r.reference.speed(r.time), lw=1.2, color=line.get_color(), label=label)
+        line = ax_d.plot(r.time, r.delay, lw=max(3.2 - 1.0 * i, 0.8), zorder=2 + i, label=label)[0]
+        ax_v.plot(r.time, r.reference.speed(r.time), lw=max(2.4 - 0.7 * i, 0.7), zorder=2 + i, color=line.get_color(),
+                  label=label)
     if results:
         names = _context(ax_d, results[0], legend=False)
         ax_v.axhline(results[0].plan.limits.v_max, color="k", ls=":", lw=1, label="v_max")

@@ -108,6 +108,43 @@ def contact_lines(result: SimulationResult, name: Callable[[str], str] = str) ->
     ]
 
 
+def compensated_text(o) -> str:  # type: ignore[no-untyped-def]
+    """When an obstacle's delay was compensated (s), as every report says it: ``—`` for an obstacle
+    the run never met (nothing to compensate), "not compensated" for a delay still there at the next
+    obstacle or the end."""
+    if o.met_at is None:
+        return "—"
+    return "not compensated" if o.compensated_at is None else f"{o.compensated_at:.2f}"
+
+
+def outcome_lines(result: SimulationResult, name: Callable[[str], str] = str) -> list[tuple[str, str]]:
+    """What the run achieved, as (level, line): ``"info"`` how well the robot followed (wheel
+    saturation, largest position error, m) — always; ``"fail"`` each mission whose goal the robot
+    never came within the goal tolerance of, and the run not completed (distance left, m);
+    ``"warn"`` a robot that could not follow its reference, with what to change. ``name`` formats
+    a mission's name (the Markdown report escapes it)."""
+    sc = result.scenario
+    out = [("info", f"tracking: wheel commands saturated in {100 * result.outcome.saturated_fraction:.1f} % of the "
+                    f"samples, largest position error {result.max_position_error:.3g} m")]
+    for pm, ok, arrival, off in zip(result.plan.missions, result.reached(), result.arrival_times(),
+                                     result.goal_errors_at_arrival()):
+        if not ok and arrival is not None:
+            out.append(("fail", f"{name(pm.mission.name)} not reached: the robot never came within "
+                                f"{sc.goal_tolerance:g} m of its goal ({off:.3g} m from it when the reference "
+                                f"arrived, {arrival:.2f} s)"))
+    if not result.completed:
+        left = result.distance_left()
+        cut = result.arrival_times()[-1] is None
+        why = (f"the run ended at {result.time[-1]:.2f} s (its horizon or sample budget) before the last goal" if cut
+               else f"the robot did not reach the last goal by the end, {result.time[-1]:.2f} s")
+        if left is not None:
+            why += f" ({left:.3g} m from it)"
+        out.append(("fail", f"not completed: {why}; the lateness is a lower bound"))
+    if (problem := result.following_problem()) is not None:
+        out.append(("warn", problem))
+    return out
+
+
 def contact_count(batch: BatchResult) -> int:
     """How many runs of ``batch`` touched a geometric obstacle (``batch.contact``)."""
     return int(np.count_nonzero(batch.contact))
@@ -140,11 +177,9 @@ def mission_rows(result: SimulationResult) -> list[dict[str, Any]]:
     arrivals = result.arrival_times()
     lateness = result.delays_at_arrival()
     missions = []
-    for pm, arrival, late, robot in zip(result.plan.missions, arrivals, lateness, result.robot_arrival_times()):
-        k = None if arrival is None else int(np.searchsorted(result.time, arrival))
-        goal_error = None
-        if k is not None:
-            goal_error = float(math.hypot(*(np.asarray(pm.mission.goal) - result.state[k, :2])))
+    for pm, arrival, late, robot, goal_error, ok in zip(result.plan.missions, arrivals, lateness,
+                                                         result.robot_arrival_times(), result.goal_errors_at_arrival(),
+                                                         result.reached()):
         missions.append(
             {
                 "name": pm.mission.name,
@@ -165,6 +200,7 @@ def mission_rows(result: SimulationResult) -> list[dict[str, Any]]:
                 "delay_at_arrival": late,
                 "robot_arrival_time": robot,
                 "position_error_at_arrival": goal_error,
+                "reached": ok,
             }
         )
     return missions
@@ -192,6 +228,9 @@ def summary(result: SimulationResult) -> dict[str, Any]:
         "start_time": float(result.time[0]),
         "end_time": float(result.time[-1]),
         "completed": result.completed,
+        "distance_left": result.distance_left(),
+        "max_position_error": result.max_position_error,
+        "follow_warning": result.following_problem(),
         "missions": missions,
         "tracking_error": {
             **stats("state"),

@@ -8,20 +8,20 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from mecanum.model.metrics import PAPER_TABLE2
-from mecanum.report.files import contact_lines, write_text_atomic
+from mecanum.report.files import compensated_text, contact_lines, outcome_lines, write_text_atomic
 
 if TYPE_CHECKING:
     from mecanum.sim.simulate import SimulationResult
 
 __all__ = ["md_text", "report_markdown", "write_report"]
 
-_MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#|~>$])")
+_MD_SPECIAL = re.compile(r"([\\`*_\[\]#|~>$])")
 
 
 def md_text(text: str) -> str:
     """User text (a name, a description) for Markdown, shown literally: on one line, the Markdown
     punctuation that could act inline backslash-escaped (``|`` cannot end a table cell, ``[x](y)``
-    is no link, ``$x$`` no math, ``# x`` no heading), ``<`` and ``&`` as entities (no HTML)."""
+    is no link — its brackets escaped, so parentheses stay as written, ``$x$`` no math, ``# x`` no heading), ``<`` and ``&`` as entities (no HTML)."""
     text = " ".join(str(text).split())
     return _MD_SPECIAL.sub(r"\\\1", text.replace("&", "&amp;").replace("<", "&lt;"))
 
@@ -71,18 +71,26 @@ def report_markdown(result: SimulationResult, figures: Mapping[str, str | Path] 
         "| mission | distance (m) | duration (s) | t_min (s) | cruise (m/s) | nominal start (s) | nominal end (s) | arrival (s) | delay at arrival (s) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for pm, arr, late in zip(result.plan.missions, result.arrival_times(), result.delays_at_arrival()):
+    for pm, arr, late, ok in zip(result.plan.missions, result.arrival_times(), result.delays_at_arrival(),
+                                 result.reached()):
+        arrived = _f(arr, '.2f') if ok else ("**not reached**" if arr is not None else "—")
         lines.append(
             f"| {md_text(pm.mission.name)} | {pm.mission.distance:.3f} | {pm.mission.duration:.3f} | {pm.t_min:.3f} | "
-            f"{pm.cruise_speed:.4f} | {pm.nominal_start:.2f} | {pm.nominal_end:.2f} | {_f(arr, '.2f')} | {_f(late, '.3f')} |"
+            f"{pm.cruise_speed:.4f} | {pm.nominal_start:.2f} | {pm.nominal_end:.2f} | {arrived} | "
+            f"{_f(late if ok else None, '.3f')} |"
         )
     st = result.tracking_statistics()
     meas = result.tracking_statistics("measurement")
     lines += [
         "",
+        "An arrival is the reference's, shown when the robot itself came within the goal tolerance "
+        f"({result.scenario.goal_tolerance:g} m) of the goal.",
+        "",
         f"Global mission: nominal end {result.plan.missions[-1].nominal_end:.2f} s, lateness "
-        f"{result.lateness:+.3f} s; peak reference speed {result.peak_speed:.3f} m/s; effort "
-        f"∫‖u‖² dt = {result.effort:.0f} rad²/s.",
+        f"{'≥ ' if not result.completed else ''}{result.lateness:+.3f} s; peak reference speed "
+        f"{result.peak_speed:.3f} m/s; effort ∫‖u‖² dt = {result.effort:.0f} rad²/s.",
+        "",
+        *[("**" + line + "**" if level != "info" else line) + "\n" for level, line in outcome_lines(result, md_text)],
         "",
         "## Table 2 — tracking error |y_ref − x|",
         "",
@@ -101,7 +109,7 @@ def report_markdown(result: SimulationResult, figures: Mapping[str, str | Path] 
         for o in obstacles:
             lines.append(
                 f"| {md_text(o.name)} | {_f(o.met_at, '.2f')} | {o.peak_delay:.3f} | {_f(o.peak_at, '.2f')} | "
-                f"{'not compensated' if o.compensated_at is None else format(o.compensated_at, '.2f')} |"
+                f"{compensated_text(o)} |"
             )
     else:
         lines.append("No obstacles.")

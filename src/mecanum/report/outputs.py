@@ -307,16 +307,20 @@ class OutputFolder:
         try:
             self.recovered = recover(self.out, self.outputs)
             stage = self.out / f"{STAGE_PREFIX}{secrets.token_hex(6)}"
-            stage.mkdir(mode=0o700)
-            try:  # locked before the folder's lock is released: never taken for a stale one
-                (stage / _LOCK).touch()
-                self._stage_lock = _lock(stage / _LOCK, blocking=True)
-            except BaseException:
-                shutil.rmtree(stage, ignore_errors=True)
-                raise
+            # a signal between the folder's creation and its recording here would leave it behind:
+            # signals wait until it is recorded (then :meth:`__exit__` removes it)
+            with _signals_deferred():
+                stage.mkdir(mode=0o700)
+                self.stage = stage
+                try:  # locked before the folder's lock is released: never taken for a stale one
+                    (stage / _LOCK).touch()
+                    self._stage_lock = _lock(stage / _LOCK, blocking=True)
+                except BaseException:
+                    shutil.rmtree(stage, ignore_errors=True)
+                    self.stage = self.out
+                    raise
         finally:
             _unlock(folder_lock)
-        self.stage = stage
         return self
 
     def commit(self) -> list[str]:

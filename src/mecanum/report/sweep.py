@@ -96,11 +96,12 @@ def sweep_figure(ds: xr.Dataset) -> Figure:
             pos + shift, p, yerr=np.vstack([p - lo, hi - p]), marker="o", capsize=3,
             linestyle="-" if numeric else "none", label=label,
         )
-    ax.set_xlabel(first)
+    unit = ds[first].attrs.get("units", "")
+    ax.set_xlabel(f"{first} ({unit})" if unit else f"{first} (no unit)" if numeric else first)
     if not numeric:
         ax.set_xticks(pos, [str(v) for v in xs])
         ax.set_xlim(-0.5, xs.size - 0.5)
-    ax.set_ylabel("P(on time)")
+    ax.set_ylabel("P(on time) (fraction of runs)")
     ax.set_ylim(-0.02, 1.02)
     runs = ds.attrs.get("runs_per_point", "")
     ax.set_title(

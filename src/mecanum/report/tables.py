@@ -9,6 +9,7 @@ from rich.table import Table
 from rich.text import Text
 
 from mecanum.model.metrics import PAPER_TABLE2
+from mecanum.report.files import compensated_text
 
 if TYPE_CHECKING:
     from mecanum.model.missions import NominalPlan
@@ -23,12 +24,17 @@ def user_cell(text: str) -> Text:
 
 
 def mission_table(result: SimulationResult) -> Table:
-    """Per mission: distance, duration, t_min, cruise speed, nominal start/end and arrival."""
+    """Per mission: distance, duration, t_min, cruise speed, nominal start/end and arrival — the
+    reference's arrival time (s), shown only when the robot itself reached the goal (within the
+    goal tolerance); "not reached" when it did not."""
     table = Table(title="Missions", title_justify="left", box=box.SIMPLE_HEAD)
     for col in ("mission", "dist m", "dur s", "t_min s", "v_c m/s", "start s", "end s", "arrive s", "late s"):
         table.add_column(col, justify="left" if col == "mission" else "right", no_wrap=True)
-    for pm, arrival, late in zip(result.plan.missions, result.arrival_times(), result.delays_at_arrival()):
+    for pm, arrival, late, ok in zip(result.plan.missions, result.arrival_times(), result.delays_at_arrival(),
+                                     result.reached()):
         flag = "" if pm.feasible else " [red](< t_min)[/red]"
+        if not ok:
+            arrival = late = None
         table.add_row(
             user_cell(pm.mission.name),
             f"{pm.mission.distance:.3f}",
@@ -37,7 +43,7 @@ def mission_table(result: SimulationResult) -> Table:
             f"{pm.cruise_speed:.4f}",
             f"{pm.nominal_start:.2f}",
             f"{pm.nominal_end:.2f}",
-            "—" if arrival is None else f"{arrival:.2f}",
+            ("—" if ok else "[bold yellow]not reached[/bold yellow]") if arrival is None else f"{arrival:.2f}",
             "—" if late is None else f"{late:.2f}",
         )
     return table
@@ -68,6 +74,10 @@ def plan_table(nominal: NominalPlan) -> Table:
             f"{pm.planned_end:.2f}",
             mark,
         )
+    if any(pm.limits.v_max < nominal.limits.v_max for pm in nominal.missions):
+        table.caption = (f"* v_max lowered from {nominal.limits.v_max:g} m/s by the wheel-speed limit "
+                         "(the slowest direction of that leg)")
+        table.caption_justify = "left"
     return table
 
 
@@ -82,7 +92,7 @@ def obstacle_table(result: SimulationResult) -> Table:
             "not met" if o.met_at is None else f"{o.met_at:.2f}",
             f"{o.peak_delay:.3f}",
             "—" if o.peak_at is None else f"{o.peak_at:.2f}",
-            "not compensated" if o.compensated_at is None else f"{o.compensated_at:.2f}",
+            compensated_text(o),
         )
     return table
 

@@ -191,6 +191,30 @@ def load_scenario(source: str | Path = "paper") -> Scenario:
     return parse_scenario(document, label)
 
 
+def is_fleet_source(source: str | Path) -> bool:
+    """Whether ``source`` (a path or a built-in name) is a fleet scenario (``[[robots]]`` or
+    ``[fleet]``); False when it cannot be read (the single-robot loader then says why)."""
+    try:
+        document, _ = read_document(source, "all")
+    except ScenarioError:
+        return False
+    return is_fleet_document(document)
+
+
+def not_found(source: str, kind: Literal["single", "fleet", "all"] = "single") -> str:
+    """The message for a name that is neither a file nor a built-in: the closest built-in names
+    (did you mean …?), then every built-in, fleets marked (``kind``: kept for callers; a name of the
+    other kind is still worth naming)."""
+    import difflib
+
+    every = builtin_scenarios("all")
+    fleets = set(builtin_scenarios("fleet"))
+    close = difflib.get_close_matches(Path(source).stem, list(every), n=3, cutoff=0.6)
+    guess = f"; did you mean {' or '.join(repr(c) + (' (a fleet)' if c in fleets else '') for c in close)}?" if close else ""
+    names = ", ".join(n + (" (fleet)" if n in fleets else "") for n in every)
+    return f"no such file, and not a built-in scenario{guess} (built-ins: {names})"
+
+
 def read_document(source: str | Path, kind: Literal["single", "fleet", "all"] = "single") -> tuple[dict[str, Any], str]:
     """The parsed TOML document of a file path or a built-in name, and its label for messages.
 
@@ -219,8 +243,7 @@ def read_document(source: str | Path, kind: Literal["single", "fleet", "all"] = 
         elif path.exists():  # a folder, a device, a pipe
             raise ScenarioError(["not a regular file (a scenario is a TOML file or a built-in name)"], label)
         else:
-            names = ", ".join(builtin_scenarios(kind))
-            raise ScenarioError([f"no such file, and not a built-in scenario (built-ins: {names})"], label)
+            raise ScenarioError([not_found(str(source), kind)], label)
     if text.startswith("\ufeff"):  # a UTF-8 byte order mark, as some editors write
         text = text[1:]
     deep = _DOTTED.search(text)

@@ -48,6 +48,7 @@ from mecanum.scenario.spec import (
 )
 
 __all__ = [
+    "field_unit",
     "pydantic_problems",
     "ranged",
     "MAX_DEPTH",
@@ -239,8 +240,12 @@ class _Robot(_Model):
         return MotionLimits(self.a_max, self.d_max, self.v_max, self.j_max if jerk_limited else None)
 
 
+#: The sample time (s) of a scenario that does not set ``controller.sample_time``.
+DEFAULT_SAMPLE_TIME = 0.01
+
+
 class _Controller(_Model):
-    sample_time: SampleTime = 0.01  # before poles: each pole's stability check reads it
+    sample_time: SampleTime = DEFAULT_SAMPLE_TIME  # before poles: each pole's stability check reads it
     poles: Poles = [-2.5, -2.5, -2.5]
     discretization: Literal["exact", "paper"] = "exact"
 
@@ -807,3 +812,39 @@ def is_fleet_document(document: object) -> bool:
 
 #: Deepest nesting of arrays and tables a document may have (the schema needs 4).
 MAX_DEPTH = 16
+
+
+def field_unit(path: str) -> str:
+    """The unit of a scenario file's numeric field given by its path as ``validate`` names it
+    (``robot.v_max`` → "m/s", ``random_obstacles.rate`` → "1/s", ``controller.poles`` → "rad/s",
+    ``missions[1].duration`` → "s"); "" for a field with no unit, not a number, or unknown. Read from
+    the range each field is checked against, so it never disagrees with the checks."""
+    import typing
+
+    from pydantic import AfterValidator as _After
+
+    def ranges(tp: Any, meta: list[Any]) -> list[Any]:
+        found = [m.func for m in meta if isinstance(m, _After)]
+        for arg in typing.get_args(tp):
+            found += [m.func for m in getattr(arg, "__metadata__", ()) if isinstance(m, _After)]
+            found += ranges(arg, [])
+        return found
+
+    model: Any = _Scenario
+    tp: Any = None
+    meta: list[Any] = []
+    for part in path.split("."):
+        name = re.sub(r"(\[\d+\])+$", "", part)
+        fields = getattr(model, "model_fields", None)
+        if not fields or name not in fields:
+            return ""
+        tp, meta = fields[name].annotation, list(fields[name].metadata)
+        model = next((a for a in (tp, *typing.get_args(tp), *(b for a in typing.get_args(tp) for b in typing.get_args(a)))
+                      if isinstance(a, type) and issubclass(a, BaseModel)), None)
+    for func in ranges(tp, meta):
+        owner = getattr(func, "__self__", None)
+        if isinstance(owner, Range):
+            return owner.unit
+        if func is _pole:
+            return RANGES["pole"].unit
+    return ""

@@ -540,18 +540,61 @@ def _outside_run(p: _Parts) -> list[str]:
     return out
 
 
+#: A mission whose mean speed is below this fraction of v_max over more than
+#: :data:`SLOW_MISSION_SPAN` s likely has its duration in another unit (ms for s).
+SLOW_MISSION_FRACTION = 0.01
+SLOW_MISSION_SPAN = 600.0
+
+
+def infeasible_missions(scenario: Scenario) -> list[str]:
+    """Each mission shorter than its t_min (s), one line naming its ``missions[j].duration``: the
+    plan stretches it, so the robot is that much late (``plan`` marks it INFEASIBLE; ``validate``
+    and ``plan`` with ``--strict`` refuse it)."""
+    from mecanum.model.missions import plan
+
+    return infeasible_lines(plan(scenario.global_mission, scenario.limits, scenario.geometry))
+
+
+def infeasible_lines(nominal, who: str = "") -> list[str]:  # type: ignore[no-untyped-def]
+    """:func:`infeasible_missions` of a nominal plan already made (``who``: the robot's name)."""
+    return [f"missions[{j}].duration: {pm.mission.duration:g} s is below its t_min {pm.t_min:.3f} s: "
+            f"{who or pm.mission.name or f'Mission {j + 1}'} will be {pm.t_min - pm.mission.duration:.3f} s late"
+            for j, pm in enumerate(nominal.missions) if not pm.feasible]
+
+
+def unit_warnings(scenario: Scenario) -> list[str]:
+    """Values whose magnitude suggests another unit, one line each naming the field: a heading of
+    more than a turn in rad (degrees meant?), a mission so long that its mean speed is below 1 % of
+    v_max for over 10 minutes (milliseconds meant?)."""
+    gm = scenario.global_mission
+    out: list[str] = []
+    if abs(gm.initial_heading) > 2.0 * math.pi + 1e-9:
+        out.append(f"initial_heading: {gm.initial_heading:g} rad is more than a turn ({math.degrees(gm.initial_heading):g}°): "
+                   "degrees meant? (initial_heading_deg)")
+    for j, m in enumerate(gm.missions):
+        if m.final_heading is not None and abs(m.final_heading) > 2.0 * math.pi + 1e-9:
+            out.append(f"missions[{j}].final_heading: {m.final_heading:g} rad is more than a turn "
+                       f"({math.degrees(m.final_heading):g}°): degrees meant? (final_heading_deg)")
+        if m.distance > 0 and m.duration > SLOW_MISSION_SPAN and m.distance / m.duration < SLOW_MISSION_FRACTION * scenario.limits.v_max:
+            out.append(f"missions[{j}].duration: {m.duration:g} s for {m.distance:g} m is a mean speed of "
+                       f"{1e3 * m.distance / m.duration:.3g} mm/s ({scenario.limits.v_max:g} m/s allowed): milliseconds "
+                       "meant? (durations are in s)")
+    return out
+
+
 def scenario_warnings(scenario: Scenario) -> list[str]:
     """Legal but suspicious settings, one line each naming the field.
 
-    A disc obstacle present when a mission starts and covering its start point (the robot, with
-    its footprint radius √(lx² + ly²) m, overlaps it there at that nominal time, s), or covering a
-    mission's goal while the mission may still be under way.
+    Missions shorter than their t_min (:func:`infeasible_missions`), values that look like another
+    unit (:func:`unit_warnings`); a disc obstacle present when a mission starts and covering its
+    start point (the robot, with its footprint radius √(lx² + ly²) m, overlaps it there at that
+    nominal time, s), or covering a mission's goal while the mission may still be under way.
     """
     sc = scenario
     gm = sc.global_mission
     reach = sc.geometry.footprint_radius
     starts, ends = gm.nominal_starts, gm.nominal_ends
-    out: list[str] = []
+    out: list[str] = infeasible_missions(sc) + unit_warnings(sc)
     for i, o in enumerate(sc.obstacles):
         if not isinstance(o, CircleObstacle):
             continue

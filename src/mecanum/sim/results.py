@@ -34,6 +34,12 @@ from mecanum.model.missions import NominalPlan
 from mecanum.model.reference import Reference
 from mecanum.scenario.spec import Scenario
 
+#: A run whose wheel commands the limit scaled down in at least this fraction of its samples could
+#: not follow its reference (:meth:`SimulationResult.following_problem`).
+FOLLOW_SATURATION = 0.01
+#: ... nor one that fell more than this many goal tolerances behind its reference (m / m).
+FOLLOW_ERROR = 5.0
+
 __all__ = [
     "Event",
     "Contact",
@@ -160,8 +166,9 @@ class RunOutcome:
 
     @property
     def completed(self) -> bool:
-        """Whether the reference reached the last goal within the horizon."""
-        return bool(np.isfinite(self.arrival_times[-1]))
+        """Whether the global mission was done within the horizon: the reference reached the last
+        goal and the robot itself came within the goal tolerance (m) of it."""
+        return bool(np.isfinite(self.arrival_times[-1]) and np.isfinite(self.robot_arrival_times[-1]))
 
 
 class TraceExtras:
@@ -299,7 +306,8 @@ class SimulationResult:
 
     @property
     def completed(self) -> bool:
-        """Whether the reference reached the last goal within the horizon."""
+        """Whether the global mission was done within the horizon: the reference reached the last
+        goal and the robot itself came within the goal tolerance (m) of it (see :class:`RunOutcome`)."""
         return self.outcome.completed
 
     def delays_at_arrival(self) -> list[float | None]:
@@ -314,6 +322,49 @@ class SimulationResult:
         ``max(t_end − nominal end, 0)``; see :attr:`completed`.
         """
         return self.outcome.lateness
+
+    def goal_errors_at_arrival(self) -> list[float | None]:
+        """Per mission, the robot's distance (m) from the goal at the sample the reference arrived
+        there, or None if the reference never did."""
+        out: list[float | None] = []
+        for pm, arrival in zip(self.plan.missions, self.arrival_times()):
+            if arrival is None:
+                out.append(None)
+                continue
+            k = min(int(np.searchsorted(self.time, arrival)), self.time.size - 1)
+            out.append(float(np.hypot(*(np.asarray(pm.mission.goal) - self.state[k, :2]))))
+        return out
+
+    def reached(self) -> list[bool]:
+        """Per mission, whether the robot itself came within the goal tolerance (m) of its goal."""
+        return [a is not None for a in self.robot_arrival_times()]
+
+    def distance_left(self) -> float | None:
+        """The robot's distance (m) from the last goal at the run's last sample when it never came
+        within the goal tolerance of it; None when it did."""
+        if self.reached()[-1]:
+            return None
+        return float(np.hypot(*(np.asarray(self.plan.missions[-1].mission.goal) - self.state[-1, :2])))
+
+    @property
+    def max_position_error(self) -> float:
+        """Largest distance (m) between the reference's position and the robot's true one."""
+        return float(np.max(np.hypot(*(self.reference_pose[:, :2] - self.state[:, :2]).T)))
+
+    def following_problem(self) -> str | None:
+        """Why the robot could not follow its reference, with what to change, or None: its wheel
+        commands were scaled down by the wheel-speed limit in at least
+        :data:`FOLLOW_SATURATION` of the samples, or it fell more than :data:`FOLLOW_ERROR` goal
+        tolerances (m) from its reference."""
+        sat, err = self.outcome.saturated_fraction, self.max_position_error
+        if sat < FOLLOW_SATURATION and err <= FOLLOW_ERROR * self.scenario.goal_tolerance:
+            return None
+        g = self.scenario.geometry
+        wheels = "none" if g.max_wheel_speed is None else f"{g.max_wheel_speed:g} rad/s"
+        return (f"the robot cannot follow its reference: wheel commands saturated in {100 * sat:.1f} % of the "
+                f"samples, up to {err:.3g} m from it; plan with more headroom (a lower robot.planning_headroom, "
+                f"now {g.planning_headroom:g}) or allow faster wheels (robot.max_wheel_speed / --max-wheel-speed, "
+                f"now {wheels})")
 
     @property
     def robot_lateness(self) -> float:
@@ -427,8 +478,9 @@ class BatchResult:
 
     @property
     def completed(self) -> NDArray[np.bool_]:
-        """(R,) whether each run finished the global mission within its horizon."""
-        return np.isfinite(self.arrival_times[:, -1])
+        """(R,) whether each run finished the global mission within its horizon: the reference reached
+        the last goal and the robot came within the goal tolerance (m) of it."""
+        return np.isfinite(self.arrival_times[:, -1]) & np.isfinite(self.robot_arrival_times[:, -1])
 
     def judged(self, basis: str | None = None) -> tuple[NDArray[np.bool_], Array, Array]:
         """(completed (R,), lateness (R,), delays at arrival (R, M)) in s, judged on ``basis``:

@@ -32,8 +32,10 @@ from mecanum.report.fleet.outputs import write_fleet_files, write_fleet_outputs
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from mecanum.report.fleet.figures import (
         FLEET_FIGURES,
+        fleet_compare_figure,
         fleet_delay_figure,
         fleet_figures,
+        fleet_montecarlo_figure,
         fleet_paths_figure,
         gantt_figure,
         robot_colors,
@@ -42,7 +44,9 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
 
 _FIGURES = (
     "FLEET_FIGURES",
+    "fleet_compare_figure",
     "fleet_delay_figure",
+    "fleet_montecarlo_figure",
     "fleet_figures",
     "fleet_paths_figure",
     "gantt_figure",
@@ -61,7 +65,9 @@ __all__ = [
     "FLEET_TRAJECTORY_UNITS",
     "fleet_batch_rows",
     "fleet_batch_table",
+    "fleet_compare_figure",
     "fleet_delay_figure",
+    "fleet_montecarlo_figure",
     "fleet_figures",
     "fleet_paths_figure",
     "fleet_report_markdown",

@@ -67,8 +67,12 @@ def _piece(run: SimulationResult, s0: float, s1: float) -> np.ndarray:
     return path.pose(np.concatenate(([s0], inner, [s1])))[:, :2]
 
 
-def _scene(result: FleetResult, width: int, height: int) -> tuple[Figure, Callable[[float], None]]:
-    """The GIF's figure (on an Agg canvas) and the function that draws it at a time t (s)."""
+def _scene(result: FleetResult, width: int, height: int,
+           blit: bool = False) -> tuple[Figure, Callable[[float], None], Callable[[float], np.ndarray]]:
+    """The GIF's figure (on an Agg canvas), the function that sets its moving parts to a time t (s),
+    and the function that renders the frame at t as RGBA pixels. With ``blit`` the moving parts
+    (robots, trails, zone bands, wait lines, the clock) are drawn alone over a background rendered
+    once — paths, goals, zones, grid, legend — instead of the whole figure every frame."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
@@ -97,7 +101,11 @@ def _scene(result: FleetResult, width: int, height: int) -> tuple[Figure, Callab
             if i is None or not (math.isfinite(v.s_enter) and math.isfinite(v.s_exit)):
                 continue
             pts = _piece(runs[i], v.s_enter, v.s_exit)
-            (band,) = ax.plot(pts[:, 0], pts[:, 1], color="tab:orange", lw=7, alpha=0.3, solid_capstyle="butt", zorder=1)
+            ax.plot(pts[:, 0], pts[:, 1], color="tab:orange", lw=7, alpha=0.3, solid_capstyle="butt", zorder=1)
+            # held: a red band over it (above the paths, so a frame drawn over its still background
+            # is the frame drawn whole)
+            (band,) = ax.plot(pts[:, 0], pts[:, 1], color="tab:red", lw=7, alpha=0.45, solid_capstyle="butt", zorder=3.5,
+                              visible=False)
             enter = v.enter if math.isfinite(v.enter) else math.inf
             exit_ = v.exit if not math.isnan(v.exit) else math.inf
             bands.append((band, enter, exit_))
@@ -159,6 +167,31 @@ def _scene(result: FleetResult, width: int, height: int) -> tuple[Figure, Callab
     clock = fig.text(0.02, 0.95, "", fontsize=10, family="monospace")
     status = fig.text(0.3, 0.95, "", fontsize=9, color=WAIT_COLOR, weight="bold")
 
+    # the moving parts in the order a whole draw paints them (z-order; the figure's texts last)
+    moving: list = sorted([*(b for b, _, _ in bands), *trails, *discs, *headings, *dots, *labels, *lines.values()],
+                          key=lambda a: a.get_zorder()) + [clock, status]
+    if blit:
+        for artist in moving:
+            artist.set_animated(True)  # type: ignore[attr-defined]
+    background: list = []
+
+    def frame(t: float) -> np.ndarray:
+        canvas = fig.canvas
+        if not blit:
+            draw(t)
+            canvas.draw()
+            return np.asarray(canvas.buffer_rgba())
+        if not background:
+            canvas.draw()  # everything that does not move, once
+            background.append(canvas.copy_from_bbox(fig.bbox))  # type: ignore[attr-defined]
+        else:
+            canvas.restore_region(background[0])  # type: ignore[attr-defined]
+        draw(t)
+        for artist in moving:
+            if artist.get_visible():  # type: ignore[attr-defined]
+                fig.draw_artist(artist)  # type: ignore[arg-type]
+        return np.asarray(canvas.buffer_rgba())
+
     def draw(t: float) -> None:
         t = float(t)
         waits = waiting_at(result, t)
@@ -190,21 +223,19 @@ def _scene(result: FleetResult, width: int, height: int) -> tuple[Figure, Callab
                 line.set_data([pa[0], pb[0]], [pa[1], pb[1]])  # type: ignore[attr-defined]
                 line.set_visible(True)  # type: ignore[attr-defined]
         for band, enter, exit_ in bands:
-            held = enter <= t < exit_
-            band.set_color("tab:red" if held else "tab:orange")  # type: ignore[attr-defined]
-            band.set_alpha(0.45 if held else 0.3)  # type: ignore[attr-defined]
+            band.set_visible(enter <= t < exit_)  # type: ignore[attr-defined]
         clock.set_text(f"t = {t:7.2f} s")
         who = [f"{a} → {b}" for a, b, _ in waits]
         status.set_text(user_text("waiting: " + ", ".join(who[:4]) + (" …" if len(who) > 4 else ""), 60) if who else "")
 
-    return fig, draw
+    return fig, draw, frame
 
 
 def fleet_frame_figure(result: FleetResult, t: float, *, width: int = 960, height: int = 540) -> Figure:
     """The fleet GIF's frame at time ``t`` (s) as a matplotlib ``Figure`` (``width`` × ``height`` px)."""
     if width < 100 or height < 100:
         raise ValueError(f"width, height: must be at least 100 px, got {width}x{height}")
-    fig, draw = _scene(result, width, height)
+    fig, draw, _ = _scene(result, width, height)
     draw(t)
     return fig
 
@@ -234,14 +265,14 @@ def animate_fleet(
     if n_frames > max_frames:
         raise FrameBudgetError(f"max_frames: the GIF needs {n_frames} frames, more than {max_frames}")
     times = fleet_frame_times(result, fps, speed)
-    fig, draw = _scene(result, width, height)
+    _, _, frame = _scene(result, width, height, blit=True)
+    # one palette for the whole GIF, from frames spread over the run (every robot, zone held or not)
+    sample = [frame(float(t)).copy() for t in times[np.linspace(0, len(times) - 1, min(8, len(times))).astype(int)]]
     target = Path(path)
     with atomic_file(target) as fh:
-        gif = GifStream(fh, fps)
+        gif = GifStream(fh, fps, palette=sample)
         for i in range(len(times)):
-            draw(float(times[i]))
-            fig.canvas.draw()
-            gif.add(np.asarray(fig.canvas.buffer_rgba()))
+            gif.add(frame(float(times[i])))
             if progress is not None:
                 progress(i, len(times))
         gif.close()

@@ -27,14 +27,16 @@ from mecanum.report.figures import save_figure, thin_labels, user_text
 from mecanum.report.fleet.files import FLEET_FIGURE_NAMES, mission_started
 
 if TYPE_CHECKING:
-    from mecanum.fleet.results import FleetResult
+    from mecanum.fleet.results import FleetBatchResult, FleetResult
     from mecanum.sim.results import SimulationResult
 
 __all__ = [
     "FLEET_FIGURES",
     "LEGEND_ROBOTS",
     "MAX_HEIGHT",
+    "fleet_compare_figure",
     "fleet_delay_figure",
+    "fleet_montecarlo_figure",
     "fleet_figures",
     "fleet_paths_figure",
     "gantt_figure",
@@ -185,7 +187,7 @@ def _span(enter: float, exit_: float, end: float) -> tuple[float, float] | None:
 def zones_figure(result: FleetResult) -> Figure:
     """Zone occupancy against time (s): a row per zone, a bar per visit [enter, exit] coloured by
     its robot (a robot that ends inside a zone: to the end of its run; a visit never entered: not
-    drawn), the nominal visit as an outline. Robots are named in a legend up to
+    drawn), the nominal visit as a dashed outline in the same robot's colour. Robots are named in a legend up to
     :data:`LEGEND_ROBOTS`, else on the bars (thinned)."""
     names, n = result.names, len(result.runs)
     colors = dict(zip(names, robot_colors(n)))
@@ -197,7 +199,8 @@ def zones_figure(result: FleetResult) -> Figure:
         for v in z.visits:
             nominal = _span(v.nominal_enter, v.nominal_exit, max(result.nominal_end, v.nominal_enter))
             if nominal is not None:
-                ax.barh(z_i, nominal[1], left=nominal[0], height=0.8, facecolor="none", edgecolor="0.55", lw=0.6, ls="--")
+                ax.barh(z_i, nominal[1], left=nominal[0], height=0.8, facecolor="none",
+                        edgecolor=colors.get(v.robot, "0.55"), lw=0.9, ls="--")
             span = _span(v.enter, v.exit, ends.get(v.robot, result.nominal_end))
             if span is None:
                 continue
@@ -211,7 +214,7 @@ def zones_figure(result: FleetResult) -> Figure:
     else:
         ax.set_yticks([])
         ax.text(0.5, 0.5, "no conflict zones", transform=ax.transAxes, ha="center", va="center")
-    handles: list[object] = [Patch(facecolor="none", edgecolor="0.55", ls="--", label="nominal visit")]
+    handles: list[object] = [Patch(facecolor="none", edgecolor="0.55", ls="--", label="nominal visit (its robot's colour)")]
     if n <= LEGEND_ROBOTS:
         handles += [Patch(color=colors[name], label=user_text(name, 24, legend=True)) for name in names]
     _legend_beside(ax, handles)
@@ -291,28 +294,34 @@ def fleet_paths_figure(result: FleetResult) -> Figure:
     its actual trajectory (thin); the zones as thick bands on the paths of their visits ([s_enter,
     s_exit] of each, in m of progress), each zone named once; the user zones' shapes outlined and
     named. Robots are named in a legend up to :data:`LEGEND_ROBOTS`, else beside their starts
-    (thinned). Axes in m, equal scale."""
+    (thinned). Axes in m, equal scale; the figure's height follows the data's aspect."""
     names, n = result.names, len(result.runs)
     colors = robot_colors(n)
-    fig = Figure(figsize=(10.0, 8.0), dpi=100, layout="constrained")
+    # the canvas follows the data's shape (equal scale): no half-empty figure for a wide, flat fab
+    xy = np.concatenate([run.plan.path.points for run in result.runs] + [run.state[:, :2] for run in result.runs])
+    span = np.ptp(xy, axis=0) if xy.size else np.ones(2)
+    height = float(np.clip(7.5 * (span[1] + 2.0) / (span[0] + 2.0) + 1.8, 4.0, MAX_HEIGHT))
+    fig = Figure(figsize=(10.0, height), dpi=100, layout="constrained")
     ax = fig.subplots()
     ax.grid(True, alpha=0.3)
     labels: list[Text] = []
     index = {name: i for i, name in enumerate(names)}
     thin = n > LEGEND_ROBOTS
-    for z in result.zones:
+    zone_colors = colormaps["Dark2"].colors
+    for zi, z in enumerate(result.zones):
         first: np.ndarray | None = None
+        zc = zone_colors[zi % len(zone_colors)]  # one colour per zone (a band and its name alike)
         for v in z.visits:
             i = index.get(v.robot)
             if i is None or not (math.isfinite(v.s_enter) and math.isfinite(v.s_exit)):
                 continue
             pts = _piece(result.runs[i], v.s_enter, v.s_exit)
-            ax.plot(pts[:, 0], pts[:, 1], color=ZONE_BAND, lw=7, alpha=0.35, solid_capstyle="butt", zorder=1)
+            ax.plot(pts[:, 0], pts[:, 1], color=zc, lw=7, alpha=0.35, solid_capstyle="butt", zorder=1)
             if first is None:
                 first = pts[len(pts) // 2] if len(pts) > 2 else pts.mean(axis=0)
         if first is not None:
-            labels.append(ax.annotate(user_text(z.name, 20), tuple(first), xytext=(0, 6), textcoords="offset points",
-                                      ha="center", fontsize=7, color="tab:brown", in_layout=False, annotation_clip=False))
+            labels.append(ax.annotate(user_text(z.name, 40), tuple(first), xytext=(0, 6), textcoords="offset points",
+                                      ha="center", fontsize=7, color=zc, in_layout=False, annotation_clip=False))
     for zone in result.scenario.zones:
         if hasattr(zone, "radius"):
             ax.add_patch(Circle(zone.center, zone.radius, fill=False, ec=USER_ZONE, ls="--", lw=1.2, zorder=2))
@@ -333,7 +342,7 @@ def fleet_paths_figure(result: FleetResult) -> Figure:
             labels.append(ax.annotate(user_text(name, 12), (float(pts[0, 0]), float(pts[0, 1])), xytext=(4, -4),
                                       textcoords="offset points", fontsize=6, va="top", in_layout=False,
                                       annotation_clip=False))
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     ax.margins(0.06)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -344,7 +353,8 @@ def fleet_paths_figure(result: FleetResult) -> Figure:
         Line2D([], [], ls="", marker="s", color="0.5", mec="k", ms=4, label="goal"),
     ]
     if result.zones:
-        generic.append(Line2D([], [], color=ZONE_BAND, lw=7, alpha=0.35, label="conflict zone (held part of a path)"))
+        generic.append(Line2D([], [], color=ZONE_BAND, lw=7, alpha=0.35,
+                              label="conflict zone (held part of a path; a colour per zone)"))
     if result.scenario.zones:
         generic.append(Patch(fill=False, ec=USER_ZONE, ls="--", label="user zone"))
     if not thin:
@@ -363,6 +373,75 @@ FLEET_FIGURES: dict[str, Callable[[FleetResult], Figure]] = {
     "fleet_paths": fleet_paths_figure,
 }
 assert tuple(FLEET_FIGURES) == FLEET_FIGURE_NAMES
+
+
+def fleet_compare_figure(results: Sequence[FleetResult]) -> Figure:
+    """Policies compared on one seed: per policy the global lateness and the latest robot's (s), the
+    time held at zones and at hand-offs summed over the robots (s), and δ(t) (s) of the robot that
+    is latest under the first policy, one curve per policy (none hidden: each drawn thinner and on
+    top of the one before, the legend beside the axes)."""
+    fig = Figure(figsize=(11.0, 8.0), dpi=100, layout="constrained")
+    ax_l, ax_h, ax_d = fig.subplots(3, 1, height_ratios=(1.0, 1.0, 1.4))
+    labels = [r.policy for r in results]
+    pos = np.arange(len(results), dtype=float)
+    glob = [r.lateness for r in results]
+    worst = [max(run.lateness for run in r.runs) for r in results]
+    ax_l.bar(pos - 0.2, glob, 0.4, color="tab:blue", label="global mission")
+    ax_l.bar(pos + 0.2, worst, 0.4, color="tab:red", label="latest robot")
+    ax_l.set_xticks(pos, labels)
+    ax_l.set_ylabel("lateness (s)")
+    ax_l.axhline(0.0, color="k", lw=0.8)
+    _legend_beside(ax_l, ax_l.get_legend_handles_labels()[0])
+    zone = [sum(r.time_held("zone").values()) for r in results]
+    hand = [sum(r.time_held("hand-off").values()) for r in results]
+    ax_h.bar(pos, zone, 0.5, color=ZONE_BAND, label="at zones")
+    ax_h.bar(pos, hand, 0.5, bottom=zone, color="tab:green", label="at hand-offs")
+    ax_h.set_xticks(pos, labels)
+    ax_h.set_ylabel("time held, all robots (s)")
+    _legend_beside(ax_h, ax_h.get_legend_handles_labels()[0])
+    if results:
+        first = results[0]
+        lates = [run.lateness for run in first.runs]
+        k = int(np.argmax(lates))
+        name = first.names[k]
+        for j, r in enumerate(results):
+            run = r.robot(name)
+            ax_d.plot(run.time, run.delay, lw=max(3.0 - 0.6 * j, 1.0), zorder=2 + j,
+                      label=user_text(r.policy, 20, legend=True))
+        ax_d.set_title(f"delay of {user_text(name, 24)} (the latest under {first.policy})", fontsize=10)
+    ax_d.axhline(0.0, color="k", lw=0.8)
+    ax_d.set_xlabel("time (s)")
+    ax_d.set_ylabel("delay δ(t) (s)")
+    _legend_beside(ax_d, ax_d.get_legend_handles_labels()[0])
+    for ax in (ax_l, ax_h, ax_d):
+        ax.grid(True, alpha=0.3)
+    fig.suptitle("Fleet coordination policies on one seed")
+    return fig
+
+
+def fleet_montecarlo_figure(batches: dict[str, FleetBatchResult], tolerance: float) -> Figure:
+    """Per policy the ECDF of the global mission's lateness (s) over the runs — the share of runs
+    at most that late (%) — with the on-time limit ``tolerance`` (s) marked and each policy's
+    on-time share in its legend entry."""
+    fig = Figure(figsize=(10.0, 5.5), dpi=100, layout="constrained")
+    ax = fig.subplots()
+    for j, (label, b) in enumerate(batches.items()):
+        late = np.sort(np.asarray(b.lateness, dtype=float))
+        if late.size == 0:
+            continue
+        share = 100.0 * np.arange(1, late.size + 1) / late.size
+        on = 100.0 * float(np.mean(b.on_time(tolerance)))
+        ax.step(np.concatenate(([min(late[0], 0.0)], late)), np.concatenate(([0.0], share)), where="post",
+                lw=max(2.6 - 0.5 * j, 1.0), zorder=2 + j, label=f"{user_text(label, 20, legend=True)}: {on:.1f} % on time")
+    ax.axvline(tolerance, color="k", ls=":", lw=1, label=f"on time: ≤ {tolerance:g} s late")
+    ax.set_xlabel("global lateness (s)")
+    ax.set_ylabel("runs at most that late (%)")
+    ax.set_ylim(-2.0, 102.0)
+    ax.grid(True, alpha=0.3)
+    _legend_beside(ax, ax.get_legend_handles_labels()[0])
+    runs = max((len(b) for b in batches.values()), default=0)
+    ax.set_title(f"Fleet Monte Carlo — {runs} runs per policy: ECDF of the global lateness", fontsize=10)
+    return fig
 
 
 def fleet_figures(result: FleetResult, out_dir: str | Path) -> list[Path]:

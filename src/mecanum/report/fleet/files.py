@@ -398,8 +398,9 @@ def write_fleet_report(result: FleetResult, path: str | Path, figures: Mapping[s
 def fleet_batch_rows(batches: Mapping[str, FleetBatchResult], tolerance: float | None = None) -> list[dict[str, Any]]:
     """Per label (e.g. policy): ``runs``, ``on_time`` (share of runs whose global mission was on
     time), ``mean_lateness`` and ``p95_lateness`` (s, over all runs: an unfinished run counts with
-    its lower bound), ``mean_zone_wait`` (s, time one robot was held at dependencies, averaged over
-    runs and robots), ``collisions`` (runs in which two footprints overlapped), ``deadlocks`` (runs
+    its lower bound), ``mean_zone_wait`` and ``mean_handoff_wait`` (s, time one robot was held at
+    zone gates / at hand-offs, averaged over runs and robots; a wait never released counted to the
+    end of its run), ``unreleased`` (waits never released, over all runs), ``collisions`` (runs in which two footprints overlapped), ``deadlocks`` (runs
     in which robots were held for ever), ``unfinished``; None for a statistic of no runs."""
     from mecanum.model.metrics import ON_TIME_TOLERANCE
 
@@ -409,6 +410,7 @@ def fleet_batch_rows(batches: Mapping[str, FleetBatchResult], tolerance: float |
         n = len(b)
         late = np.asarray(b.lateness, dtype=float)
         wait = np.asarray(b.zone_wait, dtype=float)
+        hand = np.asarray(b.handoff_wait, dtype=float)
         rows.append(
             {
                 "label": label,
@@ -418,6 +420,8 @@ def fleet_batch_rows(batches: Mapping[str, FleetBatchResult], tolerance: float |
                 "mean_lateness": float(np.mean(late)) if n else None,
                 "p95_lateness": float(np.percentile(late, 95.0)) if n else None,
                 "mean_zone_wait": float(np.mean(wait)) if wait.size else None,
+                "mean_handoff_wait": float(np.mean(hand)) if hand.size else None,
+                "unreleased": int(np.sum(b.unreleased)),
                 "collisions": int(np.count_nonzero(b.collision)),
                 "deadlocks": int(np.count_nonzero(b.deadlock)),
                 "unfinished": int(n - np.count_nonzero(b.completed)),
@@ -428,18 +432,19 @@ def fleet_batch_rows(batches: Mapping[str, FleetBatchResult], tolerance: float |
 
 def fleet_batch_table(batches: Mapping[str, FleetBatchResult], tolerance: float | None = None) -> str:
     """A Markdown table of fleet batches, one row per label (policy): runs, on-time probability
-    (%), mean and 95th-percentile lateness (s), mean zone wait per robot (s), runs with a collision,
-    with a deadlock, and unfinished runs (see :func:`fleet_batch_rows`); ends with a newline."""
+    (%), mean and 95th-percentile lateness (s), mean time held per robot at zones and at hand-offs
+    (s), waits never released, runs with a collision, with a deadlock, and unfinished runs (see
+    :func:`fleet_batch_rows`); ends with a newline."""
     lines = [
-        "| policy | runs | on time (%) | mean lateness (s) | p95 lateness (s) | mean zone wait (s) | collisions | "
-        "deadlocks | unfinished |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| policy | runs | on time (%) | mean lateness (s) | p95 lateness (s) | mean zone wait (s) | "
+        "mean hand-off wait (s) | never released | collisions | deadlocks | unfinished |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in fleet_batch_rows(batches, tolerance):
         pct = None if r["on_time"] is None else 100.0 * r["on_time"]
         lines.append(
             f"| {md_text(r['label'])} | {r['runs']} | {_f(pct, '.1f')} | {_f(r['mean_lateness'], '+.3f')} | "
-            f"{_f(r['p95_lateness'], '+.3f')} | {_f(r['mean_zone_wait'], '.3f')} | {r['collisions']} | {r['deadlocks']} | "
-            f"{r['unfinished']} |"
+            f"{_f(r['p95_lateness'], '+.3f')} | {_f(r['mean_zone_wait'], '.3f')} | {_f(r['mean_handoff_wait'], '.3f')} | "
+            f"{r['unreleased']} | {r['collisions']} | {r['deadlocks']} | {r['unfinished']} |"
         )
     return "\n".join(lines) + "\n"
