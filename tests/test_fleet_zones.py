@@ -374,3 +374,41 @@ def test_the_broad_phase_finds_every_overlapping_pair_once(seed, n, size):
     close = (ua_hi > ua_lo) & (owner[a] != owner[b])
     for x, y in zip(a[close].tolist(), b[close].tolist()):
         assert (x, y) in cand or (y, x) in cand
+
+
+def test_start_conflicts_on_a_grid_equal_all_pairs():
+    # the start check by neighbouring cells (linear in robots: 15,000 starts took 5.5 GB as a matrix)
+    # against the all-pairs matrix, on random starts, radii and margins
+    from types import SimpleNamespace
+
+    from mecanum.fleet.zones import start_conflicts
+
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        n = int(rng.integers(2, 80))
+        pts = rng.uniform(-5, 5, (n, 2)) * rng.choice([0.2, 1.0, 3.0])
+        routes = [SimpleNamespace(name=f"R{i}", points=np.array([pts[i], pts[i] + 1.0])) for i in range(n)]
+        rad, margin = rng.uniform(0.1, 0.8, n), float(rng.uniform(0.0, 0.5))
+        d = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])
+        i, j = np.nonzero(np.triu(d < rad[:, None] + rad[None, :] + margin, k=1))
+        assert start_conflicts(routes, rad, margin) == tuple((f"R{a}", f"R{b}") for a, b in zip(i, j))
+
+
+def test_candidate_pairs_are_the_overlapping_boxes_of_different_robots():
+    # the grid search (pairs only across owners within a cell: one robot's 10,000 segments in one
+    # cell took 3.3 GB) against every pair of boxes
+    from mecanum.fleet.zones import _candidate_pairs
+
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        n = int(rng.integers(2, 120))
+        lo = rng.uniform(0, 20, (n, 2)) * rng.choice([0.1, 1.0, 5.0])
+        hi = lo + rng.exponential(1.0, (n, 2))
+        owner = rng.integers(0, int(rng.integers(1, 6)), n).astype(np.intp)
+        i, j = _candidate_pairs(lo, hi, owner)
+        got = set(zip(i.tolist(), j.tolist()))
+        assert len(got) == len(i)  # each pair once
+        want = {(a, b) if owner[a] < owner[b] else (b, a)
+                for a in range(n) for b in range(a + 1, n)
+                if owner[a] != owner[b] and (lo[a] <= hi[b]).all() and (lo[b] <= hi[a]).all()}
+        assert got == want

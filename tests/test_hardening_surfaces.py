@@ -4,6 +4,7 @@ exit code, the message naming the field or option, the files left."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -154,3 +155,32 @@ def test_a_full_disk_is_one_line_exit_1_and_the_old_outputs_stay(tmp_path, monke
     (line,) = [x for x in res.output.splitlines() if x.startswith("error:")]
     assert "--out: cannot write" in line and "No space left on device" in line and str(out) in line
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # old outputs intact, no staging left
+
+
+def test_a_fleet_wide_budget_refuses_what_every_robot_alone_may_take(tmp_path):
+    # issue 26: 60 robots each inside the per-robot budget ran out of memory together
+    from mecanum.fleet.schema import load_fleet
+    from mecanum.scenario.spec import estimate_run
+
+    base = runner.invoke(app, ["scenarios", "--show", "fleet-handoff"]).output.split("[[robots]]")[0]
+    robots = "".join(f'[[robots]]\nname = "R{i}"\n[[robots.missions]]\nstart = [{5.0 * i}, 0.0]\ngoal = [{5.0 * i}, 40.0]\n'
+                     f"duration = 19000.0\n" for i in range(60))
+    path = tmp_path / "big.toml"
+    path.write_text(base + robots, encoding="utf-8")
+    res = runner.invoke(app, ["validate", str(path)])
+    assert res.exit_code == 2, res.output
+    (line,) = [x for x in res.output.splitlines() if x.startswith("budget.max_fleet_samples:")]
+    need = int(re.search(r"max_fleet_samples = (\d+)", line).group(1))
+    assert "over the budget of 20,000,000" in line
+    for cmd in (["simulate", str(path), "--no-plots"], ["plan", str(path)]):
+        refused = runner.invoke(app, [*cmd, "--out", str(tmp_path / "o")] if cmd[0] == "simulate" else cmd)
+        assert refused.exit_code == 2 and "max_fleet_samples" in refused.output
+    assert not (tmp_path / "o").exists()
+    # the figure is the robots' own estimates, summed; raising the budget to it accepts the file
+    path.write_text(path.read_text().replace("[[robots]]", f"[budget]\nmax_fleet_samples = {need}\n\n[[robots]]", 1))
+    ok = runner.invoke(app, ["validate", str(path)])
+    assert ok.exit_code == 0, ok.output
+    fleet = load_fleet(str(path))
+    assert need == int(sum(estimate_run(r.scenario).samples for r in fleet.robots) + 0.999999)
+    for name in ("fleet-50", "fab-fleet", "fab-fleet-delays", "fleet-handoff"):  # the built-ins fit the default
+        assert runner.invoke(app, ["validate", name]).exit_code == 0

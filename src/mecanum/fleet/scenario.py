@@ -45,7 +45,7 @@ from mecanum.model.missions import NominalPlan, plan
 from mecanum.model.profiles import MotionLimits, PiecewiseProfile, plan_stop
 from mecanum.model.sensors import CircleObstacle
 from mecanum.scenario.problems import RANGES, SEED_MAX, TEXT_MAX, Range, ScenarioError, check_text, echo
-from mecanum.scenario.spec import Scenario, infeasible_lines, unit_warnings
+from mecanum.scenario.spec import Scenario, estimate_run, infeasible_lines, unit_warnings
 from mecanum.sim.lanes import sample_index
 
 __all__ = [
@@ -313,6 +313,24 @@ def _int_or(value: object) -> int:
     return int(value) if isinstance(value, numbers.Integral) and not isinstance(value, bool) else 0
 
 
+def _fleet_budget_problems(fleet: FleetScenario) -> list[str]:
+    """The fleet-wide budget: the samples of every robot's run together (each robot's own span from
+    its start, :func:`~mecanum.scenario.spec.estimate_run`; waits at gates come on top) against
+    ``[budget] max_fleet_samples`` (the smallest the robots have)."""
+    est = [estimate_run(r.scenario).samples for r in fleet.robots]
+    budget = min(r.scenario.budget.max_fleet_samples for r in fleet.robots)
+    total = float(sum(est))
+    if total <= budget:
+        return []
+    worst = int(np.argmax(est))
+    need = math.ceil(total)
+    fix = (f"to allow it: [budget] max_fleet_samples = {need}" if need <= RANGES["max_fleet_samples"].hi
+           else "more than [budget] max_fleet_samples can allow: shorten the runs or split the fleet")
+    return [f"budget.max_fleet_samples: the robots' runs need {total:,.0f} samples together (the most "
+            f"robots[{worst}] {fleet.robots[worst].name}: {est[worst]:,.0f}), over the budget of {budget:,} samples of a "
+            f"fleet run (≈ 100 bytes each); {fix}"]
+
+
 def _fleet_object_problems(fleet: FleetScenario) -> list[str]:
     """Every problem of a built :class:`FleetScenario`, named by the file's fields."""
     p: list[str] = []
@@ -355,6 +373,8 @@ def _fleet_object_problems(fleet: FleetScenario) -> list[str]:
                     f"robots[{i}].controller.sample_time: must be the same for all robots (one clock): "
                     f"robots[{i0}] has {ts0:g} s, got {ts:g} s"
                 )
+    if fleet.robots and len(sample_times) == len(fleet.robots):
+        p += _fleet_budget_problems(fleet)
     for k, h in enumerate(fleet.handoffs):
         if not isinstance(h, Handoff):
             p.append(f"handoffs[{k}]: must be a Handoff, got {echo(h)}")

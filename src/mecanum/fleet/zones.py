@@ -394,11 +394,17 @@ def _candidate_pairs(lo: Array, hi: Array, owner: NDArray[np.intp]) -> tuple[NDA
     cx = c_lo[box, 0] + k % nx[box]
     cy = c_lo[box, 1] + k // nx[box]
     key = cx * (int(c_hi[:, 1].max()) + 1) + cy
-    order = np.argsort(key, kind="stable")
-    key, box, cx, cy = key[order], box[order], cx[order], cy[order]
-    count = np.searchsorted(key, key, side="right") - np.arange(key.size) - 1
+    # by cell, then owner within the cell: a box pairs only with the boxes of later owners in its
+    # cell, so one robot's many segments in one cell (a robot going to and fro 10,000 times) make no
+    # pairs among themselves (they made (10⁴)²/2 before being dropped: 3.3 GB)
+    own = owner[box]
+    order = np.lexsort((own, key))
+    key, box, cx, cy, own = key[order], box[order], cx[order], cy[order], own[order]
+    change = np.flatnonzero((key[1:] != key[:-1]) | (own[1:] != own[:-1])) + 1
+    run_end = np.repeat(np.append(change, key.size), np.diff(np.concatenate(([0], change, [key.size]))))
+    count = np.searchsorted(key, key, side="right") - run_end
     first = np.repeat(np.arange(key.size), count)
-    second = first + 1 + (np.arange(first.size) - np.repeat(np.cumsum(count) - count, count))
+    second = np.repeat(run_end, count) + (np.arange(first.size) - np.repeat(np.cumsum(count) - count, count))
     i, j = box[first], box[second]
     keep = (
         (owner[i] != owner[j])
@@ -639,8 +645,21 @@ def start_conflicts(routes: Sequence[Route], radii: ArrayLike, margin: float = 0
     rad = _as_radii(routes, radii)
     if len(routes) < 2:
         return ()
-    p = np.array([r.points[0] for r in routes])
-    d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
-    close = d < rad[:, None] + rad[None, :] + margin
-    i, j = np.nonzero(np.triu(close, k=1))
-    return tuple((routes[a].name, routes[b].name) for a, b in zip(i.tolist(), j.tolist()))
+    p = np.array([r.points[0] for r in routes], dtype=float)
+    # a grid of cells as wide as the largest reach: a pair can conflict only between neighbouring
+    # cells, so the check is linear in the robots (an all-pairs matrix of 15,000 starts was 1.7 GiB)
+    cell = max(2.0 * float(np.max(rad)) + margin, 1e-9)
+    keys = np.floor(p / cell).astype(np.int64)
+    buckets: dict[tuple[int, int], list[int]] = {}
+    for i, (cx, cy) in enumerate(keys.tolist()):
+        buckets.setdefault((cx, cy), []).append(i)
+    pairs: list[tuple[int, int]] = []
+    for (cx, cy), members in buckets.items():
+        near = [j for dx in (-1, 0, 1) for dy in (-1, 0, 1) for j in buckets.get((cx + dx, cy + dy), ())]
+        cand = np.array(near, dtype=np.int64)
+        for a in members:
+            others = cand[cand > a]
+            if others.size:
+                d = np.hypot(p[others, 0] - p[a, 0], p[others, 1] - p[a, 1])
+                pairs += [(a, int(b)) for b in others[d < rad[a] + rad[others] + margin]]
+    return tuple((routes[a].name, routes[b].name) for a, b in sorted(pairs))

@@ -158,7 +158,8 @@ def dump_scenario(scenario: Scenario) -> str:
     if sc.budget != Budget():
         b = sc.budget
         out += toml_table(
-            "[budget]", {"max_samples": b.max_samples, "max_obstacles": b.max_obstacles, "max_frames": b.max_frames}
+            "[budget]", {"max_samples": b.max_samples, "max_obstacles": b.max_obstacles, "max_frames": b.max_frames,
+                         "max_fleet_samples": b.max_fleet_samples}
         )
     return "\n".join(out)
 

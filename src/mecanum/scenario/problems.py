@@ -166,6 +166,7 @@ RANGES: dict[str, Range] = {
     "max_samples": Range(1, 10**10, "samples", integer=True),
     "max_obstacles": Range(0, 10**7, "obstacles", integer=True),
     "max_frames": Range(1, 10**6, "frames", integer=True),
+    "max_fleet_samples": Range(1, 10**11, "samples", integer=True),
 }
 
 

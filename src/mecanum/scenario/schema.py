@@ -398,9 +398,10 @@ class _Budget(_Model):
     max_samples: Annotated[int, Field(strict=True), AfterValidator(RANGES["max_samples"].check)] = 2_000_000
     max_obstacles: Annotated[int, Field(strict=True), AfterValidator(RANGES["max_obstacles"].check)] = 10_000
     max_frames: Annotated[int, Field(strict=True), AfterValidator(RANGES["max_frames"].check)] = 3_000
+    max_fleet_samples: Annotated[int, Field(strict=True), AfterValidator(RANGES["max_fleet_samples"].check)] = 20_000_000
 
     def budget(self) -> Budget:
-        return Budget(self.max_samples, self.max_obstacles, self.max_frames)
+        return Budget(self.max_samples, self.max_obstacles, self.max_frames, self.max_fleet_samples)
 
 
 class _Scenario(_Model):

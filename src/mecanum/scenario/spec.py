@@ -48,11 +48,15 @@ class Budget:
         Obstacles per run: scripted ones plus a bound on the random ones (mean + 6 sigma).
     max_frames : int
         Frames of an animation (GIF); ``mecanum animate`` refuses more (its ``--max-frames`` overrides it).
+    max_fleet_samples : int
+        Samples of a fleet run, over all its robots (each robot's from its own start): a fleet holds
+        every robot's run at once (≈ 100 bytes a sample; the default ≈ 2 GB).
     """
 
     max_samples: int = 2_000_000
     max_obstacles: int = 10_000
     max_frames: int = 3_000
+    max_fleet_samples: int = 20_000_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -285,7 +289,7 @@ def _check_actuation(sc: Scenario, p: list[str]) -> None:
 
 
 def _check_budget(sc: Scenario, p: list[str]) -> None:
-    for key in ("max_samples", "max_obstacles", "max_frames"):
+    for key in ("max_samples", "max_obstacles", "max_frames", "max_fleet_samples"):
         _ranged(p, f"budget.{key}", key, getattr(sc.budget, key))
 
 
