@@ -196,4 +196,5 @@ def test_validate_on_mutated_documents_exits_0_or_2(tmp_path, doc):
     result = runner.invoke(app, ["validate", _write(tmp_path, doc)])
     assert result.exit_code in (0, 2), result.output
     assert result.exception is None or isinstance(result.exception, SystemExit)
-    assert (result.exit_code == 0) == result.output.startswith("ok")
+    said = [ln for ln in result.output.splitlines() if not ln.startswith("warning:")]  # warnings come first
+    assert (result.exit_code == 0) == (bool(said) and said[0].startswith("ok"))

@@ -346,3 +346,116 @@ def test_a_quoted_number_gets_the_hint_a_quoted_inf_does_not(tmp_path):
         res = CliRunner().invoke(app, ["validate", str(path)])
         assert res.exit_code == 2 and "robot.v_max" in res.output
         assert ("without quotes" in res.output) == hint, res.output
+
+
+# --- fleet files: what validate accepts runs, in bounded memory, safely ---------------------------
+
+FLEET_RUN_FILES = {"fleet_summary.json", "fleet_trajectory.csv", "fleet_report.md", "simulate.manifest.json"}
+#: values that stress a fleet rather than one robot: the fleet clock, hand-off references, policies
+FLEET_HOSTILE = st.sampled_from(
+    [1e4, 1e7, 1e9, 3e6, "A.1", "B.2", "A.²", "A.①", "Z.1", "A.0", "A.99", "none", "reorder", "shared", "independent",
+     0.0, 0.5, 0.999, 1.0, 2.0, 60.0]
+)
+
+
+def _fleet(name: str) -> dict:
+    text = resources.files("mecanum").joinpath(f"scenarios/{name}.toml").read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def _shift(robot: dict, dx: float, dy: float) -> None:
+    for m in robot.get("missions", []):
+        for key in ("start", "goal"):
+            if isinstance(m.get(key), list) and len(m[key]) == 2 and all(isinstance(v, float) for v in m[key]):
+                m[key] = [m[key][0] + dx, m[key][1] + dy]
+
+
+@st.composite
+def fleet_documents(draw: st.DrawFn) -> dict:
+    """A built-in fleet mutated the way a user (or their tooling) breaks one: hostile leaves, scaled
+    numbers, deletions, unknown keys, robots cloned (renamed, their routes shifted — onto the others'
+    routes too), fleet-clock and hand-off values."""
+    import copy
+
+    doc = _fleet(draw(st.sampled_from(["fleet-handoff", "fab-fleet-delays"])))
+    for _ in range(draw(st.integers(1, 3))):
+        action = draw(st.sampled_from(["set", "fleet", "fleet", "scale", "scale", "scale", "delete", "unknown", "clone",
+                                       "clone"]))
+        robots = doc.get("robots")
+        if action == "clone" and isinstance(robots, list) and robots and len(robots) < 40:
+            k = draw(st.integers(0, len(robots) - 1))
+            clones = draw(st.integers(1, 20))
+            for c in range(clones):
+                twin = copy.deepcopy(robots[k])
+                twin["name"] = f"{twin.get('name', 'R')}-c{c}-{len(robots)}"
+                step = draw(st.sampled_from([0.0, 0.3, 1.0, 5.0, 50.0]))
+                _shift(twin, step * (c + 1), draw(st.sampled_from([0.0, step])) * (c + 1))
+                robots.append(twin)
+            continue
+        paths = _leaves(doc)
+        path = draw(st.sampled_from(paths))
+        try:
+            if action == "set":
+                _set(doc, path, draw(HOSTILE))
+            elif action == "fleet":
+                _set(doc, path, draw(FLEET_HOSTILE))
+            elif action == "scale":
+                node = doc
+                for p in path[:-1]:
+                    node = node[p]
+                value = node[path[-1]]
+                factor = 10.0 ** draw(st.floats(-1.5, 1.5))
+                if isinstance(value, float):
+                    node[path[-1]] = value * factor
+                elif isinstance(value, list) and value and all(isinstance(v, float) for v in value):
+                    node[path[-1]] = [v * factor for v in value]
+            elif action == "delete" and len(path) > 1:
+                _delete(doc, path)
+            elif action == "unknown":
+                node = doc
+                for p in path[:-1]:
+                    node = node[p]
+                if isinstance(node, dict):
+                    node[draw(st.sampled_from(["v_maxx", "[/x]", "afterr", "start_time"]))] = 1
+        except (KeyError, IndexError, TypeError):
+            continue
+    return doc
+
+
+FLEET_EXAMPLES = int(os.environ.get("MECANUM_FLEET_EXAMPLES", "40"))
+
+
+@settings(max_examples=FLEET_EXAMPLES, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(doc=fleet_documents())
+def test_what_validate_accepts_of_a_fleet_simulate_runs_safely_in_bounded_memory(doc, tmp_path_factory):
+    # issue 26: every fleet validate accepts runs under a 4 GiB address space, exits 0 with no
+    # collision and no deadlock; what it refuses, it names (exit 2, nothing written)
+    import json
+
+    tmp = tmp_path_factory.mktemp("fleet")
+    path = tmp / "fleet.toml"
+    path.write_text(_dump(doc), encoding="utf-8")
+    runner = CliRunner()
+    checked = runner.invoke(app, ["validate", str(path)])
+    out = tmp / "out"
+    assert checked.exit_code in (0, 2), checked.output
+    assert "Traceback" not in checked.output
+    if checked.exit_code == 2:
+        lines = _problem_lines(checked.output)
+        assert lines, checked.output
+        for line in lines:
+            assert PROBLEM.match(line) and not EXCEPTION.search(line), f"not naming a field: {line!r}"
+        refused = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(out)])
+        assert refused.exit_code == 2 and "Traceback" not in refused.output
+        assert not out.exists()
+        return
+    proc = subprocess.run(
+        [sys.executable, "-m", "mecanum", "simulate", str(path), "--no-plots", "--out", str(out)],
+        preexec_fn=_limit_memory, capture_output=True, text=True, timeout=600, env=dict(os.environ, COLUMNS="140"),
+    )
+    assert proc.returncode == 0, (proc.stdout[-1500:], proc.stderr[-2000:])
+    assert "Traceback" not in proc.stderr
+    assert {p.name for p in out.iterdir()} == FLEET_RUN_FILES
+    summary = json.loads((out / "fleet_summary.json").read_text())
+    assert summary["failures"] == [], summary["failures"]

@@ -144,12 +144,9 @@ class GlobalMission:
         if not self.missions:
             raise MissionError("missions: at least one mission is needed")
         for i in range(1, len(self.missions)):
-            prev, cur = self.missions[i - 1], self.missions[i]
-            gap = math.hypot(cur.start[0] - prev.goal[0], cur.start[1] - prev.goal[1])
-            if gap > _CHAIN_TOL:
-                raise MissionError(
-                    f"missions[{i}].start: must equal missions[{i - 1}].goal {prev.goal}, got {cur.start}"
-                )
+            gap = chain_problem(i, self.missions[i - 1].goal, self.missions[i].start)
+            if gap:
+                raise MissionError(gap)
         for name in ("initial_heading", "start_time"):
             if not math.isfinite(getattr(self, name)):
                 raise MissionError(f"{name}: must be finite, got {getattr(self, name)!r}")
@@ -169,6 +166,15 @@ class GlobalMission:
     def path(self) -> GlobalPath:
         """The geometric path of the whole global mission."""
         return GlobalPath.from_missions(self)
+
+
+def chain_problem(i: int, previous_goal: tuple[float, float], start: tuple[float, float]) -> str:
+    """The problem of mission ``i`` starting at ``start`` (m) after a mission that ends at
+    ``previous_goal`` (m): "" when they are the same point (within 1e-9 m), the rule of
+    :class:`GlobalMission`."""
+    if math.hypot(start[0] - previous_goal[0], start[1] - previous_goal[1]) > _CHAIN_TOL:
+        return f"missions[{i}].start: must equal missions[{i - 1}].goal {previous_goal}, got {start}"
+    return ""
 
 
 @dataclass(frozen=True, slots=True)

@@ -30,7 +30,7 @@ from pydantic import (
 from mecanum.model.control import ControllerParams, pole_problem
 from mecanum.model.estimation import EstimatorParams
 from mecanum.model.kinematics import PLANNING_HEADROOM, ActuationModel, MecanumGeometry
-from mecanum.model.missions import GOAL_TOLERANCE, GlobalMission, Mission, MissionError
+from mecanum.model.missions import GOAL_TOLERANCE, GlobalMission, Mission, MissionError, chain_problem
 from mecanum.model.profiles import MotionLimits
 from mecanum.model.sensors import Blockage, CircleObstacle, PoseSensor, RandomBlockages, Sonar
 from mecanum.reconfig.policies import Policy
@@ -610,15 +610,20 @@ def _assemble(
     profile: str | None,
     controller: _Controller | None,
     sonar: _Sonar | None,
-    missions: list[_Mission] | None,
+    missions: list[_Mission | None] | None,
     heading: float | None,
     obstacles: list[tuple[int, _Blockage | _Circle]],
     complete: bool,
     random: Any,
     horizon: Any,
     budget: _Budget | None,
+    stood_in: set[int] = frozenset(),  # type: ignore[assignment]
 ) -> tuple[_Parts, list[str]]:
-    """The library objects of the valid sections, and the problems found building them."""
+    """The library objects of the valid sections, and the problems found building them.
+
+    A mission that is None (invalid) breaks the chain: the next one is checked only from a start of
+    its own. The missions in ``stood_in`` carry stand-in values for their invalid fields (already
+    reported): their chain is checked, the plan is not built."""
     problems: list[str] = []
     limits = None
     if robot is not None and profile is not None:
@@ -630,24 +635,34 @@ def _assemble(
     if missions is not None:
         built: list[Mission] = []
         cursor: tuple[float, float] | None = None
+        broken = False
         for i, m in enumerate(missions):
             where = f"missions[{i}]"
+            if m is None:
+                broken, cursor = True, None
+                continue
             start = tuple(m.start) if m.start is not None else cursor
             if start is None:
-                problems.append(f"{where}.start: required for the first mission")
-                break
+                if i == 0:
+                    problems.append(f"{where}.start: required for the first mission")
+                broken = True
+                continue
             try:
                 mission = m.mission(start, i)  # type: ignore[arg-type]
             except ValueError as exc:
                 problems.append(_join(where, str(exc)))
-                break
+                broken, cursor = True, None
+                continue
             found = _mission_problems(i, mission)
-            if found:
-                problems += found
-                break
+            if i in stood_in:  # the stand-ins' own problems were reported as the fields'
+                found = [q for q in found if not q.startswith((f"{where}.duration", f"{where}.name",
+                                                                f"{where}.final_heading"))]
+            gap = chain_problem(i, cursor, mission.start) if cursor is not None and i > 0 else ""
+            problems += found + ([gap] if gap else [])
+            broken = broken or bool(found) or bool(gap)
             built.append(mission)
-            cursor = mission.goal
-        if len(built) == len(missions) and heading is not None:
+            cursor = None if found else mission.goal
+        if not broken and not stood_in and len(built) == len(missions) and heading is not None:
             try:
                 global_mission = GlobalMission(tuple(built), heading)
             except MissionError as exc:
@@ -720,6 +735,34 @@ def _unchecked(**values: Any) -> Scenario:
     return sc
 
 
+#: Per section model, valid stand-ins for fields the section's own cross-field check does not read
+#: (a mission's chain needs its start and goal, not its duration; a circle's time window needs
+#: appear and disappear, not its radius): with them a section whose only problems are there is still
+#: checked for the rest, so one round reports every problem (the stand-ins never reach a plan).
+_STAND_INS: dict[type[BaseModel], dict[str, object]] = {
+    _Mission: {"duration": 1.0, "name": "", "final_heading_deg": None, "final_heading_rad": None},
+    _Circle: {"radius": 1.0, "name": "", "center": [0.0, 0.0]},
+}
+
+
+def _salvage(model: type[_Model], raw: object, prefix: tuple[object, ...]) -> tuple[Any, bool, list[str]]:
+    """``raw`` validated as ``model``: (the section, whether stand-ins replaced failed fields, the
+    problems the stand-ins let its own check find). (None, False, []) when it cannot be salvaged."""
+    try:
+        return model.model_validate(raw), False, []
+    except ValidationError as err:
+        stand_ins = _STAND_INS.get(model, {})
+        failed = {e["loc"][0] for e in err.errors() if e["loc"]}
+        if not isinstance(raw, dict) or not failed or not failed <= stand_ins.keys() or len(failed) < len(err.errors()):
+            return None, False, []
+        retry = {**raw, **{k: stand_ins[k] for k in failed}}
+        try:
+            return model.model_validate(retry), True, []
+        except ValidationError as again:
+            return None, False, [q for q in pydantic_problems(again, prefix) if not any(
+                q.startswith(_loc((*prefix, k))) for k in failed)]
+
+
 def _partial(document: dict[str, Any], err: ValidationError) -> list[str]:
     """The cross-section problems among the sections that are valid on their own (so a document
     with problems in several places reports all of them in one round)."""
@@ -741,7 +784,20 @@ def _partial(document: dict[str, Any], err: ValidationError) -> list[str]:
         sonar = section("sonar", _Sonar, {})
         budget = section("budget", _Budget, {})
         profile = None if "profile" in failed else document.get("profile", "trapezoid")
-        missions = None if "missions" in failed else [_Mission.model_validate(m) for m in document["missions"]]
+        extra: list[str] = []
+        missions: list[_Mission | None] | None = None
+        stood_in: set[int] = set()
+        raw_missions = document.get("missions")
+        if "missions" not in failed:
+            missions = [_Mission.model_validate(m) for m in document["missions"]]
+        elif isinstance(raw_missions, list) and raw_missions and not any(loc == ("missions",) for loc in locs):
+            missions = []
+            for i, m in enumerate(raw_missions):
+                section_, used, found = _salvage(_Mission, m, ("missions", i))
+                missions.append(section_)
+                extra += found
+                if used:
+                    stood_in.add(i)
         heading: float | None = None
         if not ({"initial_heading_deg", "initial_heading_rad"} & failed):
             deg, rad = document.get("initial_heading_deg"), document.get("initial_heading_rad")
@@ -753,14 +809,19 @@ def _partial(document: dict[str, Any], err: ValidationError) -> list[str]:
         if isinstance(raw_obstacles, list) and not any(loc == ("obstacles",) for loc in locs):
             adapter: TypeAdapter[Any] = TypeAdapter(_ObstacleDoc)
             obstacles = [(i, adapter.validate_python(o)) for i, o in enumerate(raw_obstacles) if i not in bad_obstacles]
+            for i in sorted(bad_obstacles):
+                o = raw_obstacles[i] if isinstance(i, int) and i < len(raw_obstacles) else None
+                if isinstance(o, dict) and o.get("kind") == "circle":
+                    extra += _salvage(_Circle, o, ("obstacles", i))[2]
         random = _UNKNOWN if "random_obstacles" in failed else section("random_obstacles", _Random)
         horizon = _UNKNOWN if "horizon" in failed else document.get("horizon")
         parts, problems = _assemble(
-            robot, profile, controller, sonar, missions, heading, obstacles, complete, random, horizon, budget
+            robot, profile, controller, sonar, missions, heading, obstacles, complete, random, horizon, budget,
+            stood_in,
         )
     except (ValidationError, ScenarioError, ValueError, KeyError, TypeError):  # pragma: no cover - defensive
         return []
-    return problems + _outside_run(parts) + _cross(parts)
+    return extra + problems + _outside_run(parts) + _cross(parts)
 
 
 def parse_scenario(document: dict[str, object], source: str = "") -> Scenario:
