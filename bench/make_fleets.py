@@ -1,6 +1,7 @@
-"""Write the built-in fleet scenarios ``fab-fleet``, ``fab-fleet-delays`` and ``fleet-50`` (deterministic).
+"""Write the built-in fleet scenarios ``fab-fleet``, ``fab-fleet-delays``, ``fleet-50`` and ``fab-fleet-200``
+(deterministic).
 
-    python bench/make_fleets.py            # rewrites src/mecanum/scenarios/{fab-fleet,fab-fleet-delays,fleet-50}.toml
+    python bench/make_fleets.py            # rewrites src/mecanum/scenarios/{fab-fleet,fab-fleet-delays,fleet-50,fab-fleet-200}.toml
     python bench/make_fleets.py --check    # exits 1 when the files differ from what it would write
 
 ``fab-fleet``: routes along the lanes of a fab bay, written below by hand; each mission's duration is
@@ -234,6 +235,61 @@ def fab_fleet_delays() -> FleetScenario:
     return build(seed=7).with_changes(seed=7)
 
 
+#: fab-fleet-200: a fab hall of HALL_COLUMNS × HALL_ROWS bays, each the crossing bay of
+#: fab-fleet-delays (4 lane shuttles, 6 tool movers, 24 lane crossings, 2 hand-offs) run for ≈ 600 s:
+#: shuttles go back and forth along their lane SHUTTLE_LEGS times, movers between their tool ports
+#: MOVER_LEGS times. Bays are BAY_PITCH apart (far more than a zone: robots of two bays never meet).
+#: A fifth of the robots are delay-prone.
+HALL_COLUMNS, HALL_ROWS = 5, 4
+BAY_PITCH = (50.0, 24.0)
+SHUTTLE_LEGS, MOVER_LEGS = 13, 29
+HALL_DELAY_PRONE = ("T1", "M3")
+HALL_RATE, HALL_MEAN = 0.01, 4.0
+MOVER_STAGGER = 3.0
+#: Per bay: the shuttle's first leg delivers to the end of the lane, the mover takes over on its
+#: third leg (the first that nominally starts after the delivery).
+HALL_HANDOFFS = [("T1", 1, "M6", 3), ("T4", 1, "M5", 3)]
+
+
+def fab_fleet_200() -> FleetScenario:
+    """The bay's routes for ≈ 600 s, shuttles starting at 0 s and movers staggered by
+    :data:`MOVER_STAGGER` s each (a bay's traffic is never idle: the zones' nominal orders do not
+    keep the schedules, robots wait at the crossings as in fleet-50), repeated over the hall, robots
+    renamed ``B<row><column>-<robot>``; refused if the fleet rules find a problem (a cycle of the
+    hand-offs and the zones' orders, robots starting too close)."""
+
+    def legs(a: tuple[float, float], b: tuple[float, float], n: int, names: tuple[str, str]) -> list:
+        return [(names[j % 2], (a, b)[j % 2]) for j in range(n + 1)]
+
+    bay = [(name, legs((0.0, y), (40.0, y), SHUTTLE_LEGS, ("west end", "east end")), 0.0) for name, y in BAY_SHUTTLES]
+    bay += [(name, legs((x, -8.0), (x, 8.0), MOVER_LEGS, ("south port", "north port")), MOVER_STAGGER * (k + 1))
+            for k, (name, x) in enumerate(BAY_MOVERS)]
+    robots: list[FleetRobot] = []
+    handoffs: list[Handoff] = []
+    for row in range(HALL_ROWS):
+        for col in range(HALL_COLUMNS):
+            prefix = f"B{row + 1}{col + 1}-"
+            dx, dy = col * BAY_PITCH[0], row * BAY_PITCH[1]
+            for name, points, t0 in bay:
+                moved = [(label, (p[0] + dx, p[1] + dy)) for label, p in points]
+                robots.append(_robot(prefix + name, FAB_TABLES, moved, 1.25, t0, [],
+                                     HALL_RATE if name in HALL_DELAY_PRONE else 0.0, 0, HALL_MEAN))
+            handoffs += [Handoff((prefix + b, i), (prefix + a, j)) for b, i, a, j in HALL_HANDOFFS]
+    fleet = FleetScenario(
+        "fab-fleet-200", tuple(robots), tuple(handoffs), seed=7, policy="reorder",
+        description=(
+            f"A fab hall of {HALL_ROWS * HALL_COLUMNS} bays, 200 robots for ≈ 600 s: in each bay 4 shuttles go back and "
+            "forth along the transport lanes and 6 movers between their tool ports across all four lanes (24 "
+            "crossings per bay, passed on every leg), 2 hand-offs per bay; a fifth of the robots delay-prone "
+            "(random blockages, one per 100 s lasting 4 s on average)"
+        ),
+    )
+    problems = fleet_problems(fleet)
+    if problems:
+        raise SystemExit("fab-fleet-200: " + "; ".join(problems[:5]))
+    return fleet
+
+
 def fleet_50() -> FleetScenario:
     robots = []
     for k in range(50):
@@ -256,13 +312,16 @@ HEADERS = {
     "fab-fleet-delays": "# Written by bench/make_fleets.py (a bay's lanes crossed by movers, packed in time, a third of\n"
                         "# the robots delay-prone). Units: SI (m, s), angles in radians.\n",
     "fleet-50": "# Written by bench/make_fleets.py: the fleet stress case. Units: SI (m, s), angles in radians.\n",
+    "fab-fleet-200": "# Written by bench/make_fleets.py (one crossing bay packed in time, repeated over a hall of 20\n"
+                     "# bays; a fifth of the robots delay-prone). Units: SI (m, s), angles in radians.\n",
 }
 
 
 def main(argv: list[str]) -> int:
     check = "--check" in argv
     status = 0
-    for name, make in (("fab-fleet", fab_fleet), ("fab-fleet-delays", fab_fleet_delays), ("fleet-50", fleet_50)):
+    for name, make in (("fab-fleet", fab_fleet), ("fab-fleet-delays", fab_fleet_delays), ("fleet-50", fleet_50),
+                       ("fab-fleet-200", fab_fleet_200)):
         text = HEADERS[name] + dump_fleet(make())
         path = OUT / f"{name}.toml"
         if check:

@@ -4,12 +4,14 @@ Run from the repository root after ``pip install '.[test]'`` (the sweep extra co
 
     python bench/sweep.py                 # paper-random, 2 points (policy catch-up, deadline) x 1,000 runs
     python bench/sweep.py --runs 2000 --repeats 5
+    python bench/sweep.py --scenario fab-fleet-delays --runs 200 --block 25   # a fleet: fleet.policy=shared,reorder
 
 For the same grid points and seeds it measures (medians of ``--repeats``):
 
 * **in-process montecarlo**: ``simulate_batch(point, seeds, workers=1, block=64)`` per point, one after
   the other — what ``mecanum montecarlo --runs N`` does for each point (and with ``workers=2``
-  threads, the in-process way to use both cores);
+  threads, the in-process way to use both cores); for a fleet ``simulate_fleet_batch(point, seeds,
+  workers=…)`` (its threads track each run's robots), what ``mecanum montecarlo FLEET --policy P`` does;
 * **sweep, 1 worker / 2 workers**: :func:`mecanum.sweep.run_sweep` on a ``LocalCluster`` of 1 or 2
   worker processes (1 thread each), blocks of ``--block`` runs, no point files. The cluster is
   started once per row and the workers warmed with one untimed sweep first: the start-up (spawning
@@ -44,7 +46,8 @@ from mecanum.sim.simulate import simulate_batch  # noqa: E402
 
 
 def _same(a, b) -> bool:
-    return all(np.array_equal(getattr(a, n), getattr(b, n), equal_nan=getattr(a, n).dtype.kind == "f") for n in sw._ARRAYS)
+    names = type(a).ARRAYS if hasattr(type(a), "ARRAYS") else sw._ARRAYS  # a FleetBatchResult's, or a BatchResult's
+    return all(np.array_equal(getattr(a, n), getattr(b, n), equal_nan=getattr(a, n).dtype.kind == "f") for n in names)
 
 
 def main() -> None:
@@ -58,9 +61,17 @@ def main() -> None:
 
     from distributed import Client, LocalCluster
 
-    base = load_scenario(args.scenario)
-    axes = [sw.parse_grid(g) for g in (args.grid or ["policy=catch-up,deadline"])]
-    points = sw.expand_grid(base, axes, args.runs)
+    from mecanum.scenario.files import is_fleet_source, read_document
+
+    fleet = is_fleet_source(args.scenario)
+    axes = [sw.parse_grid(g) for g in (args.grid or (["fleet.policy=shared,reorder"] if fleet else
+                                                      ["policy=catch-up,deadline"]))]
+    if fleet:  # a fleet file's points: simulate_fleet_batch per point in process (montecarlo --policy P)
+        from mecanum.fleet.tracking import simulate_fleet_batch
+
+        points = sw.expand_fleet_grid(read_document(args.scenario, "fleet")[0], axes, args.runs)
+    else:
+        points = sw.expand_grid(load_scenario(args.scenario), axes, args.runs)
     total = len(points) * args.runs
     print(f"# mecanum sweep overhead: {args.scenario}, {len(points)} point(s) x {args.runs} runs = {total} runs, "
           f"block {args.block}, medians of {args.repeats}")
@@ -68,6 +79,8 @@ def main() -> None:
           f"numpy {np.__version__}, {time.strftime('%Y-%m-%d')}")
 
     def in_process(threads: int):
+        if fleet:
+            return [simulate_fleet_batch(p.scenario, list(p.seeds), workers=threads) for p in points]
         return [simulate_batch(p.scenario, list(p.seeds), workers=threads, block=64) for p in points]
 
     reference = in_process(1)  # also loads the compiled loop in this process

@@ -71,7 +71,7 @@ def _files() -> list[Path]:
 
 def test_every_module_belongs_to_a_package_of_the_layers():
     top = {p.stem for p in PACKAGE.glob("*.py")} - {"__init__"}
-    assert top == {"executor", "sweep", "__main__"}, "a block is a package; only these stand alone"
+    assert top == {"executor", "__main__"}, "a block is a package; only these stand alone"
     for path in _files():
         if path != PACKAGE / "__init__.py":
             assert _layer(_module(path)) in LAYERS, path

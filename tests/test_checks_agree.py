@@ -92,7 +92,7 @@ def test_did_you_mean_across_every_built_in():
         assert name in res.output  # every built-in listed, fleets included
 
 
-@pytest.mark.parametrize("command", [["sweep", "fab-fleet", "--grid", "robot.v_max=1,2"], ["ros2", "params", "fab-fleet"]])
+@pytest.mark.parametrize("command", [["ros2", "params", "fab-fleet"]])  # (sweep takes fleets since issue 27)
 def test_single_robot_commands_say_so_when_given_a_fleet(command, tmp_path):
     res = runner.invoke(app, [*command])
     assert res.exit_code == 2

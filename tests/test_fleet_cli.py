@@ -223,8 +223,9 @@ def handoff_run(tmp_path_factory):
 def test_simulate_writes_exactly_the_fleet_outputs(handoff_run):
     result, out = handoff_run
     _ok(result)
-    assert _manifest(out, "simulate") == set(FLEET_OUTPUTS)
-    assert {p.name for p in out.iterdir()} == set(FLEET_OUTPUTS) | {"simulate.manifest.json"}
+    csv_run = set(FLEET_OUTPUTS) - {"fleet_trajectory.parquet"}  # a small fleet's trajectory: CSV (--format auto)
+    assert _manifest(out, "simulate") == csv_run
+    assert {p.name for p in out.iterdir()} == csv_run | {"simulate.manifest.json"}
 
 
 def test_simulate_prints_what_the_summary_holds(handoff_run):
@@ -523,9 +524,9 @@ def test_scenarios_lists_the_fleets_marked_and_shows_them():
     assert shown == resources.files("mecanum").joinpath("scenarios/fleet-handoff.toml").read_text("utf-8")
 
 
-def test_sweep_refuses_a_fleet_without_writing(tmp_path):
+def test_sweep_of_a_fleet_refuses_a_single_robot_key_naming_the_fleet_one_without_writing(tmp_path):
     _refused(["sweep", "fleet-handoff", "--grid", "policy=none", "--out", str(tmp_path / "o")], tmp_path / "o",
-             "takes a single robot's scenario", "is a fleet")
+             "policy: not in a fleet file", "fleet.policy")
 
 
 def test_plan_and_validate_say_a_dependency_broken_at_the_decision_point(tmp_path):

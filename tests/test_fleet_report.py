@@ -473,9 +473,9 @@ def test_report_has_a_row_per_robot_with_its_waits_and_messages(fleet2):
 def test_outputs_appear_together_with_a_manifest_and_replace_the_previous_run(fleet2, tmp_path):
     out = tmp_path / "out"
     written = FO.write_fleet_outputs(fleet2, out)
-    assert sorted(written) == sorted(FL.FLEET_OUTPUTS)
+    assert sorted(written) == sorted(set(FL.FLEET_OUTPUTS) - {FL.FLEET_TRAJECTORY_PARQUET})
     manifest = read_manifest(out, "simulate")
-    assert sorted(f["name"] for f in manifest["files"]) == sorted(FL.FLEET_OUTPUTS)
+    assert sorted(f["name"] for f in manifest["files"]) == sorted(set(FL.FLEET_OUTPUTS) - {FL.FLEET_TRAJECTORY_PARQUET})
     for f in manifest["files"]:
         assert (out / f["name"]).stat().st_size == f["bytes"]
     report = (out / FL.FLEET_REPORT).read_text(encoding="utf-8")
@@ -571,7 +571,7 @@ def test_a_run_of_the_fleet_engine_goes_through_every_writer(tmp_path):
     res = simulate_fleet(fleet)
     assert res.zones and res.waits
     written = FO.write_fleet_outputs(res, tmp_path)
-    assert sorted(written) == sorted(FL.FLEET_OUTPUTS)
+    assert sorted(written) == sorted(set(FL.FLEET_OUTPUTS) - {FL.FLEET_TRAJECTORY_PARQUET})
     doc = _strict((tmp_path / FL.FLEET_SUMMARY).read_text(encoding="utf-8"))
     assert [w["waits_for"] for w in doc["waits"]] == [list(w.waits_for) for w in res.waits]
     assert doc["global_mission"]["lateness"] == res.lateness

@@ -364,7 +364,10 @@ def _fleet(name: str) -> dict:
 
 
 def _shift(robot: dict, dx: float, dy: float) -> None:
-    for m in robot.get("missions", []):
+    missions = robot.get("missions")
+    for m in missions if isinstance(missions, list) else []:
+        if not isinstance(m, dict):
+            continue
         for key in ("start", "goal"):
             if isinstance(m.get(key), list) and len(m[key]) == 2 and all(isinstance(v, float) for v in m[key]):
                 m[key] = [m[key][0] + dx, m[key][1] + dy]
@@ -382,8 +385,9 @@ def fleet_documents(draw: st.DrawFn) -> dict:
         action = draw(st.sampled_from(["set", "fleet", "fleet", "scale", "scale", "scale", "delete", "unknown", "clone",
                                        "clone"]))
         robots = doc.get("robots")
-        if action == "clone" and isinstance(robots, list) and robots and len(robots) < 40:
-            k = draw(st.integers(0, len(robots) - 1))
+        tables = [k for k, r in enumerate(robots) if isinstance(r, dict)] if isinstance(robots, list) else []
+        if action == "clone" and tables and len(robots) < 40:
+            k = draw(st.sampled_from(tables))
             clones = draw(st.integers(1, 20))
             for c in range(clones):
                 twin = copy.deepcopy(robots[k])
@@ -456,6 +460,7 @@ def test_what_validate_accepts_of_a_fleet_simulate_runs_safely_in_bounded_memory
     )
     assert proc.returncode == 0, (proc.stdout[-1500:], proc.stderr[-2000:])
     assert "Traceback" not in proc.stderr
-    assert {p.name for p in out.iterdir()} == FLEET_RUN_FILES
+    names = {p.name for p in out.iterdir()}  # the trajectory as CSV, or Parquet past a million rows
+    assert names in (FLEET_RUN_FILES, FLEET_RUN_FILES - {"fleet_trajectory.csv"} | {"fleet_trajectory.parquet"}), names
     summary = json.loads((out / "fleet_summary.json").read_text())
     assert summary["failures"] == [], summary["failures"]

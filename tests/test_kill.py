@@ -10,6 +10,7 @@ import random
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -145,3 +146,23 @@ def test_a_signal_while_the_stage_is_created_leaves_nothing(tmp_path, monkeypatc
         signal.signal(signal.SIGTERM, previous)
     assert outputs.STAGE_PREFIX == STAGE_PREFIX
     assert not out.exists() or list(out.iterdir()) == []  # no staging folder (out itself was this run's)
+
+
+def test_a_signal_that_a_library_wraps_in_its_own_error_still_ends_as_terminated():
+    # found by the kill test: SIGTERM while matplotlib's ft2font initialised became
+    # "ImportError: initialization failed", a traceback and exit 1
+    code = textwrap.dedent('''
+        import os, signal, sys
+        from mecanum.cli import app as cli
+        def boom() -> None:
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+            except BaseException:
+                raise ImportError("initialization failed")
+        cli.app.command("boom")(boom)
+        sys.argv = ["mecanum", "boom"]
+        cli.main()
+    ''')
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 128 + signal.SIGTERM, res.stderr
+    assert "terminated (SIGTERM)" in res.stderr and "Traceback" not in res.stderr

@@ -49,7 +49,9 @@ from mecanum.cli.common import (
     ScenarioArg,
     SeedOption,
     WheelLimitOption,
+    batches_on_dask,
     check_finite,
+    check_scheduler,
     check_seed,
     contacts,
     echo,
@@ -119,15 +121,26 @@ def simulate_cmd(
     bag: Annotated[
         bool, typer.Option("--bag", help="Also write the run as a rosbag2 folder (MCAP) --out/bag (needs mecanum[ros]).")
     ] = False,
+    trajectory_format: Annotated[
+        str, typer.Option("--format", help="A fleet's trajectory file: parquet (fleet_trajectory.parquet, needs "
+                                           "mecanum[parquet]), csv, or auto: Parquet past 1,000,000 rows when pyarrow "
+                                           "is installed.")
+    ] = "auto",
 ) -> None:
     """Simulate a scenario: print the missions, the obstacles' delays and Table 2; write summary.json,
     trajectory.csv, report.md and the figures (and with --bag the rosbag2 folder bag/)."""
     console, err = make_console(), make_console(stderr=True)
+    if trajectory_format not in ("auto", "csv", "parquet"):
+        fail(err, f"--format: must be auto, csv or parquet, got {echo(trajectory_format)}")
     if _fleet(scenario):
         return _fleet_cli().simulate_fleet_cmd(
             console, err, scenario, out, seed=seed, policy=policy, no_obstacles=no_obstacles, no_plots=no_plots,
             estimator=estimator, jerk=jerk, horizon=horizon, max_wheel_speed=max_wheel_speed, bag=bag,
+            trajectory=trajectory_format,
         )
+    if trajectory_format == "parquet":
+        fail(err, "--format parquet: written for fleet trajectories; a single robot's trajectory.csv has one row per "
+                  "sample (a few MB)")
     if bag:  # checked before any work: rosbags is there, and --out/bag is not someone else's folder
         import importlib.util
 
@@ -297,10 +310,17 @@ def montecarlo_cmd(
     jerk: JerkOption = None,
     horizon: HorizonOption = None,
     max_wheel_speed: WheelLimitOption = None,
+    scheduler: Annotated[
+        Optional[str],
+        typer.Option("--scheduler", help="Run on this Dask scheduler (tcp://HOST:PORT) in tasks of --block runs; the "
+                                         "figures are the in-process ones, bit for bit (needs the sweep extra)."),
+    ] = None,
+    block: Annotated[Optional[int], typer.Option("--block", help="Runs per Dask task (with --scheduler), 1 … 100,000.",
+                                                 min=1, max=100_000, show_default="25")] = None,
 ) -> None:
     """Many noisy runs (with the scenario's random obstacles): on-time probabilities, delay
     percentiles, Table 2 across runs, runs with contact; write montecarlo.json, montecarlo_runs.csv,
-    montecarlo.png."""
+    montecarlo.png. With --scheduler the runs go to a Dask cluster."""
     console, err = make_console(), make_console(stderr=True)
     if not 1 <= runs <= RUNS_MAX:
         fail(err, f"--runs: must be an integer in [1, {RUNS_MAX}], got {echo(runs)}")
@@ -308,11 +328,15 @@ def montecarlo_cmd(
         fail(err, f"--workers: must be an integer in [0, {WORKERS_MAX}] (0: every core), got {echo(workers)}")
     check_finite(err, "--tolerance", tolerance, 0.0, TOLERANCE_MAX, " s")
     check_seed(err, seed, runs)
+    check_scheduler(err, scheduler)
+    if block is not None and scheduler is None:
+        fail(err, "--block: the runs per Dask task, only with --scheduler (in process the runs go in one batch)")
+    block = 25 if block is None else block
     if _fleet(scenario):
         return _fleet_cli().montecarlo_fleet_cmd(
             console, err, scenario, out, runs=runs, policy=policy, seed=seed, tolerance=tolerance, no_plots=no_plots,
             estimator=estimator, jerk=jerk, horizon=horizon, max_wheel_speed=max_wheel_speed,
-            workers=(os.cpu_count() or 1) if workers == 0 else workers,
+            workers=(os.cpu_count() or 1) if workers == 0 else workers, scheduler=scheduler, block=block,
         )
     sc = load_checked(err, scenario, seed, policy, False, estimator, jerk, horizon, max_wheel_speed)
     check_seed(err, sc.seed, runs, "--seed" if seed is not None else "seed (the scenario's)")
@@ -327,15 +351,19 @@ def montecarlo_cmd(
         from mecanum.report.files import write_montecarlo
         from mecanum.report.tables import montecarlo_table
 
-        simulate_batch = simulation_module().simulate_batch
-        seeds = range(sc.seed, sc.seed + runs)
-        with Progress(
-            TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=err, transient=True
-        ) as bar:
-            task = bar.add_task("runs", total=runs)
-            batch = simulate_batch(
-                sc, seeds, workers=workers, block=64, progress=lambda done, total: bar.update(task, completed=done)
-            )
+        if scheduler is not None:
+            batch = batches_on_dask(err, scheduler, {sc.policy: sc}, runs, block)[sc.policy]
+        else:
+            simulate_batch = simulation_module().simulate_batch
+            seeds = range(sc.seed, sc.seed + runs)
+            with Progress(
+                TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=err,
+                transient=True,
+            ) as bar:
+                task = bar.add_task("runs", total=runs)
+                batch = simulate_batch(
+                    sc, seeds, workers=workers, block=64, progress=lambda done, total: bar.update(task, completed=done)
+                )
         for failure in batch.failures:
             plain(err, f"run with seed {failure.seed} failed, left out: {failure.reason}", "yellow")
         if len(batch) == 0:
@@ -598,23 +626,27 @@ class _Terminated(SystemExit):
     the signal's number: 143, 129, 130)."""
 
 
-def _on_signal(signum: int, frame: object) -> None:
-    signal.signal(signum, signal.SIG_DFL)  # a second signal ends the process at once
-    raise _Terminated(128 + signum)
-
-
 @contextmanager
-def _signals() -> Iterator[None]:
+def _signals() -> Iterator[list[int]]:
     """While the command runs, SIGTERM, SIGHUP and Ctrl-C (SIGINT) raise :class:`_Terminated`: the
-    command's cleanup runs, then it exits 143, 129 or 130; the previous handlers are restored after."""
+    command's cleanup runs, then it exits 143, 129 or 130; the previous handlers are restored after.
+    Yields the signals received: a library that turns the exception into its own (an extension
+    module interrupted while it initialises raises ImportError) still ends as terminated."""
     from mecanum.report.outputs import handled_signals
 
+    received: list[int] = []
+
+    def on_signal(signum: int, frame: object) -> None:
+        signal.signal(signum, signal.SIG_DFL)  # a second signal ends the process at once
+        received.append(signum)
+        raise _Terminated(128 + signum)
+
     try:
-        previous = {s: signal.signal(s, _on_signal) for s in handled_signals()}
+        previous = {s: signal.signal(s, on_signal) for s in handled_signals()}
     except ValueError:  # pragma: no cover - not the main thread
         previous = {}
     try:
-        yield
+        yield received
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
@@ -631,9 +663,14 @@ app.add_typer(_ros2_app, name="ros2")
 
 def main() -> None:
     """Entry point of the ``mecanum`` console script."""
-    with _signals():
+    with _signals() as received:
         try:
-            app(prog_name="mecanum", standalone_mode=True)
+            try:
+                app(prog_name="mecanum", standalone_mode=True)
+            except BaseException as exc:
+                if received and not isinstance(exc, _Terminated):  # the signal, wrapped by a library
+                    raise _Terminated(128 + received[0]) from exc
+                raise
         except _Terminated as exc:
             name = {130: "interrupted (SIGINT)", 143: "terminated (SIGTERM)", 129: "hung up (SIGHUP)"}.get(int(exc.code), "terminated")
             print(f"mecanum: {name}", file=sys.stderr)

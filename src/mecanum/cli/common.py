@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import threading
 import types
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
@@ -24,6 +24,7 @@ from mecanum.scenario.problems import echo  # the one way a user's value is repe
 if TYPE_CHECKING:
     from rich.console import Console
 
+    from mecanum.fleet.scenario import FleetScenario
     from mecanum.scenario.spec import Scenario
 
 #: Exit code of bad input (scenario, options, unwritable output folder).
@@ -329,6 +330,97 @@ PolicyOption = Annotated[
 SeedOption = Annotated[
     Optional[int], typer.Option("--seed", help="Noise seed in [0, 2**63 - 1] (default: the scenario's).", min=0)
 ]
+#: What ``--scheduler`` accepts: a Dask scheduler's address, tcp://HOST:PORT (or inproc://… in tests).
+SCHEDULER_ADDRESS = r"(tcp://[^\s/]+:\d{1,5}|inproc://\S+)"
+
+
+def check_scheduler(err: Console, scheduler: str | None) -> None:
+    """Exit 2 unless ``scheduler`` (when given) is a Dask scheduler address (:data:`SCHEDULER_ADDRESS`)."""
+    import re
+
+    if scheduler is not None and not re.fullmatch(SCHEDULER_ADDRESS, scheduler):
+        fail(err, f"--scheduler: must be a Dask scheduler address tcp://HOST:PORT (or inproc://…), got {echo(scheduler)}")
+
+
+def need_sweep_extra(err: Console, what: str) -> None:
+    """Exit 2 naming the missing modules unless the sweep extra (Dask, xarray, h5netcdf) is installed."""
+    missing = []
+    for module in ("distributed", "xarray", "h5netcdf", "h5py"):
+        try:
+            __import__(module)
+        except ImportError:
+            missing.append(module)
+    if missing:
+        fail(err, f"{what} needs the sweep extra (pip install 'mecanum[sweep]'); missing: {', '.join(missing)}")
+
+
+def warm_dask_worker(scenarios: Sequence[Scenario | FleetScenario]) -> int:
+    """Run on each Dask worker once (``client.run``): numba's registries, then the compiled loops the
+    scenarios need from the on-disk cache (:func:`mecanum.sweep.warm_worker`)."""
+    from mecanum.sweep import warm_worker
+
+    lean_cache_loads(announce=False)
+    return warm_worker(scenarios)
+
+
+def batches_on_dask(err: Console, scheduler: str, scenarios: dict[str, Scenario | FleetScenario], runs: int,
+                    block: int) -> dict[str, object]:
+    """Each labelled scenario's (or fleet's) ``runs`` runs — seeds seed … seed + runs − 1, under its
+    own policy — as Dask tasks of ``block`` runs on the scheduler at ``scheduler``, with a progress
+    bar: per label the batch, bit for bit the in-process one (:func:`mecanum.sweep.run_sweep`).
+    Exit 2 when a task raised."""
+    need_sweep_extra(err, "--scheduler")
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from mecanum.sweep import SweepPoint, point_digest, run_sweep
+
+    labels = list(scenarios)
+    points = [SweepPoint((k,), (label,), scenarios[label], runs, point_digest(scenarios[label], runs))
+              for k, label in enumerate(labels)]
+
+    with dask_client(err, scheduler, 0) as client, Progress(
+        TextColumn(f"simulating on {scheduler}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+        console=err, transient=True,
+    ) as bar:
+        task = bar.add_task("tasks", total=None)
+        outcomes, kept = run_sweep(points, client, block=block, keep=True, warm=warm_dask_worker,
+                                   progress=lambda done, total: bar.update(task, completed=done, total=total))
+    broken = [f"{labels[o.point]}: {o.reason}" for o in outcomes if o.point not in kept]
+    if broken:
+        fail(err, "a Dask task failed: " + "; ".join(broken))
+    return {labels[p]: kept[p] for p in range(len(labels))}
+
+
+@contextmanager
+def dask_client(err: Console, scheduler: str | None, workers: int) -> Iterator[object]:
+    """A ``distributed.Client`` of the running scheduler at ``scheduler`` (exit 2 naming
+    ``--scheduler`` when it cannot be reached), or of a local cluster of ``workers`` processes (one
+    thread each, on 127.0.0.1) started for the block and closed after it. Dask's own INFO lines
+    only with ``mecanum -v``."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    verbose = logging.getLogger().getEffectiveLevel() <= logging.INFO
+    logging.getLogger("distributed").setLevel(logging.INFO if verbose else logging.ERROR)
+    cluster = None
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="15s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            fail(err, f"--scheduler: cannot connect to {echo(scheduler)}: {exc}")
+    else:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.INFO if verbose else logging.ERROR)
+        client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
 def out_path(value: str) -> Path:
     """``--out`` as typed: a path; an empty one (which would mean the current folder) is refused."""
     if not str(value).strip():

@@ -480,15 +480,22 @@ def _fail_runs(err: Console, lines: Sequence[str], what: str = "the run failed")
 def simulate_fleet_cmd(
     console: Console, err: Console, scenario: str, out: Path, *, seed: int | None, policy: str | None,
     no_obstacles: bool, no_plots: bool, estimator: str | None, jerk: float | None, horizon: float | None,
-    max_wheel_speed: float | None, bag: bool,
+    max_wheel_speed: float | None, bag: bool, trajectory: str = "auto",
 ) -> None:
     """``mecanum simulate`` on a fleet: the robots' table, the global mission, the min separation,
     the messages and who waited for whom; writes the fleet outputs
-    (:data:`mecanum.report.fleet.files.FLEET_OUTPUTS`) together with ``simulate.manifest.json``."""
-    from mecanum.cli.common import fail, output_folder, wrote
+    (:data:`mecanum.report.fleet.files.FLEET_OUTPUTS`) together with ``simulate.manifest.json``;
+    the trajectory as CSV or Parquet (``trajectory``: "csv", "parquet", "auto" — Parquet past
+    :data:`~mecanum.report.fleet.files.PARQUET_FROM_ROWS` rows when pyarrow is installed)."""
+    import importlib.util
+
+    from mecanum.cli.common import fail, output_folder, plain, wrote
 
     if bag:
         fail(err, "--bag: not available for a fleet scenario yet (one bag per robot is not written); drop --bag")
+    have_arrow = importlib.util.find_spec("pyarrow") is not None
+    if trajectory == "parquet" and not have_arrow:
+        fail(err, "--format parquet: needs pyarrow: pip install 'mecanum[parquet]'")
     fleet, fplan = load_fleet_checked(
         err, scenario, seed=seed, policy=policy, no_obstacles=no_obstacles, estimator=estimator, jerk=jerk,
         horizon=horizon, max_wheel_speed=max_wheel_speed,
@@ -499,9 +506,16 @@ def simulate_fleet_cmd(
         result = _run(err, fleet, fplan)
         header(console, fleet, fplan)
         _report_run(console, result)
+        from mecanum.report.fleet.files import PARQUET_FROM_ROWS, trajectory_rows
         from mecanum.report.fleet.outputs import write_fleet_files
 
-        write_fleet_files(result, o.stage, plots=not no_plots)
+        rows = trajectory_rows(result)
+        if trajectory == "auto":
+            trajectory = "parquet" if rows > PARQUET_FROM_ROWS and have_arrow else "csv"
+            if rows > PARQUET_FROM_ROWS and not have_arrow:
+                plain(err, f"fleet_trajectory.csv: {rows:,} rows (about {rows * 100 / 1e6:,.0f} MB); pip install "
+                           "'mecanum[parquet]' writes it as fleet_trajectory.parquet, several times smaller", "yellow")
+        write_fleet_files(result, o.stage, plots=not no_plots, trajectory=trajectory)
     wrote(console, out, o.written)
     if result.failures:
         _fail_runs(err, result.failures)
@@ -625,12 +639,14 @@ def _robot_rows(batches: dict[str, FleetBatchResult], tolerance: float) -> list[
 def montecarlo_fleet_cmd(
     console: Console, err: Console, scenario: str, out: Path, *, runs: int, policy: str | None, seed: int | None,
     tolerance: float | None, no_plots: bool, estimator: str | None, jerk: float | None, horizon: float | None,
-    max_wheel_speed: float | None, workers: int = 1,
+    max_wheel_speed: float | None, workers: int = 1, scheduler: str | None = None, block: int = 25,
 ) -> None:
     """``mecanum montecarlo`` on a fleet: ``runs`` seeds under each policy (``--policy``: only that
     one); prints the on-time probability per policy, per robot, zone waits and collisions; writes
     ``montecarlo.json``, ``montecarlo.md`` (the tables) and ``montecarlo_runs.csv`` (one row per
-    policy and seed). Runs go one after another; ``workers`` threads track each run's robots."""
+    policy and seed). Runs go one after another, ``workers`` threads tracking each run's robots —
+    or, with ``scheduler``, as Dask tasks of ``block`` runs on that cluster (the same figures, bit
+    for bit)."""
     from mecanum.cli.common import check_seed, fail, lean_cache_loads, output_folder, plain, wrote
 
     fleet, fplan = load_fleet_checked(
@@ -646,18 +662,24 @@ def montecarlo_fleet_cmd(
     with output_folder(err, out, "montecarlo", MONTECARLO_FILES) as o:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-        lean_cache_loads()
-        from mecanum.fleet.tracking import simulate_fleet_batch
-
-        seeds = range(fleet.seed, fleet.seed + runs)
         batches: dict[str, FleetBatchResult] = {}
-        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                      console=err, transient=True) as bar:
-            for p in policies:
-                task = bar.add_task(f"simulating ({p})", total=runs)
-                batches[p] = simulate_fleet_batch(
-                    fleet, seeds, policy=p, workers=workers,
-                    progress=lambda done, total, task=task: bar.update(task, completed=done))  # type: ignore[misc]
+        if scheduler is not None:
+            from mecanum.cli.common import batches_on_dask
+
+            found = batches_on_dask(err, scheduler, {p: fleet.with_changes(policy=p) for p in policies}, runs, block)
+            batches = {p: found[p] for p in policies}  # type: ignore[misc]
+        else:
+            lean_cache_loads()
+            from mecanum.fleet.tracking import simulate_fleet_batch
+
+            seeds = range(fleet.seed, fleet.seed + runs)
+            with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                          console=err, transient=True) as bar:
+                for p in policies:
+                    task = bar.add_task(f"simulating ({p})", total=runs)
+                    batches[p] = simulate_fleet_batch(
+                        fleet, seeds, policy=p, workers=workers,
+                        progress=lambda done, total, task=task: bar.update(task, completed=done))  # type: ignore[misc]
         for p, b in batches.items():
             for failure in b.failures:
                 plain(err, f"{p}: run with seed {failure.seed} failed, left out: {failure.reason}", "yellow")

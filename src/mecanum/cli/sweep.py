@@ -3,24 +3,19 @@
 Only the standard library and typer are imported here; Dask, xarray, rich, numpy and the package's
 own modules are imported when the command runs (see :mod:`mecanum.sweep` for the library side).
 Exit codes: 0 when at least one grid point succeeded, 2 for bad input (scenario, grid, options,
-unreachable scheduler, missing extra) or when every grid point failed.
+unreachable scheduler, missing extra) or when every grid point failed, 1 when a fleet's run had a
+deadlock or a collision (the outputs are written first).
 """
 
 from __future__ import annotations
 
-import logging
 import os
-import re
-from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Optional
+from typing import Annotated, Optional
 
 import typer
 
 from mecanum.cli.common import RUNS_MAX, WORKERS_MAX, out_path
-
-if TYPE_CHECKING:
-    from mecanum.scenario.spec import Scenario
 
 __all__ = ["sweep_cmd"]
 
@@ -30,15 +25,6 @@ BLOCK_DEFAULT = 250
 OUTPUTS = ("sweep.nc", "sweep.csv", "sweep.png")
 
 
-def _warm(scenarios: Sequence[Scenario]) -> int:
-    """Run on each Dask worker once: numba's registries, then the compiled loop from its cache."""
-    from mecanum.cli.common import lean_cache_loads
-    from mecanum.sweep import warm_worker
-
-    lean_cache_loads(announce=False)
-    return warm_worker(scenarios)
-
-
 def sweep_cmd(
     scenario: Annotated[str, typer.Argument(help="Scenario file (TOML) or built-in name.")] = "paper",
     grid: Annotated[
@@ -46,7 +32,8 @@ def sweep_cmd(
         typer.Option(
             "--grid",
             help="KEY=V1,V2,... : a scenario field path (as validate names it: policy, robot.v_max, "
-            "random_obstacles.rate, controller.poles, estimator, ...) and its values as TOML "
+            "random_obstacles.rate, controller.poles, estimator, ...; in a fleet file fleet.policy, "
+            "fleet.message_latency, robots[1].robot.v_max, ...) and its values as TOML "
             "(1.5, catch-up or \"catch-up\", [-2,-2,-20]); repeat for more axes.",
         ),
     ] = None,
@@ -72,14 +59,21 @@ def sweep_cmd(
 ) -> None:
     """A grid of Monte Carlo studies on Dask: write sweep.nc (xarray Dataset), sweep.csv, sweep.png.
 
-    Every grid point is validated before anything runs; a point that fails is reported and the sweep
-    goes on; rerunning the same command resumes (finished points are kept in DIR/sweep-points/).
+    The scenario may be a fleet file: its keys as validate names them (fleet.policy, fleet.margin,
+    fleet.message_latency, robot.v_max, robots[2].robot.v_max, robots[0].start_time, ...); sweep.nc then
+    holds each run and each robot too. Every grid point is validated before anything runs; a point
+    that fails is reported and the sweep goes on; rerunning the same command resumes (finished
+    points are kept in DIR/sweep-points/). A fleet run with a deadlock or a collision exits 1.
     """
     from mecanum.cli.common import (
         TOLERANCE_MAX,
         check_finite,
+        check_scheduler,
         check_seed,
+        dask_client,
         fail,
+        need_sweep_extra,
+        warm_dask_worker,
         header,
         load_checked,
         make_console,
@@ -90,16 +84,23 @@ def sweep_cmd(
 
     console, err = make_console(), make_console(stderr=True)
     check_seed(err, seed, runs)
-    if scheduler is not None and not re.fullmatch(r"(tcp://[^\s/]+:\d{1,5}|inproc://\S+)", scheduler):
-        fail(err, f"--scheduler: must be a Dask scheduler address tcp://HOST:PORT (or inproc://…), got {scheduler!r}")
+    check_scheduler(err, scheduler)
     check_finite(err, "--tolerance", tolerance, 0.0, TOLERANCE_MAX, " s")
-    sc = load_checked(err, scenario, seed, policy, False, command="mecanum sweep")
-    if not grid:
-        fail(err, "--grid: give at least one KEY=V1,V2,... (e.g. --grid robot.v_max=1.2,1.8)")
-    _need_the_sweep_extra(err)
-    from mecanum.sweep import CACHE_FOLDER, pending, run_sweep, sweep_dataset
+    from mecanum.cli.fleet import is_fleet
 
-    axes, points = _grid_points(err, sc, grid, runs)
+    fleet_file = is_fleet(scenario)
+    document = None
+    if fleet_file:
+        sc, fplan, document = _fleet_base(err, scenario, seed, policy)
+    else:
+        sc = load_checked(err, scenario, seed, policy, False, command="mecanum sweep")
+    if not grid:
+        example = "fleet.message_latency=0,0.5" if fleet_file else "robot.v_max=1.2,1.8"
+        fail(err, f"--grid: give at least one KEY=V1,V2,... (e.g. --grid {example})")
+    need_sweep_extra(err, "mecanum sweep")
+    from mecanum.sweep import CACHE_FOLDER, fleet_sweep_dataset, pending, run_sweep, sweep_dataset
+
+    axes, points = _grid_points(err, sc, grid, runs, document)
     if tolerance is None:
         from mecanum.model.metrics import ON_TIME_TOLERANCE
 
@@ -108,29 +109,13 @@ def sweep_cmd(
 
     with output_folder(err, out, "sweep", OUTPUTS) as o:
         stage = o.stage
-        from distributed import Client, LocalCluster
+        from contextlib import nullcontext
+
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
         from mecanum.report.sweep import write_sweep
 
-        # Dask's own INFO lines (scheduler, nanny) only with ``mecanum -v``; errors always.
-        verbose = logging.getLogger().getEffectiveLevel() <= logging.INFO
-        logging.getLogger("distributed").setLevel(logging.INFO if verbose else logging.ERROR)
-        cluster = client = None
-        if not pending(points, out / CACHE_FOLDER):
-            pass  # every point is in its file: no cluster needed
-        elif scheduler is not None:
-            try:
-                client = Client(scheduler, timeout="15s")
-            except (OSError, TimeoutError, ValueError) as exc:
-                fail(err, f"--scheduler: cannot connect to {scheduler!r}: {exc}")
-        else:
-            cluster = LocalCluster(
-                n_workers=n_workers, threads_per_worker=1, processes=True,
-                host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                silence_logs=logging.INFO if verbose else logging.ERROR,
-            )
-            client = Client(cluster)
+        needed = bool(pending(points, out / CACHE_FOLDER))  # every point in its file: no cluster needed
 
         def report(outcome) -> None:
             label = points[outcome.point].label(axes)
@@ -139,30 +124,28 @@ def sweep_cmd(
             elif outcome.failed:
                 plain(err, f"grid point {label}: {outcome.failed} run(s) failed, left out; the first: {outcome.reason}", "yellow")
 
-        try:
-            with Progress(
-                TextColumn("sweeping"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=err, transient=True
-            ) as bar:
-                task = bar.add_task("tasks", total=None)
-                outcomes, _ = run_sweep(
-                    points, client, block=block, tolerance=tolerance, cache=out / CACHE_FOLDER,
-                    progress=lambda done, total: bar.update(task, completed=done, total=total),
-                    on_point=report, warm=_warm,
-                )
-        finally:
-            if client is not None:
-                client.close()
-            if cluster is not None:
-                cluster.close()
+        with dask_client(err, scheduler, n_workers) if needed else nullcontext() as client, Progress(
+            TextColumn("sweeping"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=err, transient=True
+        ) as bar:
+            task = bar.add_task("tasks", total=None)
+            outcomes, kept = run_sweep(
+                points, client, block=block, tolerance=tolerance, cache=out / CACHE_FOLDER,
+                progress=lambda done, total: bar.update(task, completed=done, total=total),
+                on_point=report, warm=warm_dask_worker, keep=fleet_file,
+            )
         good = [o for o in outcomes if o.ok]
         if not good:
             fail(err, f"every grid point failed ({len(outcomes)}); the first: {outcomes[0].reason}")
         where = f"scheduler {scheduler}" if scheduler else f"{n_workers} local worker(s)"
-        ds = sweep_dataset(
-            axes, points, outcomes, tolerance=tolerance,
-            attrs={"workers": where, "block": block, "policy": sc.policy},
-        )
-        header(console, sc)
+        attrs = {"workers": where, "block": block, "policy": sc.policy}
+        if fleet_file:
+            from mecanum.cli.fleet import header as fleet_header
+
+            ds = fleet_sweep_dataset(axes, points, outcomes, kept, tolerance=tolerance, attrs=attrs)
+            fleet_header(console, sc, fplan)
+        else:
+            ds = sweep_dataset(axes, points, outcomes, tolerance=tolerance, attrs=attrs)
+            header(console, sc)
         resumed = sum(o.resumed for o in outcomes)
         plain(
             console,
@@ -174,28 +157,46 @@ def sweep_cmd(
     wrote(console, out, o.written)
     failed = len(outcomes) - len(good)
     plain(console, f"point files in {out / CACHE_FOLDER}/" + (f"; {failed} grid point(s) failed" if failed else ""))
+    if fleet_file:  # a fleet run never exits 0 with a deadlock or a collision
+        import numpy as np
+
+        from mecanum.cli.fleet import _fail_runs
+
+        bad = [f"grid point {points[p].label(axes)}: seed {int(b.seeds[k])}: "
+               + " and ".join(w for w, hit in (("deadlock", b.deadlock[k]), ("collision", b.collision[k])) if hit)
+               for p, b in sorted(kept.items()) for k in np.flatnonzero(b.deadlock | b.collision).tolist()]
+        if bad:
+            _fail_runs(err, bad, f"{len(bad)} run(s) failed (simulate the point's fleet with the seed to see why)")
 
 
-def _need_the_sweep_extra(err) -> None:  # type: ignore[no-untyped-def]
-    """Exit 2 naming the missing modules unless the sweep extra is installed."""
+def _fleet_base(err, scenario: str, seed: int | None, policy: str | None):  # type: ignore[no-untyped-def]
+    """A fleet sweep's base: the fleet checked with ``--seed`` and ``--policy`` (exit 2 listing its
+    problems), its plan, and its file's document with them set (the grid points are made from it)."""
     from mecanum.cli.common import fail
+    from mecanum.cli.fleet import load_fleet_checked
+    from mecanum.scenario.files import read_document
+    from mecanum.scenario.problems import ScenarioError
+    from mecanum.sweep import set_field
 
-    missing = []
-    for module in ("distributed", "xarray", "h5netcdf", "h5py"):
-        try:
-            __import__(module)
-        except ImportError:
-            missing.append(module)
-    if missing:
-        fail(err, f"mecanum sweep needs the sweep extra (pip install 'mecanum[sweep]'); missing: {', '.join(missing)}")
+    fleet, fplan = load_fleet_checked(err, scenario, seed=seed, policy=policy)
+    try:
+        document, _ = read_document(scenario, "fleet")
+    except ScenarioError as exc:  # pragma: no cover - it was just read
+        fail(err, "\n  ".join([f"scenario {scenario!r} is invalid:"] + list(exc.problems)))
+    if seed is not None:
+        set_field(document, "seed", seed)
+    if policy is not None:
+        set_field(document, "fleet.policy", policy)
+    return fleet, fplan, document
 
 
-def _grid_points(err, sc, grid: list[str], runs: int):  # type: ignore[no-untyped-def]
-    """The ``--grid`` axes and every grid point of ``runs`` runs of ``sc``; exit 2 listing every
-    problem of the grid (its keys, its values, the scenarios they make) before anything runs."""
+def _grid_points(err, sc, grid: list[str], runs: int, document=None):  # type: ignore[no-untyped-def]
+    """The ``--grid`` axes and every grid point of ``runs`` runs of ``sc`` (a fleet: of its file's
+    ``document``); exit 2 listing every problem of the grid (its keys, its values, the scenarios they
+    make) before anything runs."""
     from mecanum.cli.common import fail
     from mecanum.scenario.problems import ScenarioError
-    from mecanum.sweep import expand_grid, parse_grid
+    from mecanum.sweep import expand_fleet_grid, expand_grid, parse_grid
 
     axes, problems, points = [], [], []
     for option in grid:
@@ -205,7 +206,7 @@ def _grid_points(err, sc, grid: list[str], runs: int):  # type: ignore[no-untype
             problems += exc.problems
     if not problems:
         try:
-            points = expand_grid(sc, axes, runs)
+            points = expand_grid(sc, axes, runs) if document is None else expand_fleet_grid(document, axes, runs)
         except ScenarioError as exc:
             problems += exc.problems
     if problems:
@@ -222,9 +223,11 @@ def _sweep_table(axes, points, outcomes, ds):  # type: ignore[no-untyped-def]
     from mecanum.sweep import grid_dimension, value_label
 
     table = Table(title="sweep")
+    fleet = any(o.ok and "collisions" in o.summary for o in outcomes)  # a fleet's points: its failures too
     for a in axes:
         table.add_column(Text(a.key))
-    for name in ("runs", "failed", "P(on time) [95 %]", "lateness p50 (s)", "p90 (s)", "max (s)"):
+    for name in ("runs", "failed", "P(on time) [95 %]", "lateness p50 (s)", "p90 (s)", "max (s)") + (
+            ("collisions", "deadlocks") if fleet else ()):
         table.add_column(name, justify="right")
     for point, outcome in zip(points, outcomes):
         cells = [value_label(v) for v in point.values]
@@ -236,8 +239,8 @@ def _sweep_table(axes, points, outcomes, ds):  # type: ignore[no-untyped-def]
             cells += [
                 str(outcome.runs), str(outcome.failed), f"{s['on_time']:.3f} [{lo:.3f}, {hi:.3f}]",
                 f"{s['lateness']['p50']:.3f}", f"{s['lateness']['p90']:.3f}", f"{s['lateness']['max']:.3f}",
-            ]
+            ] + ([str(s["collisions"]), str(s["deadlocks"])] if fleet else [])
         else:
-            cells += ["0", str(outcome.failed), "failed", "", "", ""]
+            cells += ["0", str(outcome.failed), "failed", "", "", ""] + (["", ""] if fleet else [])
         table.add_row(*(Text(c) for c in cells))  # literal: values may hold brackets
     return table

@@ -11,7 +11,8 @@ Times in s, distances in m.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -295,6 +296,8 @@ class FleetBatchResult:
     deadlock : ndarray of bool, shape (R,)
         Whether robots were held for ever (a failure of the run, as a collision is).
     failures : tuple of RunFailure
+    swaps : ndarray of int, shape (R,)
+        Zone visits re-ordered at run time in each run (``reorder`` policy; 0 under the others).
     """
 
     scenario: FleetScenario
@@ -313,9 +316,88 @@ class FleetBatchResult:
     failures: tuple[RunFailure, ...] = ()
     handoff_wait: Array = field(default_factory=lambda: np.zeros((0, 0)))
     unreleased: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    swaps: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def __post_init__(self) -> None:  # the arrays added since the first version default to zeros
+        r, n = int(self.seeds.size), len(self.robots)
+        for name, shape, dtype in (("handoff_wait", (r, n), float), ("unreleased", (r,), np.int64),
+                                   ("swaps", (r,), np.int64)):
+            if getattr(self, name).size == 0 and r * (n if len(shape) == 2 else 1):
+                object.__setattr__(self, name, np.zeros(shape, dtype=dtype))
 
     def __len__(self) -> int:
         return int(self.seeds.size)
+
+    #: The per-run arrays (first dimension: the run), in the order of the fields.
+    ARRAYS = ("seeds", "lateness", "completed", "robot_lateness", "robot_completed", "zone_wait", "min_separation",
+              "collision", "messages", "deadlock", "handoff_wait", "unreleased", "swaps")
+
+    @classmethod
+    def concat(cls, batches: Sequence[FleetBatchResult]) -> FleetBatchResult:
+        """Blocks of runs of one fleet and policy as one batch (runs in the order given)."""
+        if not batches:
+            raise ValueError("batches: need at least one")
+        first = batches[0]
+        arrays = {name: np.concatenate([getattr(b, name) for b in batches]) for name in cls.ARRAYS}
+        return replace(first, **arrays, failures=tuple(f for b in batches for f in b.failures))
+
+    @property
+    def unfinished(self) -> NDArray[np.int64]:
+        """(R,) how many robots did not complete their missions in each run."""
+        return np.count_nonzero(~self.robot_completed, axis=1).astype(np.int64)
+
+    def to_xarray(self, tolerance: float = ON_TIME_TOLERANCE):  # type: ignore[no-untyped-def]
+        """The batch as an ``xarray.Dataset`` with dimensions ``run`` (coordinate ``seed``) and
+        ``robot`` (its names): every per-run array of this object, plus ``on_time`` (the global
+        mission at most ``tolerance`` s late), ``robot_on_time`` and ``unfinished``. Units in each
+        variable's ``units`` attribute (s, m, 1). Needs xarray (the ``sweep`` extra)."""
+        import xarray as xr
+
+        data = {name: xr.Variable(dims, np.asarray(values), {"units": units, "long_name": text})
+                for name, (dims, values, units, text) in self._variables(tolerance).items()}
+        coords = {"seed": ("run", np.asarray(self.seeds, dtype=np.int64)),
+                  "robot": ("robot", np.array(self.robots, dtype=object))}
+        attrs = {"scenario": self.scenario.name, "policy": self.policy, "tolerance": float(tolerance),
+                 "tolerance_units": "s", "failed_seeds": [int(f.seed) for f in self.failures]}
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    def to_dataframe(self, tolerance: float = ON_TIME_TOLERANCE):  # type: ignore[no-untyped-def]
+        """The batch as a ``pandas.DataFrame``, one row per (seed, robot): the per-robot figures
+        (s, 1) beside the run's (repeated on each of its robots' rows). Needs pandas."""
+        import pandas as pd
+
+        n = len(self.robots)
+        cols: dict[str, np.ndarray] = {}
+        for name, (dims, values, _, _) in self._variables(tolerance).items():
+            arr = np.asarray(values)
+            cols[name] = arr.reshape(-1) if dims == ("run", "robot") else np.repeat(arr, n)
+        index = pd.MultiIndex.from_arrays([np.repeat(np.asarray(self.seeds, dtype=np.int64), n),
+                                           np.tile(np.array(self.robots, dtype=object), len(self))],
+                                          names=["seed", "robot"])
+        return pd.DataFrame(cols, index=index)
+
+    def _variables(self, tolerance: float) -> dict[str, tuple[tuple[str, ...], object, str, str]]:
+        """name → (dims, values, units, description) of every figure (one table for both views)."""
+        run, per = ("run",), ("run", "robot")
+        n = len(self.robots)
+        return {
+            "on_time": (run, self.on_time(tolerance), "1", f"global mission completed at most {tolerance:g} s late"),
+            "lateness": (run, self.lateness, "s", "global mission: last arrival - nominal end (a lower bound when not completed)"),
+            "completed": (run, self.completed, "1", "whether every robot completed its missions"),
+            "unfinished": (run, self.unfinished, "robots", "robots that did not complete their missions"),
+            "collision": (run, self.collision, "1", "whether two footprints overlapped"),
+            "deadlock": (run, self.deadlock, "1", "whether robots were held for ever"),
+            "min_separation": (run, self.min_separation, "m", "smallest centre distance of any pair"),
+            "messages": (run, self.messages, "messages", "delay messages sent"),
+            "unreleased": (run, self.unreleased, "waits", "waits never released (counted to the end of the run)"),
+            "swaps": (run, self.swaps, "swaps", "zone visits re-ordered at run time (reorder policy)"),
+            "robot_lateness": (per, self.robot_lateness.reshape(-1, n), "s", "each robot: its last arrival - its nominal end"),
+            "robot_completed": (per, self.robot_completed.reshape(-1, n), "1", "each robot completed its missions"),
+            "robot_on_time": (per, self.robots_on_time(tolerance).reshape(-1, n), "1",
+                              f"each robot's own missions ended at most {tolerance:g} s late"),
+            "zone_held": (per, self.zone_wait.reshape(-1, n), "s", "time held at zone gates"),
+            "handoff_held": (per, self.handoff_wait.reshape(-1, n), "s", "time held at hand-offs"),
+        }
 
     def on_time(self, tolerance: float = ON_TIME_TOLERANCE) -> NDArray[np.bool_]:
         """(R,) whether each run's global mission is on time."""

@@ -42,11 +42,11 @@ from mecanum.model.missions import GlobalMission
 from mecanum.model.sensors import Blockage
 from mecanum.scenario.files import builtin_scenarios, dump_scenario, read_document, toml_table
 from mecanum.scenario.problems import RANGES, TEXT_MAX, ScenarioError, check_text, echo
-from mecanum.scenario.schema import DEFAULT_SAMPLE_TIME, Point, is_fleet_document, parse_scenario
+from mecanum.scenario.schema import DEFAULT_SAMPLE_TIME, Point, field_unit, is_fleet_document, parse_scenario
 from mecanum.scenario.spec import Scenario
 
 __all__ = ["FleetTableDoc", "ZoneDoc", "FLEET_TOP", "FLEET_TABLE", "ROBOT_KEYS", "ROBOT_TABLES", "ROBOT_SCALARS", "HANDOFF_KEYS",
-           "parse_fleet", "load_fleet", "load_any", "builtin_fleets", "dump_fleet"]
+           "parse_fleet", "load_fleet", "load_any", "builtin_fleets", "dump_fleet", "fleet_field_unit"]
 
 #: Tables a robot may override (merged key by key over the shared one).
 ROBOT_TABLES = ("robot", "controller", "noise", "sonar", "kalman", "actuation", "budget")
@@ -597,6 +597,21 @@ def _robot_document(sc: Scenario) -> dict[str, Any]:
     if gm.start_time != 0.0:
         sc = sc.with_changes(global_mission=GlobalMission(gm.missions, gm.initial_heading, 0.0))
     return tomllib.loads(dump_scenario(sc))
+
+
+def fleet_field_unit(path: str) -> str:
+    """The unit of a fleet file's numeric field given by its path as ``validate`` names it
+    (``fleet.margin`` → "m", ``fleet.message_latency`` → "s", ``robots[2].robot.v_max`` → "m/s",
+    ``robots[0].start_time`` → "s", the shared ``robot.v_max`` → "m/s"); "" when it has none or is
+    unknown. Read from the ranges the fields are checked against."""
+    ranges = {"fleet.margin": MARGIN_RANGE, "fleet.message_latency": LATENCY_RANGE, "fleet.message_loss": LOSS_RANGE}
+    if path in ranges:
+        return ranges[path].unit
+    own = re.fullmatch(r"robots\[\d+\]\.(.+)", path)
+    rest = own.group(1) if own else path
+    if rest == "start_time":
+        return START_TIME_RANGE.unit
+    return field_unit(rest)
 
 
 def dump_fleet(fleet: FleetScenario) -> str:

@@ -313,12 +313,12 @@ def simulate_fleet_batch(
             rows.append((res.lateness, res.completed, [r.outcome.lateness for r in res.runs],
                          [r.outcome.completed for r in res.runs], [zone[n] for n in fleet.names], res.min_separation,
                          touch, len(res.messages), bool(res.deadlock), [handoff[n] for n in fleet.names],
-                         res.unreleased))
+                         res.unreleased, len(res.swaps)))
             ok.append(int(s))
         if progress is not None:
             progress(j + 1, len(seeds))
     n = len(fleet.robots)
-    col = list(zip(*rows)) if rows else [[]] * 11
+    col = list(zip(*rows)) if rows else [[]] * 12
     return FleetBatchResult(
         scenario=fleet,
         policy=policy,
@@ -336,4 +336,5 @@ def simulate_fleet_batch(
         failures=tuple(failures),
         handoff_wait=np.array(col[9], dtype=float).reshape(-1, n),
         unreleased=np.array(col[10], dtype=np.int64),
+        swaps=np.array(col[11], dtype=np.int64),
     )

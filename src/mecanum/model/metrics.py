@@ -26,6 +26,7 @@ __all__ = [
     "ON_TIME_TOLERANCE",
     "missions_on_time",
     "summarize_runs",
+    "spread_stats",
     "on_time",
     "statistics_from_sums",
     "moments_from_sums",
@@ -189,6 +190,15 @@ def control_effort(wheel_speeds: ArrayLike, sample_time: float) -> float:
     return float(np.sum(u * u) * sample_time)
 
 
+def spread_stats(values: ArrayLike) -> dict[str, float]:
+    """p50, p90, p99, max and mean of per-run values (in their unit, e.g. s); NaN each for no value."""
+    x = np.asarray(values, dtype=float).reshape(-1)
+    if x.size == 0:
+        return {k: float("nan") for k in ("p50", "p90", "p99", "max", "mean")}
+    p50, p90, p99 = np.percentile(x, [50, 90, 99])
+    return {"p50": float(p50), "p90": float(p90), "p99": float(p99), "max": float(x.max()), "mean": float(x.mean())}
+
+
 def summarize_runs(
     lateness: ArrayLike,
     delays_at_arrival: ArrayLike,
@@ -232,10 +242,6 @@ def summarize_runs(
     missions = missions_on_time(arrival, tolerance)
     completed = ~np.isnan(arrival[:, -1]) if arrival.ndim == 2 and arrival.shape[1] else np.ones(runs, bool)
 
-    def pct(x: np.ndarray) -> dict[str, float]:
-        p50, p90, p99 = np.percentile(x, [50, 90, 99])
-        return {"p50": float(p50), "p90": float(p90), "p99": float(p99), "max": float(x.max()), "mean": float(x.mean())}
-
     spread = runs > 1
     return {
         "runs": runs,
@@ -243,8 +249,8 @@ def summarize_runs(
         "completed": float(np.mean(completed)),
         "on_time": float(np.mean(on_time(completed, late, tolerance))),
         "missions_on_time": [float(v) for v in missions.mean(axis=0)],
-        "lateness": pct(late),
-        "final_delay": pct(final),
+        "lateness": spread_stats(late),
+        "final_delay": spread_stats(final),
         "table2": {
             "mean_abs_mean": [float(v) for v in m.mean(axis=0)],
             "mean_abs_std": [float(v) for v in (m.std(axis=0, ddof=1) if spread else np.zeros(3))],

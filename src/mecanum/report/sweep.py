@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 from mecanum.report.outputs import atomic_file
 
 if TYPE_CHECKING:
+    import numpy as np
     import xarray as xr
     from matplotlib.figure import Figure
 
@@ -68,50 +69,75 @@ def write_sweep_csv(ds: xr.Dataset, path: str | Path) -> Path:
     return target
 
 
-def sweep_figure(ds: xr.Dataset) -> Figure:
-    """On-time probability across the grid with its Wilson 95 % interval: the first grid axis along
-    x (its values, or their labels when not numeric), one series per combination of the others."""
+def _series(ds: xr.Dataset) -> tuple[str, np.ndarray, np.ndarray, bool, list[dict[str, int]]]:
+    """The first grid axis (its name, values, x positions, whether numeric) and one selection per
+    combination of the other axes (a series each)."""
     from itertools import product
 
     import numpy as np
-    from matplotlib.figure import Figure
 
     grid = list(ds["on_time"].dims)
     first, others = grid[0], grid[1:]
     xs = ds[first].values
     numeric = np.issubdtype(xs.dtype, np.number)
     pos = xs.astype(float) if numeric else np.arange(xs.size, dtype=float)
-    combos = list(product(*(range(ds.sizes[d]) for d in others)))
-    fig = Figure(figsize=(7.5, 4.5), layout="constrained")
-    ax = fig.add_subplot()
+    combos = [dict(zip(others, c)) for c in product(*(range(ds.sizes[d]) for d in others))]
+    return first, xs, pos, bool(numeric), combos
+
+
+def _panel(ax, ds: xr.Dataset, values, low, high, ylabel: str, legend: bool) -> None:  # type: ignore[no-untyped-def]
+    """One panel: ``values(sel)`` and its interval ``low(sel)``, ``high(sel)`` along the first grid
+    axis, a series per combination of the others (offset sideways when the axis is not numeric)."""
+    import numpy as np
+
+    first, xs, pos, numeric, combos = _series(ds)
     width = 0.0 if numeric or len(combos) == 1 else 0.6 / len(combos)
-    for c, combo in enumerate(combos):
-        sel = dict(zip(others, combo))
-        p = ds["on_time"].isel(sel).values
-        lo = ds["on_time_low"].isel(sel).values
-        hi = ds["on_time_high"].isel(sel).values
+    for c, sel in enumerate(combos):
+        p, lo, hi = values(sel), low(sel), high(sel)
         shift = (c - (len(combos) - 1) / 2) * width
         label = ", ".join(f"{d}={ds[d].values[i]}" for d, i in sel.items()) or None
-        ax.errorbar(
-            pos + shift, p, yerr=np.vstack([p - lo, hi - p]), marker="o", capsize=3,
-            linestyle="-" if numeric else "none", label=label,
-        )
+        ax.errorbar(pos + shift, p, yerr=np.vstack([p - lo, hi - p]), marker="o", capsize=3,
+                    linestyle="-" if numeric else "none", label=label)
     unit = ds[first].attrs.get("units", "")
     ax.set_xlabel(f"{first} ({unit})" if unit else f"{first} (no unit)" if numeric else first)
     if not numeric:
         ax.set_xticks(pos, [str(v) for v in xs])
         ax.set_xlim(-0.5, xs.size - 0.5)
-    ax.set_ylabel("P(on time) (fraction of runs)")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    if legend and combos and combos[0]:
+        ax.legend(fontsize=8)
+
+
+def sweep_figure(ds: xr.Dataset) -> Figure:
+    """On-time probability across the grid with its Wilson 95 % interval: the first grid axis along
+    x (its values, or their labels when not numeric), one series per combination of the others.
+    A fleet sweep adds the share of robots on time and the time a robot was held at zones (s),
+    each the mean over runs with its 95 % interval."""
+    from matplotlib.figure import Figure
+
+    fleet = bool(ds.attrs.get("fleet", 0))
+    fig = Figure(figsize=(7.5, 4.5) if not fleet else (14.0, 4.5), layout="constrained")
+    axes = fig.subplots(1, 3 if fleet else 1, squeeze=False)[0]
+    ax = axes[0]
+    _panel(ax, ds, lambda sel: ds["on_time"].isel(sel).values, lambda sel: ds["on_time_low"].isel(sel).values,
+           lambda sel: ds["on_time_high"].isel(sel).values,
+           "P(global mission on time) (fraction of runs)" if fleet else "P(on time) (fraction of runs)", True)
     ax.set_ylim(-0.02, 1.02)
     runs = ds.attrs.get("runs_per_point", "")
-    ax.set_title(
-        f"{ds.attrs.get('scenario', '')}: on time (≤ {ds.attrs.get('tolerance', '')} s late), "
-        f"{runs} runs per point, Wilson 95 % intervals",
-        fontsize=10,
-    )
-    ax.grid(True, alpha=0.3)
-    if combos and others:
-        ax.legend(fontsize=8)
+    title = (f"{ds.attrs.get('scenario', '')}: on time (≤ {ds.attrs.get('tolerance', '')} s late), "
+             f"{runs} runs per point, Wilson 95 % intervals")
+    if not fleet:
+        ax.set_title(title, fontsize=10)
+        return fig
+    ax.set_title("global mission on time (Wilson 95 %)", fontsize=10)
+    for ax, name, label in ((axes[1], "robots_on_time", "robots on time (fraction of robots)"),
+                            (axes[2], "zone_held_mean", "time held at zones per robot (s)")):
+        _panel(ax, ds, lambda sel, n=name: ds[n].isel(sel).values, lambda sel, n=name: ds[f"{n}_low"].isel(sel).values,
+               lambda sel, n=name: ds[f"{n}_high"].isel(sel).values, label, False)
+        ax.set_title(label.split(" (")[0] + ", mean over runs (95 %)", fontsize=10)
+    axes[1].set_ylim(-0.02, 1.02)
+    fig.suptitle(title, fontsize=10)
     return fig
 
 
