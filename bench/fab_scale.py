@@ -50,7 +50,10 @@ def crossing_hall(n: int, base: FleetScenario) -> FleetScenario:
     8 legs each across it (the spacing 4 m; the hall grows with n)."""
     from mecanum.model.missions import GlobalMission, Mission
 
-    template = base.robots[0].scenario
+    from dataclasses import replace
+
+    template = base.robots[0].scenario  # zones only: the budget of a run is not what is measured
+    template = template.with_changes(budget=replace(template.budget, max_fleet_samples=500_000_000))
     side = 4.0 * (n // 2 + 1)
     robots = []
     for k in range(n):
@@ -58,7 +61,8 @@ def crossing_hall(n: int, base: FleetScenario) -> FleetScenario:
         ends = [(0.0, c), (side, c)] if k % 2 == 0 else [(c, 0.0), (c, side)]
         missions = tuple(Mission(ends[j % 2], ends[(j + 1) % 2], side / 1.2 * 1.3 + 2.0, None, f"leg {j + 1}")
                          for j in range(8))
-        robots.append(FleetRobot(f"R{k:03d}", template.with_changes(global_mission=GlobalMission(missions), name=f"R{k:03d}")))
+        robots.append(FleetRobot(f"R{k:03d}", template.with_changes(
+            global_mission=GlobalMission(missions), name=f"R{k:03d}", obstacles=(), random_obstacles=None)))
     return FleetScenario(f"crossing-{n}", tuple(robots))
 
 
@@ -86,20 +90,33 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--mc-runs", type=int, default=20)
     ap.add_argument("--skip-montecarlo", action="store_true")
+    ap.add_argument("--parts", default="simulate,zones,files,montecarlo", help="which tables (comma-separated)")
     args = ap.parse_args()
     rep = args.repeats
     print(f"# fleets at fab scale, medians of {rep}; {platform.machine()} ({os.cpu_count()} cores), "
           f"Python {platform.python_version()}, load {os.getloadavg()[0]:.1f}, {time.strftime('%Y-%m-%d')}")
 
+    parts = set(args.parts.split(","))
     fleet = load_fleet("fab-fleet-200")
     steps = sum(round((r.scenario.global_mission.nominal_ends[-1] - r.scenario.global_mission.start_time)
                       / fleet.sample_time) for r in fleet.robots)
     fp = plan_fleet(fleet)
     simulate_fleet(fleet, fplan=fp)  # compiled loops loaded
+    if "simulate" in parts:
+        simulation_table(fleet, fp, steps, rep)
+    if "zones" in parts:
+        zones_table(fleet)
+    if "files" in parts:
+        files_table()
+    if "montecarlo" in parts and not args.skip_montecarlo:
+        montecarlo_line(fleet, args.mc_runs)
+
+
+def simulation_table(fleet: FleetScenario, fp, steps: int, rep: int) -> None:  # type: ignore[no-untyped-def]
     t_plan = median_time(lambda: plan_fleet(fleet), rep)
     t_sim1 = median_time(lambda: simulate_fleet(fleet, fplan=fp, workers=1), rep)
     t_sim2 = median_time(lambda: simulate_fleet(fleet, fplan=fp, workers=2), rep)
-    t_decide = median_time(lambda: decide_fleet(fleet, fp), rep)
+    t_decide = median_time(lambda: decide_fleet(fleet, fleet.seed, fleet.policy, fp), rep)
     alone = [r.scenario for r in fleet.robots]
     t_floor = median_time(lambda: [simulate_batch(sc, [sc.seed], workers=1) for sc in alone], rep)
     with tempfile.TemporaryDirectory() as tmp:
@@ -115,6 +132,9 @@ def main() -> None:
           f"fleet / floor {t_sim1 / t_floor:.2f}× |")
     print(f"| `mecanum simulate fab-fleet-200 --no-plots` (process) | {wall:.2f} | peak RSS {rss:,.0f} MiB |")
 
+
+
+def zones_table(fleet: FleetScenario) -> None:
     print()
     print("| conflict_zones | robots | zones | time (ms) | growth |")
     print("|---|---|---|---|---|")
@@ -127,6 +147,9 @@ def main() -> None:
         print(f"| long legs crossing everywhere | {n} | {z} | {t * 1e3:.0f} | {growth} |")
         prev = (n, t)
 
+
+
+def files_table() -> None:
     print()
     print("| trajectory file | rows | CSV MB | CSV write s | Parquet MB | Parquet write s | CSV / Parquet |")
     print("|---|---|---|---|---|---|---|")
@@ -145,24 +168,29 @@ def main() -> None:
             sc, sp = c.stat().st_size / 1e6, p.stat().st_size / 1e6
         print(f"| {name} | {trajectory_rows(res):,} | {sc:,.0f} | {tc:.1f} | {sp:,.0f} | {tp:.1f} | {sc / sp:.1f}× |")
 
-    if not args.skip_montecarlo:
-        from distributed import Client, LocalCluster
 
-        from mecanum import sweep as sw
+def montecarlo_line(fleet: FleetScenario, runs: int) -> None:
+    from distributed import Client, LocalCluster
 
-        point = sw.SweepPoint((0,), (fleet.policy,), fleet, args.mc_runs, sw.point_digest(fleet, args.mc_runs))
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
-                          silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
-            t0 = time.perf_counter()
-            outcomes, kept = sw.run_sweep([point], client, block=5, keep=True)
-            wall = time.perf_counter() - t0
-        b = kept[0]
-        print()
-        print(f"Monte Carlo of fab-fleet-200, {args.mc_runs} runs ({fleet.policy}), 2 local Dask workers, tasks of 5 "
-              f"runs: {wall:.0f} s including the cluster's start ({wall / args.mc_runs:.2f} s per run; "
-              f"{wall * 100 / args.mc_runs:.0f} s for 100 runs at this rate, "
-              f"target ≤ 300 s); on time {np.mean(b.on_time()):.2f}, collisions {int(b.collision.sum())}, "
-              f"deadlocks {int(b.deadlock.sum())}")
+    from mecanum import sweep as sw
+
+    import dask
+
+    point = sw.SweepPoint((0,), (fleet.policy,), fleet, runs, sw.point_digest(fleet, runs))
+    with dask.config.set({"distributed.worker.profile.enabled": False}):  # as mecanum starts its workers
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
+                               silence_logs=logging.ERROR)
+    with cluster, Client(cluster) as client:
+        t0 = time.perf_counter()
+        outcomes, kept = sw.run_sweep([point], client, block=5, keep=True)
+        wall = time.perf_counter() - t0
+    b = kept[0]
+    print()
+    print(f"Monte Carlo of fab-fleet-200, {runs} runs ({fleet.policy}), 2 local Dask workers, tasks of 5 "
+          f"runs: {wall:.0f} s, the workers' warm-up included ({wall / runs:.2f} s per run; "
+          f"{wall * 100 / runs:.0f} s for 100 runs at this rate, "
+          f"target ≤ 300 s); on time {np.mean(b.on_time()):.2f}, collisions {int(b.collision.sum())}, "
+          f"deadlocks {int(b.deadlock.sum())}")
 
 
 if __name__ == "__main__":

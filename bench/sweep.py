@@ -87,8 +87,11 @@ def main() -> None:
     clusters, startup = {}, {}
     for workers in (1, 2):
         t0 = time.perf_counter()
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+        import dask
+
+        with dask.config.set({"distributed.worker.profile.enabled": False}):  # as mecanum sweep starts them
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
         client = Client(cluster)
         _, kept = sw.run_sweep(points, client, block=args.block, keep=True)  # warms the workers
         startup[workers] = time.perf_counter() - t0

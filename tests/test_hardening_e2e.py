@@ -126,6 +126,35 @@ def _delete(doc: dict, path: tuple) -> None:
     del node[path[-1]]
 
 
+def _mutate(draw: st.DrawFn, doc: dict, path: tuple, action: str, hostile: st.SearchStrategy,
+            unknown: list[str]) -> None:
+    """Apply one mutation at ``path``: set a hostile value, scale a number (or a list of them) by
+    10^u with u in [-1.5, 1.5] (a plausible value), delete it, or add an unknown key beside it."""
+    try:
+        if action == "set":
+            _set(doc, path, draw(hostile))
+        elif action == "scale":
+            node = doc
+            for p in path[:-1]:
+                node = node[p]
+            value = node[path[-1]]
+            factor = 10.0 ** draw(st.floats(-1.5, 1.5))
+            if isinstance(value, float):
+                node[path[-1]] = value * factor
+            elif isinstance(value, list) and value and all(isinstance(v, float) for v in value):
+                node[path[-1]] = [v * factor for v in value]
+        elif action == "delete" and len(path) > 1:
+            _delete(doc, path)
+        elif action == "unknown":
+            node = doc
+            for p in path[:-1]:
+                node = node[p]
+            if isinstance(node, dict):
+                node[draw(st.sampled_from(unknown))] = 1
+    except (KeyError, IndexError, TypeError):
+        pass
+
+
 @st.composite
 def documents(draw: st.DrawFn) -> dict:
     doc = _paper()
@@ -133,30 +162,7 @@ def documents(draw: st.DrawFn) -> dict:
         paths = _leaves(doc)
         path = draw(st.sampled_from(paths))
         action = draw(st.sampled_from(["set", "set", "scale", "scale", "scale", "delete", "unknown"]))
-        try:
-            if action == "set":
-                _set(doc, path, draw(HOSTILE))
-            elif action == "scale":  # a plausible value: a number scaled by 10^u, u in [-1.5, 1.5]
-                node = doc
-                for p in path[:-1]:
-                    node = node[p]
-                value = node[path[-1]]
-                factor = 10.0 ** draw(st.floats(-1.5, 1.5))
-                if isinstance(value, float):
-                    node[path[-1]] = value * factor
-                elif isinstance(value, list) and value and all(isinstance(v, float) for v in value):
-                    node[path[-1]] = [v * factor for v in value]
-            elif action == "delete" and len(path) > 1:
-                _delete(doc, path)
-            elif action == "unknown":
-                parent = path[:-1]
-                node = doc
-                for p in parent:
-                    node = node[p]
-                if isinstance(node, dict):
-                    node[draw(st.sampled_from(["v_maxx", "[/x]", "seed"]))] = 1
-        except (KeyError, IndexError, TypeError):
-            continue
+        _mutate(draw, doc, path, action, HOSTILE, ["v_maxx", "[/x]", "seed"])
     return doc
 
 
@@ -168,26 +174,33 @@ def _problem_lines(text: str) -> list[str]:
     return [ln for ln in text.splitlines() if ln.strip() and not re.match(r"^\s*(\d+ problem\(s\) in|error: scenario)", ln)]
 
 
+def _refused_and_named(path: Path, out: Path) -> bool:
+    """``mecanum validate PATH``: exit 0 (False) or 2 (True), and when 2, one line per problem naming a
+    field (no exception's name, under 400 characters), and ``simulate`` refuses it too, writing nothing."""
+    runner = CliRunner()
+    checked = runner.invoke(app, ["validate", str(path)])
+    assert checked.exit_code in (0, 2), checked.output
+    assert "Traceback" not in checked.output
+    if checked.exit_code == 0:
+        return False
+    lines = _problem_lines(checked.output)
+    assert lines, checked.output
+    for line in lines:
+        assert PROBLEM.match(line) and not EXCEPTION.search(line), f"not naming a field: {line!r}"
+        assert len(line) < 400
+    refused = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(out)])
+    assert refused.exit_code == 2 and "Traceback" not in refused.output
+    assert not out.exists()
+    return True
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(doc=documents())
 def test_what_validate_accepts_simulate_runs_and_what_it_refuses_it_names(doc, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("doc")
-    path = tmp / "scenario.toml"
+    path, out = tmp / "scenario.toml", tmp / "out"
     path.write_text(_dump(doc), encoding="utf-8")
-    runner = CliRunner()
-    checked = runner.invoke(app, ["validate", str(path)])
-    out = tmp / "out"
-    assert checked.exit_code in (0, 2), checked.output
-    assert "Traceback" not in checked.output
-    if checked.exit_code == 2:
-        lines = _problem_lines(checked.output)
-        assert lines, checked.output
-        for line in lines:
-            assert PROBLEM.match(line) and not EXCEPTION.search(line), f"not naming a field: {line!r}"
-            assert len(line) < 400
-        refused = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(out)])
-        assert refused.exit_code == 2 and "Traceback" not in refused.output
-        assert not out.exists()
+    if _refused_and_named(path, out):
         return
     env = dict(os.environ, COLUMNS="140")
     proc = subprocess.run(
@@ -396,33 +409,12 @@ def fleet_documents(draw: st.DrawFn) -> dict:
                 _shift(twin, step * (c + 1), draw(st.sampled_from([0.0, step])) * (c + 1))
                 robots.append(twin)
             continue
-        paths = _leaves(doc)
-        path = draw(st.sampled_from(paths))
-        try:
-            if action == "set":
-                _set(doc, path, draw(HOSTILE))
-            elif action == "fleet":
-                _set(doc, path, draw(FLEET_HOSTILE))
-            elif action == "scale":
-                node = doc
-                for p in path[:-1]:
-                    node = node[p]
-                value = node[path[-1]]
-                factor = 10.0 ** draw(st.floats(-1.5, 1.5))
-                if isinstance(value, float):
-                    node[path[-1]] = value * factor
-                elif isinstance(value, list) and value and all(isinstance(v, float) for v in value):
-                    node[path[-1]] = [v * factor for v in value]
-            elif action == "delete" and len(path) > 1:
-                _delete(doc, path)
-            elif action == "unknown":
-                node = doc
-                for p in path[:-1]:
-                    node = node[p]
-                if isinstance(node, dict):
-                    node[draw(st.sampled_from(["v_maxx", "[/x]", "afterr", "start_time"]))] = 1
-        except (KeyError, IndexError, TypeError):
-            continue
+        path = draw(st.sampled_from(_leaves(doc)))
+        if action == "fleet":
+            action, values = "set", FLEET_HOSTILE
+        else:
+            values = HOSTILE
+        _mutate(draw, doc, path, action, values, ["v_maxx", "[/x]", "afterr", "start_time"])
     return doc
 
 
@@ -438,21 +430,9 @@ def test_what_validate_accepts_of_a_fleet_simulate_runs_safely_in_bounded_memory
     import json
 
     tmp = tmp_path_factory.mktemp("fleet")
-    path = tmp / "fleet.toml"
+    path, out = tmp / "fleet.toml", tmp / "out"
     path.write_text(_dump(doc), encoding="utf-8")
-    runner = CliRunner()
-    checked = runner.invoke(app, ["validate", str(path)])
-    out = tmp / "out"
-    assert checked.exit_code in (0, 2), checked.output
-    assert "Traceback" not in checked.output
-    if checked.exit_code == 2:
-        lines = _problem_lines(checked.output)
-        assert lines, checked.output
-        for line in lines:
-            assert PROBLEM.match(line) and not EXCEPTION.search(line), f"not naming a field: {line!r}"
-        refused = runner.invoke(app, ["simulate", str(path), "--no-plots", "--out", str(out)])
-        assert refused.exit_code == 2 and "Traceback" not in refused.output
-        assert not out.exists()
+    if _refused_and_named(path, out):
         return
     proc = subprocess.run(
         [sys.executable, "-m", "mecanum", "simulate", str(path), "--no-plots", "--out", str(out)],

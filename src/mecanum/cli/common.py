@@ -410,8 +410,14 @@ def dask_client(err: Console, scheduler: str | None, workers: int) -> Iterator[o
         except (OSError, TimeoutError, ValueError) as exc:
             fail(err, f"--scheduler: cannot connect to {echo(scheduler)}: {exc}")
     else:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.INFO if verbose else logging.ERROR)
+        import dask
+
+        # no statistical profiler in the workers: it samples every task's stack every 10 ms, which costs
+        # a fleet's pure-Python deciding pass 30-50 % (bench/sweep.py); set it for external workers too
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address="127.0.0.1:0",
+                                   silence_logs=logging.INFO if verbose else logging.ERROR)
         client = Client(cluster)
     try:
         yield client

@@ -73,6 +73,20 @@ def _coordinate(axis: GridAxis) -> tuple[np.ndarray, dict[str, str]]:
     return np.array(axis.labels, dtype=object), attrs
 
 
+def _grid_coordinates(axes: Sequence[GridAxis], unit_of: Any, what: str) -> dict[str, Any]:
+    """One coordinate per grid axis, named by its dimension, its unit from ``unit_of(key)``."""
+    import xarray as xr
+
+    coords: dict[str, Any] = {}
+    for a in axes:
+        values, cattrs = _coordinate(a)
+        dim = grid_dimension(a.key)
+        unit = unit_of(a.key)
+        coords[dim] = xr.Variable((dim,), values, {"long_name": f"{what} {a.key}", **cattrs,
+                                                   **({"units": unit} if unit else {})})
+    return coords
+
+
 def grid_dimension(key: str) -> str:
     """The Dataset dimension of grid key ``key``: the key itself, or ``"<key> (grid)"`` when the key
     is also the name of one of the Dataset's variables or other coordinates (the scenario key
@@ -162,13 +176,7 @@ def sweep_dataset(
         extra = ("mission",) if name == "missions_on_time" else ("axis",) if name in table2 else ()
         variables[name] = xr.Variable(dims + extra, data[name], {"units": units, "long_name": text})
     variables["error"] = xr.Variable(dims, error, {"long_name": "why the point failed ('' when it did not)"})
-    coords: dict[str, Any] = {}
-    for a in axes:
-        values, cattrs = _coordinate(a)
-        dim = grid_dimension(a.key)
-        unit = field_unit(a.key)
-        coords[dim] = xr.Variable((dim,), values, {"long_name": f"scenario field {a.key}", **cattrs,
-                                                   **({"units": unit} if unit else {})})
+    coords = _grid_coordinates(axes, field_unit, "scenario field")
     coords["mission"] = xr.Variable(("mission",), np.arange(m), {"long_name": "mission index"})
     coords["mission_name"] = xr.Variable(("mission",), np.array(missions, dtype=object))
     coords["axis"] = xr.Variable(("axis",), np.array(["x", "y", "theta"], dtype=object))
@@ -316,13 +324,7 @@ def fleet_sweep_dataset(
     variables = {name: xr.Variable(dims + extra, data[name], {"units": units, "long_name": text})
                  for name, (extra, units, text) in _FLEET_VARIABLES.items()}
     variables["error"] = xr.Variable(dims, error, {"long_name": "why the point failed ('' when it did not)"})
-    coords: dict[str, Any] = {}
-    for a in axes:
-        values, cattrs = _coordinate(a)
-        dim = grid_dimension(a.key)
-        unit = fleet_field_unit(a.key)
-        coords[dim] = xr.Variable((dim,), values, {"long_name": f"fleet file field {a.key}", **cattrs,
-                                                   **({"units": unit} if unit else {})})
+    coords = _grid_coordinates(axes, fleet_field_unit, "fleet file field")
     coords["run"] = xr.Variable(("run",), np.arange(runs), {"long_name": "run: the n-th seed of its point"})
     coords["robot"] = xr.Variable(("robot",), np.array(robots, dtype=object), {"long_name": "robot name"})
     meta = {
