@@ -11,13 +11,13 @@ import json
 import math
 import re
 import subprocess
-import sys
 import textwrap
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_ros2 import _kill, _mecanum, dds_env  # noqa: F401 - the loopback DDS fixture
+from test_ros2_hostile import _start  # a peer process that says "ready" once its DDS entities exist
 
 pytest.importorskip("cyclonedds")
 
@@ -88,14 +88,6 @@ FUZZ_ROBOT = textwrap.dedent('''
             tw = c.twist
             print(f"cmd {tw.linear.x!r} {tw.linear.y!r} {tw.angular.z!r}", flush=True)
 ''')
-
-
-def _start(env, code, *args):
-    p = subprocess.Popen([sys.executable, "-c", code, *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
-    line = p.stdout.readline().strip()
-    assert line == "ready", (line, p.stderr.read())
-    return p
 
 
 SETTINGS = settings(max_examples=5, deadline=None, derandomize=False,
