@@ -20,7 +20,7 @@ pytest.importorskip("cyclonedds")
 # answers every odom with a hostile TwistStamped; argv: mode ("nan" | "huge" | "mixed"), seconds
 HOSTILE_DRIVER = textwrap.dedent('''
     import math, sys, time
-    from mecanum.ros2.nodes import BridgeConfig, _Node
+    from mecanum.ros2.nodes import BridgeConfig, _Node, answer_reaches
     from mecanum.ros2.types import Header, Odometry, Twist, TwistStamped, Vector3, seconds, time_msg
     mode, end = sys.argv[1], time.monotonic() + float(sys.argv[2])
     node = _Node(BridgeConfig(), "attacker")
@@ -32,8 +32,8 @@ HOSTILE_DRIVER = textwrap.dedent('''
     while time.monotonic() < end:
         for m in node.take(rd, ws, 0.05):
             t = seconds(m.header.stamp)
-            if t <= answered:
-                continue
+            if t <= answered or not answer_reaches(wr, rd, m):
+                continue  # answered already, or the answer could not reach sim yet (it resends t_k)
             answered, n = t, n + 1
             bad = {"nan": (math.nan, 0.0, 0.0), "huge": (1e300, -1e300, 1e300),
                    "mixed": ((math.nan, 0.0, 0.0) if n % 2 else (0.5, 0.0, 0.0))}[mode]

@@ -34,6 +34,8 @@ def main() -> None:
         stamp = (m.header.stamp.sec, m.header.stamp.nanosec)
         if stamp in seen or answered[0] >= int(p["samples"]):
             return
+        if pub.get_subscription_count() == 0:
+            return  # discovery is not symmetric: an answer before sim's reader matched would be lost
         seen.add(stamp)
         if stamped:
             out = TwistStamped()
