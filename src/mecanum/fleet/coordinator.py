@@ -27,6 +27,7 @@ import bisect
 import heapq
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any, NamedTuple
@@ -35,6 +36,7 @@ import numpy as np
 
 from mecanum.fleet import DependencyGraph
 from mecanum.fleet.graph import EDGE_KINDS
+from mecanum.fleet.passes import no_collection
 from mecanum.fleet.reorder import ZoneOrders
 from mecanum.fleet.results import Message, Swap, Wait, WaitKind
 from mecanum.fleet.scenario import (
@@ -55,7 +57,7 @@ from mecanum.model.missions import NominalPlan
 from mecanum.model.profiles import InfeasibleProfileError, PiecewiseProfile, ProfileError, fit_between, min_time
 from mecanum.model.sensors import ObstacleMonitor
 from mecanum.reconfig.policies import mission_at, replan
-from mecanum.reconfig.supervisor import Supervisor
+from mecanum.reconfig.supervisor import LookEvent, Supervisor
 from mecanum.scenario.spec import Scenario
 from mecanum.sim.lanes import last_index, sample_index
 from mecanum.sim.simulate import resolve
@@ -267,6 +269,8 @@ class FleetCoordinator:
         offsets = [int(round((sp.global_mission.start_time - self.T0) / self.ts)) for sp in specs]
         n = graph.size
         self.ev = graph.events
+        self.robot_of: list[int] = graph.robot.tolist()  # each event's robot, as Python ints
+        self.is_enter = [e.kind == "enter" for e in self.ev]
         self.happened = np.full(n, math.nan)
         self.predicted = np.full(n, math.nan)  # what the messages delivered say (s)
         self.leave = [e.kind in ("start", "exit") for e in self.ev]
@@ -293,8 +297,8 @@ class FleetCoordinator:
         cuts = np.searchsorted(graph.robot[topo], np.arange(len(specs) + 1))
         self.robots = [_Robot(i, r.name, sp, nm, topo[cuts[i]:cuts[i + 1]].tolist(), off, cross_in, cross_out)
                        for i, (r, sp, nm, off) in enumerate(zip(fleet.robots, specs, fp.nominals, offsets))]
-        self.rng = np.random.default_rng([int(seed), 3])
-        self.rng_stops = np.random.default_rng([int(seed), 4])  # reorder's stop reports: shared's draws unchanged
+        self.seed = int(seed)
+        self.rngs: dict[tuple[int, int], np.random.Generator] = {}  # message losses: see loss_rng
         self.messages: list[Message] = []
         self.deliveries: list[tuple[float, float, int]] = []
         self.replans = 0
@@ -324,11 +328,70 @@ class FleetCoordinator:
         """The fleet's sample at time ``t`` (s)."""
         return sample_index(t, self.T0, self.ts)
 
-    def run(self) -> FleetDecisions:
+    def run(self, finished: Callable[[list[int]], None] | None = None) -> FleetDecisions:
         """Process every event in order; the decisions of the run (the offline pass: the robots'
-        own blockages are the scenarios' obstacles)."""
-        self.advance(math.inf)
+        own blockages are the scenarios' obstacles).
+
+        The robots are taken a connected component of the graph at a time (:meth:`components`):
+        nothing of one reaches another (gates, messages and swaps travel along the graph's edges,
+        each robot draws its own message losses), so each component's events in time order are
+        the whole run's, restricted to it — the same decisions as one pass over all. After each
+        component, ``finished(robots)`` is called with its robots' indices: their references,
+        events and last samples (:meth:`robot_decisions`) are final."""
+        self.start()
+        comps = self.components()
+        comp_of = np.empty(len(self.robots), dtype=np.intp)
+        for c, members in enumerate(comps):
+            comp_of[members] = c
+        parts: list[list[Pending]] = [[] for _ in comps]
+        for e in self.heap:
+            parts[comp_of[e.robot]].append(e)
+        for members, part in zip(comps, parts):
+            heapq.heapify(part)
+            self.heap = part
+            self.advance(math.inf)
+            if finished is not None:
+                finished(members)
         return self.decisions()
+
+    def components(self) -> list[list[int]]:
+        """The robots in groups that no edge of the graph between two robots joins (hand-offs, zone
+        orders: a swap only re-orders the visitors of one zone, who are joined already), each group's
+        indices ascending, the groups by their first robot."""
+        parent = list(range(len(self.robots)))
+
+        def root(i: int) -> int:
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = parent[i]
+            return i
+
+        robot_of = self.robot_of
+        for v, preds in enumerate(self.cross_pred):
+            for u, _ in preds:
+                a, b = root(robot_of[u]), root(robot_of[v])
+                if a != b:
+                    parent[max(a, b)] = min(a, b)
+        groups: dict[int, list[int]] = {}
+        for i in range(len(self.robots)):
+            groups.setdefault(root(i), []).append(i)
+        return list(groups.values())
+
+    def robot_decisions(self, i: int) -> tuple[dict[int, PiecewiseProfile], list[LookEvent], int]:
+        """Robot ``i``'s decided references by its own sample, its supervisor's events and its last
+        sample — what its tracking replays."""
+        rb = self.robots[i]
+        return rb.changes, list(rb.sup.events), rb.end(self.n_cap[i])
+
+    def loss_rng(self, robot: int, stream: int) -> np.random.Generator:
+        """Robot ``robot``'s draws of message losses: ``default_rng([seed, stream, robot])``, stream 3
+        for its delay messages, 4 for the reorder policy's stop reports (so shared's draws are the
+        same with or without them); a robot's own, so the order robots are processed in changes none."""
+        key = (robot, stream)
+        rng = self.rngs.get(key)
+        if rng is None:
+            rng = self.rngs[key] = np.random.default_rng([self.seed, stream, robot])
+        return rng
 
     # --- online: fed with what happens, in time order -----------------------------------------------
 
@@ -575,7 +638,7 @@ class FleetCoordinator:
                 t = self.time_of(K)
                 s = float(rb.progress.state3(rb.t0 + rb.ts * max(K - rb.offset, 0))[0])
                 t_pred = t + self.run_time(rb, s, self.s_of[nxt])
-                self.send(rb, K, t_pred, nxt, self.rng_stops, stopped_at=s, report=True)
+                self.send(rb, K, t_pred, nxt, 4, stopped_at=s, report=True)
             return
         t_pred = rb.node_time(nxt, self.s_of, self.leave)
         if not math.isfinite(t_pred):
@@ -584,18 +647,19 @@ class FleetCoordinator:
         if d <= self.ts or abs(d - rb.published.get(nxt, 0.0)) <= self.ts:
             if rb.said_stop:  # moving again: its plan, as a report (the shared messages as they were)
                 rb.said_stop = False
-                self.send(rb, K, t_pred, nxt, self.rng_stops, plan=rb.progress, report=True)
+                self.send(rb, K, t_pred, nxt, 4, plan=rb.progress, report=True)
             return
         rb.said_stop = False
         rb.published[nxt] = d
-        self.send(rb, K, t_pred, nxt, self.rng, plan=rb.progress if self.reorder else None)
+        self.send(rb, K, t_pred, nxt, 3, plan=rb.progress if self.reorder else None)
 
-    def send(self, rb: _Robot, K: int, t_pred: float, node: int, rng: np.random.Generator, **data: Any) -> None:
+    def send(self, rb: _Robot, K: int, t_pred: float, node: int, stream: int, **data: Any) -> None:
         """Send the robot's message about ``node`` (predicted at ``t_pred``, s): lost with the
-        fleet's probability (drawn from ``rng``), else delivered after its latency."""
+        fleet's probability (drawn from the robot's ``stream``, :meth:`loss_rng`), else delivered
+        after its latency."""
         t = self.time_of(K)
         fleet = self.fleet
-        lost = fleet.message_loss > 0 and rng.random() < fleet.message_loss
+        lost = fleet.message_loss > 0 and self.loss_rng(rb.i, stream).random() < fleet.message_loss
         at = math.nan if lost else t + fleet.message_latency
         self.messages.append(Message(t, rb.name, float(t_pred - self.graph.nominal[node]), self.graph.labels[node], at))
         if not lost:
@@ -720,15 +784,15 @@ class FleetCoordinator:
     def reorder_behind(self, rb: _Robot, K: int) -> None:
         """Reorder: after news of robot ``rb``, the robots right behind it at its coming zones, at
         their next gate, try to go first."""
+        orders, robot_of, robots, is_enter = self.zone_orders, self.robot_of, self.robots, self.is_enter
         for g in rb.gates[rb.gate_ptr:]:
-            if self.ev[g].kind != "enter":
+            if not is_enter[g] or (nxt := orders.following(g)) is None:
                 continue
-            nxt = self.zone_orders.following(g)
-            if nxt is None:
-                continue
-            br = self.robots[int(self.graph.robot[nxt[0]])]
-            if br is not rb:
-                self.try_swaps(br, nxt[0], K)
+            b = nxt[0]
+            br = robots[robot_of[b]]
+            # try_swaps' own first test, here: only a robot whose next gate this is can go first
+            if br is not rb and br.gate_ptr < len(br.gates) and br.gates[br.gate_ptr] == b:
+                self.try_swaps(br, b, K)
 
     def unlink_cross(self, u: int, v: int) -> None:
         """Forget the zone edge u → v among the edges gates wait on (another robot's only)."""
@@ -882,6 +946,7 @@ class FleetCoordinator:
             waits.extend(rb.waits)
         deadlock, unfinished = _unfinished(robots, last, self.n_cap, self.cross_pred, happened, self.graph)
         wait_time = np.array([sum(w.until - w.since for w in rb.waits if math.isfinite(w.until)) for rb in robots])
+        index = {rb.name: rb.i for rb in robots}  # messages and swaps by time, then robot (as in one pass)
         return FleetDecisions(
             specs=self.specs,
             plan=self.plan,
@@ -890,13 +955,13 @@ class FleetCoordinator:
             events=tuple(rb.sup.events for rb in robots),
             happened=happened,
             waits=tuple(sorted(waits, key=lambda w: (w.since, w.robot))),
-            messages=tuple(self.messages),
+            messages=tuple(sorted(self.messages, key=lambda m: (m.time, index[m.robot]))),
             wait_time=wait_time,
             deadlock=tuple(deadlock),
-            deliveries=tuple(self.deliveries),
+            deliveries=tuple(sorted(self.deliveries, key=lambda d: d[0])),
             last_sample=tuple(last),
             unfinished=unfinished,
-            swaps=tuple(self.swaps),
+            swaps=tuple(sorted(self.swaps, key=lambda w: (w.time, index[w.first]))),
             orders=self.final_orders(),
         )
 
@@ -912,7 +977,8 @@ class FleetCoordinator:
 def decide_fleet(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: FleetPlan | None = None) -> FleetDecisions:
     """The deciding pass (see the module notes) of the run of ``seed`` under ``policy``:
     :meth:`FleetCoordinator.run`."""
-    return FleetCoordinator(fleet, seed, policy, fplan).run()
+    with no_collection():
+        return FleetCoordinator(fleet, seed, policy, fplan).run()
 
 
 def _unfinished(robots: list[_Robot], last: list[int], n_cap: list[int], cross_pred: list[list[tuple[int, float]]],

@@ -21,6 +21,7 @@ import math
 import numbers
 import unicodedata
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
@@ -40,6 +41,7 @@ from mecanum.fleet import (
     start_conflicts,
 )
 from mecanum.fleet.graph import EDGE_KINDS
+from mecanum.fleet.passes import no_collection
 from mecanum.fleet.zones import TOUCH
 from mecanum.model.missions import NominalPlan, plan
 from mecanum.model.profiles import MotionLimits, PiecewiseProfile, plan_stop
@@ -492,9 +494,10 @@ def plan_fleet(fleet: FleetScenario) -> FleetPlan:
     Raises :class:`~mecanum.fleet.GraphError` (a cycle, naming its events; an unknown hand-off
     robot or mission) or :class:`~mecanum.fleet.ZoneError`.
     """
-    nominals, routes, radii = _routes(fleet)
-    zones, graph = _zones_and_graph(fleet, routes, radii, nominals)
-    return FleetPlan(nominals, routes, radii, zones, graph)
+    with no_collection():
+        nominals, routes, radii = _routes(fleet)
+        zones, graph = _zones_and_graph(fleet, routes, radii, nominals)
+        return FleetPlan(nominals, routes, radii, zones, graph)
 
 
 def fleet_problems(fleet: FleetScenario) -> list[str]:
@@ -547,15 +550,13 @@ def decision_sample(p: PiecewiseProfile, limits: MotionLimits, t0: float, ts: fl
         if guess is not None:  # the crossing of s + v²/(2 d) = s_g in closed form: check ±1 sample
             k = max(int(math.floor((guess - t0) / ts)), lo)
             if k > lo and stop_end(k) > s_g + tol:  # rounding put the crossing a sample late
-                while k > lo and stop_end(k) > s_g + tol:
-                    k -= 1
+                if k - 1 == lo or stop_end(k - 1) <= s_g + tol:
+                    return k - 1
+                # more than one: the closed form passed a stop at the gate to rounding — searched below
+            elif stop_end(k + 1) <= s_g + tol:  # at rest at the gate until it leaves: when (within budget)?
+                return _last_before(stop_end, s_g + tol, k + 1, k + budget + 1)
             else:
-                top = k + budget
-                while stop_end(k + 1) <= s_g + tol:  # at rest at the gate until it leaves
-                    k += 1
-                    if k > top:
-                        return None
-            return k
+                return k
     first, last = p.time_at(s_g)
     t_hi = float(last) if math.isfinite(float(last)) else float(first)
     hi = max(sample_index(t_hi, t0, ts) + 1, lo + 1)
@@ -566,6 +567,28 @@ def decision_sample(p: PiecewiseProfile, limits: MotionLimits, t0: float, ts: fl
     while hi - lo > 1:  # stop_end is non-decreasing in time: the last sample that still stops in time
         mid = (lo + hi) // 2
         if stop_end(mid) <= s_g + tol:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _last_before(stop_end: Callable[[int], float], limit: float, lo: int, top: int) -> int | None:
+    """The sample before the first one in (``lo``, ``top``] whose stop point (m, non-decreasing in
+    the sample) passes ``limit`` (m), given ``stop_end(lo) <= limit``; None when none does. Searched
+    by doubling steps, then halving: a robot at rest at a gate for a long while costs a few dozen
+    evaluations, not one per sample."""
+    step = 1
+    while True:
+        hi = min(lo + step, top)
+        if stop_end(hi) > limit:
+            break
+        if hi == top:
+            return None
+        lo, step = hi, 2 * step
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if stop_end(mid) <= limit:
             lo = mid
         else:
             hi = mid
@@ -591,8 +614,8 @@ def _crossing(p: PiecewiseProfile, s_g: float, d: float, t_from: float) -> float
         C = kp[i] + v0 * v0 / (2.0 * d) - s_g
         if C >= 0.0:
             return max(t0, t_from)
-        if abs(A) < 1e-300:
-            tau = -C / B if B > 0 else 0.0
+        if abs(A) < 1e-300:  # braking at d exactly: the stop point is constant to rounding, B ≈ 0
+            tau = min(-C / B, t1 - t0) if B > 0 else 0.0
         else:
             disc = max(B * B - 4.0 * A * C, 0.0)
             roots = [(-B + sgn * math.sqrt(disc)) / (2.0 * A) for sgn in (1.0, -1.0)]

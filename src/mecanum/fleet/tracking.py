@@ -39,18 +39,20 @@ import logging
 import math
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from mecanum.fleet.coordinator import FleetDecisions, decide_fleet
+from mecanum.fleet.coordinator import FleetCoordinator, FleetDecisions, decide_fleet
+from mecanum.fleet.passes import no_collection
 from mecanum.fleet.results import FleetBatchResult, FleetResult, ZoneRecord, ZoneVisit
 from mecanum.fleet.scenario import AT_GATE, FleetPlan, FleetPolicy, FleetScenario, fleet_policy_problem, plan_fleet
 from mecanum.model.missions import NominalPlan
 from mecanum.model.profiles import PiecewiseProfile, ProfileError
 from mecanum.reconfig.supervisor import LookEvent
+from mecanum.scenario.spec import Scenario
 from mecanum.sim.lanes import lane_outcomes, lane_result, run_lanes
 from mecanum.sim.results import RunFailure, SimulationResult
 
@@ -80,24 +82,63 @@ class Replay:
         return True
 
 
+def _track_robot(name: str, spec: Scenario, nominal: NominalPlan, changes: dict[int, PiecewiseProfile],
+                 events: list[LookEvent], last: int, record: str) -> SimulationResult:
+    """One robot's closed loop with its decided references (``changes`` by its own sample, its
+    supervisor's ``events``) up to its ``last`` sample; ``record`` as in :func:`simulate_fleet`."""
+    o = run_lanes([spec], nominal, True, supervisor=Replay(nominal, changes, events), last_sample=last, record=record)
+    if o.lanes[0].failure is not None:
+        raise ProfileError(f"{name}: re-planning failed {o.lanes[0].failure}")
+    return lane_result(o, lane_outcomes(o), 0)
+
+
 def _track(fleet: FleetScenario, dec: FleetDecisions, workers: int = 1, record: str = "pose") -> list[SimulationResult]:
-    """The tracking pass: every robot's closed loop with its decided references, robots in
-    ``workers`` threads (the compiled kernel releases the GIL); ``record`` as in :func:`simulate_fleet`."""
+    """The tracking pass after the deciding pass: every robot's closed loop with its decided
+    references, robots in ``workers`` threads (the compiled kernel releases the GIL)."""
 
     def one(i: int) -> SimulationResult:
-        sp, nm = dec.specs[i], dec.plan.nominals[i]
-        rep = Replay(nm, dec.changes[i], list(dec.events[i]))
-        o = run_lanes([sp], nm, True, supervisor=rep, last_sample=dec.last_sample[i],
-                    record=record)
-        if o.lanes[0].failure is not None:
-            raise ProfileError(f"{fleet.robots[i].name}: re-planning failed {o.lanes[0].failure}")
-        return lane_result(o, lane_outcomes(o), 0)
+        return _track_robot(fleet.robots[i].name, dec.specs[i], dec.plan.nominals[i], dec.changes[i],
+                            list(dec.events[i]), dec.last_sample[i], record)
 
     n = len(dec.specs)
     if workers <= 1 or n == 1:
         return [one(i) for i in range(n)]
     with ThreadPoolExecutor(min(workers, n)) as pool:
         return list(pool.map(one, range(n)))
+
+
+def _decide_and_track(fleet: FleetScenario, seed: int, policy: FleetPolicy, fplan: FleetPlan | None, workers: int,
+                      record: str) -> tuple[FleetDecisions, list[SimulationResult]]:
+    """Both passes. With ``workers`` > 1 they overlap: the deciding pass takes the graph's
+    components one after another (:meth:`FleetCoordinator.run`), and a component's robots are
+    tracked in ``workers`` threads (compiled, the GIL released) while the next one is decided."""
+    if workers <= 1 or len(fleet.robots) == 1:
+        dec = decide_fleet(fleet, seed, policy, fplan)
+        return dec, _track(fleet, dec, workers, record)
+    co = FleetCoordinator(fleet, seed, policy, fplan)
+    with ThreadPoolExecutor(workers) as pool:
+        futures: dict[int, Future[SimulationResult]] = {}
+
+        def finished(robots: list[int]) -> None:
+            for i in robots:
+                futures[i] = pool.submit(_track_robot, fleet.robots[i].name, co.specs[i], co.plan.nominals[i],
+                                         *co.robot_decisions(i), record)
+
+        try:
+            dec = co.run(finished)
+            return dec, [futures[i].result() for i in range(len(fleet.robots))]
+        finally:
+            for f in futures.values():
+                f.cancel()
+
+
+def _concurrently(workers: int, *calls: Callable[[], object]) -> list:
+    """The results of independent ``calls``, in threads when ``workers`` > 1 (for compiled work that
+    releases the GIL), else one after another; an exception is raised as the call raised it."""
+    if workers <= 1 or len(calls) == 1:
+        return [c() for c in calls]
+    with ThreadPoolExecutor(len(calls)) as pool:
+        return [f.result() for f in [pool.submit(c) for c in calls]]
 
 
 def _zones(dec: FleetDecisions, names: Sequence[str]) -> tuple[ZoneRecord, ...]:
@@ -161,19 +202,29 @@ def _clock(runs: Sequence[SimulationResult]) -> tuple[np.ndarray, list[tuple[int
 
 
 def _positions(runs: Sequence[SimulationResult], ks: np.ndarray, spans: Sequence[tuple[int, int]],
-               of: str = "state") -> np.ndarray:
+               of: str = "state", out: np.ndarray | None = None) -> np.ndarray:
     """Every robot's true position (``of="state"``) or reference position (``"reference_pose"``)
     at the clock's samples ``ks`` (:func:`_clock`), (n, K, 2) (m): parked at its start before its
-    first sample and at its last position after its last one."""
-    pos = np.empty((len(runs), ks.size, 2))
+    first sample and at its last position after its last one. Written into ``out`` (at least
+    (n, K, 2)) when given: a chunk's buffer reused, not allocated again."""
+    shape = (len(runs), ks.size, 2)
+    pos = np.empty(shape) if out is None else out.reshape(-1)[:math.prod(shape)].reshape(shape)  # contiguous
     for i, (r, (off, stop)) in enumerate(zip(runs, spans)):
-        pos[i] = getattr(r, of)[np.clip(ks - off, 0, stop - off - 1), :2]
+        xy = getattr(r, of)
+        lo, hi = np.searchsorted(ks, (off, stop))  # the chunk's samples within the robot's span
+        if hi > lo and ks[hi - 1] - ks[lo] == hi - 1 - lo:  # consecutive there: a slice, parked around it
+            pos[i, lo:hi] = xy[ks[lo] - off:ks[hi - 1] - off + 1, :2]
+            pos[i, :lo] = xy[0, :2]
+            pos[i, hi:] = xy[stop - off - 1, :2]
+        else:
+            pos[i] = xy[np.clip(ks - off, 0, stop - off - 1), :2]
     return pos
 
 
 #: Floats (8 B) the separation search holds at once: the clock is searched in chunks of samples so
-#: that memory follows this, not the fleet's span × robots (a 19,000 s mission among 1,000 robots).
-_CHUNK_FLOATS = 1 << 23
+#: that memory follows this, not the fleet's span × robots (a 19,000 s mission among 1,000 robots);
+#: small enough that one chunk's buffer, reused, stays in the processor's cache.
+_CHUNK_FLOATS = 1 << 21
 
 
 #: Samples per block of the separation search.
@@ -196,9 +247,10 @@ def separation(runs: Sequence[SimulationResult], radii: Sequence[float] | None =
     rad = np.zeros(len(runs)) if radii is None else np.asarray(radii, dtype=float)
     chunk = max(_BLOCK, _CHUNK_FLOATS // (2 * len(runs)) // _BLOCK * _BLOCK)
     best, where = math.inf, (0, 0, 1)
+    buf = np.empty((len(runs), min(chunk, ks.size), 2))
     for c0 in range(0, ks.size, chunk):  # chunks of samples, in time order: the first minimum is kept
         kc = ks[c0:c0 + chunk]
-        d, k, a, b = pair_clearance(_positions(runs, kc, spans, of), rad, _BLOCK)
+        d, k, a, b = pair_clearance(_positions(runs, kc, spans, of, buf), rad, _BLOCK)
         if d < best:
             best, where = float(d), (int(kc[int(k)]), int(a), int(b))
     names = [r.scenario.name for r in runs]
@@ -251,39 +303,43 @@ def simulate_fleet(
         raise ValueError(f"policy: {problem}, got {policy!r}")
     if record not in ("pose", "all"):
         raise ValueError(f"record: must be 'pose' or 'all', got {record!r}")
-    dec = decide_fleet(fleet, seed, policy, fplan)
-    runs = _track(fleet, dec, (os.cpu_count() or 1) if workers <= 0 else workers, record)
-    named = [replace(r, scenario=r.scenario.with_changes(name=n)) if r.scenario.name != n else r
-             for r, n in zip(runs, fleet.names)]
-    sep, where = separation(named)
-    radii = [float(r) for r in dec.plan.radii]
-    clear = sep - 2 * radii[0] if len(set(radii)) == 1 else separation(named, radii)[0]
-    ref_clear = separation(named, [r + 0.5 * fleet.margin for r in radii], "reference_pose")[0]
-    for w in dec.waits:
-        _log.info("%s waits at %s for %s from t = %.2f s to %.2f s", w.robot, w.gate, ", ".join(w.waits_for),
-                  w.since, w.until)
-    for name, why in dec.unfinished:
-        (_log.warning if name in dec.deadlock else _log.info)("%s did not finish: %s", name, why)
-    if clear < 0:
-        _log.warning("collision: the footprints of %s and %s overlapped by %.3f m at t = %.2f s", where[1], where[2],
-                     -clear, where[0])
-    return FleetResult(
-        scenario=replace(fleet, seed=seed, policy=policy),
-        policy=policy,
-        runs=tuple(named),
-        zones=_zones(dec, fleet.names),
-        waits=dec.waits,
-        messages=dec.messages,
-        footprint_radius=tuple(float(r) for r in dec.plan.radii),
-        min_separation=sep,
-        min_separation_at=where,
-        min_clearance=clear,
-        nominal_end=max(float(nm.missions[-1].nominal_end) for nm in dec.plan.nominals),
-        reference_clearance=ref_clear,
-        deadlock=dec.deadlock,
-        unfinished=dec.unfinished,
-        swaps=dec.swaps,
-    )
+    with no_collection():  # the passes' containers are freed by reference counting (fleet.passes)
+        workers = (os.cpu_count() or 1) if workers <= 0 else workers
+        dec, runs = _decide_and_track(fleet, seed, policy, fplan, workers, record)
+        named = [replace(r, scenario=r.scenario.with_changes(name=n)) if r.scenario.name != n else r
+                 for r, n in zip(runs, fleet.names)]
+        radii = [float(r) for r in dec.plan.radii]
+        same = len(set(radii)) == 1
+        (sep, where), ref_clear, clear = _concurrently(
+            workers, lambda: separation(named),
+            lambda: separation(named, [r + 0.5 * fleet.margin for r in radii], "reference_pose")[0],
+            lambda: None if same else separation(named, radii)[0])
+        clear = sep - 2 * radii[0] if same else clear
+        for w in dec.waits:
+            _log.info("%s waits at %s for %s from t = %.2f s to %.2f s", w.robot, w.gate, ", ".join(w.waits_for),
+                      w.since, w.until)
+        for name, why in dec.unfinished:
+            (_log.warning if name in dec.deadlock else _log.info)("%s did not finish: %s", name, why)
+        if clear < 0:
+            _log.warning("collision: the footprints of %s and %s overlapped by %.3f m at t = %.2f s", where[1], where[2],
+                         -clear, where[0])
+        return FleetResult(
+            scenario=replace(fleet, seed=seed, policy=policy),
+            policy=policy,
+            runs=tuple(named),
+            zones=_zones(dec, fleet.names),
+            waits=dec.waits,
+            messages=dec.messages,
+            footprint_radius=tuple(float(r) for r in dec.plan.radii),
+            min_separation=sep,
+            min_separation_at=where,
+            min_clearance=clear,
+            nominal_end=max(float(nm.missions[-1].nominal_end) for nm in dec.plan.nominals),
+            reference_clearance=ref_clear,
+            deadlock=dec.deadlock,
+            unfinished=dec.unfinished,
+            swaps=dec.swaps,
+        )
 
 
 def simulate_fleet_batch(

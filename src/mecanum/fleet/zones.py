@@ -26,6 +26,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mecanum.fleet.passes import no_collection
+
 __all__ = [
     "ZoneError",
     "Timing",
@@ -529,6 +531,12 @@ def conflict_zones(
         of their first nominal entry time. A zone of paths has ≥ 2 robots; a user zone may have one
         or none (a zone no route meets is dropped).
     """
+    with no_collection():  # a pass of many small containers (fleet.passes)
+        return _conflict_zones(routes, radii, margin, user_zones, join)
+
+
+def _conflict_zones(routes: Sequence[Route], radii: ArrayLike, margin: float, user_zones: Sequence[DiscZone | PolygonZone],
+                    join: ArrayLike) -> tuple[Zone, ...]:
     if not (np.isfinite(margin) and margin >= 0):
         raise ZoneError("margin: must be finite and ≥ 0 (m)")
     names = [r.name for r in routes]

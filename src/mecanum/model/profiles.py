@@ -255,7 +255,7 @@ class PiecewiseProfile:
     @cached_property
     def peak_speed(self) -> float:
         """Largest |velocity| reached (m/s), including inside jerk phases."""
-        peak = max(abs(v) for v in self._kv)
+        peak = max(max(self._kv), -min(self._kv))
         if self.jerks is not None:
             for i, (d, a, j) in enumerate(zip(self.durations, self.accelerations, self.jerks)):
                 if j != 0.0 and 0.0 < -a / j < d:  # velocity extremum inside the phase
