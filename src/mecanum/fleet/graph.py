@@ -27,6 +27,7 @@ form); :func:`propagate` runs one forward and one backward pass over them, compi
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -493,9 +494,9 @@ def build_graph(routes: Sequence[Route], zones: Sequence[Zone] = (), handoffs: S
         s_from = np.concatenate(([0.0], route.stops[:-1]))
         first, _ = route.timing.time_at(route.stops)
         _, last = route.timing.time_at(s_from)
-        for m in range(route.stops.size):
-            for kind, s, t in (("start", s_from[m], last[m]), ("arrive", route.stops[m], first[m])):
-                if not np.isfinite(t):
+        for m, (s0, s1, t0, t1) in enumerate(zip(s_from.tolist(), route.stops.tolist(), last.tolist(), first.tolist())):
+            for kind, s, t in (("start", s0, t0), ("arrive", s1, t1)):
+                if not math.isfinite(t):
                     raise GraphError(f"{route.name}: mission {m + 1} {kind} has no finite nominal time")
                 mission_node[(r, m + 1, kind)] = add(
                     Event(r, kind, m + 1, -1, float(s), f"{route.name}.mission {m + 1} {kind}"), float(t))
@@ -521,7 +522,7 @@ def build_graph(routes: Sequence[Route], zones: Sequence[Zone] = (), handoffs: S
             if prev_exit is not None:
                 zone_src.append(prev_exit)
                 zone_dst.append(enter)
-            if np.isinf(v.nominal_exit):
+            if math.isinf(v.nominal_exit):
                 if k < len(z.visits) - 1:
                     raise GraphError(f"{z.name}: {rn} ends its route inside it, before "
                                      f"{names[z.visits[k + 1].robot]}'s visit")
@@ -569,8 +570,9 @@ def build_graph(routes: Sequence[Route], zones: Sequence[Zone] = (), handoffs: S
     s_a, d_a, l_a = np.array(src, dtype=np.intp), np.array(dst, dtype=np.intp), np.array(lag, dtype=float)
     # own lags rounded down so that nominal[u] + lag ≤ nominal[v] in floating point: the nominal
     # schedule is then a fixed point of the propagation, exactly
+    own = np.array(kind) == 0
     while True:
-        over = (np.array(kind) == 0) & (nom[s_a] + l_a > nom[d_a]) & (l_a > 0.0)  # a lag of 0 is as low as it goes
+        over = own & (nom[s_a] + l_a > nom[d_a]) & (l_a > 0.0)  # a lag of 0 is as low as it goes
         if not np.any(over):
             break
         l_a[over] = np.maximum(0.0, np.nextafter(l_a[over], 0.0))

@@ -38,15 +38,17 @@ from __future__ import annotations
 import logging
 import math
 import os
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from mecanum.fleet.coordinator import FleetCoordinator, FleetDecisions, decide_fleet
-from mecanum.fleet.passes import no_collection
+from mecanum.fleet.passes import no_collection, quick_handover
 from mecanum.fleet.results import FleetBatchResult, FleetResult, ZoneRecord, ZoneVisit
 from mecanum.fleet.scenario import AT_GATE, FleetPlan, FleetPolicy, FleetScenario, fleet_policy_problem, plan_fleet
 from mecanum.model.missions import NominalPlan
@@ -111,21 +113,37 @@ def _decide_and_track(fleet: FleetScenario, seed: int, policy: FleetPolicy, fpla
                       record: str) -> tuple[FleetDecisions, list[SimulationResult]]:
     """Both passes. With ``workers`` > 1 they overlap: the deciding pass takes the graph's
     components one after another (:meth:`FleetCoordinator.run`), and a component's robots are
-    tracked in ``workers`` threads (compiled, the GIL released) while the next one is decided."""
+    tracked (compiled, the GIL released) while the next one is decided — in ``workers`` − 1
+    threads while the deciding pass runs (it keeps a core of its own: it is the longer of the two),
+    in ``workers`` after."""
     if workers <= 1 or len(fleet.robots) == 1:
         dec = decide_fleet(fleet, seed, policy, fplan)
         return dec, _track(fleet, dec, workers, record)
     co = FleetCoordinator(fleet, seed, policy, fplan)
-    with ThreadPoolExecutor(workers) as pool:
+    cores = threading.Semaphore(workers)
+    cores.acquire()  # the deciding pass's
+
+    def track(*args: Any) -> SimulationResult:
+        with cores:
+            return _track_robot(*args)
+
+    with ThreadPoolExecutor(workers) as pool, quick_handover():
         futures: dict[int, Future[SimulationResult]] = {}
 
         def finished(robots: list[int]) -> None:
             for i in robots:
-                futures[i] = pool.submit(_track_robot, fleet.robots[i].name, co.specs[i], co.plan.nominals[i],
+                futures[i] = pool.submit(track, fleet.robots[i].name, co.specs[i], co.plan.nominals[i],
                                          *co.robot_decisions(i), record)
 
         try:
-            dec = co.run(finished)
+            try:
+                dec = co.run(finished)
+            except BaseException:
+                for f in futures.values():
+                    f.cancel()
+                raise
+            finally:
+                cores.release()
             return dec, [futures[i].result() for i in range(len(fleet.robots))]
         finally:
             for f in futures.values():

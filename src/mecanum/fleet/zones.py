@@ -430,6 +430,8 @@ def _segment_candidates(
     back to segment pairs, each once.
     """
     n = p0.shape[0]
+    if n < 2:
+        return np.empty(0, dtype=np.intp), np.empty(0, dtype=np.intp)
     length = np.hypot(*(p1 - p0).T)
     piece = 2.0 * float(np.median(length))
     while True:
