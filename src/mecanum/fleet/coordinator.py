@@ -118,6 +118,10 @@ class _Robot:
     def progress(self) -> PiecewiseProfile:
         return self.sup.progress
 
+    def next_gate(self) -> int | None:
+        """The gate the robot decides at next (a graph event), None when it has passed them all."""
+        return self.gates[self.gate_ptr] if self.gate_ptr < len(self.gates) else None
+
     def node_time(self, v: int, s_of: list[float], leave: list[bool]) -> float:
         """When the current reference does graph event ``v`` (one of this robot's, at or after
         ``node_ptr``): computed for the next ``_CHUNK`` events at once per reference."""
@@ -756,7 +760,7 @@ class FleetCoordinator:
     def try_swaps(self, rb: _Robot, g: int, K: int, at_decision: bool = False) -> bool:
         """Reorder: move the robot's visit at gate ``g`` ahead of the visits before it while each
         swap pays and keeps the graph acyclic; whether any was made."""
-        if rb.gate_ptr >= len(rb.gates) or rb.gates[rb.gate_ptr] != g or self.ev[g].kind != "enter":
+        if rb.next_gate() != g or not self.is_enter[g]:
             return False  # only a robot's next gate (it has not passed its decision point), a zone's
         made = False
         while (gain := self.swap_gain(rb, g, K, at_decision)) is not None:
@@ -790,8 +794,7 @@ class FleetCoordinator:
                 continue
             b = nxt[0]
             br = robots[robot_of[b]]
-            # try_swaps' own first test, here: only a robot whose next gate this is can go first
-            if br is not rb and br.gate_ptr < len(br.gates) and br.gates[br.gate_ptr] == b:
+            if br is not rb and br.next_gate() == b:  # only a robot whose next gate this is can go first
                 self.try_swaps(br, b, K)
 
     def unlink_cross(self, u: int, v: int) -> None:

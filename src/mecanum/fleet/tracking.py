@@ -138,14 +138,10 @@ def _decide_and_track(fleet: FleetScenario, seed: int, policy: FleetPolicy, fpla
         try:
             try:
                 dec = co.run(finished)
-            except BaseException:
-                for f in futures.values():
-                    f.cancel()
-                raise
             finally:
                 cores.release()
             return dec, [futures[i].result() for i in range(len(fleet.robots))]
-        finally:
+        finally:  # after a failure: what has not started does not
             for f in futures.values():
                 f.cancel()
 
